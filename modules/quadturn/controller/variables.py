@@ -1,0 +1,111 @@
+"""The controller's variables table: the one place that names, orders, bounds and documents its interface.
+
+It drives ``ctrl_step``'s vector layout, the FMU's modelDescription.xml and the master's wiring. Leg order is
+:data:`quadturn.robot.LEGS` (LF, RF, LH, RH); joint vectors are leg-major (abd, hip_pitch, knee per leg).
+Modes: 0 fixed impedance (eq. 11), 1 variable impedance (eq. 13), 2 variable impedance + geometric roll
+compensation (eqs. 12-13, the paper's proposed method).
+"""
+
+from __future__ import annotations
+
+import math
+
+from quadturn.robot import hunter
+from quadturn.varspec import Variable, VariableTable
+
+DT = 0.001
+"""Controller sample time (s): the paper's 1 ms."""
+ROLL_SAMPLE = 0.02
+"""Sample time of the roll angle for the geometric compensation (s), paper §IV-A."""
+
+MODE_FIXED, MODE_VARIABLE, MODE_PROPOSED = 0, 1, 2
+
+_R = hunter()
+_PI = math.pi
+
+
+def _inp(name, unit, size, desc, lo=-math.inf, hi=math.inf, disp=None):
+    return Variable(name, "input", unit, desc, size=size, min=lo, max=hi, display_unit=disp)
+
+
+def _out(name, unit, size, desc, disp=None):
+    return Variable(name, "output", unit, desc, size=size, display_unit=disp)
+
+
+def _par(name, unit, start, desc, lo=-math.inf, hi=math.inf, size=1, type="Real", variability="fixed", disp=None):
+    return Variable(name, "parameter", unit, desc, size=size, start=start, min=lo, max=hi, type=type,
+                    variability=variability, display_unit=disp)
+
+
+INPUTS = (
+    _inp("rpy", "rad", 3, "Trunk roll, pitch, yaw (Fig. 3a, Z-Y-X Euler angles of the trunk in the world)",
+         -2 * _PI, 2 * _PI, "deg"),
+    _inp("rpy_rate", "rad/s", 3, "Time derivatives of roll, pitch, yaw", -100.0, 100.0, "deg/s"),
+    _inp("pos", "m", 3, "Trunk origin position in the world (x, y used by the turning-radius estimate)",
+         -1e4, 1e4),
+    _inp("q", "rad", 12, "Measured joint angles, leg-major (abd, hip_pitch, knee) in LF, RF, LH, RH order",
+         -2 * _PI, 2 * _PI, "deg"),
+    _inp("dq", "rad/s", 12, "Measured joint velocities", -200.0, 200.0, "deg/s"),
+    _inp("f_n", "N", 4, "Measured foot normal contact force per leg (>= 0)", -1e5, 1e5),
+)
+
+PARAMETERS = (
+    _par("body_length", "m", _R.body_length, "h: fore-to-hind foot distance (4WS, eq. 4)", 0.05, 5.0),
+    _par("body_width", "m", _R.body_width, "b: left-to-right foot distance (eqs. 4-6, 12)", 0.05, 5.0),
+    _par("hip_x", "m", _R.hip_x, "|x| of the abduction joints in the trunk frame", 0.0, 2.0),
+    _par("hip_y", "m", _R.hip_y, "|y| of the abduction joints in the trunk frame", 0.0, 2.0),
+    _par("abd_offset", "m", _R.abd_offset, "Lateral offset abduction axis to hip pitch joint", 0.0, 1.0),
+    _par("thigh", "m", _R.thigh, "Thigh length l1", 0.01, 2.0),
+    _par("shank", "m", _R.shank, "Shank length l2 (knee to foot centre)", 0.01, 2.0),
+    _par("stance_height", "m", 0.36, "Nominal foot depth below the hip (-c3 of eq. 3)", 0.05, 2.0),
+    _par("stride", "m", 0.10, "l_f: stride (eq. 1)", 0.0, 0.5, variability="tunable"),
+    _par("foot_height", "m", 0.08, "h_f: maximum foot height (eq. 3)", 0.0, 0.3),
+    _par("period", "s", 1.0, "T: one step period (eqs. 1-3)", 0.05, 10.0),
+    _par("radius", "m", 1.5, "r: desired turning radius (eqs. 4-6, 10)", 0.05, 1e4, variability="tunable"),
+    _par("turn_dir", "1", 1, "Turning direction: +1 left (counter-clockwise), -1 right, 0 straight trot",
+         -1, 1, type="Integer", variability="tunable"),
+    _par("ramp_time", "s", 1.0, "Duration of the cubic ramp of stride change and steering (eq. 7)", 0.001, 100.0),
+    _par("imp_M", "kg", 1.0, "M: admittance mass (eqs. 11, 13)", 1e-6, 1e4),
+    _par("imp_K", "N/m", 8000.0, "K: admittance stiffness (eqs. 11, 13)", 1e-3, 1e8, variability="tunable"),
+    _par("imp_vsz", "N/(m.rad)", 60000.0, "v_sz: stiffness slope on roll (eq. 13, Fig. 13)", 0.0, 1e9,
+         variability="tunable"),
+    _par("imp_isz", "N/m", 0.0, "i_sz: stiffness intercept per side (eq. 13, Fig. 13)", -1e8, 1e8,
+         variability="tunable"),
+    _par("imp_K_min", "N/m", 1000.0, "Lower bound of K_i (keeps the admittance stable)", 1e-3, 1e8),
+    _par("imp_K_max", "N/m", 40000.0, "Upper bound of K_i", 1e-3, 1e9),
+    _par("geo_gain", "1", 0.5, "Gain on O_i of the geometric roll compensation (eq. 12, Fig. 14)", 0.0, 10.0,
+         variability="tunable"),
+    _par("comp_threshold", "m", 0.15, "Turning-error threshold between compensation stages 1 and 2 (Fig. 15)",
+         0.0, 100.0, variability="tunable"),
+    _par("comp_gain", "1", 0.5, "Stage-1 correction gain on the radius error, applied once per step period",
+         0.0, 2.0, variability="tunable"),
+    _par("comp_enable", "1", 1, "Stepwise turning-error compensation on (1) or off (0)", 0, 1, type="Integer",
+         variability="tunable"),
+    _par("shift_max", "m", 0.04, "Bound of the lateral foot shift m (eq. 14), inside the leg workspace", 0.0, 0.2),
+    _par("kp", "N.m/rad", (150.0, 150.0, 150.0), "Joint PD stiffness (abd, hip_pitch, knee)", 0.0, 1e5, size=3),
+    _par("kd", "N.m.s/rad", (3.0, 3.0, 3.0), "Joint PD damping (abd, hip_pitch, knee)", 0.0, 1e4, size=3),
+    _par("tau_max", "N.m", tuple(_R.effort_limit[:3]), "Joint torque limits (abd, hip_pitch, knee)", 0.0, 1e4,
+         size=3),
+    _par("pitch_gain", "1", 0.0, "Gain of an optional pitch leg-height compensation (not in the paper; 0 = off)",
+         0.0, 10.0, variability="tunable"),
+    _par("mode", "1", MODE_PROPOSED, "0 fixed impedance, 1 variable impedance, 2 variable impedance + geometric",
+         0, 2, type="Integer", variability="tunable"),
+)
+
+OUTPUTS = (
+    _out("tau", "N.m", 12, "Joint torque commands: PD on the IK targets, saturated at tau_max"),
+    _out("q_ref", "rad", 12, "Joint angle targets from the inverse kinematics", "deg"),
+    _out("foot_ref", "m", 12, "Desired foot positions in the trunk frame (x, y, z per leg)"),
+    _out("delta", "m", 4, "Admittance offset delta per leg added to the desired z (eqs. 11, 13)"),
+    _out("K_imp", "N/m", 4, "Stiffness K_i per leg (eq. 13)"),
+    _out("theta_b", "rad", 1, "Banked roll angle (eq. 10), signed into the turn", "deg"),
+    _out("O_geo", "m", 1, "Geometric roll compensation gain*O_i, + on left legs, - on right (eq. 12)"),
+    _out("r_est", "m", 1, "Estimated actual turning radius (0 until two step periods have passed)"),
+    _out("comp_stage", "1", 1, "Stepwise compensation stage: 0 off/settling, 1 stride+steering, 2 lateral shift"),
+    _out("m_shift", "m", 1, "Lateral foot shift m (eq. 14), + to the left"),
+    _out("phase", "1", 1, "Gait phase in [0, 1): fraction of the step period T"),
+    _out("kappa", "1/m", 1, "Curvature in use (dir/r after the cubic ramp and the stage-1 correction)"),
+    _out("stride_delta", "m", 1, "Differential stride lbar_f (eq. 7), + on outer legs"),
+    _out("steer", "rad", 4, "Steering rotation phi_alpha_beta per leg (eq. 4)", "deg"),
+    _out("ik_clamped", "1", 4, "1 where the foot target lay outside the leg workspace and was projected"),
+)
