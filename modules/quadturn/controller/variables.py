@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 
 from quadturn.robot import hunter
-from quadturn.varspec import Variable, VariableTable
+from quadturn.varspec import Variable
 
 DT = 0.001
 """Controller sample time (s): the paper's 1 ms."""

@@ -1,0 +1,218 @@
+"""The whole controller as one discrete-time step, ``ctrl_step(x, u, p) -> (x_next, y)`` at DT = 1 ms.
+
+Composes the trajectory (eqs. 1-3, 7, 14), 4WS steering (eq. 4), differential stride (eqs. 5-7), banked roll
+(eq. 10), admittance / variable impedance (eqs. 11, 13), geometric roll compensation (eq. 12), the stepwise
+turning-error compensation (Figs. 15-16) and the leg inverse kinematics, then a saturated joint PD. Every branch,
+the controller mode included, is a ``casadi.if_else`` so the generated C holds the whole controller.
+
+Choices the paper leaves open, each documented where it is made:
+- a start-up ramp: stride and foot height rise from 0 by a cubic over the first step period;
+- turning is a curvature kappa = dir / r, changed by a cubic ramp over ``ramp_time`` (eq. 7's l̄_f(t)); steering,
+  stride change and bank all follow kappa, so a change of r or direction during a run is continuous;
+- a mode change fades the geometric term in or out linearly over ``ramp_time``;
+- the turning radius is estimated once per step period from the trunk's chord and heading change over that
+  period (:func:`quadturn.controller.turning.arc_radius`), from the ``pos`` and ``rpy`` inputs, starting at the end
+  of the second period;
+- stage 1 integrates the radius error into the radius used by eqs. (4)-(7): r_eff = r + dr,
+  dr <- dr - comp_gain (r_a - r_d) once per period; stage 2 moves m̄ (eq. 14) toward the turn centre by
+  r_a - r_d (bounded by shift_max) with a cubic over one period; m̄ is then held;
+- the PD's velocity target is the backward difference of q_ref.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import cache
+
+import casadi as ca
+
+from quadturn.controller import impedance, kinematics, posture, trajectory, turning
+from quadturn.controller.variables import (
+    DT,
+    INPUTS,
+    MODE_PROPOSED,
+    MODE_VARIABLE,
+    OUTPUTS,
+    PARAMETERS,
+    ROLL_SAMPLE,
+)
+from quadturn.robot import FORE, LEGS, SIDE
+from quadturn.varspec import VariableTable
+
+STATE = (
+    ("phase", 1, 0.0),
+    ("clock", 1, 0.0),
+    ("k_from", 1, 0.0),
+    ("k_to", 1, 0.0),
+    ("k_s", 1, 1.0),
+    ("delta", 4, 0.0),
+    ("ddelta", 4, 0.0),
+    ("o_prev", 1, 0.0),
+    ("o_cur", 1, 0.0),
+    ("o_timer", 1, ROLL_SAMPLE),
+    ("geo_w", 1, None),
+    ("p_prev", 2, 0.0),
+    ("yaw_prev", 1, 0.0),
+    ("r_est", 1, 0.0),
+    ("dr", 1, 0.0),
+    ("stage", 1, 0.0),
+    ("m_from", 1, 0.0),
+    ("m_to", 1, 0.0),
+    ("m_s", 1, 1.0),
+    ("periods", 1, 0.0),
+    ("qref_prev", 12, 0.0),
+    ("started", 1, 0.0),
+)
+"""Internal state x: (name, size, initial value); geo_w starts at 1 in the proposed mode and 0 otherwise."""
+
+N_STATE = sum(n for _, n, _ in STATE)
+TABLE = VariableTable(INPUTS + PARAMETERS + OUTPUTS, n_state=N_STATE)
+
+
+def _split(vec, layout):
+    out, k = {}, 0
+    for name, n, *_ in layout:
+        out[name] = vec[k] if n == 1 else vec[k : k + n]
+        k += n
+    return out
+
+
+def _sym_layout(variables):
+    return [(v.name, v.size) for v in variables]
+
+
+@cache
+def ctrl_init() -> ca.Function:
+    """``ctrl_init(p) -> x0``: the initial internal state for parameters p."""
+    p = ca.SX.sym("p", TABLE.size("parameter"))
+    par = _split(p, _sym_layout(PARAMETERS))
+    parts = []
+    for name, n, value in STATE:
+        if name == "geo_w":
+            parts.append(ca.if_else(par["mode"] == MODE_PROPOSED, 1.0, 0.0))
+        else:
+            parts.append(ca.DM.ones(n) * value)
+    return ca.Function("ctrl_init", [p], [ca.vertcat(*parts)], ["p"], ["x0"])
+
+
+def _ramp(start, target, s):
+    return start + (target - start) * trajectory.smoothstep(s)
+
+
+@cache
+def ctrl_step() -> ca.Function:
+    """``ctrl_step(x, u, p) -> (x_next, y)``; layouts from :data:`STATE` and :data:`TABLE`."""
+    x = ca.SX.sym("x", N_STATE)
+    u = ca.SX.sym("u", TABLE.size("input"))
+    p = ca.SX.sym("p", TABLE.size("parameter"))
+    s = _split(x, STATE)
+    i = _split(u, _sym_layout(INPUTS))
+    P = _split(p, _sym_layout(PARAMETERS))
+    nx = {}
+
+    h, b, d = P["body_length"], P["body_width"], P["abd_offset"]
+    period, mode = P["period"], P["mode"]
+    roll, pitch, yaw = i["rpy"][0], i["rpy"][1], i["rpy"][2]
+    enable = ca.if_else(P["comp_enable"] > 0.5, 1.0, 0.0)
+    direction = ca.if_else(P["turn_dir"] > 0.5, 1.0, ca.if_else(P["turn_dir"] < -0.5, -1.0, 0.0))
+
+    # Curvature with its cubic ramp (eq. 7's l̄_f(t) and eq. 4's rotation follow it).
+    r_eff = ca.fmax(P["radius"] + enable * s["dr"], 0.55 * b)
+    kappa_cmd = direction / r_eff
+    k_now = _ramp(s["k_from"], s["k_to"], s["k_s"])
+    restart = ca.fabs(kappa_cmd - s["k_to"]) > 1e-12
+    nx["k_from"] = ca.if_else(restart, k_now, s["k_from"])
+    nx["k_to"] = ca.if_else(restart, kappa_cmd, s["k_to"])
+    nx["k_s"] = ca.fmin(ca.if_else(restart, 0.0, s["k_s"]) + DT / P["ramp_time"], 1.0)
+    kappa = _ramp(nx["k_from"], nx["k_to"], nx["k_s"])
+
+    # Gait clock, phase and start-up amplitude.
+    amp = trajectory.smoothstep(s["clock"] / period)
+    nx["clock"] = s["clock"] + DT
+    raw = s["phase"] + DT / period
+    wrap = raw >= 1.0
+    nx["phase"] = ca.if_else(wrap, raw - 1.0, raw)
+
+    # Banked roll (eq. 10) as the roll reference: leaning into the turn is a negative roll for a left turn.
+    theta_b = turning.bank_angle(P["stride"], period, kappa)
+    roll_ref = -theta_b
+
+    # Geometric roll compensation (eq. 12) on 20 ms samples, cubic-interpolated (Fig. 11), faded by mode.
+    timer = s["o_timer"] + DT
+    sample = timer >= ROLL_SAMPLE - 0.5 * DT
+    nx["o_prev"] = ca.if_else(sample, s["o_cur"], s["o_prev"])
+    nx["o_cur"] = ca.if_else(sample, posture.geometric_offset(b, roll, roll_ref), s["o_cur"])
+    nx["o_timer"] = ca.if_else(sample, 0.0, timer)
+    o_interp = posture.interpolate_samples(nx["o_prev"], nx["o_cur"], nx["o_timer"], ROLL_SAMPLE)
+    w_target = ca.if_else(mode == MODE_PROPOSED, 1.0, 0.0)
+    rate = DT / P["ramp_time"]
+    nx["geo_w"] = ca.fmin(ca.fmax(w_target, s["geo_w"] - rate), s["geo_w"] + rate)
+    o_geo = P["geo_gain"] * nx["geo_w"] * o_interp
+
+    # Stepwise turning-error compensation (Figs. 15-16), evaluated once per step period.
+    dx, dy = i["pos"][0] - s["p_prev"][0], i["pos"][1] - s["p_prev"][1]
+    r_a = turning.arc_radius(dx, dy, turning.wrap_angle(yaw - s["yaw_prev"]))
+    measured = ca.logic_and(wrap, s["periods"] >= 1)
+    active = ca.logic_and(measured, ca.logic_and(enable > 0.5, ca.fabs(direction) > 0.5))
+    err = r_a - P["radius"]
+    small = ca.fabs(err) < P["comp_threshold"]
+    nx["p_prev"] = ca.if_else(wrap, i["pos"][:2], s["p_prev"])
+    nx["yaw_prev"] = ca.if_else(wrap, yaw, s["yaw_prev"])
+    nx["periods"] = s["periods"] + ca.if_else(wrap, 1.0, 0.0)
+    nx["r_est"] = ca.if_else(measured, r_a, s["r_est"])
+    dr_new = ca.fmin(ca.fmax(s["dr"] - P["comp_gain"] * err, 0.55 * b - P["radius"]), P["radius"])
+    nx["dr"] = ca.if_else(ca.logic_and(active, small), dr_new, s["dr"])
+    nx["stage"] = ca.if_else(active, ca.if_else(small, 1.0, 2.0), ca.if_else(enable > 0.5, s["stage"], 0.0))
+    m_now = _ramp(s["m_from"], s["m_to"], s["m_s"])
+    shift_to = ca.fmin(ca.fmax(m_now - direction * err, -P["shift_max"]), P["shift_max"])
+    go2 = ca.logic_and(active, ca.logic_not(small))
+    nx["m_from"] = ca.if_else(go2, m_now, s["m_from"])
+    nx["m_to"] = ca.if_else(go2, shift_to, s["m_to"])
+    nx["m_s"] = ca.fmin(ca.if_else(go2, 0.0, s["m_s"]) + DT / period, 1.0)
+    m_shift = enable * _ramp(nx["m_from"], nx["m_to"], nx["m_s"])
+
+    # Per leg: impedance, trajectory, steering, posture offsets, inverse kinematics.
+    delta_n, ddelta_n, k_imp, q_ref, foot_ref, steer, clamped = [], [], [], [], [], [], []
+    for j, leg in enumerate(LEGS):
+        side, fore = SIDE[leg], FORE[leg]
+        k_var = impedance.variable_stiffness(P["imp_K"], P["imp_vsz"], P["imp_isz"], roll, roll_ref, side,
+                                             P["imp_K_min"], P["imp_K_max"])
+        k_i = ca.if_else(mode >= MODE_VARIABLE, k_var, P["imp_K"])
+        b_i = impedance.critical_damping(P["imp_M"], k_i)
+        dl, ddl = impedance.admittance_step(s["delta"][j], s["ddelta"][j], i["f_n"][j], P["imp_M"], k_i, b_i, DT)
+        psi = 2.0 * math.pi * s["phase"] + trajectory.TROT_PHASE[leg]
+        stride_i = amp * turning.leg_stride(P["stride"], kappa, b, side)
+        c2 = side * d
+        fx, fy, fz = trajectory.foot_trajectory(psi, stride_i, amp * P["foot_height"], 0.0, c2,
+                                                -P["stance_height"], m_shift)
+        phi = turning.leg_steer(kappa, h, b, fore, side)
+        rx, ry, rz = turning.rotate_z(phi, fx, fy - c2 - m_shift, fz)
+        ry = ry + c2 + m_shift
+        rz = rz + dl + side * o_geo - fore * P["pitch_gain"] * 0.5 * h * ca.sin(pitch)
+        q0, q1, q2, cl = kinematics.leg_ik(rx, ry, rz, P["thigh"], P["shank"], d, side)
+        delta_n.append(dl)
+        ddelta_n.append(ddl)
+        k_imp.append(k_i)
+        q_ref += [q0, q1, q2]
+        foot_ref += [rx + fore * P["hip_x"], ry + side * P["hip_y"], rz]
+        steer.append(phi)
+        clamped.append(cl)
+
+    q_ref = ca.vertcat(*q_ref)
+    nx["delta"], nx["ddelta"] = ca.vertcat(*delta_n), ca.vertcat(*ddelta_n)
+    dq_ref = ca.if_else(s["started"] > 0.5, (q_ref - s["qref_prev"]) / DT, ca.DM.zeros(12))
+    nx["qref_prev"] = q_ref
+    nx["started"] = 1.0
+    kp, kd, tmax = (ca.repmat(P[k], 4, 1) for k in ("kp", "kd", "tau_max"))
+    tau = ca.fmin(ca.fmax(kp * (q_ref - i["q"]) + kd * (dq_ref - i["dq"]), -tmax), tmax)
+
+    x_next = ca.vertcat(*[nx[name] for name, _, _ in STATE])
+    y = {
+        "tau": tau, "q_ref": q_ref, "foot_ref": ca.vertcat(*foot_ref), "delta": nx["delta"],
+        "K_imp": ca.vertcat(*k_imp), "theta_b": theta_b, "O_geo": o_geo, "r_est": nx["r_est"],
+        "comp_stage": nx["stage"], "m_shift": m_shift, "phase": s["phase"], "kappa": kappa,
+        "stride_delta": turning.stride_change(amp * P["stride"], kappa, b), "steer": ca.vertcat(*steer),
+        "ik_clamped": ca.vertcat(*clamped),
+    }
+    y_vec = ca.vertcat(*[y[v.name] for v in OUTPUTS])
+    return ca.Function("ctrl_step", [x, u, p], [x_next, y_vec], ["x", "u", "p"], ["x_next", "y"])

@@ -1,0 +1,59 @@
+"""Half-ellipsoidal foot trajectory and trot phasing, eqs. (1)-(3), (7) and (14).
+
+All functions take CasADi expressions or floats. The gait phase ``psi = 2*pi*t/T + theta_i``: the foot swings
+forward while ``cos(psi) > 0`` and is in stance (moving backward relative to the trunk) while ``cos(psi) < 0``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import casadi as ca
+
+TROT_PHASE = {"LF": -0.5 * math.pi, "RH": -0.5 * math.pi, "RF": 0.5 * math.pi, "LH": 0.5 * math.pi}
+"""theta_i of eqs. (1)-(3): diagonal pairs LF+RH and RF+LH in antiphase. At t = 0 the pair LF+RH lifts off
+(psi = -pi/2) while RF+LH touches down (psi = pi/2), so a trot can start from a symmetric stance."""
+
+BLEND = 0.06
+"""Half-width (rad of psi) of the cubic p̄(t) pieces around lift-off and touch-down."""
+
+
+def smoothstep(s):
+    """Cubic 3s^2 - 2s^3 on s clipped to [0, 1]: 0 -> 1 with zero slope at both ends (the paper's 3rd-order
+    polynomials l̄_f(t), m̄(t) and the roll-sample interpolation all use it)."""
+    s = ca.fmin(ca.fmax(s, 0.0), 1.0)
+    return s * s * (3.0 - 2.0 * s)
+
+
+def _lift_profile(psi):
+    """g(psi) in [0, 1]: cos(psi) in swing, 0 in stance, and a cubic Hermite piece on |psi -+ pi/2| < BLEND that
+    matches value and slope on both sides, so g is C1 everywhere (no non-differentiable point, §II-A)."""
+    w = BLEND
+    c = ca.cos(psi)
+    u = ca.atan2(ca.sin(psi), ca.cos(psi))  # psi wrapped to (-pi, pi]
+    a = ca.fabs(u)  # distance structure is symmetric about psi = 0
+    s = (a - (0.5 * math.pi - w)) / (2.0 * w)  # 0 on the swing side of the window, 1 on the stance side
+    y0, m0 = math.sin(w), -math.cos(w) * 2.0 * w  # value and slope (per unit s) at s = 0
+    h00 = 2 * s**3 - 3 * s**2 + 1
+    h10 = s**3 - 2 * s**2 + s
+    cubic = h00 * y0 + h10 * m0
+    return ca.if_else(a < 0.5 * math.pi - w, c, ca.if_else(a > 0.5 * math.pi + w, 0.0, cubic))
+
+
+def pbar(psi, foot_height):
+    """p̄(t) of eq. (3): the term that turns the ellipse into a half-ellipse with a flat stance.
+
+    Chosen so that (h_f/2) cos(psi) + p̄ = h_f g(psi): swing peak h_f above c3 (h_f is "the maximum foot height"),
+    stance exactly at c3, with cubic pieces at lift-off and touch-down."""
+    return foot_height * _lift_profile(psi) - 0.5 * foot_height * ca.cos(psi)
+
+
+def foot_trajectory(psi, stride, foot_height, c1, c2, c3, shift=0.0):
+    """Eqs. (1)/(7), (2)/(14), (3): foot position (x̄, ȳ, z̄) in the leg frame for phase psi.
+
+    ``stride`` is l_f ± l̄_f(t) of eq. (7) (the differential stride already applied); ``shift`` is m̄(t) of
+    eq. (14)."""
+    x = 0.5 * stride * ca.sin(psi) + c1
+    y = c2 + shift
+    z = 0.5 * foot_height * ca.cos(psi) + pbar(psi, foot_height) + c3
+    return x, y, z
