@@ -6,6 +6,8 @@ hip-pitch joint sits ``side * d`` out along the abduction-rotated y axis. Knee-b
 Forward: in the abduction-rotated frame x = -l1 sin q1 - l2 sin(q1+q2), y' = side d, z' = -l1 cos q1 - l2 cos(q1+q2);
 then (y, z) = R(q0) (y', z').
 
+Branch of the inverse: knee backward (q_knee <= 0) and foot below the hip in the abduction frame (z' < 0).
+
 Workspace boundary policy of the inverse: a target whose distance from the hip-pitch joint lies outside
 [REACH_MIN, REACH_MAX] x (l1 + l2) is projected radially onto that shell (in the leg's sagittal plane), and one
 closer than d to the abduction axis is pushed out to d; the leg then reaches the nearest point and the caller is

@@ -39,8 +39,10 @@ from quadturn.controller.variables import (
 from quadturn.robot import FORE, LEGS, SIDE
 from quadturn.varspec import VariableTable
 
+ROLL_TICKS = round(ROLL_SAMPLE / DT)
+
 STATE = (
-    ("phase", 1, 0.0),
+    ("tick", 1, 0.0),
     ("clock", 1, 0.0),
     ("k_from", 1, 0.0),
     ("k_to", 1, 0.0),
@@ -49,7 +51,7 @@ STATE = (
     ("ddelta", 4, 0.0),
     ("o_prev", 1, 0.0),
     ("o_cur", 1, 0.0),
-    ("o_timer", 1, ROLL_SAMPLE),
+    ("o_ticks", 1, ROLL_TICKS - 1),
     ("geo_w", 1, None),
     ("p_prev", 2, 0.0),
     ("yaw_prev", 1, 0.0),
@@ -126,24 +128,25 @@ def ctrl_step() -> ca.Function:
     nx["k_s"] = ca.fmin(ca.if_else(restart, 0.0, s["k_s"]) + DT / P["ramp_time"], 1.0)
     kappa = _ramp(nx["k_from"], nx["k_to"], nx["k_s"])
 
-    # Gait clock, phase and start-up amplitude.
+    # Gait clock, phase and start-up amplitude. The phase counts whole samples (N = round(T / DT) per period), so
+    # the gait is exactly periodic in floating point.
     amp = trajectory.smoothstep(s["clock"] / period)
     nx["clock"] = s["clock"] + DT
-    raw = s["phase"] + DT / period
-    wrap = raw >= 1.0
-    nx["phase"] = ca.if_else(wrap, raw - 1.0, raw)
+    n_period = ca.fmax(ca.floor(period / DT + 0.5), 1.0)
+    phase = s["tick"] / n_period
+    wrap = s["tick"] + 1.0 >= n_period
+    nx["tick"] = ca.if_else(wrap, 0.0, s["tick"] + 1.0)
 
     # Banked roll (eq. 10) as the roll reference: leaning into the turn is a negative roll for a left turn.
     theta_b = turning.bank_angle(P["stride"], period, kappa)
     roll_ref = -theta_b
 
     # Geometric roll compensation (eq. 12) on 20 ms samples, cubic-interpolated (Fig. 11), faded by mode.
-    timer = s["o_timer"] + DT
-    sample = timer >= ROLL_SAMPLE - 0.5 * DT
+    sample = s["o_ticks"] + 1.0 >= ROLL_TICKS
     nx["o_prev"] = ca.if_else(sample, s["o_cur"], s["o_prev"])
     nx["o_cur"] = ca.if_else(sample, posture.geometric_offset(b, roll, roll_ref), s["o_cur"])
-    nx["o_timer"] = ca.if_else(sample, 0.0, timer)
-    o_interp = posture.interpolate_samples(nx["o_prev"], nx["o_cur"], nx["o_timer"], ROLL_SAMPLE)
+    nx["o_ticks"] = ca.if_else(sample, 0.0, s["o_ticks"] + 1.0)
+    o_interp = posture.interpolate_samples(nx["o_prev"], nx["o_cur"], nx["o_ticks"] * DT, ROLL_SAMPLE)
     w_target = ca.if_else(mode == MODE_PROPOSED, 1.0, 0.0)
     rate = DT / P["ramp_time"]
     nx["geo_w"] = ca.fmin(ca.fmax(w_target, s["geo_w"] - rate), s["geo_w"] + rate)
@@ -180,7 +183,7 @@ def ctrl_step() -> ca.Function:
         k_i = ca.if_else(mode >= MODE_VARIABLE, k_var, P["imp_K"])
         b_i = impedance.critical_damping(P["imp_M"], k_i)
         dl, ddl = impedance.admittance_step(s["delta"][j], s["ddelta"][j], i["f_n"][j], P["imp_M"], k_i, b_i, DT)
-        psi = 2.0 * math.pi * s["phase"] + trajectory.TROT_PHASE[leg]
+        psi = 2.0 * math.pi * phase + trajectory.TROT_PHASE[leg]
         stride_i = amp * turning.leg_stride(P["stride"], kappa, b, side)
         c2 = side * d
         fx, fy, fz = trajectory.foot_trajectory(psi, stride_i, amp * P["foot_height"], 0.0, c2,
@@ -210,7 +213,7 @@ def ctrl_step() -> ca.Function:
     y = {
         "tau": tau, "q_ref": q_ref, "foot_ref": ca.vertcat(*foot_ref), "delta": nx["delta"],
         "K_imp": ca.vertcat(*k_imp), "theta_b": theta_b, "O_geo": o_geo, "r_est": nx["r_est"],
-        "comp_stage": nx["stage"], "m_shift": m_shift, "phase": s["phase"], "kappa": kappa,
+        "comp_stage": nx["stage"], "m_shift": m_shift, "phase": phase, "kappa": kappa,
         "stride_delta": turning.stride_change(amp * P["stride"], kappa, b), "steer": ca.vertcat(*steer),
         "ik_clamped": ca.vertcat(*clamped),
     }

@@ -1,0 +1,149 @@
+"""Each equation of the paper against values computed by hand or by an independent numpy expression."""
+
+import math
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from quadturn.controller import impedance, posture, trajectory, turning
+
+H, B, R = 0.6, 0.35, 1.5
+
+
+def test_steering_angles_eq4_by_hand():
+    alpha, beta = turning.steering_angles(H, B, R)
+    assert alpha == pytest.approx(math.atan(0.6 / 2.65), abs=1e-15)
+    assert beta == pytest.approx(math.atan(0.6 / 3.35), abs=1e-15)
+    assert math.degrees(alpha) == pytest.approx(12.758, abs=1e-3)
+    assert math.degrees(beta) == pytest.approx(10.154, abs=1e-3)
+
+
+def test_leg_steer_opposite_phase_4ws():
+    alpha, beta = turning.steering_angles(H, B, R)
+    k = 1.0 / R  # left turn: left legs inner
+    assert float(turning.leg_steer(k, H, B, fore=1, side=1)) == pytest.approx(alpha, abs=1e-14)  # LF
+    assert float(turning.leg_steer(k, H, B, fore=-1, side=1)) == pytest.approx(-alpha, abs=1e-14)  # LH
+    assert float(turning.leg_steer(k, H, B, fore=1, side=-1)) == pytest.approx(beta, abs=1e-14)  # RF
+    assert float(turning.leg_steer(k, H, B, fore=-1, side=-1)) == pytest.approx(-beta, abs=1e-14)  # RH
+    # right turn mirrors: right legs inner, fore legs rotate clockwise
+    assert float(turning.leg_steer(-k, H, B, fore=1, side=-1)) == pytest.approx(-alpha, abs=1e-14)
+    assert float(turning.leg_steer(0.0, H, B, fore=1, side=1)) == 0.0
+
+
+def test_rotation_eq4_keeps_z_and_norm():
+    x, y, z = turning.rotate_z(0.3, 0.05, 0.0, -0.36)
+    assert (x, y) == pytest.approx((0.05 * math.cos(0.3), 0.05 * math.sin(0.3)), abs=1e-15)
+    assert z == -0.36
+
+
+def test_differential_stride_eqs5_to_7():
+    lf, v = 0.1, 0.1  # stride per period T = 1 s
+    v_o = v * B / (2 * R)  # eq. 6
+    w = v / R
+    assert (v + v_o) / (R + B / 2) == pytest.approx(w) and (v - v_o) / (R - B / 2) == pytest.approx(w)  # eq. 5
+    k = 1 / R
+    assert float(turning.leg_stride(lf, k, B, side=-1)) == pytest.approx(lf + v_o * 1.0, abs=1e-15)  # outer
+    assert float(turning.leg_stride(lf, k, B, side=1)) == pytest.approx(lf - v_o * 1.0, abs=1e-15)  # inner
+    assert float(turning.stride_change(lf, -k, B)) == pytest.approx(0.1 * 0.35 / 3.0, abs=1e-15)
+
+
+def test_bank_angle_eq10():
+    assert float(turning.bank_angle(0.1, 1.0, 1 / 1.5)) == pytest.approx(math.atan(0.01 / (9.81 * 1.5)), rel=1e-14)
+    assert float(turning.bank_angle(0.2, 0.5, -1 / 0.75)) == pytest.approx(-math.atan(0.16 / (9.81 * 0.75)))
+
+
+def test_arc_radius_of_a_circle():
+    r, dpsi = 1.5, 0.07
+    dx, dy = r * math.sin(dpsi), r * (1 - math.cos(dpsi))
+    assert float(turning.arc_radius(dx, dy, dpsi)) == pytest.approx(r, rel=1e-12)
+    assert float(turning.arc_radius(0.1, 0.0, 0.0)) == 1e4
+
+
+def _tustin_numpy(f, m, k, dt, n):
+    bb = 2 * np.sqrt(m * k)
+    a = np.array([[0.0, 1.0], [-k / m, -bb / m]])
+    i2 = np.eye(2)
+    lhs, rhs = i2 - a * dt / 2, i2 + a * dt / 2
+    x, out = np.zeros(2), []
+    for _ in range(n):
+        x = np.linalg.solve(lhs, rhs @ x + np.array([0.0, dt / m]) * f)
+        out.append(x.copy())
+    return np.array(out)
+
+
+def test_admittance_eq11_matches_numpy_and_continuous_solution():
+    m, k, f, dt, n = 1.0, 8000.0, 100.0, 0.001, 400
+    b = float(impedance.critical_damping(m, k))
+    assert b == pytest.approx(2 * math.sqrt(8000.0))
+    d, dd, hist = 0.0, 0.0, []
+    for _ in range(n):
+        d, dd = impedance.admittance_step(d, dd, f, m, k, b, dt)
+        hist.append(d)
+    ref = _tustin_numpy(f, m, k, dt, n)[:, 0]
+    np.testing.assert_allclose(hist, ref, rtol=0, atol=1e-15)
+    # critically damped step response: delta(t) = f/K (1 - (1 + w t) e^{-w t}), no overshoot
+    wn = math.sqrt(k / m)
+    t = dt * np.arange(1, n + 1)
+    exact = f / k * (1 - (1 + wn * t) * np.exp(-wn * t))
+    assert np.max(np.abs(np.array(hist) - exact)) < 2e-3 * f / k
+    assert max(hist) <= f / k * (1 + 1e-9)
+    assert hist[-1] == pytest.approx(f / k, rel=1e-4)
+
+
+def test_variable_stiffness_eq13():
+    kw = dict(stiffness=8000.0, vsz=60000.0, isz=500.0, roll=0.02, roll_ref=-0.005, k_min=1000.0, k_max=40000.0)
+    left = float(impedance.variable_stiffness(side=1, **kw))
+    right = float(impedance.variable_stiffness(side=-1, **kw))
+    assert left == pytest.approx(8000 - (60000 * 0.025 + 500))
+    assert right == pytest.approx(8000 + (60000 * 0.025 + 500))
+    kw["roll"] = 1.0
+    assert float(impedance.variable_stiffness(side=1, **kw)) == 1000.0
+    assert float(impedance.variable_stiffness(side=-1, **kw)) == 40000.0
+
+
+def test_geometric_offset_eq12_and_interpolation():
+    assert float(posture.geometric_offset(B, 0.05, 0.01)) == pytest.approx(0.175 * math.sin(0.04), rel=1e-15)
+    ts = 0.02
+    vals = [float(posture.interpolate_samples(1.0, 2.0, e, ts)) for e in (0.0, 0.01, 0.02)]
+    assert vals == pytest.approx([1.0, 1.5, 2.0])
+    eps = 1e-7  # zero slope at both samples: C1 across sample instants
+    assert (float(posture.interpolate_samples(1.0, 2.0, eps, ts)) - 1.0) / eps < 1e-3
+    assert (2.0 - float(posture.interpolate_samples(1.0, 2.0, ts - eps, ts))) / eps < 1e-3
+
+
+def _z(psi, hf=0.08, c3=-0.36):
+    return float(trajectory.foot_trajectory(psi, 0.1, hf, 0.0, 0.0, c3)[2])
+
+
+def test_half_ellipse_eqs1_to_3_shape():
+    c3, hf = -0.36, 0.08
+    assert _z(0.0) == pytest.approx(c3 + hf, abs=1e-15)  # swing apex: h_f is the maximum foot height
+    for psi in np.linspace(0.5 * math.pi + 0.07, 1.5 * math.pi - 0.07, 25):  # stance: flat at c3
+        assert _z(psi) == pytest.approx(c3, abs=1e-15)
+    for psi in np.linspace(-1.4, 1.4, 25):  # swing away from the cubic pieces: the upper half-ellipse
+        assert _z(psi) == pytest.approx(c3 + hf * math.cos(psi), abs=1e-15)
+    zs = np.array([_z(p) for p in np.linspace(0, 2 * math.pi, 2001)])
+    assert zs.min() >= c3 - 1e-15 and zs.max() <= c3 + hf + 1e-15
+    x = float(trajectory.foot_trajectory(0.5 * math.pi, 0.1, hf, 0.02, 0.0, c3)[0])
+    assert x == pytest.approx(0.05 + 0.02)  # eq. 1 with c1
+
+
+def test_half_ellipse_is_c1_at_liftoff_and_touchdown():
+    psi = ca.SX.sym("psi")
+    z = trajectory.foot_trajectory(psi, 0.1, 0.08, 0.0, 0.0, -0.36)[2]
+    dz = ca.Function("dz", [psi], [ca.jacobian(z, psi)])
+    for knot in (0.5 * math.pi, -0.5 * math.pi):
+        for edge in (knot - trajectory.BLEND, knot + trajectory.BLEND):
+            left, right = float(dz(edge - 1e-9)), float(dz(edge + 1e-9))
+            assert abs(left - right) < 1e-6, (edge, left, right)
+    # the plain half-ellipse would jump in slope by h_f at touch-down; ours does not
+    grid = np.linspace(-math.pi, math.pi, 20001)
+    slope = np.diff([_z(g) for g in grid]) / np.diff(grid)
+    assert np.max(np.abs(np.diff(slope))) < 0.01
+
+
+def test_trot_phasing_diagonal_pairs_antiphase():
+    th = trajectory.TROT_PHASE
+    assert th["LF"] == th["RH"] and th["RF"] == th["LH"]
+    assert abs(th["LF"] - th["RF"]) == pytest.approx(math.pi)

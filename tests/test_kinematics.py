@@ -1,0 +1,73 @@
+"""Leg kinematics: IK(FK(q)) = q on a workspace grid, boundary policy, Jacobian against finite differences."""
+
+import itertools
+
+import numpy as np
+import pytest
+
+from quadturn.controller import kinematics
+from quadturn.robot import SIDE, hunter
+
+ROBOT = hunter()
+L1, L2, D = ROBOT.thigh, ROBOT.shank, ROBOT.abd_offset
+
+
+def fk_numpy(q, side):
+    """Independent forward kinematics by homogeneous rotation matrices."""
+    def rx(a):
+        c, s = np.cos(a), np.sin(a)
+        return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
+
+    def ry(a):
+        c, s = np.cos(a), np.sin(a)
+        return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
+
+    r0 = rx(q[0])
+    knee = r0 @ (np.array([0, side * D, 0]) + ry(q[1]) @ np.array([0, 0, -L1]))
+    return knee + r0 @ ry(q[1]) @ ry(q[2]) @ np.array([0, 0, -L2])
+
+
+@pytest.mark.parametrize("leg", ["LF", "RF"])
+def test_ik_of_fk_is_identity_on_grid(leg):
+    side = SIDE[leg]
+    fk, ik, _ = kinematics.leg_functions(L1, L2, D, side)
+    worst = 0.0
+    for q in itertools.product(np.linspace(-0.5, 0.5, 7), np.linspace(-1.2, 1.2, 9), np.linspace(-2.4, -0.2, 9)):
+        q = np.array(q)
+        p = np.array(fk(q)).ravel()
+        np.testing.assert_allclose(p, fk_numpy(q, side), atol=1e-14)
+        zp = -L1 * np.cos(q[1]) - L2 * np.cos(q[1] + q[2])
+        reach = np.hypot(p[0], zp) / (L1 + L2)
+        if zp > -0.02 or not kinematics.REACH_MIN < reach < kinematics.REACH_MAX:
+            continue  # outside the documented branch (foot below the hip) or beyond the reach shell
+        qi, cl = ik(p)
+        assert float(cl) == 0.0
+        worst = max(worst, np.max(np.abs(np.array(qi).ravel() - q)))
+    assert worst < 1e-9
+
+
+def test_ik_outside_workspace_projects_onto_boundary():
+    fk, ik, _ = kinematics.leg_functions(L1, L2, D, 1.0)
+    target = np.array([0.1, D, -1.0])  # far below: out of reach
+    q, cl = ik(target)
+    q = np.array(q).ravel()
+    assert float(cl) == 1.0 and np.all(np.isfinite(q))
+    p = np.array(fk(q)).ravel()
+    zp = -np.sqrt(p[1] ** 2 + p[2] ** 2 - D**2)
+    assert np.hypot(p[0], zp) == pytest.approx(kinematics.REACH_MAX * (L1 + L2), rel=1e-9)
+    # same direction in the sagittal plane as the target
+    assert np.arctan2(p[0], -zp) == pytest.approx(np.arctan2(0.1, 1.0), abs=1e-9)
+    q, cl = ik(np.array([0.0, 0.0, 0.0]))  # at the hip: inside the abduction radius
+    assert float(cl) == 1.0 and np.all(np.isfinite(np.array(q)))
+
+
+def test_jacobian_matches_finite_differences():
+    _, _, jac = kinematics.leg_functions(L1, L2, D, -1.0)
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        q = rng.uniform([-0.5, -1.2, -2.4], [0.5, 1.2, -0.2])
+        j = np.array(jac(q))
+        eps = 1e-6
+        fd = np.column_stack([(fk_numpy(q + eps * e, -1.0) - fk_numpy(q - eps * e, -1.0)) / (2 * eps)
+                              for e in np.eye(3)])
+        np.testing.assert_allclose(j, fd, atol=1e-8)
