@@ -1,0 +1,69 @@
+"""``quadturn fmu build|validate|info``: build and check the controller FMU."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from quadturn.fmu.controller_fmu import build_controller_fmu, controller_fmu_path
+
+
+def _build(args: argparse.Namespace) -> int:
+    path = build_controller_fmu(args.out, stop_time=args.stop_time)
+    print(path.resolve())
+    return 0
+
+
+def _validate(args: argparse.Namespace) -> int:
+    from quadturn.fmu.validation import validate
+
+    path = args.path or controller_fmu_path()
+    if not path.exists():
+        print(f"{path} does not exist (run `quadturn fmu build` first)", file=sys.stderr)
+        return 2
+    problems = validate(path)
+    for p in problems:
+        print(p)
+    print(f"{path}: {len(problems)} problem(s)")
+    return 1 if problems else 0
+
+
+def _info(args: argparse.Namespace) -> int:
+    from quadturn.fmu.validation import info
+
+    path = args.path or controller_fmu_path()
+    if not path.exists():
+        print(f"{path} does not exist (run `quadturn fmu build` first)", file=sys.stderr)
+        return 2
+    print(info(path))
+    return 0
+
+
+def add_fmu_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    """Add the ``fmu`` command with ``build``, ``validate`` and ``info`` to an argparse subparsers object."""
+    from pathlib import Path
+
+    fmu = subparsers.add_parser("fmu", help="build and check the controller FMU (FMI 2.0 Co-Simulation)")
+    sub = fmu.add_subparsers(dest="fmu_command", required=True)
+    b = sub.add_parser("build", help="build quadturn_ctrl.fmu; prints its path as the last line")
+    b.add_argument("--out", type=Path, default=None, help="output folder (default fmus/build/)")
+    b.add_argument("--stop-time", type=float, default=10.0, help="DefaultExperiment stopTime (s)")
+    b.set_defaults(func=_build)
+    for name, func, text in (("validate", _validate, "check an FMU with fmpy and archive checks"),
+                             ("info", _info, "describe an FMU")):
+        p = sub.add_parser(name, help=text)
+        p.add_argument("path", nargs="?", type=Path, default=None, help="FMU (default: the built controller FMU)")
+        p.set_defaults(func=func)
+    return fmu
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the ``fmu`` commands standalone (``python -m quadturn.fmu.cli build``)."""
+    parser = argparse.ArgumentParser(prog="quadturn")
+    add_fmu_parser(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(["fmu", *(sys.argv[1:] if argv is None else argv)])
+    return args.func(args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

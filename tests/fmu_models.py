@@ -1,0 +1,85 @@
+"""A small reusable test model for FMU work: a discrete first-order filter with saturation and modes.
+
+``toy_init(p) -> x0`` and ``toy_step(x, u, p) -> (x_next, y)`` with :data:`TOY_TABLE` and sample time
+:data:`TOY_DT`. Vector inputs, fixed and tunable Real/Integer/Boolean parameters, Real/Integer/Boolean outputs,
+outputs with and without direct feedthrough. :func:`build_toy_fmu` builds it as an FMU (model identifier
+:data:`TOY_ID`).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from quadturn.varspec import Variable, VariableTable
+
+TOY_ID = "toy_filter"
+TOY_DT = 0.01
+
+TOY_TABLE = VariableTable((
+    Variable("r", "input", "rad", "Filter reference", size=2, min=-10.0, max=10.0, display_unit="deg"),
+    Variable("d", "input", "N", "Disturbance added to the state in mode 1", min=-5.0, max=5.0),
+    Variable("tau", "parameter", "s", "Filter time constant", start=0.2, min=1e-3, max=100.0),
+    Variable("x_init", "parameter", "rad", "Initial filter state", size=2, start=(0.5, -0.25), min=-10.0,
+             max=10.0),
+    Variable("gain", "parameter", "1", "Reference gain per channel", size=2, start=(1.0, 2.0), min=0.0, max=10.0,
+             variability="tunable"),
+    Variable("limit", "parameter", "rad", "Output saturation", start=1.5, min=0.0, max=100.0,
+             variability="tunable"),
+    Variable("mode", "parameter", "1", "0 filter, 1 filter + disturbance, 2 hold", start=0, min=0, max=2,
+             type="Integer", variability="tunable"),
+    Variable("enable", "parameter", "1", "Flag output enabled", start=1, type="Boolean", variability="tunable"),
+    Variable("y", "output", "rad", "Saturated filter output", size=2, display_unit="deg"),
+    Variable("e", "output", "rad/s", "Tracking error rate (r - x)/tau", size=2),
+    Variable("count", "output", "1", "Number of samples taken", type="Integer"),
+    Variable("active", "output", "1", "Enable and |r1 - x1| > 0.1", type="Boolean"),
+    Variable("z", "output", "m", "2*x2 (no direct feedthrough)"),
+), n_state=3)
+
+def toy_init() -> ca.Function:
+    p = ca.SX.sym("p", TOY_TABLE.size("parameter"))
+    return ca.Function("toy_init", [p], [ca.vertcat(p[1], p[2], 0)])
+
+def toy_step() -> ca.Function:
+    x = ca.SX.sym("x", TOY_TABLE.n_state)
+    u = ca.SX.sym("u", TOY_TABLE.size("input"))
+    p = ca.SX.sym("p", TOY_TABLE.size("parameter"))
+    r, d = u[0:2], u[2]
+    tau, gain, limit, mode, enable = p[0], p[3:5], p[5], p[6], p[7]
+    xf = x[0:2]
+    a = TOY_DT / tau
+    filt = xf + a * (gain * r - xf)
+    nxt = ca.if_else(mode == 0, filt, ca.if_else(mode == 1, filt + d, xf))
+    y = ca.fmin(ca.fmax(filt, -limit), limit)
+    e = (r - xf) / tau
+    active = ca.logic_and(enable != 0, ca.fabs(r[0] - xf[0]) > 0.1)
+    outs = ca.vertcat(y, e, x[2], active, 2 * x[1])
+    return ca.Function("toy_step", [x, u, p], [ca.vertcat(nxt, x[2] + 1), outs])
+
+def toy_inputs(t: np.ndarray) -> np.ndarray:
+    """Synthetic inputs (rows: time) that stay inside the input bounds."""
+    return np.column_stack([1.2 * np.sin(1.3 * t), 0.8 * np.cos(0.7 * t) + 0.3 * np.sign(np.sin(2 * t)),
+                            0.05 * np.sin(5 * t)])
+
+def python_reference(u_seq: np.ndarray, params: np.ndarray | None = None) -> np.ndarray:
+    """y after each of len(u_seq) substeps, from the CasADi Functions in Python (y_k = g(x_k, u_k))."""
+    init, step = toy_init(), toy_step()
+    p = start_params() if params is None else params
+    x = init(p)
+    ys = []
+    for u in u_seq:
+        x, y = step(x, u, p)
+        ys.append(np.asarray(y).ravel())
+    return np.array(ys)
+
+def start_params() -> np.ndarray:
+    return np.array([s for v in TOY_TABLE.of("parameter") for s in v.starts])
+
+def build_toy_fmu(out_dir: str | Path) -> Path:
+    from quadturn.fmu import build_fmu
+
+    return build_fmu(toy_init(), toy_step(), TOY_TABLE, TOY_ID, out_dir, dt=TOY_DT,
+                     description="Toy discrete filter for FMU tests", stop_time=10.0)
+
