@@ -83,3 +83,111 @@ def build_toy_fmu(out_dir: str | Path) -> Path:
     return build_fmu(toy_init(), toy_step(), TOY_TABLE, TOY_ID, out_dir, dt=TOY_DT,
                      description="Toy discrete filter for FMU tests", stop_time=10.0)
 
+
+
+_BUILT: dict[str, Path] = {}
+
+
+def built_toy_fmu() -> Path:
+    """The toy FMU, built once per process into a temporary folder."""
+    if "toy" not in _BUILT:
+        import tempfile
+
+        _BUILT["toy"] = build_toy_fmu(tempfile.mkdtemp(prefix="toy_fmu_"))
+    return _BUILT["toy"]
+
+
+class Slave:
+    """An fmpy FMU2Slave with a capturing logger and name-based access; ``log`` holds (status, message)."""
+
+    def __init__(self, fmu: Path, instance_name: str = "inst", unzip_dir: str | None = None):
+        import ctypes
+
+        from fmpy import extract, read_model_description
+        from fmpy.fmi2 import (
+            FMU2Slave,
+            fmi2CallbackAllocateMemoryTYPE,
+            fmi2CallbackFreeMemoryTYPE,
+            fmi2CallbackFunctions,
+            fmi2CallbackLoggerTYPE,
+        )
+
+        self.md = read_model_description(str(fmu))
+        self.unzip_dir = unzip_dir or extract(str(fmu))
+        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
+        self.type = {v.name: v.type for v in self.md.modelVariables}
+        self.log: list[tuple[int, str]] = []
+        libc = ctypes.CDLL(None)
+        libc.calloc.restype = ctypes.c_void_p
+        libc.calloc.argtypes = [ctypes.c_size_t, ctypes.c_size_t]
+        libc.free.argtypes = [ctypes.c_void_p]
+
+        def logger(env, name, status, category, message):
+            self.log.append((status, message.decode()))
+
+        cb = fmi2CallbackFunctions()
+        cb.logger = fmi2CallbackLoggerTYPE(logger)
+        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(libc.calloc)
+        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(libc.free)
+        self._cb = cb
+        self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzip_dir,
+                             modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=instance_name)
+        self.fmu.instantiate(callbacks=cb)
+
+    def vrs(self, names):
+        return [self.vr[n] for n in names]
+
+    def init(self, start: dict[str, float] | None = None, t0: float = 0.0) -> None:
+        self.fmu.setupExperiment(startTime=t0)
+        self.fmu.enterInitializationMode()
+        for name, value in (start or {}).items():
+            self.set(name, value)
+        self.fmu.exitInitializationMode()
+
+    def set(self, name: str, value) -> None:
+        t = self.type[name]
+        if t == "Real":
+            self.fmu.setReal([self.vr[name]], [float(value)])
+        elif t == "Integer":
+            self.fmu.setInteger([self.vr[name]], [int(value)])
+        else:
+            self.fmu.setBoolean([self.vr[name]], [bool(value)])
+
+    def get(self, name: str):
+        t = self.type[name]
+        getter = {"Real": self.fmu.getReal, "Integer": self.fmu.getInteger, "Boolean": self.fmu.getBoolean}[t]
+        return getter([self.vr[name]])[0]
+
+    def _by_type(self, causality: str) -> dict[str, tuple[list[int], list[int]]]:
+        groups: dict[str, tuple[list[int], list[int]]] = {}
+        k = 0
+        for v in self.md.modelVariables:
+            if v.causality == causality:
+                pos, vrs = groups.setdefault(v.type, ([], []))
+                pos.append(k)
+                vrs.append(v.valueReference)
+                k += 1
+        return groups
+
+    def outputs(self) -> np.ndarray:
+        """All outputs as floats, in y-vector order."""
+        if not hasattr(self, "_out_groups"):
+            self._out_groups = self._by_type("output")
+            self._ny = sum(len(p) for p, _ in self._out_groups.values())
+        y = np.empty(self._ny)
+        getters = {"Real": self.fmu.getReal, "Integer": self.fmu.getInteger, "Boolean": self.fmu.getBoolean}
+        for t, (pos, vrs) in self._out_groups.items():
+            y[pos] = np.array(getters[t](vrs), dtype=float)
+        return y
+
+    def set_inputs(self, u) -> None:
+        """Set all (Real) inputs from a vector in u order."""
+        if not hasattr(self, "_in_vrs"):
+            groups = self._by_type("input")
+            assert set(groups) <= {"Real"}
+            self._in_vrs = groups["Real"][1]
+        self.fmu.setReal(self._in_vrs, [float(v) for v in u])
+
+    def free(self) -> None:
+        self.fmu.terminate()
+        self.fmu.freeInstance()
