@@ -1,0 +1,142 @@
+"""Cost of the DART plant per step: bare ``world.step()`` per collision detector and terrain, and the full loop.
+
+Run: ``.venv/bin/python benchmarks/bench_plant.py [--steps N] [--repeats R]``. For every detector and terrain it
+holds the standing crouch with a joint PD computed in numpy (the stand-in for the controller) and reports, in µs
+per step (best of R repeats, median of the per-repeat means):
+
+* ``bare``:   ``skel.setForces`` + ``world.step()`` only (what DART itself costs),
+* ``plant``:  ``plant.set_input("tau", ...)`` + ``plant.step()`` (step includes the sensor refresh and status),
+* ``ratio``:  plant / bare, and a breakdown of the refresh (positions/velocities, attitude, feet, contacts).
+
+Also compares time steps (0.5, 1, 2 ms) for the chosen detector: penetration and force error while standing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import numpy as np
+
+from quadturn.plant import DETECTORS, Plant, TerrainSpec
+from quadturn.plant.sensors import rpy_from_rotvec, rpy_rates
+
+KP, KD = 300.0, 5.0
+
+
+def _settled(det: str, terrain: TerrainSpec, dt: float = 0.001) -> tuple[Plant, np.ndarray]:
+    p = Plant(terrain=terrain, detector=det, time_step=dt)
+    q0 = p.read("q").copy()
+    for _ in range(int(0.5 / dt)):
+        p.set_input("tau", KP * (q0 - p.read("q")) - KD * p.read("dq"))
+        p.step()
+    return p, q0
+
+
+def bench_bare(p: Plant, q0: np.ndarray, n: int) -> float:
+    skel, world, idx = p.skeleton, p.world, p._idx
+    f = np.zeros(18)
+    s = p.save_state()
+    t = time.perf_counter()
+    for _ in range(n):
+        pos = skel.getPositions()
+        vel = skel.getVelocities()
+        f[idx] = KP * (q0 - pos[idx]) - KD * vel[idx]
+        skel.setForces(f)
+        world.step()
+    dt = time.perf_counter() - t
+    # time the controller stand-in alone and remove it, so 'bare' is DART only
+    t = time.perf_counter()
+    for _ in range(n):
+        pos = skel.getPositions()
+        vel = skel.getVelocities()
+        f[idx] = KP * (q0 - pos[idx]) - KD * vel[idx]
+        skel.setForces(f)
+    dt -= time.perf_counter() - t
+    p.restore_state(s)
+    return dt / n * 1e6
+
+
+def bench_plant(p: Plant, q0: np.ndarray, n: int) -> float:
+    q, dq = p.read("q"), p.read("dq")
+    tau = np.zeros(12)
+    s = p.save_state()
+    t = time.perf_counter()
+    for _ in range(n):
+        np.subtract(q0, q, out=tau)
+        tau *= KP
+        tau -= KD * dq
+        p.set_input("tau", tau)
+        p.step()
+    dt = time.perf_counter() - t
+    t = time.perf_counter()
+    for _ in range(n):
+        np.subtract(q0, q, out=tau)
+        tau *= KP
+        tau -= KD * dq
+    dt -= time.perf_counter() - t
+    p.restore_state(s)
+    return dt / n * 1e6
+
+
+def bench_parts(p: Plant, n: int) -> dict[str, float]:
+    skel = p.skeleton
+    tau = np.zeros(12)
+    parts = {
+        "set_input": lambda: p.set_input("tau", tau),
+        "get_pos_vel": lambda: (skel.getPositions().tolist(), skel.getVelocities().tolist()),
+        "rpy+rates": lambda: rpy_rates(*rpy_from_rotvec(0.01, 0.02, 0.3)[1:], 0.1, 0.2, 0.3),
+        "foot_pos(4 getCOM)": lambda: [f.getCOM() for f in p._feet],
+        "contacts": p._contacts,
+        "refresh(total)": p._refresh,
+    }
+    out = {}
+    for name, fn in parts.items():
+        t = time.perf_counter()
+        for _ in range(n):
+            fn()
+        out[name] = (time.perf_counter() - t) / n * 1e6
+    return out
+
+
+def standing_quality(det: str, dt: float) -> tuple[float, float, float]:
+    """Max penetration (mm), |sum f_n / (m g) - 1| (%) over 1-2 s, and µs per bare step, standing at dt."""
+    p, q0 = _settled(det, TerrainSpec.flat(), dt)
+    pen, err = 0.0, 0.0
+    r = p.robot.foot_radius
+    for _ in range(int(1.0 / dt)):
+        p.set_input("tau", KP * (q0 - p.read("q")) - KD * p.read("dq"))
+        p.step()
+        pen = max(pen, r - float(p.read("foot_pos")[2::3].min()))
+        err = max(err, abs(p.read("f_n").sum() / (p.mass * 9.81) - 1))
+    us = bench_bare(p, q0, 2000)
+    return pen * 1e3, err * 100, us
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--steps", type=int, default=5000)
+    ap.add_argument("--repeats", type=int, default=3)
+    a = ap.parse_args()
+    terrains = {"flat": TerrainSpec.flat(), "paper": TerrainSpec.paper()}
+    print(f"{'detector':8} {'terrain':6} {'bare µs':>9} {'plant µs':>9} {'ratio':>6}")
+    for det in DETECTORS:
+        for tname, terr in terrains.items():
+            p, q0 = _settled(det, terr)
+            bare = statistics.median(bench_bare(p, q0, a.steps) for _ in range(a.repeats))
+            full = statistics.median(bench_plant(p, q0, a.steps) for _ in range(a.repeats))
+            print(f"{det:8} {tname:6} {bare:9.1f} {full:9.1f} {full / bare:6.2f}")
+    p, _ = _settled("dart", terrains["paper"])
+    print("\nrefresh breakdown (dart, paper terrain, standing), µs per call:")
+    for name, us in bench_parts(p, a.steps).items():
+        print(f"  {name:20} {us:6.2f}")
+    print("\ntime step (dart, flat, standing 1 s after settling):")
+    print(f"  {'dt ms':>6} {'max pen mm':>10} {'|Σf_n/mg-1| %':>14} {'bare µs/step':>12} {'µs per sim s':>12}")
+    for dt in (0.0005, 0.001, 0.002):
+        pen, err, us = standing_quality("dart", dt)
+        print(f"  {dt * 1e3:6.1f} {pen:10.4f} {err:14.3f} {us:12.1f} {us / dt / 1e3:12.0f}")
+
+
+if __name__ == "__main__":
+    main()

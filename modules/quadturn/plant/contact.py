@@ -1,0 +1,106 @@
+"""Contact model: how the paper's ground (k = 2000 kN/m, c = 1.0 kN·s/m, friction 0.6/0.9) maps onto DART.
+
+DART solves rigid contacts as an LCP (boxed, Dantzig with PGS fallback); there is no spring-damper ground for rigid
+bodies. What it offers, and what we set:
+
+* **Friction.** One Coulomb coefficient per ShapeNode; a contact uses the smaller of the two. The LCP sticks while
+  |f_t| <= mu f_n and slides at mu f_n, so there is no separate static coefficient. We give the terrain
+  mu = 0.6 (the paper's dynamic value) and the robot's shapes 1.0, so every foot contact uses 0.6. Using the dynamic
+  value for sticking too is the conservative choice: a foot that the paper would hold with 0.9 may slip here between
+  0.6 and 0.9 f_n, never the reverse.
+* **Stiffness and damping.** DART corrects penetration with an error-reduction velocity
+  ``ERP * depth / h`` (capped at a maximum velocity) and regularises the LCP diagonal with a *relative* CFM
+  (A_ii (1 + cfm)), not ODE's absolute compliance, so a spring constant cannot be reproduced exactly. We use ODE's
+  mapping for the error reduction, ``ERP = h k / (h k + c)`` (0.9995 at h = 1 ms), i.e. penetration is removed
+  within about one step, as a 2 MN/m spring would hold a 60 N foot load at 30 µm, and keep DART's default relative
+  CFM 1e-5 (numerical regularisation only). The paper's ground is so stiff (contact natural frequency
+  sqrt(k/m_foot-load) ~ 90 Hz, static deflection ~30 µm) that treating it as rigid is a small error; penetration
+  measured in the tests is the check.
+
+DART exposes these parameters only as *static* members of ``dart::constraint::ContactConstraint`` and dartpy 6.20 does
+not bind them, so :func:`set_contact_parameters` calls the exported C++ symbols through ctypes. They are
+process-wide: every DART world in the process shares them (each :class:`~quadturn.plant.Plant` sets them again at
+construction and before each step if another plant changed them).
+"""
+
+from __future__ import annotations
+
+import ctypes
+from dataclasses import dataclass
+
+import dartpy
+
+GROUND_STIFFNESS = 2.0e6
+"""Paper §V: ground spring coefficient (N/m)."""
+GROUND_DAMPING = 1.0e3
+"""Paper §V: ground damping coefficient (N·s/m)."""
+FRICTION_DYNAMIC = 0.6
+FRICTION_STATIC = 0.9
+ROBOT_FRICTION = 1.0
+"""Coefficient on the robot's collision shapes (>= the terrain's, so the terrain's value governs)."""
+
+_LIB = ctypes.CDLL(dartpy.__file__)
+_PREFIX = "_ZN4dart10constraint17ContactConstraint"
+
+
+def _fn(name: str, setter: bool):
+    sym = f"{_PREFIX}{len(name)}{name}E{'d' if setter else 'v'}"
+    f = getattr(_LIB, sym)
+    if setter:
+        f.argtypes = [ctypes.c_double]
+        f.restype = None
+    else:
+        f.argtypes = []
+        f.restype = ctypes.c_double
+    return f
+
+
+_SET = {k: _fn("set" + k, True) for k in ("ErrorReductionParameter", "ConstraintForceMixing",
+                                          "MaxErrorReductionVelocity", "ErrorAllowance")}
+_GET = {k: _fn("get" + k, False) for k in _SET}
+
+
+@dataclass(frozen=True)
+class ContactParameters:
+    """DART's global contact-constraint parameters."""
+
+    erp: float
+    """Error reduction parameter (fraction of the penetration removed per step), in [0, 1]."""
+    cfm: float
+    """Relative constraint force mixing (LCP diagonal scaled by 1 + cfm)."""
+    max_erv: float
+    """Cap on the error-reduction velocity (m/s)."""
+    allowance: float
+    """Penetration tolerated without correction (m)."""
+
+    @classmethod
+    def from_spring_damper(cls, k: float = GROUND_STIFFNESS, c: float = GROUND_DAMPING, h: float = 0.001,
+                           cfm: float = 1e-5, max_erv: float = 0.1, allowance: float = 0.0) -> ContactParameters:
+        """ERP from a spring-damper ground by ODE's mapping ``h k / (h k + c)``; other values DART's defaults."""
+        if k <= 0 or c < 0 or h <= 0:
+            raise ValueError(f"contact: need k > 0, c >= 0, h > 0 (got k={k}, c={c}, h={h})")
+        return cls(erp=h * k / (h * k + c), cfm=cfm, max_erv=max_erv, allowance=allowance)
+
+
+_active: ContactParameters | None = None
+
+
+def set_contact_parameters(p: ContactParameters) -> None:
+    """Set DART's process-wide contact-constraint parameters."""
+    global _active
+    _SET["ErrorReductionParameter"](p.erp)
+    _SET["ConstraintForceMixing"](p.cfm)
+    _SET["MaxErrorReductionVelocity"](p.max_erv)
+    _SET["ErrorAllowance"](p.allowance)
+    _active = p
+
+
+def active_parameters() -> ContactParameters | None:
+    """The parameters last set through :func:`set_contact_parameters` (None before the first call)."""
+    return _active
+
+
+def get_contact_parameters() -> ContactParameters:
+    """Read DART's process-wide contact-constraint parameters."""
+    return ContactParameters(erp=_GET["ErrorReductionParameter"](), cfm=_GET["ConstraintForceMixing"](),
+                             max_erv=_GET["MaxErrorReductionVelocity"](), allowance=_GET["ErrorAllowance"]())

@@ -1,0 +1,375 @@
+"""The DART plant: the HUNTER-like quadruped of ``data/hunter.urdf`` on a :class:`~quadturn.plant.TerrainSpec`.
+
+Physics only. The master drives it with ``set_input("tau", ...)`` and ``step()`` and reads ``outputs`` (one
+preallocated array, refreshed in place every step). Vectors follow quadturn's order: legs LF, RF, LH, RH
+(:data:`quadturn.robot.LEGS`), joints abd, hip_pitch, knee within a leg; DART's own DOF order (LF, LH, RF, RH after
+the six root DOFs) is mapped by joint name.
+"""
+
+from __future__ import annotations
+
+import math
+import operator
+from dataclasses import dataclass
+from enum import IntEnum
+from typing import Any
+
+import dartpy as dart
+import numpy as np
+
+from quadturn.plant import contact as _contact
+from quadturn.plant.sensors import rotvec_from_rpy, rpy_from_rotvec, rpy_rates
+from quadturn.plant.terrain import Terrain, TerrainSpec
+from quadturn.robot import LEGS, hunter, joint_names
+
+DETECTORS = {
+    "dart": dart.collision.DARTCollisionDetector,
+    "fcl": dart.collision.FCLCollisionDetector,
+    "bullet": dart.collision.BulletCollisionDetector,
+    "ode": dart.collision.OdeCollisionDetector,
+}
+"""Collision detectors that support the plant's shapes (spheres and boxes)."""
+DEFAULT_DETECTOR = "dart"
+"""Chosen by ``benchmarks/bench_plant.py``: fastest on flat and paper terrain with exact sphere-box contacts."""
+DEFAULT_STANCE_HEIGHT = 0.36
+"""Default foot depth below the hip pitch joint in the standing crouch (m); the controller's nominal stance."""
+GRAVITY = 9.81
+_NO_CONTACT = (0.0,) * 12
+
+SIGNALS: dict[str, tuple[int, str, str]] = {
+    "pos": (3, "m", "Trunk origin in the world"),
+    "rpy": (3, "rad", "Trunk roll, pitch, yaw: Z-Y-X Euler, R = Rz(yaw) Ry(pitch) Rx(roll); yaw in (-pi, pi]"),
+    "rpy_rate": (3, "rad/s", "Time derivatives of roll, pitch, yaw"),
+    "vel": (3, "m/s", "Trunk origin linear velocity (world)"),
+    "omega": (3, "rad/s", "Trunk angular velocity (world)"),
+    "q": (12, "rad", "Joint angles, leg-major (abd, hip_pitch, knee) in LF, RF, LH, RH order"),
+    "dq": (12, "rad/s", "Joint velocities"),
+    "f_n": (4, "N", "Per-foot normal contact force (>= 0) from the last step's contacts"),
+    "f_t": (4, "N", "Per-foot tangential contact force magnitude"),
+    "contact": (4, "1", "1 where the foot touched the terrain in the last step"),
+    "foot_pos": (12, "m", "Foot sphere centres in the world (x, y, z per leg)"),
+    "tau": (12, "N.m", "Joint torques applied in the last step (after saturation)"),
+}
+"""Readable signals: name -> (size, unit, description), in the order they sit in :attr:`Plant.outputs`."""
+INPUTS: dict[str, tuple[int, str, str]] = {
+    "tau": (12, "N.m", "Joint torque commands in quadturn order; saturated at the URDF effort limits, held until set"),
+}
+
+
+class PlantStatus(IntEnum):
+    """Result of :meth:`Plant.step`."""
+
+    OK = 0
+    FELL = 1
+    """Trunk origin below ``fall_height``, |roll| or |pitch| beyond ``fall_angle``, or the trunk box on the terrain."""
+    DIVERGED = 2
+    """A position or velocity is not finite. Latched: later steps do nothing until :meth:`Plant.restore_state`."""
+
+
+@dataclass(frozen=True)
+class PlantState:
+    """Opaque snapshot taken by :meth:`Plant.save_state`."""
+
+    positions: np.ndarray
+    velocities: np.ndarray
+    time: float
+    forces: np.ndarray
+    push_force: np.ndarray
+    push_steps: int
+    outputs: np.ndarray
+    diverged: bool
+
+
+def _slices() -> dict[str, slice]:
+    out, i = {}, 0
+    for name, (n, _, _) in SIGNALS.items():
+        out[name] = slice(i, i + n)
+        i += n
+    return out
+
+
+class Plant:
+    """HUNTER-like quadruped on a terrain, simulated by DART.
+
+    Args:
+        terrain: a :class:`TerrainSpec`, a mapping for :meth:`TerrainSpec.from_dict`, or None for flat ground.
+        time_step: integration step (s).
+        detector: collision detector, one of :data:`DETECTORS`.
+        q0: 12 initial joint angles (quadturn order); default the standing crouch with the feet
+            ``stance_height`` below the hip pitch joints, straight under them (hip_pitch = acos(d / (l1 + l2)),
+            knee = -2 hip_pitch, abd = 0).
+        base_xyz: initial trunk origin; default x = y = 0 and z such that the lowest foot just touches the terrain.
+        yaw0: initial heading (rad); roll and pitch start at 0.
+        fall_height: FELL when the trunk origin's world z is below this (m). Default 0.15 (standing: ~0.38).
+        fall_angle: FELL when |roll| or |pitch| exceeds this (rad). Default 0.8 (46°).
+        fall_on_trunk_contact: FELL when the trunk box touches the terrain. Default True.
+        contact: DART contact parameters; default the paper's ground by
+            :meth:`~quadturn.plant.contact.ContactParameters.from_spring_damper` at ``time_step``.
+        stance_height: foot depth below the hip for the default ``q0`` (m).
+
+    Attributes:
+        outputs: flat float64 array of all :data:`SIGNALS`, refreshed in place by :meth:`step`.
+        slices: signal name -> slice into ``outputs``.
+        terrain: the built :class:`~quadturn.plant.terrain.Terrain` (``boxes()``, ``height_at(x, y)``).
+        mass: total robot mass (kg).
+        time: simulated time (s).
+    """
+
+    SIGNALS = SIGNALS
+    INPUTS = INPUTS
+
+    def __init__(self, terrain: TerrainSpec | dict[str, Any] | None = None, time_step: float = 0.001,
+                 detector: str = DEFAULT_DETECTOR, q0=None, base_xyz=None, yaw0: float = 0.0,
+                 fall_height: float = 0.15, fall_angle: float = 0.8, fall_on_trunk_contact: bool = True,
+                 contact: _contact.ContactParameters | None = None, stance_height: float = DEFAULT_STANCE_HEIGHT):
+        if terrain is None:
+            terrain = TerrainSpec.flat()
+        elif isinstance(terrain, dict):
+            terrain = TerrainSpec.from_dict(terrain)
+        elif not isinstance(terrain, TerrainSpec):
+            raise ValueError(f"terrain: expected a TerrainSpec or a mapping, got {type(terrain).__name__}")
+        if detector not in DETECTORS:
+            raise ValueError(f"detector: must be one of {', '.join(DETECTORS)}, got {detector!r}")
+        if not (math.isfinite(time_step) and 0 < time_step <= 0.01):
+            raise ValueError(f"time_step: must be in (0, 0.01] s, got {time_step!r}")
+        self.robot = hunter()
+        self.detector = detector
+        self.time_step = float(time_step)
+        self.fall_height = float(fall_height)
+        self.fall_angle = float(fall_angle)
+        self.fall_on_trunk_contact = bool(fall_on_trunk_contact)
+        self._cparams = contact or _contact.ContactParameters.from_spring_damper(h=self.time_step)
+        _contact.set_contact_parameters(self._cparams)
+
+        self.world = dart.simulation.World()
+        self.world.setTimeStep(self.time_step)
+        self.world.setGravity(np.array([0.0, 0.0, -GRAVITY]))
+        sleep = self.world.getDeactivationOptions()
+        sleep.mEnabled = False  # DART 6.20 puts slow bodies to sleep by default: never for a controlled robot
+        self.world.setDeactivationOptions(sleep)
+        self.terrain = Terrain(terrain)
+        self.skeleton = dart.utils.DartLoader().parseSkeleton(str(self.robot.urdf_path))
+        if self.skeleton is None or self.skeleton.getNumDofs() != 18:
+            raise RuntimeError(f"{self.robot.urdf_path}: expected a floating base with 12 joints")
+        self.world.addSkeleton(self.terrain.skeleton)
+        self.world.addSkeleton(self.skeleton)
+        self.world.getConstraintSolver().setCollisionDetector(DETECTORS[detector]())
+        self.mass = float(self.skeleton.getMass())
+
+        names = joint_names()
+        dof_names = [self.skeleton.getDof(i).getName() for i in range(18)]
+        self._idx = np.array([dof_names.index(n) for n in names], dtype=np.intp)
+        self._trunk = self.skeleton.getBodyNode("trunk")
+        self._feet = [self.skeleton.getBodyNode(f"{leg}_foot") for leg in LEGS]
+        self._tau_max = np.array(self.robot.effort_limit, dtype=float)
+        self._tau_min = -self._tau_max
+        self._joint_names = names
+        self._shape_codes = self._collision_shape_codes()
+        self._obj_codes: dict[Any, int] = {}
+
+        self.slices = _slices()
+        self.outputs = np.zeros(sum(n for n, _, _ in SIGNALS.values()))
+        self._views = {k: self.outputs[s] for k, s in self.slices.items()}
+        self._head = self.outputs[: self.slices["tau"].start]
+        self._tau_view = self._views["tau"]
+        self._pick = operator.itemgetter(*self._idx.tolist())
+        self._forces = np.zeros(18)
+        self._push_force = np.zeros(3)
+        self._push_steps = 0
+        self._diverged = False
+        self._place(q0, base_xyz, yaw0, stance_height)
+
+    # ------------------------------------------------------------------ setup
+    def _collision_shape_codes(self) -> dict[str, int]:
+        codes: dict[str, int] = {}
+        for i, bn in enumerate(self._feet):
+            for sn in bn.getShapeNodes():
+                if sn.hasCollisionAspect():
+                    sn.getDynamicsAspect().setFrictionCoeff(_contact.ROBOT_FRICTION)
+                    codes[sn.getName()] = i
+        for sn in self._trunk.getShapeNodes():
+            if sn.hasCollisionAspect():
+                sn.getDynamicsAspect().setFrictionCoeff(_contact.ROBOT_FRICTION)
+                codes[sn.getName()] = 4
+        return codes
+
+    def default_q0(self, stance_height: float = DEFAULT_STANCE_HEIGHT) -> np.ndarray:
+        """The standing crouch: feet ``stance_height`` straight below the hip pitch joints."""
+        reach = self.robot.thigh + self.robot.shank
+        if not 0 < stance_height < reach:
+            raise ValueError(f"stance_height: must be in (0, {reach}) m, got {stance_height!r}")
+        if abs(self.robot.thigh - self.robot.shank) > 1e-12:
+            raise ValueError("default_q0 assumes equal thigh and shank; pass q0")
+        hip = math.acos(stance_height / reach)
+        return np.tile([0.0, hip, -2.0 * hip], 4)
+
+    def _place(self, q0, base_xyz, yaw0: float, stance_height: float) -> None:
+        q = self.default_q0(stance_height) if q0 is None else np.asarray(q0, dtype=float).reshape(-1)
+        if q.shape != (12,) or not np.isfinite(q).all():
+            raise ValueError(f"q0: expected 12 finite joint angles, got {q0!r}")
+        lo, hi = np.array(self.robot.joint_lower), np.array(self.robot.joint_upper)
+        bad = np.flatnonzero((q < lo - 1e-12) | (q > hi + 1e-12))
+        if bad.size:
+            raise ValueError(f"q0: {self._joint_names[bad[0]]} = {q[bad[0]]} outside [{lo[bad[0]]}, {hi[bad[0]]}]")
+        pos = np.zeros(18)
+        pos[0:3] = rotvec_from_rpy(0.0, 0.0, float(yaw0))
+        pos[self._idx] = q
+        if base_xyz is None:
+            self.skeleton.setPositions(pos)
+            r = self.robot.foot_radius
+            z = 0.0
+            for bn in self._feet:
+                x, y, fz = bn.getCOM()
+                z = max(z, self.terrain.height_at(x, y) + r - fz)
+            pos[3:6] = (0.0, 0.0, z)
+        else:
+            b = np.asarray(base_xyz, dtype=float).reshape(-1)
+            if b.shape != (3,) or not np.isfinite(b).all():
+                raise ValueError(f"base_xyz: expected 3 finite numbers, got {base_xyz!r}")
+            pos[3:6] = b
+        self.skeleton.setPositions(pos)
+        self.skeleton.setVelocities(np.zeros(18))
+        self.world.setTime(0.0)
+        self._forces[:] = 0.0
+        self._refresh(contacts=False)
+
+    # ------------------------------------------------------------------ hot path
+    @property
+    def time(self) -> float:
+        """Simulated time (s)."""
+        return self.world.getTime()
+
+    def set_input(self, name: str, value) -> None:
+        """Set an input (only ``"tau"``: 12 torques, saturated at the effort limits, held until set again).
+
+        Raises ValueError on a wrong name or size, or on a NaN/inf entry (naming the joint).
+        """
+        if name != "tau":
+            raise ValueError(f"unknown input {name!r} (inputs: {', '.join(INPUTS)})")
+        tau = np.asarray(value, dtype=float)
+        if tau.shape != (12,):
+            raise ValueError(f"tau: expected 12 values, got shape {tau.shape}")
+        if not math.isfinite(sum(tau.tolist())) and not np.isfinite(tau).all():  # the sum is the cheap test
+            i = int(np.flatnonzero(~np.isfinite(tau))[0])
+            raise ValueError(f"tau: non-finite torque {tau[i]} for joint {self._joint_names[i]}")
+        view = self._tau_view
+        np.minimum(tau, self._tau_max, out=view)
+        np.maximum(view, self._tau_min, out=view)
+        self._forces[self._idx] = view
+
+    def push(self, force_xyz_world, duration: float) -> None:
+        """Apply a world-frame force (N) at the trunk origin for ``duration`` s (whole steps, at least one)."""
+        f = np.asarray(force_xyz_world, dtype=float).reshape(-1)
+        if f.shape != (3,) or not np.isfinite(f).all():
+            raise ValueError(f"push: expected 3 finite force components, got {force_xyz_world!r}")
+        if not (math.isfinite(duration) and duration >= 0):
+            raise ValueError(f"push: duration must be >= 0 s, got {duration!r}")
+        self._push_force[:] = f
+        self._push_steps = max(1, int(round(duration / self.time_step))) if duration > 0 else 0
+
+    def step(self) -> PlantStatus:
+        """Advance one time step with the held torques, refresh :attr:`outputs`, return the status. Never raises
+        for a fall or a non-finite state."""
+        if self._diverged:
+            return PlantStatus.DIVERGED
+        if _contact._active is not self._cparams:
+            _contact.set_contact_parameters(self._cparams)
+        self.skeleton.setForces(self._forces)
+        if self._push_steps:
+            self._trunk.setExtForce(self._push_force)
+            self._push_steps -= 1
+        self.world.step()
+        return self._refresh()
+
+    def _refresh(self, contacts: bool = True) -> PlantStatus:
+        pl = self.skeleton.getPositions().tolist()
+        vl = self.skeleton.getVelocities().tolist()
+        if not math.isfinite(sum(pl) + sum(vl)):
+            self._diverged = True
+            self.outputs[: self.slices["tau"].start] = math.nan
+            return PlantStatus.DIVERGED
+        roll, pitch, yaw = rpy_from_rotvec(pl[0], pl[1], pl[2])
+        dr, dp, dy = rpy_rates(pitch, yaw, vl[0], vl[1], vl[2])
+        f = self._feet
+        if contacts:
+            forces, trunk_hit = self._contacts()
+        else:
+            forces, trunk_hit = _NO_CONTACT, False
+        # One write for every signal but tau (the layout of SIGNALS makes them contiguous).
+        self._head[:] = ((pl[3], pl[4], pl[5], roll, pitch, yaw, dr, dp, dy, vl[3], vl[4], vl[5], vl[0], vl[1], vl[2])
+                         + self._pick(pl) + self._pick(vl) + forces
+                         + (*f[0].getCOM(), *f[1].getCOM(), *f[2].getCOM(), *f[3].getCOM()))
+        if (pl[5] < self.fall_height or abs(roll) > self.fall_angle or abs(pitch) > self.fall_angle
+                or (trunk_hit and self.fall_on_trunk_contact)):
+            return PlantStatus.FELL
+        return PlantStatus.OK
+
+    def _contacts(self) -> tuple[tuple[float, ...], bool]:
+        """(f_n[4], f_t[4], contact[4]) from the last collision result, and whether the trunk touched the terrain.
+
+        A contact's ``force`` is in world coordinates and acts on collisionObject1's body, so it is negated when the
+        foot is object 2; its normal component ``force . normal`` is the same for either body (>= 0).
+        """
+        codes = self._obj_codes
+        acc = [0.0] * 16  # per foot: force on the foot (x, y, z, world) and the normal force
+        trunk = False
+        for c in self.world.getLastCollisionResult().getContacts():
+            o1 = c.collisionObject1
+            a = codes.get(o1)
+            if a is None:
+                a = codes[o1] = self._code_of(o1)
+            if a < 4:
+                sign = 1.0
+            else:
+                o2 = c.collisionObject2
+                b = codes.get(o2)
+                if b is None:
+                    b = codes[o2] = self._code_of(o2)
+                if a == 4 or b == 4:
+                    trunk = True
+                    continue
+                if b >= 4:
+                    continue
+                a, sign = b, -1.0
+            fx, fy, fz = c.force.tolist()
+            nx, ny, nz = c.normal.tolist()
+            j = 4 * a
+            acc[j] += sign * fx
+            acc[j + 1] += sign * fy
+            acc[j + 2] += sign * fz
+            acc[j + 3] += fx * nx + fy * ny + fz * nz
+        fn0, fn1, fn2, fn3 = acc[3], acc[7], acc[11], acc[15]
+        ft = []
+        for j in (0, 4, 8, 12):
+            t2 = acc[j] * acc[j] + acc[j + 1] * acc[j + 1] + acc[j + 2] * acc[j + 2] - acc[j + 3] * acc[j + 3]
+            ft.append(math.sqrt(t2) if t2 > 0.0 else 0.0)
+        return ((fn0, fn1, fn2, fn3, *ft, float(fn0 > 0.0), float(fn1 > 0.0), float(fn2 > 0.0), float(fn3 > 0.0)),
+                trunk)
+
+    def _code_of(self, obj) -> int:
+        return self._shape_codes.get(obj.getShapeFrame().getName(), 5)
+
+    # ------------------------------------------------------------------ state
+    def read(self, name: str) -> np.ndarray:
+        """A view of one signal in :attr:`outputs` (no copy)."""
+        return self._views[name]
+
+    def save_state(self) -> PlantState:
+        """Snapshot everything that determines the future: positions, velocities, time, held torques, pending push,
+        outputs and the divergence latch."""
+        return PlantState(self.skeleton.getPositions().copy(), self.skeleton.getVelocities().copy(),
+                          self.world.getTime(), self._forces.copy(), self._push_force.copy(), self._push_steps,
+                          self.outputs.copy(), self._diverged)
+
+    def restore_state(self, s: PlantState) -> None:
+        """Return exactly to a :meth:`save_state` snapshot of this plant."""
+        if not isinstance(s, PlantState):
+            raise ValueError(f"restore_state: expected a PlantState, got {type(s).__name__}")
+        self.skeleton.setPositions(s.positions)
+        self.skeleton.setVelocities(s.velocities)
+        self.world.setTime(s.time)
+        self._forces[:] = s.forces
+        self._push_force[:] = s.push_force
+        self._push_steps = s.push_steps
+        self.outputs[:] = s.outputs
+        self._diverged = s.diverged

@@ -1,0 +1,268 @@
+"""Terrain descriptions and their DART geometry.
+
+A :class:`TerrainSpec` is a pure description (flat, the paper's Fig. 17 irregular terrain, or seeded random boxes);
+:func:`build_terrain` turns it into an immobile DART skeleton whose collision shapes are boxes only (supported by
+every DART collision detector). The ground is one large box whose top face is the plane z = 0; irregularities are
+boxes standing on it, each described by ``(center_xyz, size_xyz, yaw)``.
+
+The paper's terrain (Fig. 17, §V): four irregularities 0.017, 0.02, 0.015 and 0.017 m high, listed clockwise
+(seen from above) around the r = 1.5 m circle the robot trots. The robot starts at the origin heading +x and turns
+left for ``direction=+1`` (circle centre (0, r)) or right for ``direction=-1`` (centre (0, -r)). Placement chosen
+here: the first bump is 45° of travel after the start, the others follow clockwise at 90° steps, so the four sit at
+travel angles 45°, 135°, 225°, 315° and the start is on flat ground. Each bump is a low box straddling the path,
+yawed tangent to the circle: ``bump_length`` (default 0.4 m) along the path, ``bump_width`` (default 0.7 m)
+across it, which covers the 0.35 m foot track with room for the path error the controller corrects.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields
+from typing import Any
+
+import numpy as np
+
+PAPER_BUMP_HEIGHTS = (0.017, 0.02, 0.015, 0.017)
+"""Fig. 17 irregularity heights (m), in clockwise order around the circle."""
+FRICTION = 0.6
+"""Coulomb coefficient given to terrain shapes: the paper's dynamic coefficient (see :mod:`quadturn.plant.contact`)."""
+
+Box = tuple[tuple[float, float, float], tuple[float, float, float], float]
+"""``(center_xyz, size_xyz, yaw)`` of a box in the world (m, m, rad)."""
+
+
+@dataclass(frozen=True)
+class TerrainSpec:
+    """Description of the ground the plant stands on. Build with :meth:`flat`, :meth:`paper`, :meth:`random` or
+    :meth:`from_dict`. All lengths in m.
+
+    Fields used per kind: ``paper``: radius, direction, bump_length, bump_width, first_angle; ``random``: seed,
+    max_height, density (boxes per m² of the square), extent (half side of the square centred at the origin),
+    min_size/max_size (box footprint side range), clear_radius (disc around the origin kept flat for the start).
+    ``ground_size`` is the side of the square ground box, ``friction`` the terrain's Coulomb coefficient.
+    """
+
+    kind: str = "flat"
+    radius: float = 1.5
+    direction: int = 1
+    bump_length: float = 0.4
+    bump_width: float = 0.7
+    first_angle: float = math.pi / 4
+    seed: int = 0
+    max_height: float = 0.02
+    density: float = 1.0
+    extent: float = 3.0
+    min_size: float = 0.1
+    max_size: float = 0.5
+    clear_radius: float = 0.6
+    ground_size: float = 40.0
+    friction: float = FRICTION
+    _boxes: tuple[Box, ...] = field(default=(), init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        _check(self)
+        object.__setattr__(self, "_boxes", tuple(_make_boxes(self)))
+
+    @classmethod
+    def flat(cls, **kw: Any) -> TerrainSpec:
+        """Flat ground: the plane z = 0."""
+        return cls(kind="flat", **kw)
+
+    @classmethod
+    def paper(cls, radius: float = 1.5, direction: int = 1, **kw: Any) -> TerrainSpec:
+        """The paper's Fig. 17 terrain around the circle of ``radius`` turned in ``direction`` (+1 left, -1 right)."""
+        return cls(kind="paper", radius=radius, direction=direction, **kw)
+
+    @classmethod
+    def random(cls, seed: int = 0, max_height: float = 0.02, density: float = 1.0, extent: float = 3.0,
+               **kw: Any) -> TerrainSpec:
+        """Seeded random boxes: identical for the same parameters and seed."""
+        return cls(kind="random", seed=seed, max_height=max_height, density=density, extent=extent, **kw)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> TerrainSpec:
+        """Build from a plain mapping (scenario YAML), e.g. ``{"kind": "paper", "radius": 1.5}``.
+
+        Raises ValueError naming the unknown or invalid field.
+        """
+        if not isinstance(d, dict):
+            raise ValueError(f"terrain: expected a mapping, got {type(d).__name__}")
+        names = {f.name: f for f in fields(cls) if f.init}
+        kw: dict[str, Any] = {}
+        for key, value in d.items():
+            if key not in names:
+                raise ValueError(f"terrain: unknown field {key!r} (known: {', '.join(sorted(names))})")
+            default = names[key].default
+            if isinstance(default, bool) or isinstance(value, bool):
+                raise ValueError(f"terrain.{key}: expected a number, got {value!r}")
+            if isinstance(default, str):
+                if not isinstance(value, str):
+                    raise ValueError(f"terrain.{key}: expected a string, got {value!r}")
+            elif isinstance(default, int):
+                if not isinstance(value, int | float) or float(value) != int(value):
+                    raise ValueError(f"terrain.{key}: expected an integer, got {value!r}")
+                value = int(value)
+            else:
+                if not isinstance(value, int | float):
+                    raise ValueError(f"terrain.{key}: expected a number, got {value!r}")
+                value = float(value)
+            kw[key] = value
+        return cls(**kw)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The fields as a plain mapping (round-trips through :meth:`from_dict`)."""
+        return {f.name: getattr(self, f.name) for f in fields(self) if f.init}
+
+    def boxes(self) -> list[Box]:
+        """The irregularities this description asks for (the ground plane excluded)."""
+        return list(self._boxes)
+
+    def circle_center(self) -> tuple[float, float]:
+        """Centre of the paper's path circle: (0, direction·radius)."""
+        return (0.0, self.direction * self.radius)
+
+
+def _check(s: TerrainSpec) -> None:
+    def positive(name: str) -> None:
+        v = getattr(s, name)
+        if not (math.isfinite(v) and v > 0):
+            raise ValueError(f"terrain.{name}: must be a finite positive number, got {v!r}")
+
+    if s.kind not in ("flat", "paper", "random"):
+        raise ValueError(f"terrain.kind: must be 'flat', 'paper' or 'random', got {s.kind!r}")
+    for name in ("ground_size", "friction"):
+        positive(name)
+    if s.kind == "paper":
+        for name in ("radius", "bump_length", "bump_width"):
+            positive(name)
+        if s.direction not in (1, -1):
+            raise ValueError(f"terrain.direction: must be +1 (left) or -1 (right), got {s.direction!r}")
+        if not math.isfinite(s.first_angle):
+            raise ValueError(f"terrain.first_angle: must be finite, got {s.first_angle!r}")
+    if s.kind == "random":
+        for name in ("max_height", "extent", "min_size", "max_size"):
+            positive(name)
+        if not (math.isfinite(s.density) and s.density >= 0):
+            raise ValueError(f"terrain.density: must be >= 0 boxes per m², got {s.density!r}")
+        if s.min_size > s.max_size:
+            raise ValueError(f"terrain.min_size: {s.min_size} exceeds max_size {s.max_size}")
+        if not (math.isfinite(s.clear_radius) and s.clear_radius >= 0):
+            raise ValueError(f"terrain.clear_radius: must be >= 0, got {s.clear_radius!r}")
+        if s.density * (2 * s.extent) ** 2 > 100000:
+            raise ValueError(f"terrain.density: {s.density} over extent {s.extent} asks for too many boxes")
+    if s.kind != "flat":
+        reach = s.radius * 2 + s.bump_width if s.kind == "paper" else s.extent + s.max_size
+        if reach > s.ground_size / 2:
+            raise ValueError(f"terrain.ground_size: {s.ground_size} m does not cover the terrain (needs > {2 * reach})")
+
+
+def _make_boxes(s: TerrainSpec) -> list[Box]:
+    if s.kind == "paper":
+        return _paper_boxes(s)
+    if s.kind == "random":
+        return _random_boxes(s)
+    return []
+
+
+def _paper_boxes(s: TerrainSpec) -> list[Box]:
+    cx, cy = s.circle_center()
+    # Polar angle (about the circle centre) of the start point, and sense of travel (+1 CCW).
+    start = -s.direction * math.pi / 2
+    out: list[Box] = []
+    for i, h in enumerate(PAPER_BUMP_HEIGHTS):
+        # First bump 'first_angle' of travel after the start; the rest follow clockwise (decreasing polar angle).
+        phi = start + s.direction * s.first_angle - i * math.pi / 2
+        x, y = cx + s.radius * math.cos(phi), cy + s.radius * math.sin(phi)
+        yaw = _wrap(phi + math.pi / 2)
+        out.append(((x, y, h / 2), (s.bump_length, s.bump_width, h), yaw))
+    return out
+
+
+def _random_boxes(s: TerrainSpec) -> list[Box]:
+    rng = np.random.default_rng(s.seed)
+    n = int(round(s.density * (2 * s.extent) ** 2))
+    out: list[Box] = []
+    tries = 0
+    while len(out) < n and tries < 20 * n + 20:
+        tries += 1
+        x, y = rng.uniform(-s.extent, s.extent, 2)
+        sx, sy = rng.uniform(s.min_size, s.max_size, 2)
+        yaw = rng.uniform(-math.pi, math.pi)
+        h = rng.uniform(0.1 * s.max_height, s.max_height)
+        if math.hypot(x, y) < s.clear_radius + 0.5 * math.hypot(sx, sy):
+            continue
+        out.append(((float(x), float(y), float(h) / 2), (float(sx), float(sy), float(h)), float(yaw)))
+    return out
+
+
+def _wrap(a: float) -> float:
+    return math.atan2(math.sin(a), math.cos(a))
+
+
+def height_at_boxes(boxes: list[Box], x: float, y: float) -> float:
+    """Top height of the terrain at (x, y): the highest box whose footprint contains the point, else 0."""
+    top = 0.0
+    for (cx, cy, cz), (sx, sy, sz), yaw in boxes:
+        dx, dy = x - cx, y - cy
+        c, s = math.cos(yaw), math.sin(yaw)
+        u, v = c * dx + s * dy, -s * dx + c * dy
+        if abs(u) <= sx / 2 and abs(v) <= sy / 2:
+            top = max(top, cz + sz / 2)
+    return top
+
+
+class Terrain:
+    """A :class:`TerrainSpec` built into an immobile DART skeleton (one body, one box ShapeNode per box).
+
+    :meth:`boxes` and :meth:`height_at` read the geometry back from the DART shapes, so they describe what the
+    simulation collides with, not what was asked for.
+    """
+
+    def __init__(self, spec: TerrainSpec, friction_shapes: float | None = None):
+        import dartpy as dart
+
+        self.spec = spec
+        self.skeleton = dart.dynamics.Skeleton("terrain")
+        _, body = self.skeleton.createWeldJointAndBodyNodePair()
+        body.setName("terrain")
+        self.body = body
+        mu = spec.friction if friction_shapes is None else friction_shapes
+        g = spec.ground_size
+        self.ground = self._add(dart, "ground", ((0.0, 0.0, -0.05), (g, g, 0.1), 0.0), mu, (0.55, 0.6, 0.55))
+        self.bump_nodes = [self._add(dart, f"bump_{i}", b, mu, (0.75, 0.55, 0.35)) for i, b in enumerate(spec.boxes())]
+        self.skeleton.setMobile(False)
+        self._boxes = [self._read(sn) for sn in self.bump_nodes]
+
+    def _add(self, dart, name, box: Box, mu: float, color):
+        (cx, cy, cz), size, yaw = box
+        sn = self.body.createShapeNode(dart.dynamics.BoxShape(np.array(size, dtype=float)))
+        sn.setName(name)
+        sn.createVisualAspect().setColor(np.array(color, dtype=float))
+        sn.createCollisionAspect()
+        sn.createDynamicsAspect().setFrictionCoeff(mu)
+        T = dart.math.Isometry3()
+        c, s = math.cos(yaw), math.sin(yaw)
+        T.set_rotation(np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]))
+        T.set_translation(np.array([cx, cy, cz]))
+        sn.setRelativeTransform(T)
+        return sn
+
+    @staticmethod
+    def _read(sn) -> Box:
+        T = sn.getWorldTransform()
+        R = T.rotation()
+        c = tuple(float(v) for v in T.translation())
+        size = tuple(float(v) for v in sn.getShape().getSize())
+        return (c, size, float(math.atan2(R[1, 0], R[0, 0])))  # type: ignore[return-value]
+
+    def boxes(self) -> list[Box]:
+        """Irregularities as built in DART: ``(center_xyz, size_xyz, yaw)``; the ground (top face z = 0) excluded."""
+        return list(self._boxes)
+
+    def height_at(self, x: float, y: float) -> float:
+        """Terrain top height at (x, y) from the built boxes (0 on bare ground)."""
+        return height_at_boxes(self._boxes, x, y)
+
+    def ground_top(self) -> float:
+        """World z of the ground box's top face, read from DART."""
+        return self._read(self.ground)[0][2] + self.ground.getShape().getSize()[2] / 2
