@@ -227,3 +227,15 @@ def md_guid_in(blob, guid):
 
 def test_gcc_is_available():
     assert shutil.which("gcc")
+
+
+def test_binary_exports_exactly_the_fmi2_api(host):
+    """Every fmi2 function of the header is exported and nothing else (no clash between FMUs in one process)."""
+    import re
+
+    _, so, _, work = host
+    header = (work / "fmu" / "sources" / "fmi2Functions.h").read_text()
+    wanted = set(re.findall(r"FMI2_Export\s+fmi2\w+TYPE\s+(fmi2\w+)", header))
+    nm = subprocess.run(["nm", "-D", "--defined-only", str(so)], capture_output=True, text=True, check=True)
+    exported = {line.split()[-1] for line in nm.stdout.splitlines() if line.split()[1] in "TD"}
+    assert len(wanted) == 44 and exported == wanted

@@ -40,9 +40,10 @@ def ctrl_inputs(t):
     return u
 
 
-def test_controller_fmu_validates(fmu):
+def test_controller_fmu_validates_and_builds_deterministically(fmu, tmp_path):
     assert fmu.name == f"{CONTROLLER_ID}.fmu"
     assert validate(fmu) == []
+    assert build_controller_fmu(tmp_path).read_bytes() == fmu.read_bytes()
 
 
 @pytest.mark.parametrize("mode", [0, 1, 2])

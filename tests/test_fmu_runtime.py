@@ -12,7 +12,6 @@ from fmu_models import (
     python_reference,
     start_params,
     toy_inputs,
-    toy_step,
 )
 
 DISCARD, ERROR = 2, 3
@@ -68,22 +67,17 @@ def test_step_not_a_multiple_of_dt_carries_the_remainder(slave):
         # 'count' of the last substep is (substeps done - 1)
         counts.append(slave.get("count") + 1)
     assert counts == [2, 5, 5, 6, 9]
-    real_status = slave.fmu.fmi2GetRealStatus
-    import ctypes
-
-    value = ctypes.c_double()
-    real_status(slave.fmu.component, 2, ctypes.byref(value))  # fmi2LastSuccessfulTime
-    assert value.value == pytest.approx(t, abs=1e-15)
+    assert slave.fmu.getRealStatus(2) == pytest.approx(t, abs=1e-15)  # fmi2LastSuccessfulTime
 
 
 def test_outputs_follow_inputs_set_between_steps(slave):
     """Outputs are step(x_prev, u, p).y at the current u: direct feedthrough is visible at once."""
     slave.init()
     slave.fmu.doStep(0.0, 3 * TOY_DT)
-    e_before = slave.get("e[1]")
+    e_before, z_before = slave.get("e[1]"), slave.get("z")
     slave.set("r[1]", 1.0)
     assert slave.get("e[1]") == pytest.approx(e_before + 1.0 / 0.2, abs=1e-12)
-    assert slave.get("z") == slave.get("z")
+    assert slave.get("z") == z_before  # no direct feedthrough
 
 
 def _run(slave, k0, n):
@@ -256,7 +250,3 @@ def test_instances_are_independent(fmu):
     finally:
         a.fmu.freeInstance()
         b.fmu.freeInstance()
-
-
-def test_toy_step_is_what_the_fmu_wraps():
-    assert toy_step().name() == "toy_step"

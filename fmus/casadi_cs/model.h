@@ -11,6 +11,15 @@
 
 #include "config.h"
 
+/* The model interface symbols carry the model identifier, so two FMUs loaded into one process never clash
+ * even when their binaries are not built with -fvisibility=hidden. */
+#define MODEL_PASTE2(a, b) a##_##b
+#define MODEL_PASTE(a, b) MODEL_PASTE2(a, b)
+#define MODEL_VARIABLES MODEL_PASTE(MODEL_IDENTIFIER, MODEL_VARIABLES)
+#define model_init MODEL_PASTE(MODEL_IDENTIFIER, model_init)
+#define model_step MODEL_PASTE(MODEL_IDENTIFIER, model_step)
+#define model_fwd MODEL_PASTE(MODEL_IDENTIFIER, model_fwd)
+
 /* Array sizes that are never zero (C99 forbids zero-length arrays). */
 #define MODEL_DIM(n) ((n) > 0 ? (n) : 1)
 

@@ -31,7 +31,8 @@ from quadturn.varspec import VariableTable
 
 FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
 WRAPPER_FILES = ("fmi2Functions.c", "model.h")
-CFLAGS = ("-std=c99", "-O2", "-fPIC", "-shared", "-Wall", "-Werror=implicit-function-declaration")
+CFLAGS = ("-std=c99", "-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-Wall",
+          "-Werror=implicit-function-declaration")
 ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 
 
@@ -91,7 +92,8 @@ def write_sources(init_fn: ca.Function, step_fn: ca.Function, table: VariableTab
 
 
 def compile_binary(sources: Path, model_identifier: str, out: Path) -> None:
-    """gcc the sources into a shared library (run in the sources folder so no absolute path is embedded)."""
+    """gcc the sources into a shared library exporting only the fmi2 functions (run in the sources folder so
+    no absolute path is embedded)."""
     c_files = sorted(p.name for p in sources.glob("*.c"))
     cmd = ["gcc", *CFLAGS, "-o", str(out.resolve()), *c_files, "-lm"]
     res = subprocess.run(cmd, cwd=sources, capture_output=True, text=True, env={**os.environ, "LC_ALL": "C"})
