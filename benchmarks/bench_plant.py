@@ -2,9 +2,11 @@
 
 Run: ``.venv/bin/python benchmarks/bench_plant.py [--steps N] [--repeats R]``. For every detector and terrain it
 holds the standing crouch with a joint PD computed in numpy (the stand-in for the controller) and reports, in µs
-per step (best of R repeats, median of the per-repeat means):
+per step, the minimum over R interleaved chunks of N steps (bare and plant alternate, so load from other processes on
+a shared machine hits both alike; the minimum is the least disturbed chunk). Times are process CPU time
+(``time.process_time``), which waiting for a busy CPU does not inflate:
 
-* ``bare``:   ``skel.setForces`` + ``world.step()`` only (what DART itself costs),
+* ``bare``:   ``skel.setForces`` + ``world.step()`` only (what DART itself costs; the PD is timed alone and removed),
 * ``plant``:  ``plant.set_input("tau", ...)`` + ``plant.step()`` (step includes the sensor refresh and status),
 * ``ratio``:  plant / bare, and a breakdown of the refresh (positions/velocities, attitude, feet, contacts).
 
@@ -14,7 +16,6 @@ Also compares time steps (0.5, 1, 2 ms) for the chosen detector: penetration and
 from __future__ import annotations
 
 import argparse
-import statistics
 import time
 
 import numpy as np
@@ -38,22 +39,22 @@ def bench_bare(p: Plant, q0: np.ndarray, n: int) -> float:
     skel, world, idx = p.skeleton, p.world, p._idx
     f = np.zeros(18)
     s = p.save_state()
-    t = time.perf_counter()
+    t = time.process_time()
     for _ in range(n):
         pos = skel.getPositions()
         vel = skel.getVelocities()
         f[idx] = KP * (q0 - pos[idx]) - KD * vel[idx]
         skel.setForces(f)
         world.step()
-    dt = time.perf_counter() - t
+    dt = time.process_time() - t
     # time the controller stand-in alone and remove it, so 'bare' is DART only
-    t = time.perf_counter()
+    t = time.process_time()
     for _ in range(n):
         pos = skel.getPositions()
         vel = skel.getVelocities()
         f[idx] = KP * (q0 - pos[idx]) - KD * vel[idx]
         skel.setForces(f)
-    dt -= time.perf_counter() - t
+    dt -= time.process_time() - t
     p.restore_state(s)
     return dt / n * 1e6
 
@@ -62,20 +63,20 @@ def bench_plant(p: Plant, q0: np.ndarray, n: int) -> float:
     q, dq = p.read("q"), p.read("dq")
     tau = np.zeros(12)
     s = p.save_state()
-    t = time.perf_counter()
+    t = time.process_time()
     for _ in range(n):
         np.subtract(q0, q, out=tau)
         tau *= KP
         tau -= KD * dq
         p.set_input("tau", tau)
         p.step()
-    dt = time.perf_counter() - t
-    t = time.perf_counter()
+    dt = time.process_time() - t
+    t = time.process_time()
     for _ in range(n):
         np.subtract(q0, q, out=tau)
         tau *= KP
         tau -= KD * dq
-    dt -= time.perf_counter() - t
+    dt -= time.process_time() - t
     p.restore_state(s)
     return dt / n * 1e6
 
@@ -93,10 +94,10 @@ def bench_parts(p: Plant, n: int) -> dict[str, float]:
     }
     out = {}
     for name, fn in parts.items():
-        t = time.perf_counter()
+        t = time.process_time()
         for _ in range(n):
             fn()
-        out[name] = (time.perf_counter() - t) / n * 1e6
+        out[name] = (time.process_time() - t) / n * 1e6
     return out
 
 
@@ -116,20 +117,25 @@ def standing_quality(det: str, dt: float) -> tuple[float, float, float]:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--steps", type=int, default=5000)
-    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--steps", type=int, default=1000, help="steps per chunk")
+    ap.add_argument("--repeats", type=int, default=10, help="interleaved chunks")
     a = ap.parse_args()
     terrains = {"flat": TerrainSpec.flat(), "paper": TerrainSpec.paper()}
     print(f"{'detector':8} {'terrain':6} {'bare µs':>9} {'plant µs':>9} {'ratio':>6}")
     for det in DETECTORS:
         for tname, terr in terrains.items():
             p, q0 = _settled(det, terr)
-            bare = statistics.median(bench_bare(p, q0, a.steps) for _ in range(a.repeats))
-            full = statistics.median(bench_plant(p, q0, a.steps) for _ in range(a.repeats))
+            bare, full = [], []
+            for _ in range(a.repeats):
+                bare.append(bench_bare(p, q0, a.steps))
+                full.append(bench_plant(p, q0, a.steps))
+            bare, full = min(bare), min(full)
             print(f"{det:8} {tname:6} {bare:9.1f} {full:9.1f} {full / bare:6.2f}")
     p, _ = _settled("dart", terrains["paper"])
     print("\nrefresh breakdown (dart, paper terrain, standing), µs per call:")
-    for name, us in bench_parts(p, a.steps).items():
+    runs = [bench_parts(p, a.steps) for _ in range(a.repeats)]
+    for name in runs[0]:
+        us = min(r[name] for r in runs)
         print(f"  {name:20} {us:6.2f}")
     print("\ntime step (dart, flat, standing 1 s after settling):")
     print(f"  {'dt ms':>6} {'max pen mm':>10} {'|Σf_n/mg-1| %':>14} {'bare µs/step':>12} {'µs per sim s':>12}")

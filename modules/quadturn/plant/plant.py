@@ -298,7 +298,8 @@ class Plant:
         # One write for every signal but tau (the layout of SIGNALS makes them contiguous).
         self._head[:] = ((pl[3], pl[4], pl[5], roll, pitch, yaw, dr, dp, dy, vl[3], vl[4], vl[5], vl[0], vl[1], vl[2])
                          + self._pick(pl) + self._pick(vl) + forces
-                         + (*f[0].getCOM(), *f[1].getCOM(), *f[2].getCOM(), *f[3].getCOM()))
+                         + tuple(f[0].getCOM().tolist() + f[1].getCOM().tolist() + f[2].getCOM().tolist()
+                                 + f[3].getCOM().tolist()))
         if (pl[5] < self.fall_height or abs(roll) > self.fall_angle or abs(pitch) > self.fall_angle
                 or (trunk_hit and self.fall_on_trunk_contact)):
             return PlantStatus.FELL
