@@ -30,7 +30,9 @@ DETECTORS = {
 }
 """Collision detectors that support the plant's shapes (spheres and boxes)."""
 DEFAULT_DETECTOR = "dart"
-"""Chosen by ``benchmarks/bench_plant.py``: fastest on flat and paper terrain with exact sphere-box contacts."""
+"""Chosen with ``benchmarks/bench_plant.py``: all four cost the same within noise (31-35 µs per bare 1 ms step for
+this robot on flat and paper terrain); DART's own detector handles exactly our shapes (spheres, boxes) and, unlike
+FCL, gives bitwise-repeatable steps after :meth:`Plant.restore_state`."""
 DEFAULT_STANCE_HEIGHT = 0.36
 """Default foot depth below the hip pitch joint in the standing crouch (m); the controller's nominal stance."""
 GRAVITY = 9.81
