@@ -53,11 +53,16 @@ def test_bank_angle_eq10():
     assert float(turning.bank_angle(0.2, 0.5, -1 / 0.75)) == pytest.approx(-math.atan(0.16 / (9.81 * 0.75)))
 
 
-def test_arc_radius_of_a_circle():
-    r, dpsi = 1.5, 0.07
-    dx, dy = r * math.sin(dpsi), r * (1 - math.cos(dpsi))
-    assert float(turning.arc_radius(dx, dy, dpsi)) == pytest.approx(r, rel=1e-12)
-    assert float(turning.arc_radius(0.1, 0.0, 0.0)) == 1e4
+def test_path_curvature_of_three_points_on_a_circle():
+    r, c = 1.5, (0.3, -0.2)
+    pts = [(c[0] + r * math.cos(a), c[1] + r * math.sin(a)) for a in (0.1, 0.6, 1.4)]  # counter-clockwise
+    k = float(turning.path_curvature(*pts[0], *pts[1], *pts[2]))
+    assert k == pytest.approx(1 / r, rel=1e-12)
+    k_cw = float(turning.path_curvature(*pts[2], *pts[1], *pts[0]))
+    assert k_cw == pytest.approx(-1 / r, rel=1e-12)
+    assert float(turning.radius_from_curvature(k, 1.0)) == pytest.approx(r, rel=1e-12)
+    assert float(turning.radius_from_curvature(k_cw, 1.0)) == 1e4  # curving the wrong way
+    assert float(turning.path_curvature(0, 0, 1, 1, 2, 2)) == 0.0
 
 
 def _tustin_numpy(f, m, k, dt, n):

@@ -123,16 +123,16 @@ def test_modes_change_stiffness_and_geometric_term():
 
 
 def test_stepwise_compensation_stages():
-    ys = run(6.0)  # synthetic trunk on the desired circle: small error -> stage 1
+    ys = run(9.0)  # synthetic trunk on the desired circle: small error -> stage 1
     assert col(ys, "r_est")[-1, 0] == pytest.approx(1.5, rel=1e-9)
     assert col(ys, "comp_stage")[-1, 0] == 1.0
-    wide = run(6.0, inputs=lambda t: synthetic_inputs(t, radius=2.0))  # 0.5 m too wide: above threshold
+    wide = run(9.0, inputs=lambda t: synthetic_inputs(t, radius=2.0))  # 0.5 m too wide: above threshold
     assert col(wide, "r_est")[-1, 0] == pytest.approx(2.0, rel=1e-9)
     assert col(wide, "comp_stage")[-1, 0] == 2.0
     m = col(wide, "m_shift")[:, 0]
     assert np.all(np.abs(m) <= 0.04 + 1e-12) and m[-1] == pytest.approx(-0.04)  # left turn: feet shift right
     assert np.max(np.abs(np.diff(m))) < 1e-4  # cubic ramp, no jump
-    off = run(6.0, {"comp_enable": 0}, inputs=lambda t: synthetic_inputs(t, radius=2.0))
+    off = run(9.0, {"comp_enable": 0}, inputs=lambda t: synthetic_inputs(t, radius=2.0))
     assert np.all(col(off, "comp_stage") == 0.0) and np.all(col(off, "m_shift") == 0.0)
 
 

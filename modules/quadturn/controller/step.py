@@ -10,9 +10,9 @@ Choices the paper leaves open, each documented where it is made:
 - turning is a curvature kappa = dir / r, changed by a cubic ramp over ``ramp_time`` (eq. 7's l̄_f(t)); steering,
   stride change and bank all follow kappa, so a change of r or direction during a run is continuous;
 - a mode change fades the geometric term in or out linearly over ``ramp_time``;
-- the turning radius is estimated once per step period from the trunk's chord and heading change over that
-  period (:func:`quadturn.controller.turning.arc_radius`), from the ``pos`` and ``rpy`` inputs, starting at the end
-  of the second period;
+- the turning radius is estimated once per step period, from the ``pos`` input, as the circle through the trunk
+  positions now, two and four periods ago (:func:`quadturn.controller.turning.path_curvature`); the first estimate
+  comes at the end of period 6 (the first period is the start-up ramp);
 - stage 1 integrates the radius error into the radius used by eqs. (4)-(7): r_eff = r + dr,
   dr <- dr - comp_gain (r_a - r_d) once per period; stage 2 moves m̄ (eq. 14) toward the turn centre by
   r_a - r_d (bounded by shift_max) with a cubic over one period; m̄ is then held;
@@ -40,6 +40,8 @@ from quadturn.robot import FORE, LEGS, SIDE
 from quadturn.varspec import VariableTable
 
 ROLL_TICKS = round(ROLL_SAMPLE / DT)
+POSE_HISTORY = 4
+"""Trunk xy positions kept, one per step period, for the radius estimate (newest first)."""
 
 STATE = (
     ("tick", 1, 0.0),
@@ -53,8 +55,7 @@ STATE = (
     ("o_cur", 1, 0.0),
     ("o_ticks", 1, ROLL_TICKS - 1),
     ("geo_w", 1, None),
-    ("p_prev", 2, 0.0),
-    ("yaw_prev", 1, 0.0),
+    ("p_hist", 2 * POSE_HISTORY, 0.0),
     ("r_est", 1, 0.0),
     ("dr", 1, 0.0),
     ("stage", 1, 0.0),
@@ -114,7 +115,7 @@ def ctrl_step() -> ca.Function:
 
     h, b, d = P["body_length"], P["body_width"], P["abd_offset"]
     period, mode = P["period"], P["mode"]
-    roll, pitch, yaw = i["rpy"][0], i["rpy"][1], i["rpy"][2]
+    roll, pitch = i["rpy"][0], i["rpy"][1]
     enable = ca.if_else(P["comp_enable"] > 0.5, 1.0, 0.0)
     direction = ca.if_else(P["turn_dir"] > 0.5, 1.0, ca.if_else(P["turn_dir"] < -0.5, -1.0, 0.0))
 
@@ -152,15 +153,16 @@ def ctrl_step() -> ca.Function:
     nx["geo_w"] = ca.fmin(ca.fmax(w_target, s["geo_w"] - rate), s["geo_w"] + rate)
     o_geo = P["geo_gain"] * nx["geo_w"] * o_interp
 
-    # Stepwise turning-error compensation (Figs. 15-16), evaluated once per step period.
-    dx, dy = i["pos"][0] - s["p_prev"][0], i["pos"][1] - s["p_prev"][1]
-    r_a = turning.arc_radius(dx, dy, turning.wrap_angle(yaw - s["yaw_prev"]))
-    measured = ca.logic_and(wrap, s["periods"] >= 1)
+    # Stepwise turning-error compensation (Figs. 15-16), evaluated once per step period from the circle through the
+    # trunk positions now, two and four periods ago.
+    hist = s["p_hist"]
+    k_meas = turning.path_curvature(hist[6], hist[7], hist[2], hist[3], i["pos"][0], i["pos"][1])
+    r_a = turning.radius_from_curvature(k_meas, direction)
+    measured = ca.logic_and(wrap, s["periods"] >= POSE_HISTORY + 1)
     active = ca.logic_and(measured, ca.logic_and(enable > 0.5, ca.fabs(direction) > 0.5))
     err = r_a - P["radius"]
     small = ca.fabs(err) < P["comp_threshold"]
-    nx["p_prev"] = ca.if_else(wrap, i["pos"][:2], s["p_prev"])
-    nx["yaw_prev"] = ca.if_else(wrap, yaw, s["yaw_prev"])
+    nx["p_hist"] = ca.if_else(wrap, ca.vertcat(i["pos"][:2], hist[: 2 * POSE_HISTORY - 2]), hist)
     nx["periods"] = s["periods"] + ca.if_else(wrap, 1.0, 0.0)
     nx["r_est"] = ca.if_else(measured, r_a, s["r_est"])
     dr_new = ca.fmin(ca.fmax(s["dr"] - P["comp_gain"] * err, 0.55 * b - P["radius"]), P["radius"])
@@ -186,11 +188,12 @@ def ctrl_step() -> ca.Function:
         psi = 2.0 * math.pi * phase + trajectory.TROT_PHASE[leg]
         stride_i = amp * turning.leg_stride(P["stride"], kappa, b, side)
         c2 = side * d
-        fx, fy, fz = trajectory.foot_trajectory(psi, stride_i, amp * P["foot_height"], 0.0, c2,
+        c1 = P["foot_x"]
+        fx, fy, fz = trajectory.foot_trajectory(psi, stride_i, amp * P["foot_height"], c1, c2,
                                                 -P["stance_height"], m_shift)
         phi = turning.leg_steer(kappa, h, b, fore, side)
-        rx, ry, rz = turning.rotate_z(phi, fx, fy - c2 - m_shift, fz)
-        ry = ry + c2 + m_shift
+        rx, ry, rz = turning.rotate_z(phi, fx - c1, fy - c2 - m_shift, fz)
+        rx, ry = rx + c1, ry + c2 + m_shift
         rz = rz + dl + side * o_geo - fore * P["pitch_gain"] * 0.5 * h * ca.sin(pitch)
         q0, q1, q2, cl = kinematics.leg_ik(rx, ry, rz, P["thigh"], P["shank"], d, side)
         delta_n.append(dl)

@@ -50,13 +50,23 @@ def bank_angle(stride, period, kappa):
     return ca.atan(v * v * kappa / GRAVITY)
 
 
-def arc_radius(dx, dy, dyaw):
-    """Radius of the circular arc joining two trunk poses one step period apart (chord and heading change):
-    r = |chord| / (2 |sin(dyaw/2)|). The radius estimate of the stepwise compensation; heading changes below
-    1e-6 rad give the cap 1e4 m (a straight line)."""
-    chord = ca.sqrt(dx * dx + dy * dy)
-    s = ca.fabs(ca.sin(0.5 * dyaw))
-    return ca.if_else(s > 1e-6, ca.fmin(chord / (2.0 * ca.fmax(s, 1e-6)), 1e4), 1e4)
+def path_curvature(x1, y1, x2, y2, x3, y3):
+    """Signed curvature (+ counter-clockwise) of the circle through three trunk positions taken in order,
+    4 A / (|p1p2| |p2p3| |p3p1|) with A the signed triangle area. The radius estimate of the stepwise compensation
+    uses positions two and four step periods old: one sample a period is too noisy (the trunk sways within a
+    step), a four-period baseline is not. Collinear points give 0."""
+    ax, ay, bx, by = x2 - x1, y2 - y1, x3 - x1, y3 - y1
+    cross = ax * by - ay * bx
+    a = ca.sqrt(ax * ax + ay * ay)
+    b = ca.sqrt(bx * bx + by * by)
+    c = ca.sqrt((x3 - x2) ** 2 + (y3 - y2) ** 2)
+    return 2.0 * cross / ca.fmax(a * b * c, 1e-12)
+
+
+def radius_from_curvature(kappa, direction):
+    """Turning radius in the commanded direction from a signed curvature: 1 / (dir kappa), capped at 1e4 m
+    (a straight path or one curving the wrong way)."""
+    return 1.0 / ca.fmax(direction * kappa, 1e-4)
 
 
 def wrap_angle(a):
