@@ -126,11 +126,13 @@ def test_stepwise_compensation_stages():
     ys = run(9.0)  # synthetic trunk on the desired circle: small error -> stage 1
     assert col(ys, "r_est")[-1, 0] == pytest.approx(1.5, rel=1e-9)
     assert col(ys, "comp_stage")[-1, 0] == 1.0
-    wide = run(9.0, inputs=lambda t: synthetic_inputs(t, radius=2.0))  # 0.5 m too wide: above threshold
+    wide = run(9.0, inputs=lambda t: synthetic_inputs(t, radius=2.0))  # 0.5 m too wide: above the 0.3 m threshold
     assert col(wide, "r_est")[-1, 0] == pytest.approx(2.0, rel=1e-9)
     assert col(wide, "comp_stage")[-1, 0] == 2.0
     m = col(wide, "m_shift")[:, 0]
-    assert np.all(np.abs(m) <= 0.04 + 1e-12) and m[-1] == pytest.approx(-0.04)  # left turn: feet shift right
+    # first estimate at the end of period 6: m moves by shift_gain * error = 0.02 * 0.5 m, feet to the right (-)
+    # for a left turn that is too wide, then holds while the estimate waits for fresh poses
+    assert m[-1] == pytest.approx(-0.01, abs=1e-12) and np.all(np.abs(m) <= 0.03)
     assert np.max(np.abs(np.diff(m))) < 1e-4  # cubic ramp, no jump
     off = run(9.0, {"comp_enable": 0}, inputs=lambda t: synthetic_inputs(t, radius=2.0))
     assert np.all(col(off, "comp_stage") == 0.0) and np.all(col(off, "m_shift") == 0.0)

@@ -14,8 +14,13 @@ Choices the paper leaves open, each documented where it is made:
   positions now, two and four periods ago (:func:`quadturn.controller.turning.path_curvature`); the first estimate
   comes at the end of period 6 (the first period is the start-up ramp);
 - stage 1 integrates the radius error into the radius used by eqs. (4)-(7): r_eff = r + dr,
-  dr <- dr - comp_gain (r_a - r_d) once per period; stage 2 moves m̄ (eq. 14) toward the turn centre by
-  r_a - r_d (bounded by shift_max) with a cubic over one period; m̄ is then held;
+  dr <- dr - comp_gain (r_a - r_d) once per period;
+- stage 2 moves m̄ (eq. 14) by shift_gain (r_a - r_d): the feet away from the turn centre (the trunk toward it)
+  when the turn is too wide, with a cubic over one period, bounded by shift_max (the leg workspace). m̄ is then
+  held, and the radius estimate pauses until the pose history holds only poses taken after the shift. The paper
+  sizes m̄ as r_a - r_d itself; in DART a held lateral shift acts on the path's curvature (a 3 cm shift took
+  r = 1.5 m to about 1.1 m or 2.3 m by its sign), so a shift of the full error (tens of cm) would leave the
+  workspace and overshoot: shift_gain scales it;
 - the PD's velocity target is the backward difference of q_ref.
 """
 
@@ -63,6 +68,7 @@ STATE = (
     ("m_to", 1, 0.0),
     ("m_s", 1, 1.0),
     ("periods", 1, 0.0),
+    ("holdoff", 1, 0.0),
     ("qref_prev", 12, 0.0),
     ("started", 1, 0.0),
 )
@@ -158,7 +164,7 @@ def ctrl_step() -> ca.Function:
     hist = s["p_hist"]
     k_meas = turning.path_curvature(hist[6], hist[7], hist[2], hist[3], i["pos"][0], i["pos"][1])
     r_a = turning.radius_from_curvature(k_meas, direction)
-    measured = ca.logic_and(wrap, s["periods"] >= POSE_HISTORY + 1)
+    measured = ca.logic_and(wrap, ca.logic_and(s["periods"] >= POSE_HISTORY + 1, s["holdoff"] < 0.5))
     active = ca.logic_and(measured, ca.logic_and(enable > 0.5, ca.fabs(direction) > 0.5))
     err = r_a - P["radius"]
     small = ca.fabs(err) < P["comp_threshold"]
@@ -169,8 +175,12 @@ def ctrl_step() -> ca.Function:
     nx["dr"] = ca.if_else(ca.logic_and(active, small), dr_new, s["dr"])
     nx["stage"] = ca.if_else(active, ca.if_else(small, 1.0, 2.0), ca.if_else(enable > 0.5, s["stage"], 0.0))
     m_now = _ramp(s["m_from"], s["m_to"], s["m_s"])
-    shift_to = ca.fmin(ca.fmax(m_now - direction * err, -P["shift_max"]), P["shift_max"])
+    shift_to = ca.fmin(ca.fmax(m_now - direction * P["shift_gain"] * err, -P["shift_max"]), P["shift_max"])
     go2 = ca.logic_and(active, ca.logic_not(small))
+    # A lateral shift moves the trunk sideways within one period, which the position history would read as
+    # curvature: skip the estimates until the history holds only poses after the shift.
+    nx["holdoff"] = ca.if_else(go2, POSE_HISTORY + 1.0, ca.if_else(wrap, ca.fmax(s["holdoff"] - 1.0, 0.0),
+                                                                    s["holdoff"]))
     nx["m_from"] = ca.if_else(go2, m_now, s["m_from"])
     nx["m_to"] = ca.if_else(go2, shift_to, s["m_to"])
     nx["m_s"] = ca.fmin(ca.if_else(go2, 0.0, s["m_s"]) + DT / period, 1.0)
