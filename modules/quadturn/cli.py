@@ -1,18 +1,252 @@
-"""The ``quadturn`` command line: one subcommand per area."""
+"""quadturn: run quadruped turning co-simulations (DART plant + FMI 2.0 CS controller FMU) from YAML scenarios.
+
+Exit codes: 0 the command ran (whatever the robot did: a fall is a result), 2 bad input (scenario, option, file),
+1 internal failure (a short message; the traceback with --debug).
+"""
 
 from __future__ import annotations
 
 import argparse
+import json
+import sys
+import traceback
+from datetime import UTC, datetime
+from pathlib import Path
 
 from quadturn.fmu.cli import add_fmu_parser
 
+EXIT_OK, EXIT_INTERNAL, EXIT_INPUT = 0, 1, 2
+
+
+class InputError(Exception):
+    """Bad user input outside a scenario file (e.g. an output folder that cannot be used)."""
+
+
+def _common() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(add_help=False)
+    p.add_argument("--quiet", "-q", action="store_true", help="no progress bar, only the final line")
+    p.add_argument("--debug", action="store_true", help="show the traceback of an internal failure")
+    return p
+
+
+def _sets(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a scenario field by dotted path, value parsed as YAML "
+                        "(e.g. --set duration=3 --set fmus.ctrl.parameters.radius=2.0 --set events[0].time=5)")
+
+
+class _Progress:
+    """A rich progress bar with simulated time and real-time factor (stderr; off when not a TTY or --quiet)."""
+
+    def __init__(self, enabled: bool):
+        self.enabled = enabled and sys.stderr.isatty()
+        self._p = None
+
+    def __enter__(self):
+        if self.enabled:
+            from rich.console import Console
+            from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+            self._p = Progress(TextColumn("[bold]{task.description}"), BarColumn(),
+                               TextColumn("t = {task.completed:7.2f} / {task.total:.2f} s"),
+                               TextColumn("RTF {task.fields[rtf]}"), TimeElapsedColumn(),
+                               console=Console(stderr=True), transient=False)
+            self._p.__enter__()
+        return self
+
+    def __exit__(self, *exc):
+        if self._p is not None:
+            self._p.__exit__(*exc)
+
+    def callback(self, name: str, total: float):
+        if self._p is None:
+            return None
+        import time
+
+        task = self._p.add_task(name, total=total, rtf="—")
+        t0 = time.perf_counter()
+
+        def update(t: float) -> None:
+            wall = time.perf_counter() - t0
+            self._p.update(task, completed=t, rtf=f"{t / wall:6.2f}x" if wall > 0 else "—")
+
+        return update
+
+
+def _default_out(name: str) -> Path:
+    stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
+    return Path("reports") / f"{name}-{stamp}"
+
+
+def _check_out(out: Path) -> None:
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {out}: exists and is not a folder")
+
+
+def _run_view(result, summary):
+    import pandas as pd
+
+    from quadturn.report import Run
+
+    rec = result.recorder
+    df = pd.DataFrame(rec.table(), columns=[c.name for c in rec.columns])
+    return Run(result.scenario.name, summary, df)
+
+
+def _execute(ex, folder: Path, progress: _Progress, report: bool = True):
+    """Run one execution and write its folder; returns (result, summary)."""
+    from quadturn import report as _report
+    from quadturn.master.outputs import write_run
+
+    sc = ex.scenario
+    result = ex.run(progress.callback(sc.name, sc.n_steps * sc.steps.communication))
+    holder = {}
+
+    def make_report(d: Path) -> None:
+        _report.build([_run_view(result, holder["s"])], d / "report.html", title=f"quadturn: {sc.name}")
+
+    s = write_run(result, folder, None)
+    holder["s"] = s
+    if report:
+        make_report(folder)
+    return result, s
+
+
+def _line(s: dict) -> str:
+    rad = s.get("turn_radius_m")
+    rad = f", r = {rad:.3f} m" if isinstance(rad, float) else ""
+    return (f"{s['scenario']}: {s['status']} ({s['end_reason']}), {s['sim_time_s']:.2f} s simulated in "
+            f"{s['wall_time_s']:.1f} s (RTF {s['real_time_factor']:.1f}){rad}")
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from quadturn import scenario
+    from quadturn.master import Execution
+    from quadturn.master.outputs import staging
+
+    sc = scenario.load(args.scenario, args.sets)
+    ex = Execution(sc)
+    out = Path(args.out) if args.out else _default_out(sc.name)
+    _check_out(out)
+    with _Progress(not args.quiet) as progress, staging(out) as tmp:
+        _, s = _execute(ex, tmp, progress, report=not args.no_report)
+    print(_line(s))
+    print(f"wrote {out}/ (timeseries.csv, columns.json, summary.json{', report.html' if not args.no_report else ''})")
+    return EXIT_OK
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    from quadturn import report, scenario
+    from quadturn.master import Execution
+    from quadturn.master.outputs import staging
+
+    scs = [scenario.load(p, args.sets) for p in args.scenarios]
+    names: list[str] = []
+    for sc in scs:
+        name, i = sc.name, 2
+        while name in names:
+            name, i = f"{sc.name}-{i}", i + 1
+        names.append(name)
+    executions = [Execution(sc) for sc in scs]
+    out = Path(args.out)
+    _check_out(out)
+    summaries = []
+    with _Progress(not args.quiet) as progress, staging(out) as tmp:
+        runs = []
+        for name, ex in zip(names, executions, strict=True):
+            (tmp / name).mkdir()
+            result, s = _execute(ex, tmp / name, progress, report=not args.no_report)
+            summaries.append(s)
+            view = _run_view(result, s)
+            view.label = name
+            runs.append(view)
+            if args.quiet:
+                continue
+            print(_line(s), flush=True)
+        report.build(runs, tmp / "report.html", title="quadturn compare: " + ", ".join(names))
+        keys = [k for k, _, _ in report.METRICS]
+        with open(tmp / "summary.csv", "w") as f:
+            f.write(",".join(["scenario", *keys]) + "\n")
+            for name, s in zip(names, summaries, strict=True):
+                f.write(",".join([name, *("" if s.get(k) is None else str(s.get(k)) for k in keys)]) + "\n")
+        (tmp / "summary.json").write_text(json.dumps({n: s for n, s in zip(names, summaries, strict=True)},
+                                                     indent=2) + "\n")
+    print(f"wrote {out}/report.html (and {', '.join(names)} folders, summary.csv, summary.json)")
+    return EXIT_OK
+
+
+def cmd_list(args: argparse.Namespace) -> int:
+    from quadturn import scenario
+
+    items = scenario.shipped()
+    width = max((len(p.name) for p, _ in items), default=0)
+    for path, desc in items:
+        print(f"{path.name:<{width}}  {desc}")
+    return EXIT_OK
+
+
+def add_run_parser(sub, common) -> None:
+    p = sub.add_parser("run", parents=[common], help="run one scenario and write its outputs")
+    p.add_argument("scenario", type=Path, help="scenario YAML file")
+    p.add_argument("--out", type=Path, default=None,
+                   help="output folder (default reports/<scenario>-<UTC timestamp>/; replaced if it exists)")
+    p.add_argument("--no-report", action="store_true", help="skip report.html")
+    _sets(p)
+    p.set_defaults(func=cmd_run)
+
+
+def add_compare_parser(sub, common) -> None:
+    p = sub.add_parser("compare", parents=[common], help="run several scenarios and overlay them in one report")
+    p.add_argument("scenarios", type=Path, nargs="+", help="scenario YAML files")
+    p.add_argument("--out", type=Path, required=True, help="output folder (one sub-folder per scenario)")
+    p.add_argument("--no-report", action="store_true", help="skip the per-scenario report.html files")
+    _sets(p)
+    p.set_defaults(func=cmd_compare)
+
+
+def add_list_parser(sub, common) -> None:
+    p = sub.add_parser("list", parents=[common], help="list the shipped scenarios with their descriptions")
+    p.set_defaults(func=cmd_list)
+
+
+def _add_fmu(sub, common) -> None:
+    add_fmu_parser(sub)
+
+
+SUBCOMMANDS = [add_run_parser, add_compare_parser, add_list_parser, _add_fmu]
+"""Each adds one subcommand: ``add(subparsers, common_parent_parser)``. A ``sweep`` command appends its adder."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    common = _common()
+    parser = argparse.ArgumentParser(prog="quadturn", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for add in SUBCOMMANDS:
+        add(sub, common)
+    return parser
+
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="quadturn", description=__doc__)
-    sub = parser.add_subparsers(dest="command", required=True)
-    add_fmu_parser(sub)
-    args = parser.parse_args(argv)
-    return args.func(args)
+    from quadturn.scenario import ScenarioError
+
+    args = build_parser().parse_args(argv)
+    debug = getattr(args, "debug", False)
+    try:
+        return args.func(args)
+    except (ScenarioError, InputError) as e:
+        print(f"quadturn: error: {e}", file=sys.stderr)
+        return EXIT_INPUT
+    except KeyboardInterrupt:
+        print("quadturn: interrupted (nothing written)", file=sys.stderr)
+        return 130
+    except Exception as e:
+        if debug:
+            traceback.print_exc()
+        msg = " ".join(str(e).split())
+        print(f"quadturn: internal failure: {type(e).__name__}: {msg[:500]}"
+              + ("" if debug else " (run with --debug for the traceback)"), file=sys.stderr)
+        return EXIT_INTERNAL
 
 
 if __name__ == "__main__":

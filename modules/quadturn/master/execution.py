@@ -1,0 +1,429 @@
+"""The execution: builds a checked co-simulation from a :class:`~quadturn.scenario.Scenario` and runs it.
+
+Per communication step ``[t_k, t_k + h]`` (``t_k = k h``, Gauss-Seidel order):
+
+1. events due at ``t_k`` are applied (:mod:`quadturn.master.events`);
+2. each FMU in scenario order (the controller first): its connected inputs are gathered from the plant's output
+   array and earlier FMUs' outputs (one ``np.take`` per source into a ctypes array), overrides/biases applied,
+   then ``fmi2SetReal``, ``fmi2DoStep(t_k, h)``, ``fmi2GetReal`` of its connected outputs;
+3. the observer records a row if ``t_k`` is on the output grid;
+4. the plant gets its inputs (``plant.tau``) and takes ``h / plant_step`` steps.
+
+The run ends after ``duration`` or early when the plant reports a fall or a divergence, or an FMU rejects its
+inputs or step with fmi2Discard (status ``diverged``). fmi2Error/fmi2Fatal raise :class:`FmuError`.
+Everything that can be checked before the run (files, names, sizes, causalities, types, bounds) is checked in
+:meth:`Execution.__init__` and raised as :class:`~quadturn.scenario.ScenarioError`.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from quadturn.master import events as _events
+from quadturn.master.connections import Connection, ConnectionError_, Resolver, resolve
+from quadturn.master.observer import Recorder, expand
+from quadturn.master.slave import DISCARD, STATUS, FmuError, Model, RealBuffer, Scalar, Slave
+from quadturn.scenario import CTRL, PLANT, Scenario, ScenarioError
+
+ALWAYS_RECORDED = ("plant.pos", "plant.rpy", "ctrl.theta_b")
+"""Recorded even when ``outputs.signals`` leaves them out (the summary's metrics need them)."""
+
+
+def controller_fmu() -> Path:
+    """Path of ``quadturn_ctrl.fmu`` in ``fmus/build/``, (re)built when missing or older than its sources."""
+    from quadturn.fmu.build import fmus_dir
+    from quadturn.fmu.controller_fmu import build_controller_fmu, controller_fmu_path
+
+    path = controller_fmu_path()
+    if path.is_file():
+        pkg = Path(__file__).resolve().parents[1]
+        sources = [*pkg.glob("controller/*.py"), *pkg.glob("fmu/*.py"), pkg / "robot.py", pkg / "varspec.py",
+                   *pkg.glob("data/*.urdf"), *(fmus_dir() / "casadi_cs").glob("*")]
+        newest = max((p.stat().st_mtime for p in sources if p.is_file()), default=0.0)
+        if newest <= path.stat().st_mtime:
+            return path
+    return build_controller_fmu()
+
+
+@dataclass
+class RunResult:
+    """What a run produced; :mod:`quadturn.master.outputs` writes it."""
+
+    scenario: Scenario
+    status: str
+    reason: str
+    sim_time: float
+    wall_time: float
+    steps: int
+    recorder: Recorder
+    warnings: list[str]
+    fmus: dict[str, dict[str, Any]]
+    terrain: dict[str, Any]
+    robot_mass: float
+    connections: list[str] = field(default_factory=list)
+
+
+class _Stop(Exception):
+    def __init__(self, status: str, reason: str):
+        self.status, self.reason = status, reason
+
+
+class _Adjust:
+    """Overrides and biases on an FMU's connected inputs (events), applied after the gather."""
+
+    def __init__(self, n: int):
+        self.active = False
+        self.mask = np.zeros(n, dtype=bool)
+        self.override = np.zeros(n)
+        self.bias = np.zeros(n)
+
+
+@dataclass
+class _FmuPlan:
+    name: str
+    model: Model
+    start: list[tuple[Scalar, float]]
+    inputs: list[Scalar] = field(default_factory=list)
+    outputs: list[Scalar] = field(default_factory=list)
+    gathers: list[tuple[str, np.ndarray, int, int]] = field(default_factory=list)
+
+
+def _plant_error(sc: Scenario, e: Exception) -> ScenarioError:
+    msg = str(e)
+    head, _, rest = msg.partition(": ")
+    robot_fields = {"q0", "base_xyz", "stance_height", "detector", "time_step"}
+    if head in robot_fields:
+        fld = "steps.plant" if head == "time_step" else f"robot.{head}"
+        return ScenarioError(sc.file, fld, rest)
+    if head.startswith("terrain"):
+        return ScenarioError(sc.file, head, rest)
+    return ScenarioError(sc.file, "robot", msg)
+
+
+class Execution:
+    """A checked, ready-to-run co-simulation of one scenario. ``run()`` once, then it is closed."""
+
+    def __init__(self, scenario: Scenario):
+        from quadturn.plant import Plant, TerrainSpec
+
+        sc = self.scenario = scenario
+        self.h = sc.steps.communication
+        self.n_steps = sc.n_steps
+        self.warnings: list[str] = []
+        self.models: dict[str, Model] = {}
+        for name in sc.fmus:
+            fld = f"fmus.{name}.path"
+            path = sc.fmu_path(name)
+            if path is None:
+                if name != CTRL:
+                    raise ScenarioError(sc.file, fld, "required: the FMU file of this extra FMU")
+                try:
+                    path = controller_fmu()
+                except Exception as e:
+                    raise FmuError(f"building the controller FMU failed: {e}") from e
+            if not path.is_file():
+                raise ScenarioError(sc.file, fld, f"FMU file not found: {path}")
+            try:
+                self.models[name] = Model(path)
+            except Exception as e:
+                raise ScenarioError(sc.file, fld, f"cannot read {path} as an FMI 2.0 CS FMU: {e}") from None
+            step = self.models[name].step_size
+            if step and abs(self.h / step - round(self.h / step)) > 1e-9 * max(1.0, self.h / step):
+                self.warnings.append(f"{name}: communication step {self.h} s is not a multiple of its "
+                                     f"default step size {step} s")
+        self.plans = {name: _FmuPlan(name, m, self._start_values(name, m)) for name, m in self.models.items()}
+
+        ctrl_params = sc.ctrl_parameters()
+        robot = sc.robot
+        stance = robot.stance_height
+        if stance is None and sc.fmus[CTRL].path is None:
+            from quadturn.controller import params
+
+            stance = float(params.validate(ctrl_params)["stance_height"])
+        try:
+            self.terrain_spec = TerrainSpec.from_dict(dict(sc.terrain))
+            kw = {} if stance is None else {"stance_height": stance}
+            self.plant = Plant(terrain=self.terrain_spec, time_step=sc.steps.plant, detector=robot.detector,
+                               q0=robot.q0, base_xyz=robot.base_xyz, yaw0=robot.yaw0,
+                               fall_height=robot.fall_height, fall_angle=robot.fall_angle, **kw)
+        except ValueError as e:
+            raise _plant_error(sc, e) from None
+
+        self.resolver = Resolver(self.plant.SIGNALS, self.plant.INPUTS, self.models)
+        try:
+            self.connections = resolve(sc.connections, self.resolver, sc.auto_connect)
+            self.endpoints = expand(sc.outputs.signals, self.resolver, ALWAYS_RECORDED)
+            start = {n: {s.name: v for s, v in p.start} for n, p in self.plans.items()}
+            self.events, warns = _events.plan(sc.events, self.resolver, self.h, self.n_steps, start)
+            if sc.fmus[CTRL].path is None:
+                _events.check_controller(self.events, ctrl_params)
+        except ConnectionError_ as e:
+            raise ScenarioError(sc.file, e.field, e.message) from None
+        self.warnings += warns
+        self._plan_wiring(self.connections)
+        decim = round(sc.outputs.interval / self.h)
+        self.decimation = decim
+        n_rows = (self.n_steps + decim - 1) // decim
+        self.recorder = Recorder(self.endpoints, n_rows, self.plant.outputs,
+                                 {k: v[2] for k, v in self.plant.SIGNALS.items()})
+        self._closed = False
+
+    # ------------------------------------------------------------------------------------------- checking
+    def _start_values(self, name: str, model: Model) -> list[tuple[Scalar, float]]:
+        sc = self.scenario
+        out: list[tuple[Scalar, float]] = []
+        for key, value in sc.fmus[name].parameters.items():
+            fld = f"fmus.{name}.parameters.{key}"
+            vec = model.lookup(key)
+            if vec is None:
+                known = ", ".join(model.names("parameter"))
+                raise ScenarioError(sc.file, fld, f"{name} has no variable {key!r} (parameters: {known})")
+            if any(s.causality != "parameter" for s in vec.scalars):
+                raise ScenarioError(sc.file, fld, f"{key!r} is an {vec.causality}, not a parameter (inputs are "
+                                    "driven by connections or events)")
+            vals = value if isinstance(value, list) else [value] * vec.size
+            if len(vals) != vec.size:
+                raise ScenarioError(sc.file, fld, f"{key} has {vec.size} elements, got {len(vals)} values")
+            for s, v in zip(vec.scalars, vals, strict=True):
+                v = float(v)
+                if s.type != "Real" and v != round(v):
+                    raise ScenarioError(sc.file, fld, f"{s.name} is {s.type}: needs a whole number, got {v}")
+                if (s.min is not None and v < s.min) or (s.max is not None and v > s.max):
+                    raise ScenarioError(sc.file, fld, f"{s.name} = {v} outside [{s.min}, {s.max}] {s.unit}".rstrip())
+                out.append((s, v))
+        return out
+
+    def _plan_wiring(self, conns: list[Connection]) -> None:
+        """Lay out each FMU's input and output buffers so that every source is one contiguous gather."""
+        order = list(self.plans)
+        for c in conns:
+            if c.source.owner != PLANT:
+                outs = self.plans[c.source.owner].outputs
+                for s in c.source.elements:
+                    if s not in outs:
+                        outs.append(s)
+        self.plant_gathers: list[tuple[str, np.ndarray, int, int]] = []
+        self.plant_targets: list[int] = []
+        by_target: dict[str, list[tuple[Connection, int]]] = {}
+        for c in conns:
+            for j in range(c.target.size):
+                by_target.setdefault(c.target.owner, []).append((c, j))
+        for owner, items in by_target.items():
+            sources = sorted({c.source.owner for c, _ in items},
+                             key=lambda o: -1 if o == PLANT else order.index(o))
+            dst_pos = 0
+            gathers: list[tuple[str, np.ndarray, int, int]] = []
+            for src in sources:
+                idx = []
+                for c, j in items:
+                    if c.source.owner != src:
+                        continue
+                    el = c.source.elements[j]
+                    idx.append(int(el) if src == PLANT else self.plans[src].outputs.index(el))
+                    if owner != PLANT:
+                        self.plans[owner].inputs.append(c.target.elements[j])
+                    else:
+                        self.plant_targets.append(int(c.target.elements[j]))
+                gathers.append((src, np.array(idx, dtype=np.intp), dst_pos, dst_pos + len(idx)))
+                dst_pos += len(idx)
+            if owner == PLANT:
+                self.plant_gathers = gathers
+            else:
+                self.plans[owner].gathers = gathers
+        n_tau = self.plant.INPUTS["tau"][0]
+        missing = sorted(set(range(n_tau)) - set(self.plant_targets))
+        if missing:
+            self.warnings.append(f"plant.tau elements {[m + 1 for m in missing]} are not driven (held at 0 N.m)")
+
+    # ------------------------------------------------------------------------------------------- running
+    def run(self, progress: Callable[[float], None] | None = None, progress_every: float = 0.25) -> RunResult:
+        """Run to the end (or the fall); ``progress(t)`` is called every ``progress_every`` s of simulated time."""
+        if self._closed:
+            raise RuntimeError("an Execution runs once")
+        self._closed = True
+        sc = self.scenario
+        slaves: dict[str, Slave] = {}
+        t_wall = time.perf_counter()
+        try:
+            for name, plan in self.plans.items():
+                slave = slaves[name] = Slave(plan.model, name)
+                if plan.start:
+                    st = slave.write([s for s, _ in plan.start], [v for _, v in plan.start])
+                    if st >= DISCARD:
+                        raise FmuError(f"{name}: setting the start parameters returned fmi2{STATUS[st]}: "
+                                       f"{slave.last_log()}")
+            for slave in slaves.values():
+                slave.initialize(0.0, self.n_steps * self.h)
+            fmu_info = {name: {"path": str(p.model.path), "guid": p.model.guid,
+                               "model_identifier": p.model.model_identifier,
+                               "parameters": self._parameters(slaves[name], p.model)}
+                        for name, p in self.plans.items()}
+            self.recorder.bind(slaves)
+            status, reason, k = self._loop(slaves, progress, max(1, round(progress_every / self.h)))
+        finally:
+            for slave in slaves.values():
+                slave.close()
+        wall = time.perf_counter() - t_wall
+        terrain = {"spec": self.terrain_spec.to_dict(),
+                   "boxes": [[list(c), list(s), y] for c, s, y in self.terrain_spec.boxes()]}
+        return RunResult(sc, status, reason, k * self.h, wall, k, self.recorder, self.warnings, fmu_info, terrain,
+                         float(self.plant.mass), [f"{c.source.text} -> {c.target.text}" if c.field != "auto_connect"
+                                                  else f"{c.source.text} -> {c.target.text} (auto)"
+                                                  for c in self.connections])
+
+    @staticmethod
+    def _parameters(slave: Slave, model: Model) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        for name in model.names("parameter"):
+            vals = slave.read(list(model.vectors[name].scalars))
+            vals = [int(v) if s.type != "Real" else v for s, v in zip(model.vectors[name].scalars, vals, strict=True)]
+            out[name] = vals if len(vals) > 1 else vals[0]
+        return out
+
+    def _loop(self, slaves: dict[str, Slave], progress, progress_steps: int) -> tuple[str, str, int]:
+        from quadturn.plant import PlantStatus
+
+        plant = self.plant
+        h = self.h
+        n = self.n_steps
+        nsub = self.scenario.steps.substeps
+        arrays: dict[str, np.ndarray] = {PLANT: plant.outputs}
+        fmus = []
+        adjust: dict[str, _Adjust] = {}
+        positions: dict[str, dict[int, int]] = {}
+        for name, plan in self.plans.items():
+            slave = slaves[name]
+            ibuf = RealBuffer([s.vr for s in plan.inputs])
+            obuf = RealBuffer([s.vr for s in plan.outputs])
+            arrays[name] = obuf.array
+            adj = adjust[name] = _Adjust(ibuf.n)
+            positions[name] = {s.vr: i for i, s in enumerate(plan.inputs)}
+            fmus.append((slave, ibuf, obuf, plan.gathers, adj))
+        hot = []
+        for slave, ibuf, obuf, gathers, adj in fmus:
+            g = [(arrays[src], idx, ibuf.array[a:b]) for src, idx, a, b in gathers]
+            hot.append((slave.name, slave.c, slave.set_real, slave.do_step, slave.get_real, ibuf.vr, ibuf.n,
+                        ibuf.values, ibuf.array, obuf.vr, obuf.n, obuf.values, g, adj))
+        n_tau = plant.INPUTS["tau"][0]
+        tau = np.zeros(n_tau)
+        tau_groups = []
+        targets = np.array(self.plant_targets, dtype=np.intp)
+        for src, idx, a, b in self.plant_gathers:
+            tau_groups.append((arrays[src], idx, targets[a:b]))
+        direct = None
+        if len(tau_groups) == 1 and np.array_equal(tau_groups[0][2], np.arange(n_tau)):
+            src, idx, _ = tau_groups[0]
+            if np.array_equal(idx, np.arange(idx[0], idx[0] + n_tau)) and src is not plant.outputs:
+                direct = src[idx[0]: idx[0] + n_tau]
+        set_tau = plant.set_input
+        pstep = plant.step
+        take = np.take
+        copyto = np.copyto
+        add = np.add
+        record = self.recorder.record
+        events = self.events
+        ev_i = 0
+        next_ev = events[0].step if events else -1
+        decim = self.decimation
+        next_rec = 0
+        next_prog = 0 if progress is not None else -1
+        k = 0
+        try:
+            while k < n:
+                t = k * h
+                if k == next_ev:
+                    while ev_i < len(events) and events[ev_i].step == k:
+                        self._apply(events[ev_i], slaves, adjust, positions, t)
+                        ev_i += 1
+                    next_ev = events[ev_i].step if ev_i < len(events) else -1
+                for name, c, set_real, do_step, get_real, ivr, ni, ival, iarr, ovr, no, oval, g, adj in hot:
+                    if ni:
+                        for src, idx, dst in g:
+                            take(src, idx, out=dst)
+                        if adj.active:
+                            copyto(iarr, adj.override, where=adj.mask)
+                            add(iarr, adj.bias, out=iarr)
+                        st = set_real(c, ivr, ni, ival)
+                        if st > 1:
+                            self._fmu_status(slaves[name], st, "fmi2SetReal", t)
+                    st = do_step(c, t, h, 1)
+                    if st > 1:
+                        self._fmu_status(slaves[name], st, "fmi2DoStep", t)
+                    if no:
+                        st = get_real(c, ovr, no, oval)
+                        if st > 1:
+                            self._fmu_status(slaves[name], st, "fmi2GetReal", t)
+                if k == next_rec:
+                    record(t)
+                    next_rec += decim
+                if k == next_prog:
+                    progress(t)
+                    next_prog += progress_steps
+                if direct is not None:
+                    set_tau("tau", direct)
+                elif tau_groups:
+                    for src, idx, dst in tau_groups:
+                        tau[dst] = src[idx]
+                    set_tau("tau", tau)
+                for _ in range(nsub):
+                    ps = pstep()
+                    if ps:
+                        break
+                k += 1
+                if ps:
+                    if ps == PlantStatus.FELL:
+                        return "fell", f"the robot fell at t = {k * h:.3f} s", k
+                    return "diverged", f"the plant state became non-finite at t = {k * h:.3f} s", k
+        except _Stop as s:
+            return s.status, s.reason, k
+        except ValueError as e:  # plant.set_input rejects a non-finite torque
+            if "non-finite" in str(e):
+                return "diverged", f"non-finite plant input at t = {k * h:.3f} s: {e}", k
+            raise
+        if progress is not None:
+            progress(n * h)
+        return "completed", f"ran the full {n * h:g} s", k
+
+    @staticmethod
+    def _fmu_status(slave: Slave, st: int, what: str, t: float) -> None:
+        if st == DISCARD:
+            raise _Stop("diverged", f"{slave.name} answered {what} at t = {t:.3f} s with fmi2Discard: "
+                                    f"{slave.last_log()}")
+        slave.check(st, f"{what} at t = {t:.3f} s")
+
+    def _apply(self, p: _events.Planned, slaves, adjust, positions, t: float) -> None:
+        if p.owner == PLANT:
+            self.plant.push(p.values[:3], float(p.values[3]))
+            return
+        slave = slaves[p.owner]
+        adj = adjust[p.owner]
+        pos = positions[p.owner]
+        for s, v in zip(p.scalars, p.values, strict=True):
+            i = pos.get(s.vr)
+            if i is not None:
+                if p.event.action == "set":
+                    adj.mask[i] = True
+                    adj.override[i] = v
+                else:
+                    adj.bias[i] += v
+                adj.active = True
+                continue
+            cur = slave.read([s])[0]
+            new = float(v) if p.event.action == "set" else cur + float(v)
+            st = slave.write([s], [new])
+            if st == DISCARD:
+                raise _Stop("diverged", f"{p.field}: {slave.name} rejected {s.name} = {new} at t = {t:.3f} s: "
+                                        f"{slave.last_log()}")
+
+
+def summary_time_info(result: RunResult) -> dict[str, float]:
+    rt = result.sim_time / result.wall_time if result.wall_time > 0 else math.inf
+    return {"sim_time_s": round(result.sim_time, 9), "wall_time_s": round(result.wall_time, 3),
+            "real_time_factor": round(rt, 3)}

@@ -1,0 +1,161 @@
+"""The observer: records chosen signals every ``interval`` into one preallocated array; CSV written at the end.
+
+Signal names: ``plant.<signal>`` (vector or ``[i]`` element, 1-based), ``<fmu>.<variable>`` (any causality:
+outputs, inputs, parameters; vectors expand to their elements), ``plant.*`` (every plant signal) and
+``<fmu>.*`` (every output of that FMU). Rows are taken at the communication points ``t = 0, interval, ...``
+before ``duration`` (or the step the run ended on), after the FMUs have stepped and before the plant has: a row
+holds the plant's signals at ``t`` and the FMU outputs computed from them (the commands applied over
+``[t, t + h]``).
+
+CSV: header ``time [s],<column> [<unit>],...`` (a column is ``plant.rpy[1]``, ``ctrl.theta_b``...; unit ``1`` for
+dimensionless), numbers as ``%.9g`` (time as ``%.6f``), ``\\n`` line ends; ``columns.json`` lists each column's
+name, unit, source and description.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from quadturn.master.connections import ConnectionError_, Endpoint, Resolver
+from quadturn.master.slave import RealBuffer, Scalar
+from quadturn.scenario import PLANT
+
+FLOAT_FMT = "%.9g"
+TIME_FMT = "%.6f"
+
+
+@dataclass(frozen=True)
+class Column:
+    name: str
+    unit: str
+    description: str
+
+    @property
+    def header(self) -> str:
+        return f"{self.name} [{self.unit or '1'}]"
+
+
+def expand(names: list[str], resolver: Resolver, always: tuple[str, ...] = ()) -> list[Endpoint]:
+    """Resolve signal names (wildcards expanded, duplicates dropped, ``always`` appended if missing)."""
+    out: list[Endpoint] = []
+    seen: set[str] = set()
+    for i, name in enumerate([*names, *always]):
+        field = f"outputs.signals[{i}]" if i < len(names) else "outputs.signals"
+        try:
+            if name.strip() == f"{PLANT}.*":
+                eps = [resolver.plant(f"{PLANT}.{s}", resolver.signals, "signal") for s in resolver.signals]
+            elif name.strip().endswith(".*"):
+                owner = name.strip()[:-2]
+                if owner not in resolver.models:
+                    raise ValueError(resolver._owner_error(owner))
+                eps = [resolver.fmu(f"{owner}.{v}") for v in resolver.models[owner].names("output")]
+            else:
+                eps = [resolver.any_signal(name)]
+        except ValueError as e:
+            if i >= len(names):
+                continue
+            raise ConnectionError_(field, str(e)) from None
+        for ep in eps:
+            labels = [lb for lb in ep.labels if lb not in seen]
+            if len(labels) != len(ep.labels):
+                keep = [j for j, lb in enumerate(ep.labels) if lb not in seen]
+                ep = Endpoint(ep.text, ep.owner, ep.variable, tuple(ep.elements[j] for j in keep),
+                              tuple(ep.units[j] for j in keep), tuple(ep.labels[j] for j in keep))
+            if ep.elements:
+                seen.update(ep.labels)
+                out.append(ep)
+    return out
+
+
+class Recorder:
+    """Preallocated (rows x columns) array; :meth:`record` fills one row with no allocation."""
+
+    def __init__(self, endpoints: list[Endpoint], n_rows: int, plant_outputs: np.ndarray,
+                 describe: dict[str, str]):
+        self.columns: list[Column] = [Column("time", "s", "Simulation time")]
+        self.data = np.zeros((n_rows, 1 + sum(ep.size for ep in endpoints)))
+        self.rows = 0
+        self.fmu_buffers: dict[str, tuple[RealBuffer, RealBuffer | None, list[Scalar]]] = {}
+        col_sources: list[tuple[object, int]] = []  # (source key, index in source)
+        fmu_scalars: dict[str, list[Scalar]] = {}
+        for ep in endpoints:
+            for el, unit, label in zip(ep.elements, ep.units, ep.labels, strict=True):
+                if ep.owner == PLANT:
+                    desc = describe.get(ep.variable, "")
+                    col_sources.append((PLANT, int(el)))
+                else:
+                    s: Scalar = el
+                    desc = s.description
+                    lst = fmu_scalars.setdefault(ep.owner, [])
+                    if s not in lst:
+                        lst.append(s)
+                    col_sources.append((ep.owner, lst.index(s)))
+                self.columns.append(Column(label, unit, desc))
+        arrays: dict[object, np.ndarray] = {PLANT: plant_outputs}
+        self.reads: list[tuple] = []
+        for owner, scalars in fmu_scalars.items():
+            reals = [s for s in scalars if s.type == "Real"]
+            rbuf = RealBuffer([s.vr for s in reals])
+            order_r = np.array([scalars.index(s) for s in reals], dtype=np.intp)
+            others = []
+            for typ in ("Integer", "Boolean"):
+                sel = [s for s in scalars if s.type == typ]
+                if sel:
+                    vrs = (ctypes.c_uint * len(sel))(*[s.vr for s in sel])
+                    vals = (ctypes.c_int * len(sel))()
+                    order = np.array([scalars.index(s) for s in sel], dtype=np.intp)
+                    others.append((typ, vrs, vals, np.ctypeslib.as_array(vals), order))
+            merged = np.zeros(len(scalars))
+            self.reads.append((owner, rbuf, order_r, others, merged))
+            arrays[owner] = merged
+        # Contiguous runs of columns from the same source become one np.take.
+        self.groups: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+        j = 0
+        while j < len(col_sources):
+            key = col_sources[j][0]
+            k = j
+            while k < len(col_sources) and col_sources[k][0] == key:
+                k += 1
+            idx = np.array([c[1] for c in col_sources[j:k]], dtype=np.intp)
+            self.groups.append((arrays[key], idx, slice(1 + j, 1 + k)))
+            j = k
+
+    def bind(self, slaves: dict) -> None:
+        """Attach the FMU instances whose variables are read on record steps."""
+        self._reads = [(slaves[owner], rbuf, order_r, others, merged)
+                       for owner, rbuf, order_r, others, merged in self.reads]
+
+    def record(self, t: float) -> None:
+        for slave, rbuf, order_r, others, merged in self._reads:
+            if rbuf.n:
+                slave.check(slave.get_real(slave.c, rbuf.vr, rbuf.n, rbuf.values), "fmi2GetReal")
+                merged[order_r] = rbuf.array
+            for typ, vrs, vals, view, order in others:
+                getter = slave.get_integer if typ == "Integer" else slave.get_boolean
+                slave.check(getter(slave.c, vrs, len(order), vals), f"fmi2Get{typ}")
+                merged[order] = view
+        row = self.data[self.rows]
+        row[0] = t
+        for src, idx, sl in self.groups:
+            np.take(src, idx, out=row[sl])
+        self.rows += 1
+
+    def table(self) -> np.ndarray:
+        return self.data[: self.rows]
+
+    def write_csv(self, path: Path) -> None:
+        data = self.table()
+        header = ",".join(c.header for c in self.columns)
+        fmt = [TIME_FMT] + [FLOAT_FMT] * (len(self.columns) - 1)
+        with open(path, "w", newline="\n") as f:
+            np.savetxt(f, data, fmt=fmt, delimiter=",", header=header, comments="")
+
+    def write_columns(self, path: Path) -> None:
+        cols = [{"column": c.header, "name": c.name, "unit": c.unit or "1", "description": c.description}
+                for c in self.columns]
+        path.write_text(json.dumps(cols, indent=1) + "\n")

@@ -1,0 +1,278 @@
+"""Self-contained HTML report of one or more runs (plotly.js inlined once; opens offline).
+
+Figures after the paper: top view of trunk and feet against the desired circle with the terrain drawn (Fig. 18),
+body angles roll/pitch/yaw (Fig. 19), stiffness K_i with the roll (Fig. 20), foot trajectory trace x-z per leg in
+the trunk frame (Fig. 21), lateral foot shift m(t) with the estimated radius (Fig. 22), and the metrics table.
+Several runs (``quadturn compare``) are overlaid, one colour per run. Built from run folders (``timeseries.csv``
+and ``summary.json``), so a report can be rebuilt without re-running.
+"""
+
+from __future__ import annotations
+
+import html
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+COLORS = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2", "#17becf")
+LEGS = ("LF", "RF", "LH", "RH")
+LEG_DASH = ("solid", "dash", "dot", "dashdot")
+MAX_POINTS = 4000
+"""Per trace; longer series are decimated for the report (the CSV keeps every sample)."""
+
+METRICS = (
+    ("status", "status", ""), ("sim_time_s", "simulated time", "s"), ("distance_m", "distance travelled", "m"),
+    ("desired_radius_m", "desired radius", "m"), ("turn_radius_m", "fitted turning radius", "m"),
+    ("turn_radius_error_pct", "radius error", "%"), ("roll_rms_deg", "roll about -θb, RMS", "deg"),
+    ("roll_max_deg", "roll about -θb, max", "deg"), ("pitch_rms_deg", "pitch RMS", "deg"),
+    ("pitch_max_deg", "pitch max", "deg"), ("yaw_rate_mean_deg_s", "mean yaw rate", "deg/s"),
+    ("heading_drift_deg", "heading drift", "deg"), ("lateral_drift_m", "lateral drift", "m"),
+    ("mode", "controller mode", ""), ("wall_time_s", "wall time", "s"), ("real_time_factor", "real-time factor", ""),
+)
+
+
+@dataclass
+class Run:
+    label: str
+    summary: dict[str, Any]
+    data: pd.DataFrame
+    """Columns named without units (``plant.rpy[1]``)."""
+
+    def col(self, name: str) -> np.ndarray | None:
+        return self.data[name].to_numpy() if name in self.data.columns else None
+
+
+def load_run(folder: str | Path, label: str | None = None) -> Run:
+    folder = Path(folder)
+    s = json.loads((folder / "summary.json").read_text())
+    df = pd.read_csv(folder / "timeseries.csv")
+    df.columns = [c.rsplit(" [", 1)[0] for c in df.columns]
+    return Run(label or s.get("scenario", folder.name), s, df)
+
+
+def _dec(n: int) -> slice:
+    return slice(None, None, max(1, math.ceil(n / MAX_POINTS)))
+
+
+def _line(x, y, name, color, dash="solid", group=None, show=True, width=1.5):
+    import plotly.graph_objects as go
+
+    d = _dec(len(x))
+    return go.Scatter(x=np.asarray(x)[d], y=np.asarray(y)[d], mode="lines", name=name, legendgroup=group or name,
+                      showlegend=show, line={"color": color, "dash": dash, "width": width})
+
+
+def fig_top_view(runs: list[Run]):
+    """Fig. 18: trunk path and foot contacts in the world xy plane, the desired circle, the terrain boxes."""
+    import plotly.graph_objects as go
+
+    fig = go.Figure()
+    drawn: set[str] = set()
+    for run in runs:
+        terrain = run.summary.get("terrain") or {}
+        key = json.dumps(terrain.get("boxes", []))
+        if key in drawn:
+            continue
+        drawn.add(key)
+        for i, (c, size, yaw) in enumerate(terrain.get("boxes", [])):
+            cx, cy, _ = c
+            hx, hy = size[0] / 2, size[1] / 2
+            cs, sn = math.cos(yaw), math.sin(yaw)
+            pts = [(cx + cs * u - sn * v, cy + sn * u + cs * v) for u, v in
+                   ((-hx, -hy), (hx, -hy), (hx, hy), (-hx, hy), (-hx, -hy))]
+            fig.add_trace(go.Scatter(x=[p[0] for p in pts], y=[p[1] for p in pts], fill="toself", mode="lines",
+                                     line={"color": "#7f7f7f", "width": 1}, fillcolor="rgba(127,127,127,0.35)",
+                                     name="terrain", legendgroup="terrain", showlegend=i == 0,
+                                     hovertext=f"box {i + 1}: height {size[2]:.3f} m", hoverinfo="text"))
+    for k, run in enumerate(runs):
+        color = COLORS[k % len(COLORS)]
+        x, y = run.col("plant.pos[1]"), run.col("plant.pos[2]")
+        if x is None:
+            continue
+        r = run.summary.get("desired_radius_m")
+        tdir = run.summary.get("turn_dir") or 0
+        yaw = run.col("plant.rpy[3]")
+        if r and tdir and yaw is not None and len(x):
+            th = np.linspace(0, 2 * np.pi, 361)
+            cx = x[0] - tdir * r * math.sin(yaw[0])
+            cy = y[0] + tdir * r * math.cos(yaw[0])
+            fig.add_trace(go.Scatter(x=cx + r * np.cos(th), y=cy + r * np.sin(th), mode="lines",
+                                     name=f"desired r = {r:g} m" + (f" ({run.label})" if len(runs) > 1 else ""),
+                                     line={"color": color, "dash": "dash", "width": 1}))
+        fig.add_trace(_line(x, y, f"{run.label}: trunk", color, width=2.5))
+        contact = [run.col(f"plant.contact[{i}]") for i in range(1, 5)]
+        for i in range(len(LEGS)):
+            fx, fy = run.col(f"plant.foot_pos[{3 * i + 1}]"), run.col(f"plant.foot_pos[{3 * i + 2}]")
+            if fx is None:
+                continue
+            sel = contact[i] > 0.5 if contact[i] is not None else np.ones(len(fx), dtype=bool)
+            fx, fy = fx[sel], fy[sel]
+            d = _dec(len(fx))
+            fig.add_trace(go.Scatter(x=fx[d], y=fy[d], mode="markers", name=f"{run.label}: feet in contact",
+                                     legendgroup=f"{run.label}feet", showlegend=i == 0,
+                                     marker={"color": color, "size": 3, "opacity": 0.35}))
+    fig.update_layout(title="Fig. 18 — top view: trunk path, foot contacts, desired circle, terrain",
+                      xaxis_title="x [m]", yaxis_title="y [m]", height=620)
+    fig.update_yaxes(scaleanchor="x", scaleratio=1)
+    return fig
+
+
+def fig_body_angles(runs: list[Run]):
+    """Fig. 19: roll (with the bank reference -θb), pitch, yaw."""
+    from plotly.subplots import make_subplots
+
+    fig = make_subplots(rows=3, cols=1, shared_xaxes=True, vertical_spacing=0.05,
+                        subplot_titles=("roll φr", "pitch φp", "yaw φy"))
+    for k, run in enumerate(runs):
+        color = COLORS[k % len(COLORS)]
+        t = run.col("time")
+        for row in (1, 2, 3):
+            a = run.col(f"plant.rpy[{row}]")
+            if a is not None:
+                fig.add_trace(_line(t, np.degrees(np.unwrap(a) if row == 3 else a), run.label, color,
+                                    group=run.label, show=row == 1), row=row, col=1)
+        tb = run.col("ctrl.theta_b")
+        if tb is not None:
+            fig.add_trace(_line(t, -np.degrees(tb), f"{run.label}: roll reference −θb", color, dash="dot",
+                                width=1), row=1, col=1)
+    for row, name in ((1, "roll [deg]"), (2, "pitch [deg]"), (3, "yaw [deg]")):
+        fig.update_yaxes(title_text=name, row=row, col=1)
+    fig.update_xaxes(title_text="time [s]", row=3, col=1)
+    fig.update_layout(title="Fig. 19 — body angles", height=720)
+    return fig
+
+
+def fig_stiffness(runs: list[Run]):
+    """Fig. 20: stiffness K_i of each leg with the roll angle."""
+    from plotly.subplots import make_subplots
+
+    fig = make_subplots(rows=2, cols=1, shared_xaxes=True, vertical_spacing=0.08, row_heights=(0.6, 0.4),
+                        subplot_titles=("stiffness K_i (eq. 13)", "roll φr"))
+    for k, run in enumerate(runs):
+        color = COLORS[k % len(COLORS)]
+        t = run.col("time")
+        for i, leg in enumerate(LEGS):
+            kk = run.col(f"ctrl.K_imp[{i + 1}]")
+            if kk is not None:
+                fig.add_trace(_line(t, kk, f"{run.label}: K {leg}", color, dash=LEG_DASH[i]), row=1, col=1)
+        roll = run.col("plant.rpy[1]")
+        if roll is not None:
+            fig.add_trace(_line(t, np.degrees(roll), f"{run.label}: roll", color, show=False), row=2, col=1)
+    fig.update_yaxes(title_text="K [N/m]", row=1, col=1)
+    fig.update_yaxes(title_text="roll [deg]", row=2, col=1)
+    fig.update_xaxes(title_text="time [s]", row=2, col=1)
+    fig.update_layout(title="Fig. 20 — variable impedance: K_i and roll", height=620)
+    return fig
+
+
+def fig_foot_trace(runs: list[Run]):
+    """Fig. 21: desired foot trajectory x-z per leg in the trunk frame (ctrl.foot_ref)."""
+    from plotly.subplots import make_subplots
+
+    fig = make_subplots(rows=1, cols=4, subplot_titles=LEGS, horizontal_spacing=0.05)
+    for k, run in enumerate(runs):
+        color = COLORS[k % len(COLORS)]
+        for i in range(4):
+            fx, fz = run.col(f"ctrl.foot_ref[{3 * i + 1}]"), run.col(f"ctrl.foot_ref[{3 * i + 3}]")
+            if fx is not None:
+                fig.add_trace(_line(fx, fz, run.label, color, group=run.label, show=i == 0, width=1), row=1,
+                              col=i + 1)
+        for i in range(4):
+            fig.update_xaxes(title_text="x [m]", row=1, col=i + 1)
+    fig.update_yaxes(title_text="z [m]", row=1, col=1)
+    fig.update_layout(title="Fig. 21 — trace of the foot trajectories (trunk frame)", height=420)
+    return fig
+
+
+def fig_lateral_shift(runs: list[Run]):
+    """Fig. 22: lateral foot shift m(t) (eq. 14), with the estimated radius and the compensation stage."""
+    from plotly.subplots import make_subplots
+
+    fig = make_subplots(rows=2, cols=1, shared_xaxes=True, vertical_spacing=0.08,
+                        subplot_titles=("lateral foot shift m (eq. 14)", "estimated radius r_est and stage"))
+    for k, run in enumerate(runs):
+        color = COLORS[k % len(COLORS)]
+        t = run.col("time")
+        m = run.col("ctrl.m_shift")
+        if m is not None:
+            fig.add_trace(_line(t, 100 * m, run.label, color, group=run.label), row=1, col=1)
+        r = run.col("ctrl.r_est")
+        if r is not None:
+            fig.add_trace(_line(t, np.where(r > 0, r, np.nan), f"{run.label}: r_est", color, show=False), row=2,
+                          col=1)
+        st = run.col("ctrl.comp_stage")
+        if st is not None:
+            fig.add_trace(_line(t, st, f"{run.label}: stage", color, dash="dot", show=False, width=1), row=2, col=1)
+    fig.update_yaxes(title_text="m [cm]", row=1, col=1)
+    fig.update_yaxes(title_text="r_est [m] / stage", row=2, col=1)
+    fig.update_xaxes(title_text="time [s]", row=2, col=1)
+    fig.update_layout(title="Fig. 22 — stepwise turning-error compensation", height=560)
+    return fig
+
+
+def _fmt(v: Any, unit: str) -> str:
+    if v is None:
+        return "—"
+    if isinstance(v, float):
+        return f"{v:.4g}" + (f" {unit}" if unit else "")
+    return html.escape(str(v)) + (f" {unit}" if unit and not isinstance(v, str) else "")
+
+
+def metrics_table(runs: list[Run]) -> str:
+    head = "".join(f"<th>{html.escape(r.label)}</th>" for r in runs)
+    rows = []
+    for key, label, unit in METRICS:
+        cells = "".join(f"<td>{_fmt(r.summary.get(key), unit)}</td>" for r in runs)
+        rows.append(f"<tr><th scope='row'>{html.escape(label)}</th>{cells}</tr>")
+    return f"<table class='metrics'><thead><tr><th>metric</th>{head}</tr></thead><tbody>{''.join(rows)}</tbody></table>"
+
+
+_CSS = """body{font-family:system-ui,sans-serif;margin:1.5em;color:#222}table.metrics{border-collapse:collapse;
+margin:1em 0}table.metrics td,table.metrics th{border:1px solid #ccc;padding:.25em .6em;text-align:right}
+table.metrics th[scope=row]{text-align:left;font-weight:normal}.note{color:#555;font-size:.9em}
+.fig{margin:1.5em 0;border-top:1px solid #eee}"""
+
+FIGURES = (fig_top_view, fig_body_angles, fig_stiffness, fig_foot_trace, fig_lateral_shift)
+
+
+def build(runs: list[Run], path: str | Path, title: str | None = None) -> Path:
+    """Write the self-contained report of ``runs`` to ``path``."""
+    import plotly.offline
+
+    path = Path(path)
+    title = title or ("quadturn: " + ", ".join(r.label for r in runs))
+    divs = []
+    for i, make in enumerate(FIGURES):
+        fig = make(runs)
+        fig.update_layout(template="plotly_white", margin={"l": 60, "r": 20, "t": 60, "b": 50})
+        divs.append(f"<div class='fig'>{fig.to_html(full_html=False, include_plotlyjs=False, div_id=f'fig{i}')}"
+                    "</div>")
+    notes = []
+    for r in runs:
+        s = r.summary
+        notes.append(f"<li><b>{html.escape(r.label)}</b>: {html.escape(s.get('description') or '')} — "
+                     f"{html.escape(str(s.get('end_reason', '')))}; seed {s.get('seed')}, "
+                     f"file {html.escape(str(s.get('scenario_file')))}</li>")
+        for w in s.get("warnings", []):
+            notes.append(f"<li class='note'>{html.escape(r.label)}: warning: {html.escape(w)}</li>")
+    page = (
+        "<!DOCTYPE html>\n<html lang='en'><head><meta charset='utf-8'>"
+        f"<title>{html.escape(title)}</title><style>{_CSS}</style>"
+        f"<script type='text/javascript'>{plotly.offline.get_plotlyjs()}</script></head><body>"
+        f"<h1>{html.escape(title)}</h1><ul>{''.join(notes)}</ul><h2>Metrics</h2>{metrics_table(runs)}"
+        "<p class='note'>Metrics after the first two gait periods; roll is measured about the bank reference −θb. "
+        "Definitions: quadturn.metrics.</p>"
+        f"{''.join(divs)}</body></html>\n"
+    )
+    path.write_text(page, encoding="utf-8")
+    return path
+
+
+def build_from_folders(folders: list[Path], path: Path, labels: list[str] | None = None) -> Path:
+    runs = [load_run(f, labels[i] if labels else None) for i, f in enumerate(folders)]
+    return build(runs, path)
