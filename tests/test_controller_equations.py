@@ -53,16 +53,16 @@ def test_bank_angle_eq10():
     assert float(turning.bank_angle(0.2, 0.5, -1 / 0.75)) == pytest.approx(-math.atan(0.16 / (9.81 * 0.75)))
 
 
-def test_path_curvature_of_three_points_on_a_circle():
-    r, c = 1.5, (0.3, -0.2)
-    pts = [(c[0] + r * math.cos(a), c[1] + r * math.sin(a)) for a in (0.1, 0.6, 1.4)]  # counter-clockwise
-    k = float(turning.path_curvature(*pts[0], *pts[1], *pts[2]))
-    assert k == pytest.approx(1 / r, rel=1e-12)
-    k_cw = float(turning.path_curvature(*pts[2], *pts[1], *pts[0]))
-    assert k_cw == pytest.approx(-1 / r, rel=1e-12)
-    assert float(turning.radius_from_curvature(k, 1.0)) == pytest.approx(r, rel=1e-12)
-    assert float(turning.radius_from_curvature(k_cw, 1.0)) == 1e4  # curving the wrong way
-    assert float(turning.path_curvature(0, 0, 1, 1, 2, 2)) == 0.0
+def test_arc_radius_from_path_length_and_heading_change():
+    r, dpsi = 1.5, 0.4  # four periods on a circle
+    chord = 2 * r * math.sin(dpsi / 2)
+    arc = float(turning.arc_length(chord, dpsi))
+    assert arc == pytest.approx(r * dpsi, rel=1e-14)
+    assert float(turning.arc_length(0.3, 0.0)) == 0.3
+    assert float(turning.arc_radius(4 * arc, 4 * dpsi, 1.0)) == pytest.approx(r, rel=1e-14)
+    assert float(turning.arc_radius(1.0, -0.5, -1.0)) == pytest.approx(2.0)  # right turn
+    assert float(turning.arc_radius(1.0, -0.5, 1.0)) == 1e4  # curving the wrong way
+    assert float(turning.wrap_angle(3 * math.pi / 2)) == pytest.approx(-math.pi / 2)
 
 
 def _tustin_numpy(f, m, k, dt, n):

@@ -10,9 +10,10 @@ Choices the paper leaves open, each documented where it is made:
 - turning is a curvature kappa = dir / r, changed by a cubic ramp over ``ramp_time`` (eq. 7's l̄_f(t)); steering,
   stride change and bank all follow kappa, so a change of r or direction during a run is continuous;
 - a mode change fades the geometric term in or out linearly over ``ramp_time``;
-- the turning radius is estimated once per step period, from the ``pos`` input, as the circle through the trunk
-  positions now, two and four periods ago (:func:`quadturn.controller.turning.path_curvature`); the first estimate
-  comes at the end of period 6 (the first period is the start-up ramp);
+- the turning radius is estimated once per step period from the ``pos`` and ``rpy`` inputs, as the trunk's path
+  length over its heading change across the last four periods, both sampled at the same gait phase
+  (:func:`quadturn.controller.turning.arc_radius`); the first estimate comes at the end of period 6 (period 1 is
+  the start-up ramp). A circle through sampled positions was tried first: the trunk's sway made it 5x noisier;
 - stage 1 integrates the radius error into the radius used by eqs. (4)-(7): r_eff = r + dr,
   dr <- dr - comp_gain (r_a - r_d) once per period;
 - stage 2 moves m̄ (eq. 14) by shift_gain (r_a - r_d): the feet away from the turn centre (the trunk toward it)
@@ -46,7 +47,7 @@ from quadturn.varspec import VariableTable
 
 ROLL_TICKS = round(ROLL_SAMPLE / DT)
 POSE_HISTORY = 4
-"""Trunk xy positions kept, one per step period, for the radius estimate (newest first)."""
+"""Step periods in the window of the radius estimate (per-period chord and heading change kept, newest first)."""
 
 STATE = (
     ("tick", 1, 0.0),
@@ -60,7 +61,10 @@ STATE = (
     ("o_cur", 1, 0.0),
     ("o_ticks", 1, ROLL_TICKS - 1),
     ("geo_w", 1, None),
-    ("p_hist", 2 * POSE_HISTORY, 0.0),
+    ("p_prev", 2, 0.0),
+    ("yaw_prev", 1, 0.0),
+    ("arc_hist", POSE_HISTORY, 0.0),
+    ("dyaw_hist", POSE_HISTORY, 0.0),
     ("r_est", 1, 0.0),
     ("dr", 1, 0.0),
     ("stage", 1, 0.0),
@@ -121,7 +125,7 @@ def ctrl_step() -> ca.Function:
 
     h, b, d = P["body_length"], P["body_width"], P["abd_offset"]
     period, mode = P["period"], P["mode"]
-    roll, pitch = i["rpy"][0], i["rpy"][1]
+    roll, pitch, yaw = i["rpy"][0], i["rpy"][1], i["rpy"][2]
     enable = ca.if_else(P["comp_enable"] > 0.5, 1.0, 0.0)
     direction = ca.if_else(P["turn_dir"] > 0.5, 1.0, ca.if_else(P["turn_dir"] < -0.5, -1.0, 0.0))
 
@@ -159,16 +163,21 @@ def ctrl_step() -> ca.Function:
     nx["geo_w"] = ca.fmin(ca.fmax(w_target, s["geo_w"] - rate), s["geo_w"] + rate)
     o_geo = P["geo_gain"] * nx["geo_w"] * o_interp
 
-    # Stepwise turning-error compensation (Figs. 15-16), evaluated once per step period from the circle through the
-    # trunk positions now, two and four periods ago.
-    hist = s["p_hist"]
-    k_meas = turning.path_curvature(hist[6], hist[7], hist[2], hist[3], i["pos"][0], i["pos"][1])
-    r_a = turning.radius_from_curvature(k_meas, direction)
+    # Stepwise turning-error compensation (Figs. 15-16), evaluated once per step period from the path length and
+    # heading change of the trunk over the last POSE_HISTORY periods.
+    dyaw = turning.wrap_angle(yaw - s["yaw_prev"])
+    chord = ca.sqrt((i["pos"][0] - s["p_prev"][0]) ** 2 + (i["pos"][1] - s["p_prev"][1]) ** 2)
+    chords = ca.vertcat(turning.arc_length(chord, dyaw), s["arc_hist"][: POSE_HISTORY - 1])
+    dyaws = ca.vertcat(dyaw, s["dyaw_hist"][: POSE_HISTORY - 1])
+    r_a = turning.arc_radius(ca.sum1(chords), ca.sum1(dyaws), direction)
+    nx["p_prev"] = ca.if_else(wrap, i["pos"][:2], s["p_prev"])
+    nx["yaw_prev"] = ca.if_else(wrap, yaw, s["yaw_prev"])
+    nx["arc_hist"] = ca.if_else(wrap, chords, s["arc_hist"])
+    nx["dyaw_hist"] = ca.if_else(wrap, dyaws, s["dyaw_hist"])
     measured = ca.logic_and(wrap, ca.logic_and(s["periods"] >= POSE_HISTORY + 1, s["holdoff"] < 0.5))
     active = ca.logic_and(measured, ca.logic_and(enable > 0.5, ca.fabs(direction) > 0.5))
     err = r_a - P["radius"]
     small = ca.fabs(err) < P["comp_threshold"]
-    nx["p_hist"] = ca.if_else(wrap, ca.vertcat(i["pos"][:2], hist[: 2 * POSE_HISTORY - 2]), hist)
     nx["periods"] = s["periods"] + ca.if_else(wrap, 1.0, 0.0)
     nx["r_est"] = ca.if_else(measured, r_a, s["r_est"])
     dr_new = ca.fmin(ca.fmax(s["dr"] - P["comp_gain"] * err, 0.55 * b - P["radius"]), P["radius"])

@@ -50,23 +50,17 @@ def bank_angle(stride, period, kappa):
     return ca.atan(v * v * kappa / GRAVITY)
 
 
-def path_curvature(x1, y1, x2, y2, x3, y3):
-    """Signed curvature (+ counter-clockwise) of the circle through three trunk positions taken in order,
-    4 A / (|p1p2| |p2p3| |p3p1|) with A the signed triangle area. The radius estimate of the stepwise compensation
-    uses positions two and four step periods old: one sample a period is too noisy (the trunk sways within a
-    step), a four-period baseline is not. Collinear points give 0."""
-    ax, ay, bx, by = x2 - x1, y2 - y1, x3 - x1, y3 - y1
-    cross = ax * by - ay * bx
-    a = ca.sqrt(ax * ax + ay * ay)
-    b = ca.sqrt(bx * bx + by * by)
-    c = ca.sqrt((x3 - x2) ** 2 + (y3 - y2) ** 2)
-    return 2.0 * cross / ca.fmax(a * b * c, 1e-12)
+def arc_length(chord, heading_change):
+    """Length of the circular arc with this chord and heading change: chord (dpsi/2) / sin(dpsi/2)."""
+    half = 0.5 * ca.fabs(heading_change)
+    return chord * ca.if_else(half > 1e-6, half / ca.sin(ca.fmax(half, 1e-6)), 1.0)
 
 
-def radius_from_curvature(kappa, direction):
-    """Turning radius in the commanded direction from a signed curvature: 1 / (dir kappa), capped at 1e4 m
-    (a straight path or one curving the wrong way)."""
-    return 1.0 / ca.fmax(direction * kappa, 1e-4)
+def arc_radius(path_length, heading_change, direction):
+    """Turning radius from the trunk's travel over a window of whole step periods: path length / heading change,
+    r = sum arc_k / (dir sum dpsi_k), both sampled at the same gait phase so the in-step sway cancels; capped at
+    1e4 m for a straight path or one curving the wrong way. The estimate of the stepwise compensation (Fig. 15)."""
+    return ca.fmin(path_length / ca.fmax(direction * heading_change, 1e-4), 1e4)
 
 
 def wrap_angle(a):
