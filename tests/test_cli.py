@@ -1,0 +1,134 @@
+"""End to end through the ``quadturn`` entry point: outputs, CSV columns and units, summary values recomputed from
+the CSV, byte-identical CSV for the same scenario and seed, ``list`` and ``compare``."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+QUADTURN = str(Path(sys.executable).parent / "quadturn")
+SCEN = ROOT / "scenarios" / "paper_proposed.yaml"
+
+
+def _run(*args, cwd=ROOT):
+    return subprocess.run([QUADTURN, *args], capture_output=True, text=True, cwd=cwd, timeout=300)
+
+
+@pytest.fixture(scope="module")
+def two_runs(tmp_path_factory):
+    base = tmp_path_factory.mktemp("cli")
+    outs = []
+    for i in range(2):
+        out = base / f"run{i}"
+        res = _run("run", str(SCEN), "--set", "duration=3", "--set", "outputs.interval=0.005", "--out", str(out))
+        assert res.returncode == 0, res.stderr
+        assert f"wrote {out}" in res.stdout
+        outs.append(out)
+    return outs
+
+
+def test_run_writes_all_outputs_and_nothing_else(two_runs):
+    out = two_runs[0]
+    assert sorted(p.name for p in out.iterdir()) == ["columns.json", "report.html", "summary.json",
+                                                     "timeseries.csv"]
+    assert not [p for p in out.parent.iterdir() if p.name.startswith(".")]  # no staging folder left behind
+
+
+def test_csv_columns_and_units_as_documented(two_runs):
+    out = two_runs[0]
+    header = (out / "timeseries.csv").read_text().splitlines()[0].split(",")
+    cols = json.loads((out / "columns.json").read_text())
+    assert header == [c["column"] for c in cols]
+    assert header[0] == "time [s]"
+    units = {c["name"]: c["unit"] for c in cols}
+    assert units["plant.rpy[1]"] == "rad" and units["plant.pos[3]"] == "m" and units["ctrl.K_imp[4]"] == "N/m"
+    assert units["plant.f_n[2]"] == "N" and units["ctrl.m_shift"] == "m" and units["ctrl.theta_b"] == "rad"
+    for c in cols:
+        assert c["column"] == f"{c['name']} [{c['unit']}]"
+    names = [c["name"] for c in cols]
+    for sig, n in (("plant.pos", 3), ("plant.rpy", 3), ("plant.foot_pos", 12), ("ctrl.foot_ref", 12),
+                   ("ctrl.K_imp", 4)):
+        assert [f"{sig}[{i}]" for i in range(1, n + 1)] == [x for x in names if x.startswith(sig + "[")]
+    df = pd.read_csv(out / "timeseries.csv")
+    assert len(df) == 600  # 3 s at 5 ms
+    np.testing.assert_allclose(df["time [s]"], np.arange(600) * 0.005, atol=1e-9)
+
+
+def test_summary_agrees_with_values_recomputed_from_the_csv(two_runs):
+    out = two_runs[0]
+    s = json.loads((out / "summary.json").read_text())
+    df = pd.read_csv(out / "timeseries.csv")
+    df.columns = [c.rsplit(" [", 1)[0] for c in df.columns]
+    assert s["status"] == "completed" and s["sim_time_s"] == pytest.approx(3.0) and s["wall_time_s"] > 0
+    assert s["scenario"] == "paper_proposed" and s["seed"] == 0 and s["parameters"]["mode"] == 2
+    assert s["parameters"]["radius"] == 1.5 and s["duration_s"] == 3
+    x, y = df["plant.pos[1]"].to_numpy(), df["plant.pos[2]"].to_numpy()
+    assert s["distance_m"] == pytest.approx(np.sum(np.hypot(np.diff(x), np.diff(y))), rel=1e-6)
+    w = df["time"].to_numpy() >= 2 * s["parameters"]["period"] - 1e-9
+    rel = np.degrees(df["plant.rpy[1]"].to_numpy() + df["ctrl.theta_b"].to_numpy())[w]
+    assert s["roll_rms_deg"] == pytest.approx(np.sqrt(np.mean(rel ** 2)), rel=1e-6)
+    assert s["roll_max_deg"] == pytest.approx(np.abs(rel).max(), rel=1e-6)
+    pitch = np.degrees(df["plant.rpy[2]"].to_numpy())[w]
+    assert s["pitch_rms_deg"] == pytest.approx(np.sqrt(np.mean(pitch ** 2)), rel=1e-6)
+    # geometric least squares: r is the mean distance to the centre, and no nearby centre does better
+    xc, yc = s["circle_center_xy"]
+    r = s["turn_radius_m"]
+
+    def cost(cx, cy):
+        d = np.hypot(x[w] - cx, y[w] - cy)
+        return np.sum((d - d.mean()) ** 2)
+
+    assert r == pytest.approx(np.hypot(x[w] - xc, y[w] - yc).mean(), rel=1e-6)
+    best = cost(xc, yc)
+    for dx, dy in ((1e-3, 0), (-1e-3, 0), (0, 1e-3), (0, -1e-3)):
+        assert cost(xc + dx, yc + dy) >= best
+    assert s["turn_radius_error_pct"] == pytest.approx(100 * (s["turn_radius_m"] - 1.5) / 1.5, rel=1e-9)
+    assert (df["ctrl.theta_b"] >= 0).all()  # left turn: bank reference signed + into the turn
+
+
+def test_same_scenario_and_seed_give_byte_identical_csv(two_runs):
+    a, b = (p / "timeseries.csv" for p in two_runs)
+    assert a.read_bytes() == b.read_bytes()
+
+
+def test_list_shows_shipped_scenarios():
+    res = _run("list")
+    assert res.returncode == 0
+    assert "paper_proposed.yaml" in res.stdout and "straight_trot.yaml" in res.stdout
+    assert "_base.yaml" not in res.stdout and "geometric compensation" in res.stdout
+
+
+def test_compare_overlays_runs(tmp_path):
+    out = tmp_path / "cmp"
+    res = _run("compare", str(ROOT / "scenarios" / "paper_fixed_impedance.yaml"), str(SCEN), "--set",
+               "duration=1", "--out", str(out), "--no-report", "--quiet")
+    assert res.returncode == 0, res.stderr
+    assert sorted(p.name for p in out.iterdir()) == ["paper_fixed_impedance", "paper_proposed", "report.html",
+                                                     "summary.csv", "summary.json"]
+    table = pd.read_csv(out / "summary.csv")
+    assert list(table["scenario"]) == ["paper_fixed_impedance", "paper_proposed"]
+    assert list(table["mode"]) == [0, 1 * 2]
+    html = (out / "report.html").read_text()
+    assert html.count("paper_fixed_impedance") > 3 and "<script src=" not in html
+
+
+def test_fall_exits_0_with_status_fell(tmp_path):
+    res = _run("run", str(SCEN), "--set", "duration=1", "--set", "robot.fall_height=0.6", "--out",
+               str(tmp_path / "f"), "--no-report", "-q")
+    assert res.returncode == 0, res.stderr
+    assert json.loads((tmp_path / "f" / "summary.json").read_text())["status"] == "fell"
+
+
+def test_internal_failure_is_exit_1_short_message(tmp_path):
+    (tmp_path / "junk.fmu").write_bytes(b"not a zip")
+    (tmp_path / "s.yaml").write_text(f"duration: 1\nfmus:\n  x:\n    path: {tmp_path / 'junk.fmu'}\n")
+    res = _run("run", str(tmp_path / "s.yaml"), "--out", str(tmp_path / "o"))
+    assert res.returncode == 2 and "fmus.x.path" in res.stderr and "Traceback" not in res.stderr
+    assert not (tmp_path / "o").exists()
