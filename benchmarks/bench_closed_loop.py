@@ -1,16 +1,26 @@
 """Closed-loop cost per communication step against the bare DART ``world.step()`` of the same world, one run.
 
-Run: ``.venv/bin/python benchmarks/bench_closed_loop.py [--scenario FILE] [--warmup S] [--seconds S]``.
+Run: ``.venv/bin/python benchmarks/bench_closed_loop.py [--scenario FILE] [--warmup S] [--seconds S] [--chunk N]``.
 
-1. The master runs the scenario (controller FMU through fmpy's raw fmi2 calls + DART plant + observer) for
-   ``warmup + seconds`` of simulated time, untouched; the last ``seconds`` are timed (``closed loop``).
-2. On that same trajectory, every 10th step is preceded by one bare ``skeleton.setForces`` + ``world.step()``
-   (``bare DART``) and one ``plant.step()`` (``plant``: DART + sensor/contact refresh) from the same state, each
-   undone with ``plant.restore_state``; medians are reported.
-3. The controller FMU alone is timed on the recorded plant outputs (set 37 inputs, doStep, get 12 torques).
+One master run of the scenario (controller FMU through raw fmi2 calls + DART plant + observer), untouched except
+at chunk boundaries: after the warm-up, every ``chunk`` communication steps the master's progress callback (which
+it calls anyway, once per ``progress_every``) takes over and, from the current state,
 
-Prints µs per step and the ratio closed loop / bare DART, with the breakdown (bare DART, plant refresh, FMU
-calls, master remainder: gathers, events, recording checks, loop).
+1. times ``BARE`` bare ``skeleton.setForces`` + ``world.step()`` calls with the held torques (``bare DART``),
+   then ``plant.restore_state``;
+2. times ``BARE`` ``plant.step()`` calls from the same state (``plant``: DART + sensor/contact refresh and status),
+   then ``plant.restore_state``;
+
+and the next ``chunk`` steps of the closed loop are timed as they run (``closed loop``). Bare, plant and closed-loop
+chunks therefore alternate along the same trajectory, so load from other processes hits all of them alike. Each
+chunk's cost is per step, in thread CPU time (``time.thread_time``: waiting for a busy CPU does not count; wall
+time is printed too); the medians over the chunks are reported. The run is repeated without the probes and its
+recorded table must be identical (the probes restore the state exactly), which the script checks.
+
+The controller FMU alone is timed on the plant outputs recorded on the way (set its inputs, doStep, get its
+outputs), in the same chunks. Prints µs per step, the ratio closed loop / bare DART, and the breakdown: bare DART,
+plant refresh (plant - bare), FMU calls, master remainder (closed - plant - FMU: gathers, set_input, events,
+recording, loop).
 """
 
 from __future__ import annotations
@@ -25,7 +35,7 @@ from quadturn import scenario
 from quadturn.master import Execution
 
 ROOT = Path(__file__).resolve().parents[1]
-EVERY = 10
+BARE = 10
 
 
 def main() -> None:
@@ -33,54 +43,55 @@ def main() -> None:
     ap.add_argument("--scenario", type=Path, default=ROOT / "scenarios" / "flat_turn.yaml")
     ap.add_argument("--warmup", type=float, default=3.0)
     ap.add_argument("--seconds", type=float, default=5.0)
+    ap.add_argument("--chunk", type=int, default=50, help="closed-loop steps per chunk")
     args = ap.parse_args()
-    h = 0.001
+    sets = [f"duration={args.warmup + args.seconds}", "outputs.interval=0.01"]
+    sc = scenario.load(args.scenario, sets)
+    h = sc.steps.communication
     n_warm, n = round(args.warmup / h), round(args.seconds / h)
+    chunk = args.chunk
 
-    sc = scenario.load(args.scenario, [f"duration={args.warmup + args.seconds}", "outputs.interval=0.01"])
-    # Pass 1, sampling: inside the window, every EVERY-th step is preceded by one bare world.step() and one
-    # plant.step() from the same state (each restored afterwards), so DART is timed on the real trajectory.
     ex = Execution(sc)
     plant = ex.plant
     skel, world = plant.skeleton, plant.world
-    orig_step = plant.step
-    outs = np.zeros((n, plant.outputs.size))
-    bare, full = [], []
-    counter = {"k": 0}
-
-    def sampling_step():
-        k = counter["k"] - n_warm
-        counter["k"] += 1
-        if 0 <= k < n:
-            outs[k] = plant.outputs
-            if k % EVERY == 0:
-                st = plant.save_state()
-                skel.setForces(st.forces)
-                t0 = time.perf_counter()
-                world.step()
-                bare.append(time.perf_counter() - t0)
-                plant.restore_state(st)
-                t0 = time.perf_counter()
-                orig_step()
-                full.append(time.perf_counter() - t0)
-                plant.restore_state(st)
-        return orig_step()
-
-    plant.step = sampling_step
-    ex.run()
-    t_bare, t_plant = float(np.median(bare)), float(np.median(full))
-    # Pass 2, the closed loop untouched, timed between two progress calls (the warm-up excluded).
-    ex2 = Execution(sc)
-    stamps: dict[int, float] = {}
+    pstep = plant.step
+    clock, wall = time.thread_time, time.perf_counter
+    bare, full, closed, closed_wall = [], [], [], []
+    outs: list[np.ndarray] = []
+    mark: list[float] = []
 
     def progress(t: float) -> None:
-        stamps.setdefault(round(t / h), time.perf_counter())
+        c1, w1 = clock(), wall()
+        k = round(t / h)
+        if mark:  # the closed-loop chunk that just ended
+            closed.append((c1 - mark[0]) / chunk)
+            closed_wall.append((w1 - mark[1]) / chunk)
+        if not n_warm <= k < n_warm + n:
+            mark.clear()
+            return
+        outs.append(plant.outputs.copy())
+        st = plant.save_state()
+        skel.setForces(st.forces)
+        t0 = clock()
+        for _ in range(BARE):
+            world.step()
+        bare.append((clock() - t0) / BARE)
+        plant.restore_state(st)
+        t0 = clock()
+        for _ in range(BARE):
+            pstep()
+        full.append((clock() - t0) / BARE)
+        plant.restore_state(st)
+        mark[:] = [clock(), wall()]
 
-    ex2.run(progress=progress, progress_every=args.warmup)
-    k0, k1 = n_warm, max(stamps)
-    t_closed = (stamps[k1] - stamps[k0]) / (k1 - k0)
+    # progress(t) is called at every multiple of chunk steps; the first window chunk starts at the warm-up's end.
+    if n_warm % chunk:
+        raise SystemExit("--warmup must be a whole number of chunks")
+    res = ex.run(progress=progress, progress_every=chunk * h)
+    ref = Execution(sc).run()
+    same = res.status == ref.status and np.array_equal(res.recorder.table(), ref.recorder.table())
 
-    # The controller FMU alone on the recorded plant outputs.
+    # The controller FMU alone on the recorded plant outputs, in chunks of the same length.
     from quadturn.master.slave import RealBuffer, Slave
 
     plan = ex.plans["ctrl"]
@@ -90,24 +101,33 @@ def main() -> None:
     ib, ob = RealBuffer([s.vr for s in plan.inputs]), RealBuffer([s.vr for s in plan.outputs])
     ((_, gidx, _, _),) = plan.gathers
     c, sr, ds, gr = slave.c, slave.set_real, slave.do_step, slave.get_real
-    t0 = time.perf_counter()
-    for k in range(n):
-        np.take(outs[k], gidx, out=ib.array)
-        sr(c, ib.vr, ib.n, ib.values)
-        ds(c, k * h, h, 1)
-        gr(c, ob.vr, ob.n, ob.values)
-    t_fmu = (time.perf_counter() - t0) / n
+    fmu = []
+    k = 0
+    for o in outs:
+        t0 = clock()
+        for _ in range(chunk):
+            np.take(o, gidx, out=ib.array)
+            sr(c, ib.vr, ib.n, ib.values)
+            ds(c, k * h, h, 1)
+            gr(c, ob.vr, ob.n, ob.values)
+            k += 1
+        fmu.append((clock() - t0) / chunk)
     slave.close()
 
+    med = {name: float(np.median(v)) for name, v in
+           (("bare", bare), ("plant", full), ("closed", closed), ("wall", closed_wall), ("fmu", fmu))}
     us = 1e6
-    print(f"scenario {args.scenario.name}: {n} steps timed after {args.warmup:g} s warm-up (h = {h * 1e3:g} ms)")
-    print(f"  bare DART world.step()          {t_bare * us:8.1f} µs/step  (median of {len(bare)} samples)")
-    print(f"  plant.set_input + plant.step()  {t_plant * us:8.1f} µs/step  (sensor/contact refresh "
-          f"{(t_plant - t_bare) * us:+.1f})")
-    print(f"  controller FMU set/doStep/get   {t_fmu * us:8.1f} µs/step")
-    print(f"  closed loop (master)            {t_closed * us:8.1f} µs/step  (master remainder "
-          f"{(t_closed - t_plant - t_fmu) * us:+.1f})")
-    print(f"ratio closed loop / bare DART = {t_closed / t_bare:.2f}  (goal <= 1.5, push toward 1.25)")
+    print(f"scenario {args.scenario.name}: {len(closed)} chunks of {chunk} closed-loop steps after "
+          f"{args.warmup:g} s warm-up, each preceded by {BARE} bare and {BARE} plant steps from the same state "
+          f"(h = {h * 1e3:g} ms; thread CPU time, medians over chunks)")
+    print(f"  bare DART world.step()          {med['bare'] * us:8.1f} µs/step")
+    print(f"  plant.step()                    {med['plant'] * us:8.1f} µs/step  (sensor/contact refresh "
+          f"{(med['plant'] - med['bare']) * us:+.1f})")
+    print(f"  controller FMU set/doStep/get   {med['fmu'] * us:8.1f} µs/step")
+    print(f"  closed loop (master)            {med['closed'] * us:8.1f} µs/step  (master remainder "
+          f"{(med['closed'] - med['plant'] - med['fmu']) * us:+.1f}; wall {med['wall'] * us:.1f})")
+    print(f"  probes left the trajectory unchanged: {'yes' if same else 'NO'}")
+    print(f"ratio closed loop / bare DART = {med['closed'] / med['bare']:.2f}  (goal <= 1.5, push toward 1.25)")
 
 
 if __name__ == "__main__":
