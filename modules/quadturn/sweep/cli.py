@@ -1,0 +1,101 @@
+"""``quadturn sweep FILE``: run a parameter sweep / Monte Carlo study on dask.distributed.
+
+Writes into ``--out`` (default ``reports/sweeps/<sweep name>/``): ``runs.jsonl`` (appended as runs finish),
+``sweep.json`` (the plan: ids, overrides, commands), ``results.csv``, ``summary.md`` and ``report.html``, and
+with ``--timeseries`` one ``runs/<id>/`` folder per run. Rerunning into the same folder skips the runs done.
+Exit 0 when the sweep ran (whatever the runs did), 2 for a bad sweep file or option, 130 when interrupted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+
+def _common() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(add_help=False)
+    p.add_argument("--quiet", "-q", action="store_true", help="no progress bar, only the final lines")
+    p.add_argument("--debug", action="store_true", help="show the traceback of an internal failure")
+    return p
+
+
+def add_sweep_parser(sub, common: argparse.ArgumentParser | None = None) -> argparse.ArgumentParser:
+    """Register the ``sweep`` subcommand on an argparse subparsers object."""
+    p = sub.add_parser("sweep", parents=[common if common is not None else _common()],
+                       help="run a parameter sweep / Monte Carlo terrain study on dask.distributed",
+                       description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("file", type=Path, help="sweep YAML file (see quadturn.sweep.spec)")
+    p.add_argument("--out", type=Path, default=None,
+                   help="output folder (default reports/sweeps/<sweep name>/); runs already in it are skipped")
+    p.add_argument("--workers", type=int, default=None,
+                   help="process workers of the embedded LocalCluster (default: one per core)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="use the dask cluster at this scheduler address (e.g. tcp://host:8786) instead")
+    p.add_argument("--timeseries", action="store_true", help="also write each run's folder under runs/<id>/")
+    p.add_argument("--limit", type=int, default=None, help="run only the first N planned runs (overrides limit:)")
+    p.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
+                   help="extra fixed override for every run (e.g. --set duration=10); part of each run's id")
+    p.add_argument("--retry-errors", action="store_true", help="rerun runs whose recorded status is error")
+    p.add_argument("--summary-md", type=Path, default=None, metavar="PATH",
+                   help="also write the grouped summary (markdown table) to PATH")
+    p.add_argument("--group-by", action="append", default=None, metavar="COLUMN",
+                   help="summary grouping column, repeatable (default: mode and every grid path)")
+    p.add_argument("--list", action="store_true", help="print the planned runs (id and command) and exit")
+    p.set_defaults(func=cmd_sweep)
+    return p
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from quadturn.scenario import ScenarioError
+    from quadturn.sweep.results import RUNS_FILE, write_outputs
+    from quadturn.sweep.runner import run_sweep
+    from quadturn.sweep.spec import load_sweep
+
+    if args.workers is not None and args.workers < 1:
+        raise ScenarioError(args.file, "--workers", f"needs a positive number, got {args.workers}")
+    if args.workers is not None and args.scheduler:
+        raise ScenarioError(args.file, "--workers", "not with --scheduler (the cluster has its own workers)")
+    if args.limit is not None and args.limit < 1:
+        raise ScenarioError(args.file, "--limit", f"needs a positive number, got {args.limit}")
+    sweep = load_sweep(args.file, args.sets, args.limit)
+    if args.list:
+        for run in sweep.runs:
+            print(f"{run.id}  {run.command}")
+        return 0
+    out = args.out if args.out is not None else Path("reports") / "sweeps" / sweep.name
+    if out.exists() and not out.is_dir():
+        raise ScenarioError(args.file, "--out", f"{out} exists and is not a folder")
+    out.mkdir(parents=True, exist_ok=True)
+    plan = {"file": str(sweep.file.resolve()), "scenario": str(sweep.scenario), "fixed": sweep.fixed,
+            "planned": len(sweep.runs), "total": sweep.total,
+            "runs": [{"index": r.index, "id": r.id, "values": r.values, "seed": r.seed,
+                      "overrides": list(r.overrides), "command": r.command} for r in sweep.runs]}
+    tmp = out / "sweep.json.tmp"
+    tmp.write_text(json.dumps(plan, indent=1) + "\n")
+    tmp.replace(out / "sweep.json")
+    if not args.quiet:
+        limited = f" (first {len(sweep.runs)} of {sweep.total})" if len(sweep.runs) < sweep.total else ""
+        where = args.scheduler or f"LocalCluster, {args.workers or 'one per core'} worker(s)"
+        print(f"sweep {sweep.name}: {len(sweep.runs)} runs{limited} on {where} -> {out}/", file=sys.stderr)
+    outcome = run_sweep(sweep, out, workers=args.workers, scheduler=args.scheduler, timeseries=args.timeseries,
+                        progress=not args.quiet, retry_errors=args.retry_errors)
+    skipped = f"; {outcome.skipped} skipped (already in {RUNS_FILE})" if outcome.skipped else ""
+    res = write_outputs(sweep, out, summary_md=args.summary_md, group_by=args.group_by, skipped_text=skipped)
+    df = res["table"]
+    counts = df["status"].value_counts().to_dict() if not df.empty else {}
+    status = ", ".join(f"{n} {s}" for s, n in counts.items()) or "none"
+    print(f"sweep {sweep.name}: ran {outcome.ran} run{'s' if outcome.ran != 1 else ''}, skipped {outcome.skipped} "
+          f"already done; {len(df)}/{len(sweep.runs)} runs have results ({status})")
+    if res["extra_rows"]:
+        print(f"note: {res['extra_rows']} rows in {out / RUNS_FILE} are not runs of this sweep (left out)")
+    print(f"wrote {out}/ (results.csv, report.html, summary.md, runs.jsonl, sweep.json"
+          f"{', runs/' if args.timeseries else ''})")
+    if args.summary_md is not None:
+        print(f"wrote {args.summary_md}")
+    if outcome.interrupted:
+        print(f"quadturn sweep: interrupted after {outcome.ran} runs; rerun the same command to resume",
+              file=sys.stderr)
+        return 130
+    return 0

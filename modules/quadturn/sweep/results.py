@@ -1,0 +1,223 @@
+"""Sweep results: ``runs.jsonl`` (append-only, one JSON object per finished run), ``results.csv`` and the
+grouped summary (success rate, |radius error| and roll RMS percentiles) as a markdown table.
+
+A row's ``status`` is ``completed``, ``fell``, ``diverged`` or ``error``; success means ``completed``. Percentiles
+are over the completed runs of a group (``—`` when it has none).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from collections.abc import Iterable
+from pathlib import Path
+from typing import Any
+
+RUNS_FILE = "runs.jsonl"
+RESULTS_FILE = "results.csv"
+
+METRIC_COLUMNS = (
+    "turn_radius_m", "desired_radius_m", "turn_radius_error_pct", "roll_rms_deg", "roll_max_deg", "pitch_rms_deg",
+    "pitch_max_deg", "distance_m", "yaw_rate_mean_deg_s", "heading_drift_deg", "lateral_drift_m", "sim_time_s",
+    "wall_time_s", "real_time_factor", "task_time_s",
+)
+
+MODE_NAMES = {0: "0 fixed impedance", 1: "1 variable impedance", 2: "2 proposed (variable + geometric)"}
+
+
+def _clean(v: Any) -> Any:
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    if isinstance(v, dict):
+        return {k: _clean(x) for k, x in v.items()}
+    if isinstance(v, list | tuple):
+        return [_clean(x) for x in v]
+    if hasattr(v, "item"):
+        return _clean(v.item())
+    return v
+
+
+def append_row(path: Path, row: dict[str, Any]) -> None:
+    """Append one row as a JSON line and flush it to disk."""
+    line = json.dumps(_clean(row), separators=(",", ":")) + "\n"
+    with open(path, "a", encoding="utf-8") as f:
+        f.write(line)
+        f.flush()
+        os.fsync(f.fileno())
+
+
+def read_rows(path: Path) -> list[dict[str, Any]]:
+    """Rows of a ``runs.jsonl``; a torn last line (an interrupted write) is ignored; a later row of the same id
+    replaces an earlier one."""
+    path = Path(path)
+    if not path.is_file():
+        return []
+    rows: dict[str, dict[str, Any]] = {}
+    for line in path.read_text(encoding="utf-8").splitlines():
+        line = line.strip()
+        if not line:
+            continue
+        try:
+            row = json.loads(line)
+        except json.JSONDecodeError:
+            continue
+        if isinstance(row, dict) and "id" in row and "status" in row:
+            rows.pop(row["id"], None)
+            rows[row["id"]] = row
+    return list(rows.values())
+
+
+def column_name(path: str, seed_path: str) -> str:
+    return "seed" if path == seed_path else path
+
+
+def table(sweep, rows: Iterable[dict[str, Any]]):
+    """One pandas row per planned run that has a result, in plan order: id, index, the varied values, seed,
+    status, reason, error, mode, the summary metrics, worker, finished_at, command."""
+    import pandas as pd
+
+    by_id = {r["id"]: r for r in rows}
+    axes = sweep.axes
+    records = []
+    for run in sweep.runs:
+        r = by_id.get(run.id)
+        if r is None:
+            continue
+        rec: dict[str, Any] = {"id": run.id, "index": run.index}
+        for a in axes:
+            v = run.values.get(a)
+            rec[a] = json.dumps(v) if isinstance(v, list | dict) else v
+        seed = run.seed if run.seed is not None else r.get("terrain_seed")
+        rec["seed"] = seed
+        rec["status"] = r.get("status")
+        rec["reason"] = r.get("reason", "")
+        rec["error"] = r.get("error", "")
+        rec["mode"] = r.get("mode")
+        for k in METRIC_COLUMNS:
+            rec[k] = r.get(k)
+        rec["worker"] = r.get("worker", "")
+        rec["finished_at"] = r.get("finished_at", "")
+        rec["command"] = run.command
+        records.append(rec)
+    cols = ["id", "index", *axes, "seed", "status", "reason", "error", "mode", *METRIC_COLUMNS, "worker",
+            "finished_at", "command"]
+    df = pd.DataFrame.from_records(records, columns=cols)
+    for k in METRIC_COLUMNS:
+        df[k] = pd.to_numeric(df[k], errors="coerce")
+    return df
+
+
+def write_csv(df, path: Path) -> Path:
+    tmp = Path(path).with_suffix(".csv.tmp")
+    df.to_csv(tmp, index=False)
+    tmp.replace(path)
+    return Path(path)
+
+
+def group_columns(sweep) -> list[str]:
+    """Default grouping: the controller mode, then every other grid path (not seeds, not random draws)."""
+    cols = ["mode"]
+    for a in sweep.spec.grid:
+        if a != "fmus.ctrl.parameters.mode":
+            cols.append(a)
+    return cols
+
+
+def _pct(values, q: float) -> float:
+    import numpy as np
+
+    return float(np.percentile(values, q)) if len(values) else math.nan
+
+
+def grouped(df, by: list[str]):
+    """Per group: runs, completed, success rate, |radius error| p50/p90 (%), roll RMS p50/p90 (deg), pitch RMS
+    p50 (deg), over the completed runs."""
+    import pandas as pd
+
+    out = []
+    if df.empty:
+        return pd.DataFrame(columns=[*by, "runs"])
+    keys = by or [None]
+    groups = df.groupby(by, dropna=False, sort=True) if by else [((), df)]
+    for key, g in groups:
+        key = key if isinstance(key, tuple) else (key,)
+        ok = g[g["status"] == "completed"]
+        err = ok["turn_radius_error_pct"].abs().dropna().to_numpy()
+        roll = ok["roll_rms_deg"].dropna().to_numpy()
+        pitch = ok["pitch_rms_deg"].dropna().to_numpy()
+        rec = dict(zip(by, key, strict=True)) if keys != [None] else {}
+        counts = g["status"].value_counts()
+        rec.update(runs=len(g), completed=int(counts.get("completed", 0)), fell=int(counts.get("fell", 0)),
+                   diverged=int(counts.get("diverged", 0)), error=int(counts.get("error", 0)),
+                   success_rate=float(counts.get("completed", 0)) / len(g),
+                   radius_err_p50=_pct(err, 50), radius_err_p90=_pct(err, 90),
+                   roll_rms_p50=_pct(roll, 50), roll_rms_p90=_pct(roll, 90), pitch_rms_p50=_pct(pitch, 50))
+        out.append(rec)
+    return pd.DataFrame(out)
+
+
+def _label(col: str) -> str:
+    return {"mode": "mode", "terrain.max_height": "bumps up to (cm)"}.get(col, col)
+
+
+def _cell(col: str, v: Any) -> str:
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return "—"
+    if col == "mode":
+        try:
+            return MODE_NAMES.get(int(v), str(v))
+        except (TypeError, ValueError):
+            return str(v)
+    if col == "terrain.max_height":
+        return f"{100 * float(v):g}"
+    return f"{v:g}" if isinstance(v, float) else str(v)
+
+
+def _f(v: float, digits: int = 2) -> str:
+    return "—" if v is None or not math.isfinite(v) else f"{v:.{digits}f}"
+
+
+def markdown(summary_df, by: list[str]) -> str:
+    """The grouped summary as a GitHub markdown table."""
+    head = [*(_label(c) for c in by), "runs", "success", "fell", "diverged", "error", "|radius err| p50 (%)",
+            "p90 (%)", "roll RMS p50 (°)", "p90 (°)"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "|".join("---" if i < len(by) else "---:"
+                                                         for i in range(len(head))) + "|"]
+    for _, r in summary_df.iterrows():
+        cells = [_cell(c, r[c]) for c in by]
+        cells += [str(int(r["runs"])), f"{100 * r['success_rate']:.1f} %", str(int(r["fell"])),
+                  str(int(r["diverged"])), str(int(r["error"])), _f(r["radius_err_p50"]), _f(r["radius_err_p90"]),
+                  _f(r["roll_rms_p50"]), _f(r["roll_rms_p90"])]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def write_outputs(sweep, out: Path, *, summary_md: Path | None = None, group_by: list[str] | None = None,
+                  report: bool = True, skipped_text: str = "") -> dict[str, Any]:
+    """From ``out/runs.jsonl``: write ``results.csv``, ``summary.md`` (and ``summary_md`` if given) and
+    ``report.html``; returns ``{"table": df, "summary": grouped df, "markdown": str, "extra_rows": n}`` where
+    ``extra_rows`` counts rows in runs.jsonl that are not runs of this sweep (left out)."""
+    from quadturn.sweep import report as _report
+
+    out = Path(out)
+    rows = read_rows(out / RUNS_FILE)
+    planned = {r.id for r in sweep.runs}
+    df = table(sweep, rows)
+    write_csv(df, out / RESULTS_FILE)
+    by = group_by if group_by is not None else group_columns(sweep)
+    for col in by:
+        if col not in df.columns:
+            from quadturn.scenario import ScenarioError
+
+            raise ScenarioError(sweep.file, "--group-by", f"unknown column {col!r} (columns: {', '.join(df.columns)})")
+    summary_df = grouped(df, by)
+    md = markdown(summary_df, by) if not df.empty else "(no runs)\n"
+    (out / "summary.md").write_text(md, encoding="utf-8")
+    if summary_md is not None:
+        Path(summary_md).parent.mkdir(parents=True, exist_ok=True)
+        Path(summary_md).write_text(md, encoding="utf-8")
+    if report:
+        _report.build(sweep, df, summary_df, by, out / "report.html", skipped_text=skipped_text)
+    return {"table": df, "summary": summary_df, "markdown": md,
+            "extra_rows": sum(1 for r in rows if r["id"] not in planned)}

@@ -1,0 +1,177 @@
+"""Sweeps on a dask LocalCluster: the smoke table, failing runs as rows, resume after a partial and an
+interrupted sweep."""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from quadturn import cli
+from quadturn.sweep.results import METRIC_COLUMNS, read_rows
+from quadturn.sweep.spec import load_sweep
+
+ROOT = Path(__file__).resolve().parents[1]
+SMOKE = ROOT / "scenarios" / "sweeps" / "smoke.yaml"
+FLAT = ROOT / "scenarios" / "flat_turn.yaml"
+STATUSES = {"completed", "fell", "diverged", "error"}
+
+
+@pytest.fixture(scope="module")
+def scheduler():
+    from distributed import LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                      silence_logs=logging.ERROR) as cluster:
+        yield cluster.scheduler_address
+
+
+def _sweep(tmp_path: Path, text: str) -> Path:
+    p = tmp_path / "sweep.yaml"
+    p.write_text(text.replace("BASE", str(FLAT)))
+    return p
+
+
+def test_smoke_sweep_on_a_local_cluster(tmp_path, capsys):
+    out = tmp_path / "smoke"
+    code = cli.main(["sweep", str(SMOKE), "--out", str(out), "--workers", "2", "-q"])
+    stdout = capsys.readouterr().out
+    assert code == 0, stdout
+    plan = load_sweep(SMOKE)
+    df = pd.read_csv(out / "results.csv")
+    assert len(df) == len(plan.runs) >= 4
+    assert list(df["id"]) == [r.id for r in plan.runs]
+    for col in ("id", "fmus.ctrl.parameters.mode", "terrain", "seed", "status", "error", "mode", "command",
+                *METRIC_COLUMNS):
+        assert col in df.columns
+    assert set(df["status"]) <= STATUSES
+    assert (df["status"] == "completed").all(), df[["id", "status", "reason", "error"]]
+    for k in ("turn_radius_m", "turn_radius_error_pct", "roll_rms_deg", "roll_max_deg", "pitch_rms_deg",
+              "distance_m", "sim_time_s", "wall_time_s"):
+        assert df[k].map(math.isfinite).all(), k
+    assert (df["sim_time_s"] == 3.0).all()
+    assert sorted(df["mode"].unique()) == [0, 1, 2]
+    assert df["worker"].nunique() == 2  # both process workers ran runs
+    # the random terrain changes the runs: the two terrains of a mode differ
+    for _, g in df.groupby("mode"):
+        assert g["distance_m"].nunique() == 2
+    rows = read_rows(out / "runs.jsonl")
+    assert len(rows) == len(plan.runs) and all(r["command"].startswith("quadturn run ") for r in rows)
+    html = (out / "report.html").read_text()
+    assert not re.search(r"<script[^>]*\bsrc=", html) and len(html) > 1_000_000  # plotly.js inlined, no CDN
+    assert "Worst runs" in html and "quadturn run " in html and "success" in html
+    md = (out / "summary.md").read_text().splitlines()
+    assert len(md) == 2 + 6 and md[0].startswith("| mode |") and "100.0 %" in md[2]
+    assert "ran 6 runs, skipped 0" in stdout
+
+
+def test_failing_runs_are_rows_and_the_others_complete(tmp_path, capsys, scheduler):
+    p = _sweep(tmp_path, """
+scenario: BASE
+set: {duration: 1.5, outputs.interval: 0.05}
+grid:
+  fmus.ctrl.parameters.imp_K: [8000, -5]
+  fmus.ctrl.path: [null, no_such_controller.fmu]
+""")
+    out = tmp_path / "out"
+    code = cli.main(["sweep", str(p), "--out", str(out), "--scheduler", scheduler, "--timeseries", "-q"])
+    stdout = capsys.readouterr().out
+    assert code == 0, stdout
+    df = pd.read_csv(out / "results.csv", keep_default_na=False)
+    assert len(df) == 4
+    ok = df[df["status"] == "completed"]
+    assert len(ok) == 1 and ok.iloc[0]["fmus.ctrl.parameters.imp_K"] == 8000
+    assert math.isfinite(float(ok.iloc[0]["distance_m"]))
+    bad = df[df["status"] == "error"]
+    assert len(bad) == 3
+    assert all(e.startswith("ScenarioError: ") for e in bad["error"])
+    assert bad["error"].str.contains("fmus.ctrl.parameters.imp_K").sum() == 1
+    assert bad["error"].str.contains("FMU file not found").sum() == 2
+    assert all(m == 2 for m in bad["mode"])  # the mode asked for, even when the run raised
+    # --timeseries: the completed run has its folder, written by the worker
+    run_dir = out / "runs" / ok.iloc[0]["id"]
+    assert (run_dir / "timeseries.csv").is_file()
+    assert json.loads((run_dir / "summary.json").read_text())["status"] == "completed"
+    assert not any((out / "runs" / i).exists() for i in bad["id"])
+    html = (out / "report.html").read_text()
+    assert "FMU file not found" in html and "3 error" in stdout
+
+
+def test_resume_runs_only_the_missing_runs(tmp_path, capsys, scheduler):
+    p = _sweep(tmp_path, """
+scenario: BASE
+set: {duration: 1.5, outputs.interval: 0.05}
+grid: {fmus.ctrl.parameters.mode: [0, 1, 2]}
+seeds: [0, 1]
+""")
+    out = tmp_path / "out"
+    args = ["sweep", str(p), "--out", str(out), "--scheduler", scheduler, "-q"]
+    assert cli.main([*args, "--limit", "2"]) == 0
+    first = (out / "runs.jsonl").read_text()
+    assert len(first.splitlines()) == 2
+    capsys.readouterr()
+    assert cli.main(args) == 0
+    stdout = capsys.readouterr().out
+    assert "ran 4 runs, skipped 2 already done" in stdout
+    text = (out / "runs.jsonl").read_text()
+    assert text.startswith(first)  # the finished runs were not redone or rewritten
+    rows = [json.loads(line) for line in text.splitlines()]
+    plan = load_sweep(p)
+    assert sorted(r["id"] for r in rows) == sorted(r.id for r in plan.runs)  # each run exactly once
+    assert {r["id"] for r in rows[2:]} == {r.id for r in plan.runs[2:]}
+    assert len(pd.read_csv(out / "results.csv")) == 6
+    # a torn last line (killed mid-write) is ignored; a third pass runs nothing
+    with open(out / "runs.jsonl", "a") as f:
+        f.write('{"id": "deadbeef", "sta')
+    assert cli.main(args) == 0
+    assert "ran 0 runs, skipped 6" in capsys.readouterr().out
+    # --retry-errors reruns only runs recorded as errors
+    rows[0]["status"] = "error"
+    with open(out / "runs.jsonl", "a") as f:
+        f.write("\n" + json.dumps(rows[0]) + "\n")
+    assert cli.main([*args, "--retry-errors"]) == 0
+    assert "ran 1 run, skipped 5" in capsys.readouterr().out
+    final = {r["id"]: r for r in read_rows(out / "runs.jsonl")}
+    assert final[rows[0]["id"]]["status"] == "completed"
+
+
+def test_interrupted_sweep_resumes(tmp_path):
+    p = _sweep(tmp_path, """
+scenario: BASE
+set: {duration: 3, outputs.interval: 0.05}
+grid: {fmus.ctrl.parameters.mode: [0, 1, 2]}
+seeds: [0, 1, 2]
+""")
+    out = tmp_path / "out"
+    runs = out / "runs.jsonl"
+    cmd = [sys.executable, "-m", "quadturn.cli", "sweep", str(p), "--out", str(out), "--workers", "1", "-q"]
+    proc = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and (not runs.is_file() or not runs.read_text().count("\n")):
+            time.sleep(0.05)
+        os.kill(proc.pid, signal.SIGINT)
+        output, _ = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, output
+    assert "interrupted" in output
+    done = [json.loads(line)["id"] for line in runs.read_text().splitlines()]
+    assert 1 <= len(done) < 9
+    assert len(pd.read_csv(out / "results.csv")) == len(done)  # the table of what finished is written
+    res = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stdout + res.stderr
+    assert f"ran {9 - len(done)} run" in res.stdout and f"skipped {len(done)} already done" in res.stdout
+    ids = [json.loads(line)["id"] for line in runs.read_text().splitlines()]
+    assert ids[: len(done)] == done and len(ids) == len(set(ids)) == 9
