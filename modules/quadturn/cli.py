@@ -14,6 +14,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from quadturn.fmu.cli import add_fmu_parser
+from quadturn.sweep.cli import add_sweep_parser
 
 EXIT_OK, EXIT_INTERNAL, EXIT_INPUT = 0, 1, 2
 
@@ -215,6 +216,7 @@ def _add_fmu(sub, common) -> None:
 
 SUBCOMMANDS = [add_run_parser, add_compare_parser, add_list_parser, _add_fmu]
 """Each adds one subcommand: ``add(subparsers, common_parent_parser)``. A ``sweep`` command appends its adder."""
+SUBCOMMANDS.append(add_sweep_parser)
 
 
 def build_parser() -> argparse.ArgumentParser:
