@@ -322,7 +322,7 @@ class Execution:
             src, idx, _ = tau_groups[0]
             if np.array_equal(idx, np.arange(idx[0], idx[0] + n_tau)) and src is not plant.outputs:
                 direct = src[idx[0]: idx[0] + n_tau]
-        set_tau = plant.set_input
+        set_tau = plant.set_tau  # the buffers below are float64 with n_tau values: set_input's checks are done
         pstep = plant.step
         take = np.take
         copyto = np.copyto
@@ -367,15 +367,17 @@ class Execution:
                     progress(t)
                     next_prog += progress_steps
                 if direct is not None:
-                    set_tau("tau", direct)
+                    set_tau(direct)
                 elif tau_groups:
                     for src, idx, dst in tau_groups:
                         tau[dst] = src[idx]
-                    set_tau("tau", tau)
-                for _ in range(nsub):
-                    ps = pstep()
-                    if ps:
-                        break
+                    set_tau(tau)
+                ps = pstep()
+                if nsub > 1 and not ps:
+                    for _ in range(nsub - 1):
+                        ps = pstep()
+                        if ps:
+                            break
                 k += 1
                 if ps:
                     if ps == PlantStatus.FELL:

@@ -179,6 +179,14 @@ class Plant:
         self._push_force = np.zeros(3)
         self._push_steps = 0
         self._diverged = False
+        # Bound methods of the per-step DART calls (an attribute lookup on a pybind object costs as much as a call).
+        skel = self.skeleton
+        self._get_positions, self._get_velocities = skel.getPositions, skel.getVelocities
+        self._set_forces, self._world_step = skel.setForces, self.world.step
+        self._last_collision = self.world.getLastCollisionResult
+        self._coms = tuple(bn.getCOM for bn in self._feet)
+        # _contacts relies on every contact pairing one robot shape with one terrain shape.
+        skel.disableSelfCollisionCheck()
         self._place(q0, base_xyz, yaw0, stance_height)
 
     # ------------------------------------------------------------------ setup
@@ -251,6 +259,13 @@ class Plant:
         tau = np.asarray(value, dtype=float)
         if tau.shape != (12,):
             raise ValueError(f"tau: expected 12 values, got shape {tau.shape}")
+        self.set_tau(tau)
+
+    def set_tau(self, tau: np.ndarray) -> None:
+        """:meth:`set_input` ``("tau", tau)`` for a float64 array of 12 values (not checked: the master's hot path).
+
+        Raises ValueError on a NaN/inf entry, like :meth:`set_input`.
+        """
         if not math.isfinite(sum(tau.tolist())) and not np.isfinite(tau).all():  # the sum is the cheap test
             i = int(np.flatnonzero(~np.isfinite(tau))[0])
             raise ValueError(f"tau: non-finite torque {tau[i]} for joint {self._joint_names[i]}")
@@ -276,32 +291,32 @@ class Plant:
             return PlantStatus.DIVERGED
         if _contact._active is not self._cparams:
             _contact.set_contact_parameters(self._cparams)
-        self.skeleton.setForces(self._forces)
+        self._set_forces(self._forces)
         if self._push_steps:
             self._trunk.setExtForce(self._push_force)
             self._push_steps -= 1
-        self.world.step()
+        self._world_step()
         return self._refresh()
 
     def _refresh(self, contacts: bool = True) -> PlantStatus:
-        pl = self.skeleton.getPositions().tolist()
-        vl = self.skeleton.getVelocities().tolist()
+        pl = self._get_positions().tolist()
+        vl = self._get_velocities().tolist()
         if not math.isfinite(sum(pl) + sum(vl)):
             self._diverged = True
             self.outputs[: self.slices["tau"].start] = math.nan
             return PlantStatus.DIVERGED
         roll, pitch, yaw = rpy_from_rotvec(pl[0], pl[1], pl[2])
         dr, dp, dy = rpy_rates(pitch, yaw, vl[0], vl[1], vl[2])
-        f = self._feet
         if contacts:
             forces, trunk_hit = self._contacts()
         else:
             forces, trunk_hit = _NO_CONTACT, False
+        c0, c1, c2, c3 = self._coms
+        pick = self._pick
         # One write for every signal but tau (the layout of SIGNALS makes them contiguous).
         self._head[:] = ((pl[3], pl[4], pl[5], roll, pitch, yaw, dr, dp, dy, vl[3], vl[4], vl[5], vl[0], vl[1], vl[2])
-                         + self._pick(pl) + self._pick(vl) + forces
-                         + tuple(f[0].getCOM().tolist() + f[1].getCOM().tolist() + f[2].getCOM().tolist()
-                                 + f[3].getCOM().tolist()))
+                         + pick(pl) + pick(vl) + forces
+                         + tuple(c0().tolist() + c1().tolist() + c2().tolist() + c3().tolist()))
         if (pl[5] < self.fall_height or abs(roll) > self.fall_angle or abs(pitch) > self.fall_angle
                 or (trunk_hit and self.fall_on_trunk_contact)):
             return PlantStatus.FELL
@@ -311,43 +326,55 @@ class Plant:
         """(f_n[4], f_t[4], contact[4]) from the last collision result, and whether the trunk touched the terrain.
 
         A contact's ``force`` is in world coordinates and acts on collisionObject1's body, so it is negated when the
-        foot is object 2; its normal component ``force . normal`` is the same for either body (>= 0).
+        foot is object 2; its normal component ``force . normal`` is the same for either body (>= 0). Every contact
+        pairs one robot shape with one terrain shape (self-collision is off and the world holds only the two
+        skeletons), so object 2 is read first: when it is a foot, object 1 is the terrain and need not be read.
         """
         codes = self._obj_codes
         acc = [0.0] * 16  # per foot: force on the foot (x, y, z, world) and the normal force
         trunk = False
-        for c in self.world.getLastCollisionResult().getContacts():
+        for c in self._last_collision().getContacts():
+            o2 = c.collisionObject2
+            b = codes.get(o2)
+            if b is None:
+                b = codes[o2] = self._code_of(o2)
+            if b < 4:
+                fx, fy, fz = c.force.tolist()
+                nx, ny, nz = c.normal.tolist()
+                j = 4 * b
+                acc[j] -= fx  # a - f is a + (-1.0 f), bit for bit
+                acc[j + 1] -= fy
+                acc[j + 2] -= fz
+                acc[j + 3] += fx * nx + fy * ny + fz * nz
+                continue
+            if b == 4:
+                trunk = True
+                continue
             o1 = c.collisionObject1
             a = codes.get(o1)
             if a is None:
                 a = codes[o1] = self._code_of(o1)
             if a < 4:
-                sign = 1.0
-            else:
-                o2 = c.collisionObject2
-                b = codes.get(o2)
-                if b is None:
-                    b = codes[o2] = self._code_of(o2)
-                if a == 4 or b == 4:
-                    trunk = True
-                    continue
-                if b >= 4:
-                    continue
-                a, sign = b, -1.0
-            fx, fy, fz = c.force.tolist()
-            nx, ny, nz = c.normal.tolist()
-            j = 4 * a
-            acc[j] += sign * fx
-            acc[j + 1] += sign * fy
-            acc[j + 2] += sign * fz
-            acc[j + 3] += fx * nx + fy * ny + fz * nz
-        fn0, fn1, fn2, fn3 = acc[3], acc[7], acc[11], acc[15]
-        ft = []
-        for j in (0, 4, 8, 12):
-            t2 = acc[j] * acc[j] + acc[j + 1] * acc[j + 1] + acc[j + 2] * acc[j + 2] - acc[j + 3] * acc[j + 3]
-            ft.append(math.sqrt(t2) if t2 > 0.0 else 0.0)
-        return ((fn0, fn1, fn2, fn3, *ft, float(fn0 > 0.0), float(fn1 > 0.0), float(fn2 > 0.0), float(fn3 > 0.0)),
-                trunk)
+                fx, fy, fz = c.force.tolist()
+                nx, ny, nz = c.normal.tolist()
+                j = 4 * a
+                acc[j] += fx
+                acc[j + 1] += fy
+                acc[j + 2] += fz
+                acc[j + 3] += fx * nx + fy * ny + fz * nz
+            elif a == 4:
+                trunk = True
+        x0, y0, z0, n0, x1, y1, z1, n1, x2, y2, z2, n2, x3, y3, z3, n3 = acc
+        t0 = x0 * x0 + y0 * y0 + z0 * z0 - n0 * n0
+        t1 = x1 * x1 + y1 * y1 + z1 * z1 - n1 * n1
+        t2 = x2 * x2 + y2 * y2 + z2 * z2 - n2 * n2
+        t3 = x3 * x3 + y3 * y3 + z3 * z3 - n3 * n3
+        sqrt = math.sqrt
+        return ((n0, n1, n2, n3,
+                 sqrt(t0) if t0 > 0.0 else 0.0, sqrt(t1) if t1 > 0.0 else 0.0,
+                 sqrt(t2) if t2 > 0.0 else 0.0, sqrt(t3) if t3 > 0.0 else 0.0,
+                 1.0 if n0 > 0.0 else 0.0, 1.0 if n1 > 0.0 else 0.0,
+                 1.0 if n2 > 0.0 else 0.0, 1.0 if n3 > 0.0 else 0.0), trunk)
 
     def _code_of(self, obj) -> int:
         return self._shape_codes.get(obj.getShapeFrame().getName(), 5)
