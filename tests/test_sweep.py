@@ -31,7 +31,7 @@ STATUSES = {"completed", "fell", "diverged", "error"}
 def scheduler():
     from distributed import LocalCluster
 
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
                       silence_logs=logging.ERROR) as cluster:
         yield cluster.scheduler_address
 
@@ -108,8 +108,10 @@ grid:
 
 
 def test_resume_runs_only_the_missing_runs(tmp_path, capsys, scheduler):
+    base = tmp_path / "base.yaml"
+    base.write_text(f"base: {ROOT / 'scenarios' / '_base.yaml'}\nterrain: {{kind: flat}}\n")
     p = _sweep(tmp_path, """
-scenario: BASE
+scenario: base.yaml
 set: {duration: 1.5, outputs.interval: 0.05}
 grid: {fmus.ctrl.parameters.mode: [0, 1, 2]}
 seeds: [0, 1]
@@ -143,6 +145,11 @@ seeds: [0, 1]
     assert "ran 1 run, skipped 5" in capsys.readouterr().out
     final = {r["id"]: r for r in read_rows(out / "runs.jsonl")}
     assert final[rows[0]["id"]]["status"] == "completed"
+    # a changed base scenario keeps the ids (they hash the overrides) but the resume warns about it
+    base.write_text(base.read_text() + "description: changed\n")
+    assert cli.main(args) == 0
+    cap = capsys.readouterr()
+    assert "ran 0 runs, skipped 6" in cap.out and "6 recorded runs were made with a different version" in cap.err
 
 
 def test_interrupted_sweep_resumes(tmp_path):

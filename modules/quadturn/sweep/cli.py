@@ -77,7 +77,10 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     tmp.replace(out / "sweep.json")
     if not args.quiet:
         limited = f" (first {len(sweep.runs)} of {sweep.total})" if len(sweep.runs) < sweep.total else ""
-        where = args.scheduler or f"LocalCluster, {args.workers or 'one per core'} worker(s)"
+        from quadturn.sweep.runner import default_workers
+
+        n = min(args.workers or default_workers(), len(sweep.runs))
+        where = args.scheduler or f"a LocalCluster of {n} process worker{'s' if n != 1 else ''}"
         print(f"sweep {sweep.name}: {len(sweep.runs)} runs{limited} on {where} -> {out}/", file=sys.stderr)
     outcome = run_sweep(sweep, out, workers=args.workers, scheduler=args.scheduler, timeseries=args.timeseries,
                         progress=not args.quiet, retry_errors=args.retry_errors)
@@ -95,7 +98,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     if args.summary_md is not None:
         print(f"wrote {args.summary_md}")
     if outcome.interrupted:
-        print(f"quadturn sweep: interrupted after {outcome.ran} runs; rerun the same command to resume",
+        n = outcome.ran
+        print(f"quadturn sweep: interrupted after {n} run{'s' if n != 1 else ''}; rerun the same command to resume",
               file=sys.stderr)
         return 130
     return 0

@@ -121,7 +121,7 @@ def _table(df, cols: list[str], code: tuple[str, ...] = ("command",)) -> str:
 
 
 def _summary_html(summary_df, by: list[str]) -> str:
-    head = [*(_label(c) for c in by), "runs", "success", "fell", "diverged", "error", "|radius err| p50 (%)",
+    head = [*(_label(c) for c in by), "runs", "success", "fell", "diverged", "error", "abs. radius error p50 (%)",
             "p90 (%)", "roll RMS p50 (°)", "p90 (°)", "pitch RMS p50 (°)"]
     rows = []
     for _, r in summary_df.iterrows():

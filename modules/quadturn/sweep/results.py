@@ -180,7 +180,7 @@ def _f(v: float, digits: int = 2) -> str:
 
 def markdown(summary_df, by: list[str]) -> str:
     """The grouped summary as a GitHub markdown table."""
-    head = [*(_label(c) for c in by), "runs", "success", "fell", "diverged", "error", "|radius err| p50 (%)",
+    head = [*(_label(c) for c in by), "runs", "success", "fell", "diverged", "error", "abs. radius error p50 (%)",
             "p90 (%)", "roll RMS p50 (°)", "p90 (°)"]
     lines = ["| " + " | ".join(head) + " |", "|" + "|".join("---" if i < len(by) else "---:"
                                                          for i in range(len(head))) + "|"]

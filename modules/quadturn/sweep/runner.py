@@ -98,6 +98,12 @@ def _plan_row(run: Run) -> dict[str, Any]:
             "command": run.command}
 
 
+def stale(sweep: Sweep, rows: list[dict[str, Any]]) -> int:
+    """How many of this sweep's recorded rows were made from a different version of the base scenario."""
+    ids = {r.id for r in sweep.runs}
+    return sum(1 for r in rows if r["id"] in ids and r.get("base_hash") not in (None, sweep.base_hash))
+
+
 @dataclass
 class Outcome:
     """What :func:`run_sweep` did: runs submitted now, runs skipped (already in runs.jsonl), status counts."""
@@ -181,7 +187,7 @@ def connect(workers: int | None = None, scheduler: str | None = None):
     if scheduler:
         return Client(scheduler, timeout="20s"), None
     cluster = LocalCluster(n_workers=workers or default_workers(), threads_per_worker=1, processes=True,
-                           dashboard_address=None, silence_logs=logging.ERROR)
+                           dashboard_address=":0", silence_logs=logging.ERROR)
     return Client(cluster), cluster
 
 
@@ -195,7 +201,13 @@ def run_sweep(sweep: Sweep, out: Path, *, client=None, workers: int | None = Non
     stay) and returns with ``interrupted`` set."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    done = {r["id"]: r for r in read_rows(out / RUNS_FILE)}
+    rows = read_rows(out / RUNS_FILE)
+    done = {r["id"]: r for r in rows}
+    n_stale = stale(sweep, rows)
+    if n_stale:
+        print(f"sweep: warning: {n_stale} recorded run{'s were' if n_stale != 1 else ' was'} made with a different "
+              f"version of {sweep.scenario.name} (skipped all the same; use a new --out to redo them)",
+              file=sys.stderr)
     if retry_errors:
         done = {k: r for k, r in done.items() if r.get("status") != "error"}
     todo = [r for r in sweep.runs if r.id not in done]
@@ -234,7 +246,7 @@ def run_sweep(sweep: Sweep, out: Path, *, client=None, workers: int | None = Non
                     row = {"id": run.id, "status": "error", "reason": "task failed",
                            "error": f"{type(result).__name__}: {msg}"[:2000],
                            "mode": _mode_of(str(sweep.scenario), list(run.overrides)), "finished_at": _now()}
-                row = {**row, **_plan_row(run)}
+                row = {**row, **_plan_row(run), "base_hash": sweep.base_hash}
                 append_row(out / RUNS_FILE, row)
                 counts[row["status"]] = counts.get(row["status"], 0) + 1
                 bar.update(row["status"])
@@ -244,6 +256,11 @@ def run_sweep(sweep: Sweep, out: Path, *, client=None, workers: int | None = Non
     except KeyboardInterrupt:
         for fut in futures:
             fut.cancel()
+        todo_ids = {r.id for r in todo}
+        counts = dict.fromkeys(STATUSES, 0)
+        for row in read_rows(out / RUNS_FILE):
+            if row["id"] in todo_ids:
+                counts[row["status"]] = counts.get(row["status"], 0) + 1
         return Outcome(sum(counts.values()), skipped, counts, interrupted=True)
     finally:
         if opened is not None:

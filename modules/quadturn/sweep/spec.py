@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import hashlib
 import itertools
+import json
 import math
 import os
 import shlex
@@ -176,6 +177,8 @@ class Sweep:
     runs: list[Run] = field(default_factory=list)
     total: int = 0
     """Runs before ``limit``."""
+    base_hash: str = ""
+    """Hash of the base scenario's merged content: a resumed sweep warns when it changed."""
 
     @property
     def name(self) -> str:
@@ -281,6 +284,7 @@ def load_sweep(path: str | Path, extra_sets: list[str] | tuple[str, ...] = (), l
                             f"the base scenario with the fixed overrides is invalid: {e.message}") from None
 
     raw = read_yaml(base)
+    base_hash = hashlib.sha1(json.dumps(raw, sort_keys=True, default=str).encode()).hexdigest()[:12]
     for s in fixed:
         apply_override(raw, s)
     for key, values in spec.grid.items():
@@ -314,4 +318,4 @@ def load_sweep(path: str | Path, extra_sets: list[str] | tuple[str, ...] = (), l
                                 f"runs {seen[rid]} and {len(runs)} are identical ({', '.join(ov) or 'no overrides'})")
         seen[rid] = len(runs)
         runs.append(Run(len(runs), rid, values, seed, tuple(ov), command(base, ov)))
-    return Sweep(path, spec, base, fixed, runs, total)
+    return Sweep(path, spec, base, fixed, runs, total, base_hash)
