@@ -112,6 +112,8 @@ def _table(df, cols: list[str], code: tuple[str, ...] = ("command",)) -> str:
             elif c == "status":
                 color = STATUS_COLORS.get(str(v), "#222")
                 cells.append(f"<td style='color:{color}'><b>{html.escape(str(v))}</b></td>")
+            elif c in ("reason", "error"):
+                cells.append(f"<td class='text'>{html.escape('' if v is None else str(v))}</td>")
             elif isinstance(v, float):
                 cells.append(f"<td>{'—' if math.isnan(v) else f'{v:.4g}'}</td>")
             else:
@@ -135,8 +137,9 @@ def _summary_html(summary_df, by: list[str]) -> str:
 
 
 _CSS = """body{font-family:system-ui,sans-serif;margin:1.5em;color:#222}table{border-collapse:collapse;margin:1em 0;
-font-size:.9em}td,th{border:1px solid #ccc;padding:.2em .5em;text-align:right;vertical-align:top}
-td.cmd{text-align:left;font-size:.85em;max-width:60em;word-break:break-all}.note{color:#555;font-size:.9em}
+font-size:.9em}td,th{border:1px solid #ccc;padding:.2em .5em;text-align:right;vertical-align:top;white-space:nowrap}
+th{white-space:normal}td.cmd,td.text{text-align:left;white-space:normal;min-width:16em}
+td.cmd{font-size:.85em;min-width:48em;overflow-wrap:anywhere}.note{color:#555;font-size:.9em}
 .fig{margin:1.5em 0;border-top:1px solid #eee}"""
 
 
