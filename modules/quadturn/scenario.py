@@ -232,12 +232,12 @@ def _merge(base: dict[str, Any], top: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-def read_yaml(path: Path, _seen: tuple[Path, ...] = ()) -> dict[str, Any]:
-    """The raw mapping of a scenario file with its ``base`` chain merged in (``base`` removed)."""
+def load_yaml_file(path: Path, missing: str = "file not found") -> Any:
+    """Parse one YAML file; a missing file or invalid YAML raises :class:`ScenarioError` naming the file and line."""
     if not path.is_file():
-        raise ScenarioError(path, "", "file not found" if not path.exists() else "not a file")
+        raise ScenarioError(path, "", missing if not path.exists() else "not a file")
     try:
-        data = yaml.safe_load(path.read_text())
+        return yaml.safe_load(path.read_text())
     except yaml.YAMLError as e:
         mark = getattr(e, "problem_mark", None)
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
@@ -245,6 +245,11 @@ def read_yaml(path: Path, _seen: tuple[Path, ...] = ()) -> dict[str, Any]:
         raise ScenarioError(path, "", f"invalid YAML{where}: {problem}") from None
     except UnicodeDecodeError:
         raise ScenarioError(path, "", "invalid YAML: not UTF-8 text") from None
+
+
+def read_yaml(path: Path, _seen: tuple[Path, ...] = ()) -> dict[str, Any]:
+    """The raw mapping of a scenario file with its ``base`` chain merged in (``base`` removed)."""
+    data = load_yaml_file(path)
     if data is None:
         raise ScenarioError(path, "", "empty file: expected a mapping with at least 'duration'")
     if not isinstance(data, dict):

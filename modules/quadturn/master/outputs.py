@@ -24,15 +24,16 @@ from quadturn.scenario import CTRL
 SCHEMA_VERSION = 1
 
 
-def _jsonable(v: Any) -> Any:
+def jsonable(v: Any) -> Any:
+    """``v`` with numpy scalars made plain and non-finite floats made None, ready for json.dumps."""
     if isinstance(v, float) and not math.isfinite(v):
         return None
     if isinstance(v, dict):
-        return {k: _jsonable(x) for k, x in v.items()}
+        return {k: jsonable(x) for k, x in v.items()}
     if isinstance(v, list | tuple):
-        return [_jsonable(x) for x in v]
+        return [jsonable(x) for x in v]
     if hasattr(v, "item"):
-        return _jsonable(v.item())
+        return jsonable(v.item())
     return v
 
 
@@ -70,7 +71,7 @@ def summary(result: RunResult) -> dict[str, Any]:
         "warnings": result.warnings,
         "files": {"timeseries": "timeseries.csv", "columns": "columns.json", "report": "report.html"},
     }
-    return _jsonable(out)
+    return jsonable(out)
 
 
 @contextmanager

@@ -14,6 +14,8 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
+from quadturn.master.outputs import jsonable
+
 RUNS_FILE = "runs.jsonl"
 RESULTS_FILE = "results.csv"
 
@@ -26,21 +28,9 @@ METRIC_COLUMNS = (
 MODE_NAMES = {0: "0 fixed impedance", 1: "1 variable impedance", 2: "2 proposed (variable + geometric)"}
 
 
-def _clean(v: Any) -> Any:
-    if isinstance(v, float) and not math.isfinite(v):
-        return None
-    if isinstance(v, dict):
-        return {k: _clean(x) for k, x in v.items()}
-    if isinstance(v, list | tuple):
-        return [_clean(x) for x in v]
-    if hasattr(v, "item"):
-        return _clean(v.item())
-    return v
-
-
 def append_row(path: Path, row: dict[str, Any]) -> None:
     """Append one row as a JSON line and flush it to disk."""
-    line = json.dumps(_clean(row), separators=(",", ":")) + "\n"
+    line = json.dumps(jsonable(row), separators=(",", ":")) + "\n"
     with open(path, "a", encoding="utf-8") as f:
         f.write(line)
         f.flush()

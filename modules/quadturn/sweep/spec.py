@@ -44,7 +44,7 @@ from typing import Any
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-from quadturn.scenario import ScenarioError, _pydantic_error, apply_override, load, read_yaml
+from quadturn.scenario import ScenarioError, _pydantic_error, apply_override, load, load_yaml_file, read_yaml
 
 DIGITS = 6
 """Significant digits kept of a uniform draw."""
@@ -243,14 +243,7 @@ def load_sweep(path: str | Path, extra_sets: list[str] | tuple[str, ...] = (), l
     import numpy as np
 
     path = Path(path)
-    if not path.is_file():
-        raise ScenarioError(path, "", "sweep file not found" if not path.exists() else "not a file")
-    try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as e:
-        mark = getattr(e, "problem_mark", None)
-        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
-        raise ScenarioError(path, "", f"invalid YAML{where}: {getattr(e, 'problem', None) or e}") from None
+    data = load_yaml_file(path, missing="sweep file not found")
     if not isinstance(data, dict):
         raise ScenarioError(path, "", "expected a mapping with at least 'scenario'")
     try:
