@@ -15,19 +15,21 @@ fmus:
       period: 1.0        # T (s)
       radius: 1.5        # r (m)
       turn_dir: 1        # +1 left
-      # Tuned in DART (issue 6); the same in all three paper modes so the variants stay comparable.
-      foot_x: -0.035     # c1 of eq. (1): support under the CoM (the knees-back legs put it 9 mm behind the hips)
+      # Tuned in DART (issue 6) by a 40-draw random search on the paper terrain (both directions), checked on
+      # flat_turn and straight_trot; the same in all three paper modes so the variants stay comparable. These equal
+      # the FMU defaults (tests/test_tuning.py checks it).
+      foot_x: -0.0364    # c1 of eq. (1): support under the CoM (the knees-back legs put it behind the hips)
       kp: [300.0, 300.0, 300.0]   # joint PD (abd, hip, knee), N.m/rad
       kd: [6.0, 6.0, 6.0]         # N.m.s/rad
       imp_M: 1.0         # M of eq. (11), kg
-      imp_K: 8000.0      # K of eq. (11), N/m
-      imp_vsz: 60000.0   # v_sz of eq. (13), N/(m.rad)
-      geo_gain: 2.5      # gain on O_i (eq. 12, Fig. 14)
-      pitch_gain: 1.0    # pitch leg-height term, added to the paper (see README)
+      imp_K: 11065.1     # K of eq. (11), N/m
+      imp_vsz: 72053.8   # v_sz of eq. (13), N/(m.rad)
+      geo_gain: 3.3524   # gain on O_i (eq. 12, Fig. 14)
+      pitch_gain: 0.5511  # pitch leg-height term, added to the paper (see README)
       comp_enable: 1     # stepwise turning-error compensation (Figs. 15-16)
-      comp_threshold: 0.3  # m, stage 1 below, stage 2 above
-      comp_gain: 0.05    # stage-1 correction per period
-      shift_gain: 0.02   # stage-2 lateral shift per metre of radius error
+      comp_threshold: 0.4314  # m, stage 1 below, stage 2 above
+      comp_gain: 0.2119  # stage-1 correction per period
+      shift_gain: 0.0063  # stage-2 lateral shift per metre of radius error
       shift_max: 0.03    # m, lateral shift bound (leg workspace)
 outputs:
   interval: 0.01

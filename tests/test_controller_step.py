@@ -116,7 +116,7 @@ def test_modes_change_stiffness_and_geometric_term():
         k = col(ys, "K_imp")
         o = col(ys, "O_geo")
         if mode == MODE_FIXED:
-            assert np.all(k == 8000.0) and np.all(o == 0.0)
+            assert np.all(k == params.defaults()["imp_K"]) and np.all(o == 0.0)
         else:
             assert np.ptp(k) > 100.0
             assert np.all(o == 0.0) if mode == MODE_VARIABLE else np.ptp(o) > 1e-4
@@ -130,9 +130,11 @@ def test_stepwise_compensation_stages():
     assert col(wide, "r_est")[-1, 0] == pytest.approx(2.0, rel=1e-9)
     assert col(wide, "comp_stage")[-1, 0] == 2.0
     m = col(wide, "m_shift")[:, 0]
-    # first estimate at the end of period 6: m moves by shift_gain * error = 0.02 * 0.5 m, feet to the right (-)
-    # for a left turn that is too wide, then holds while the estimate waits for fresh poses
-    assert m[-1] == pytest.approx(-0.01, abs=1e-12) and np.all(np.abs(m) <= 0.03)
+    # first estimate at the end of period 6: m moves by shift_gain * error (0.5 m), feet to the right (-) for a
+    # left turn that is too wide, then holds while the estimate waits for fresh poses
+    d = params.defaults()
+    assert d["comp_threshold"] < 0.5
+    assert m[-1] == pytest.approx(-d["shift_gain"] * 0.5, abs=1e-12) and np.all(np.abs(m) <= d["shift_max"])
     assert np.max(np.abs(np.diff(m))) < 1e-4  # cubic ramp, no jump
     off = run(9.0, {"comp_enable": 0}, inputs=lambda t: synthetic_inputs(t, radius=2.0))
     assert np.all(col(off, "comp_stage") == 0.0) and np.all(col(off, "m_shift") == 0.0)

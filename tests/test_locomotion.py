@@ -1,0 +1,77 @@
+"""The closed loop does what the paper claims, at the shipped tuning (issue 6 targets, full 60 s runs).
+
+Each test fails when a tuned scenario regresses past its target. Metrics come from the master's summary (after the
+first two gait periods)."""
+
+from __future__ import annotations
+
+from functools import cache
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from quadturn import scenario
+from quadturn.controller import params
+from quadturn.master import Execution
+from quadturn.master.outputs import summary
+
+SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
+
+
+@cache
+def run(name: str, *overrides: str):
+    result = Execution(scenario.load(SCENARIOS / f"{name}.yaml", list(overrides))).run()
+    return result, summary(result)
+
+
+def test_straight_trot_holds_heading_and_line():
+    _, s = run("straight_trot")
+    assert s["status"] == "completed"
+    assert abs(s["heading_drift_deg"]) < 2.0
+    assert abs(s["lateral_drift_m"]) / s["forward_distance_m"] < 0.02  # < 2 cm per metre travelled
+    assert s["forward_distance_m"] > 10.0
+
+
+@pytest.mark.parametrize("direction", [1, -1])
+def test_flat_turn_radius_within_one_percent_with_compensation(direction):
+    _, s = run("flat_turn", f"fmus.ctrl.parameters.turn_dir={direction}")
+    assert s["status"] == "completed"
+    assert abs(s["turn_radius_error_pct"]) < 1.0
+    assert s["turn_radius_m"] == pytest.approx(1.5, rel=0.01)
+
+
+def test_paper_terrain_proposed_completes_accurately_and_level():
+    _, s = run("paper_proposed")
+    assert s["status"] == "completed"
+    assert abs(s["turn_radius_error_pct"]) < 3.0
+    assert s["roll_rms_deg"] < 1.5
+
+
+def test_paper_variants_rank_as_in_the_paper():
+    _, fixed = run("paper_fixed_impedance")
+    _, variable = run("paper_variable_impedance")
+    _, proposed = run("paper_proposed")
+    # Fig. 18-19: fixed impedance worst (leaves the route), variable impedance in between, proposed best
+    assert fixed["roll_rms_deg"] > variable["roll_rms_deg"] > 2 * proposed["roll_rms_deg"]
+    assert fixed["status"] == "fell" and fixed["sim_time_s"] < variable["sim_time_s"]
+    assert abs(fixed["turn_radius_error_pct"]) > 3 * abs(proposed["turn_radius_error_pct"])
+    assert abs(variable["turn_radius_error_pct"]) > 3 * abs(proposed["turn_radius_error_pct"])
+
+
+def test_injected_radius_error_switches_compensation_stage_and_shift_stays_in_workspace():
+    # at t = 12 s the desired radius jumps from 1.5 m to 2.5 m while the robot still turns at about 1.5 m:
+    # |r_a - r_d| = 1 m > comp_threshold, so the next estimate must switch to stage 2 and shift the feet
+    result, s = run("flat_turn", "duration=25", "outputs.signals=[ctrl.comp_stage, ctrl.m_shift, ctrl.ik_clamped]",
+                    "events=[{time: 12.0, target: ctrl.radius, action: set, value: 2.5}]")
+    assert s["status"] == "completed"
+    rec = result.recorder
+    cols = {c.name: rec.table()[:, j] for j, c in enumerate(rec.columns)}
+    t, stage, m = cols["time"], cols["ctrl.comp_stage"], cols["ctrl.m_shift"]
+    before, after = t < 12.0, t > 13.5
+    assert set(np.unique(stage[(t > 8) & before])) == {1.0}
+    assert 2.0 in stage[after]
+    d = params.defaults()
+    assert np.all(m[before] == 0.0) and np.max(np.abs(m[after])) > 0.0
+    assert np.all(np.abs(m) <= d["shift_max"] + 1e-12)
+    assert np.all(np.stack([cols[f"ctrl.ik_clamped[{i}]"] for i in range(1, 5)]) == 0.0)  # targets reachable
