@@ -89,6 +89,7 @@ class Resolver:
         return Endpoint(text.strip(), PLANT, var, els, (unit,) * len(els), labels)
 
     def fmu(self, text: str) -> Endpoint:
+        text = text.strip()
         owner, var, idx = parse(text)
         model = self.models[owner]
         vec = model.lookup(var if idx is None else f"{var}[{idx}]")
