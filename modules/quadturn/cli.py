@@ -186,6 +186,33 @@ def cmd_list(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_report(args: argparse.Namespace) -> int:
+    from quadturn import report
+
+    folders = [Path(f) for f in args.runs]
+    for f in folders:
+        for name in ("summary.json", "timeseries.csv"):
+            if not (f / name).is_file():
+                raise InputError(f"{f}: not a run folder (no {name}); expected the --out folder of 'quadturn run'")
+    if args.out is None and len(folders) > 1:
+        raise InputError("--out: required when several run folders are given")
+    out = args.out if args.out is not None else folders[0] / "report.html"
+    tmp = out.with_name(f".{out.name}.partial")
+    report.build_from_folders(folders, tmp)
+    tmp.replace(out)
+    print(f"wrote {out}")
+    return EXIT_OK
+
+
+def add_report_parser(sub, common) -> None:
+    p = sub.add_parser("report", parents=[common],
+                       help="(re)build report.html from run folders; several folders are overlaid")
+    p.add_argument("runs", type=Path, nargs="+", help="run folders written by 'quadturn run' (or compare)")
+    p.add_argument("--out", type=Path, default=None,
+                   help="HTML file to write (default: RUN/report.html for a single run folder)")
+    p.set_defaults(func=cmd_report)
+
+
 def add_run_parser(sub, common) -> None:
     p = sub.add_parser("run", parents=[common], help="run one scenario and write its outputs")
     p.add_argument("scenario", type=Path, help="scenario YAML file")
@@ -214,7 +241,7 @@ def _add_fmu(sub, common) -> None:
     add_fmu_parser(sub)
 
 
-SUBCOMMANDS = [add_run_parser, add_compare_parser, add_list_parser, _add_fmu]
+SUBCOMMANDS = [add_run_parser, add_compare_parser, add_report_parser, add_list_parser, _add_fmu]
 """Each adds one subcommand: ``add(subparsers, common_parent_parser)``. A ``sweep`` command appends its adder."""
 SUBCOMMANDS.append(add_sweep_parser)
 
