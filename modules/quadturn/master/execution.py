@@ -21,11 +21,11 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from quadturn.fmu.controller_fmu import controller_fmu
 from quadturn.master import events as _events
 from quadturn.master.connections import Connection, ConnectionError_, Resolver, resolve
 from quadturn.master.observer import Recorder, expand
@@ -34,22 +34,6 @@ from quadturn.scenario import CTRL, PLANT, Scenario, ScenarioError
 
 ALWAYS_RECORDED = ("plant.pos", "plant.rpy", "ctrl.theta_b")
 """Recorded even when ``outputs.signals`` leaves them out (the summary's metrics need them)."""
-
-
-def controller_fmu() -> Path:
-    """Path of ``quadturn_ctrl.fmu`` in ``fmus/build/``, (re)built when missing or older than its sources."""
-    from quadturn.fmu.build import fmus_dir
-    from quadturn.fmu.controller_fmu import build_controller_fmu, controller_fmu_path
-
-    path = controller_fmu_path()
-    if path.is_file():
-        pkg = Path(__file__).resolve().parents[1]
-        sources = [*pkg.glob("controller/*.py"), *pkg.glob("fmu/*.py"), pkg / "robot.py", pkg / "varspec.py",
-                   *pkg.glob("data/*.urdf"), *(fmus_dir() / "casadi_cs").glob("*")]
-        newest = max((p.stat().st_mtime for p in sources if p.is_file()), default=0.0)
-        if newest <= path.stat().st_mtime:
-            return path
-    return build_controller_fmu()
 
 
 @dataclass
