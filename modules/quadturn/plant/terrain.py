@@ -11,7 +11,10 @@ left for ``direction=+1`` (circle centre (0, r)) or right for ``direction=-1`` (
 here: the first bump is 45° of travel after the start, the others follow clockwise at 90° steps, so the four sit at
 travel angles 45°, 135°, 225°, 315° and the start is on flat ground. Each bump is a low box straddling the path,
 yawed tangent to the circle: ``bump_length`` (default 0.4 m) along the path, ``bump_width`` (default 0.7 m)
-across it, which covers the 0.35 m foot track with room for the path error the controller corrects.
+across it, which covers the 0.35 m foot track with room for the path error the controller corrects. The paper
+does not give the bumps' profile: by default each is one box with vertical faces as high as the bump;
+``bump_steps`` = n > 1 builds each as n stacked boxes (a stepped mound, tops at h k/n, each layer ``bump_run`` wider
+on every side than the one above), whose n-times-lower steps a 2 cm foot sphere rolls over more easily.
 """
 
 from __future__ import annotations
@@ -36,9 +39,10 @@ class TerrainSpec:
     """Description of the ground the plant stands on. Build with :meth:`flat`, :meth:`paper`, :meth:`random` or
     :meth:`from_dict`. All lengths in m.
 
-    Fields used per kind: ``paper``: radius, direction, bump_length, bump_width, first_angle; ``random``: seed,
-    max_height, density (boxes per m² of the square), extent (half side of the square centred at the origin),
-    min_size/max_size (box footprint side range), clear_radius (disc around the origin kept flat for the start).
+    Fields used per kind: ``paper``: radius, direction, bump_length, bump_width, bump_steps, bump_run,
+    first_angle; ``random``: seed, max_height, density (boxes per m² of the square), extent (half side of the
+    square centred at the origin), min_size/max_size (box footprint side range), clear_radius (disc around the
+    origin kept flat for the start).
     ``ground_size`` is the side of the square ground box, ``friction`` the terrain's Coulomb coefficient.
     """
 
@@ -47,6 +51,8 @@ class TerrainSpec:
     direction: int = 1
     bump_length: float = 0.4
     bump_width: float = 0.7
+    bump_steps: int = 1
+    bump_run: float = 0.03
     first_angle: float = math.pi / 4
     seed: int = 0
     max_height: float = 0.02
@@ -135,6 +141,9 @@ def _check(s: TerrainSpec) -> None:
     if s.kind == "paper":
         for name in ("radius", "bump_length", "bump_width"):
             positive(name)
+        positive("bump_run")
+        if not 1 <= s.bump_steps <= 20:
+            raise ValueError(f"terrain.bump_steps: must be an integer in 1..20, got {s.bump_steps!r}")
         if s.direction not in (1, -1):
             raise ValueError(f"terrain.direction: must be +1 (left) or -1 (right), got {s.direction!r}")
         if not math.isfinite(s.first_angle):
@@ -174,7 +183,11 @@ def _paper_boxes(s: TerrainSpec) -> list[Box]:
         phi = start + s.direction * s.first_angle - i * math.pi / 2
         x, y = cx + s.radius * math.cos(phi), cy + s.radius * math.sin(phi)
         yaw = _wrap(phi + math.pi / 2)
-        out.append(((x, y, h / 2), (s.bump_length, s.bump_width, h), yaw))
+        n = s.bump_steps
+        for k in range(n, 0, -1):  # top layer first: the stated footprint and height
+            grow = 2 * (n - k) * s.bump_run
+            top = h * k / n
+            out.append(((x, y, top / 2), (s.bump_length + grow, s.bump_width + grow, top), yaw))
     return out
 
 
