@@ -8,8 +8,11 @@ the six root DOFs) is mapped by joint name.
 
 from __future__ import annotations
 
+import ctypes
+import functools
 import math
 import operator
+import warnings
 from dataclasses import dataclass
 from enum import IntEnum
 from typing import Any
@@ -17,7 +20,9 @@ from typing import Any
 import dartpy as dart
 import numpy as np
 
+from quadturn import native as _native
 from quadturn.plant import contact as _contact
+from quadturn.plant import native as _cplant
 from quadturn.plant.sensors import rotvec_from_rpy, rpy_from_rotvec, rpy_rates
 from quadturn.plant.terrain import Terrain, TerrainSpec
 from quadturn.robot import LEGS, hunter, joint_names
@@ -37,6 +42,7 @@ DEFAULT_STANCE_HEIGHT = 0.36
 """Default foot depth below the hip pitch joint in the standing crouch (m); the controller's nominal stance."""
 GRAVITY = 9.81
 _NO_CONTACT = (0.0,) * 12
+_SELF_TEST_STEPS = 400
 
 SIGNALS: dict[str, tuple[int, str, str]] = {
     "pos": (3, "m", "Trunk origin in the world"),
@@ -66,6 +72,9 @@ class PlantStatus(IntEnum):
     """Trunk origin below ``fall_height``, |roll| or |pitch| beyond ``fall_angle``, or the trunk box on the terrain."""
     DIVERGED = 2
     """A position or velocity is not finite. Latched: later steps do nothing until :meth:`Plant.restore_state`."""
+
+
+_STATUS = (PlantStatus.OK, PlantStatus.FELL, PlantStatus.DIVERGED)
 
 
 @dataclass(frozen=True)
@@ -108,6 +117,9 @@ class Plant:
         contact: DART contact parameters; default the paper's ground by
             :meth:`~quadturn.plant.contact.ContactParameters.from_spring_damper` at ``time_step``.
         stance_height: foot depth below the hip for the default ``q0`` (m).
+        native: step in C (``plant/native.c``, bit-identical to the Python step): None = when available (else
+            the Python step, with a warning saying why), True = required (raises
+            :class:`~quadturn.native.NativeUnavailable`), False = never.
 
     Attributes:
         outputs: flat float64 array of all :data:`SIGNALS`, refreshed in place by :meth:`step`.
@@ -115,6 +127,7 @@ class Plant:
         terrain: the built :class:`~quadturn.plant.terrain.Terrain` (``boxes()``, ``height_at(x, y)``).
         mass: total robot mass (kg).
         time: simulated time (s).
+        native: whether :meth:`step` runs in C; ``native_reason`` says why not when it does not.
     """
 
     SIGNALS = SIGNALS
@@ -123,7 +136,8 @@ class Plant:
     def __init__(self, terrain: TerrainSpec | dict[str, Any] | None = None, time_step: float = 0.001,
                  detector: str = DEFAULT_DETECTOR, q0=None, base_xyz=None, yaw0: float = 0.0,
                  fall_height: float = 0.15, fall_angle: float = 0.8, fall_on_trunk_contact: bool = True,
-                 contact: _contact.ContactParameters | None = None, stance_height: float = DEFAULT_STANCE_HEIGHT):
+                 contact: _contact.ContactParameters | None = None, stance_height: float = DEFAULT_STANCE_HEIGHT,
+                 native: bool | None = None):
         if terrain is None:
             terrain = TerrainSpec.flat()
         elif isinstance(terrain, dict):
@@ -137,6 +151,7 @@ class Plant:
         self.robot = hunter()
         self.detector = detector
         self.time_step = float(time_step)
+        st = self._st = _cplant.QtPlant()  # the state both steps share (the C one reads it directly)
         self.fall_height = float(fall_height)
         self.fall_angle = float(fall_angle)
         self.fall_on_trunk_contact = bool(fall_on_trunk_contact)
@@ -165,6 +180,9 @@ class Plant:
         self._feet = [self.skeleton.getBodyNode(f"{leg}_foot") for leg in LEGS]
         self._tau_max = np.array(self.robot.effort_limit, dtype=float)
         self._tau_min = -self._tau_max
+        st.tau_max[:] = self._tau_max.tolist()
+        st.tau_min[:] = self._tau_min.tolist()
+        st.dof_of_joint[:] = self._idx.tolist()
         self._joint_names = names
         self._shape_codes = self._collision_shape_codes()
         self._obj_codes: dict[Any, int] = {}
@@ -175,10 +193,9 @@ class Plant:
         self._head = self.outputs[: self.slices["tau"].start]
         self._tau_view = self._views["tau"]
         self._pick = operator.itemgetter(*self._idx.tolist())
-        self._forces = np.zeros(18)
-        self._push_force = np.zeros(3)
-        self._push_steps = 0
-        self._diverged = False
+        self._forces = np.ctypeslib.as_array(st.forces)
+        self._push_force = np.ctypeslib.as_array(st.push_force)
+        st.outputs = self.outputs.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
         # Bound methods of the per-step DART calls (an attribute lookup on a pybind object costs as much as a call).
         skel = self.skeleton
         self._get_positions, self._get_velocities = skel.getPositions, skel.getVelocities
@@ -188,8 +205,48 @@ class Plant:
         # _contacts relies on every contact pairing one robot shape with one terrain shape.
         skel.disableSelfCollisionCheck()
         self._place(q0, base_xyz, yaw0, stance_height)
+        self.native, self.native_reason = False, "native=False"
+        if native is not False:
+            self._use_native(native)
 
     # ------------------------------------------------------------------ setup
+    fall_height = property(lambda self: self._st.fall_height,
+                           lambda self, v: setattr(self._st, "fall_height", float(v)),
+                           doc="FELL when the trunk origin's world z is below this (m).")
+    fall_angle = property(lambda self: self._st.fall_angle,
+                          lambda self, v: setattr(self._st, "fall_angle", float(v)),
+                          doc="FELL when |roll| or |pitch| exceeds this (rad).")
+    fall_on_trunk_contact = property(lambda self: bool(self._st.fall_on_trunk_contact),
+                                     lambda self, v: setattr(self._st, "fall_on_trunk_contact", int(bool(v))),
+                                     doc="FELL when the trunk box touches the terrain.")
+    _push_steps = property(lambda self: self._st.push_steps, lambda self, v: setattr(self._st, "push_steps", v))
+    _diverged = property(lambda self: bool(self._st.diverged),
+                         lambda self, v: setattr(self._st, "diverged", int(bool(v))))
+
+    def _use_native(self, required: bool | None) -> None:
+        try:
+            reason = native_self_test()
+            if reason is not None:
+                raise _native.NativeUnavailable(reason)
+            _cplant.bind(self, self._st)
+        except _native.NativeUnavailable as e:
+            self.native_reason = str(e)
+            if required:
+                raise
+            warnings.warn(f"plant: stepping in Python (about 2x slower): {e}", RuntimeWarning, stacklevel=3)
+            return
+        lib = _cplant.library()
+        self._c_ref = ctypes.byref(self._st)
+        self._c_step = lib.qt_plant_step
+        self._c_set_tau = lib.qt_plant_set_tau
+        self.native, self.native_reason = True, ""
+
+    def c_plant(self) -> tuple[ctypes.PyDLL, ctypes.c_void_p]:
+        """(library, pointer to this plant's ``qt_plant``) for C callers such as the master's algorithm."""
+        if not self.native:
+            raise _native.NativeUnavailable(self.native_reason)
+        return _cplant.library(), ctypes.cast(ctypes.pointer(self._st), ctypes.c_void_p)
+
     def _collision_shape_codes(self) -> dict[str, int]:
         codes: dict[str, int] = {}
         for i, bn in enumerate(self._feet):
@@ -269,6 +326,12 @@ class Plant:
         if not math.isfinite(sum(tau.tolist())) and not np.isfinite(tau).all():  # the sum is the cheap test
             i = int(np.flatnonzero(~np.isfinite(tau))[0])
             raise ValueError(f"tau: non-finite torque {tau[i]} for joint {self._joint_names[i]}")
+        if self.native:
+            code = self._c_set_tau(self._c_ref, tau.ctypes.data_as(ctypes.POINTER(ctypes.c_double)))
+            if code:
+                i = -code - 1
+                raise ValueError(f"tau: non-finite torque {tau[i]} for joint {self._joint_names[i]}")
+            return
         view = self._tau_view
         np.minimum(tau, self._tau_max, out=view)
         np.maximum(view, self._tau_min, out=view)
@@ -287,6 +350,14 @@ class Plant:
     def step(self) -> PlantStatus:
         """Advance one time step with the held torques, refresh :attr:`outputs`, return the status. Never raises
         for a fall or a non-finite state."""
+        if self.native:
+            if _contact._active is not self._cparams:
+                _contact.set_contact_parameters(self._cparams)
+            return _STATUS[self._c_step(self._c_ref)]
+        return self.python_step()
+
+    def python_step(self) -> PlantStatus:
+        """:meth:`step` in Python: the reference that ``native.c`` reproduces bit for bit."""
         if self._diverged:
             return PlantStatus.DIVERGED
         if _contact._active is not self._cparams:
@@ -403,3 +474,44 @@ class Plant:
         self._push_steps = s.push_steps
         self.outputs[:] = s.outputs
         self._diverged = s.diverged
+
+
+@functools.cache
+def native_self_test() -> str | None:
+    """None when ``native.c`` reproduces :meth:`Plant.python_step` bit for bit here, else the reason (once per
+    process): a robot dropped from 12 cm onto flat ground under sinusoidal torques, pushed sideways
+    from step 300 to 350, until it has collapsed onto its trunk (600 steps), every output and status compared."""
+    try:
+        lib = _cplant.library()
+        ref = Plant(native=False, base_xyz=(0.0, 0.0, 0.5))
+        nat = Plant(native=False, base_xyz=(0.0, 0.0, 0.5))
+        st = nat._st
+        _cplant.bind(nat, st)
+        amp = 0.25 * ref._tau_max
+        phase = np.arange(12.0)
+        checked = False
+        for k in range(600):
+            if k == 300:
+                ref.push((0.0, 60.0, 0.0), 0.05)
+                nat.push((0.0, 60.0, 0.0), 0.05)
+            tau = amp * np.sin(0.02 * k + phase)
+            ref.set_tau(tau)
+            code = lib.qt_plant_set_tau(ctypes.byref(st), tau.ctypes.data_as(ctypes.POINTER(ctypes.c_double)))
+            a = ref.python_step()
+            if not checked:  # native.c reads contacts by offset: prove the layout before it does
+                b = nat.python_step()
+                if nat.world.getLastCollisionResult().getNumContacts():
+                    _cplant.check_contact_layout(nat)
+                    checked = True
+            else:
+                b = lib.qt_plant_step(ctypes.byref(st))
+            if code or a != b or not np.array_equal(ref.outputs, nat.outputs):
+                bad = [n for n, sl in ref.slices.items() if not np.array_equal(ref.outputs[sl], nat.outputs[sl])]
+                return f"native self-test: step {k} differs from the Python step (status {a} vs {b}; {bad})"
+        if not checked:
+            return "native self-test: the robot never touched the ground"
+        if not np.array_equal(ref.skeleton.getPositions(), nat.skeleton.getPositions()):
+            return "native self-test: final positions differ"
+    except _native.NativeUnavailable as e:
+        return str(e)
+    return None

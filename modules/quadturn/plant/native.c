@@ -1,0 +1,240 @@
+/* The plant's hot path in C: torques in, one DART step, every signal of Plant.outputs refreshed.
+ *
+ * A line-for-line translation of Plant.set_tau, Plant.step, Plant._refresh and Plant._contacts (plant.py, the
+ * reference): same operations in the same order, so the outputs are bit-identical (tests/test_plant_native.py).
+ * DART is reached through C++ member functions that dartpy exports, called with the Itanium C++ ABI (the object
+ * pointer first; a returned Eigen vector through a hidden result pointer before it). The pointers to the world,
+ * skeleton, DOFs, bodies and shape frames come from pybind11's cpp-conduit (native.py); native.py checks the
+ * Contact layout assumed below against dartpy before it trusts this file.
+ *
+ * Built by quadturn.native with -ffp-contract=off: no fused multiply-add, so every product and sum rounds as in
+ * Python. */
+#include <math.h>
+#include <stdbool.h>
+#include <stddef.h>
+
+#define NDOF 18
+#define NJ 12
+#define NFEET 4
+#define NCACHE 64
+
+/* dart::collision::Contact: point, normal, force (Eigen::Vector3d, 24 bytes each), collisionObject1, 2. */
+enum { CONTACT_NORMAL = 3, CONTACT_FORCE = 6, CONTACT_OBJ1 = 72, CONTACT_OBJ2 = 80 };
+
+/* Status codes, as quadturn.plant.PlantStatus. */
+enum { OK = 0, FELL = 1, DIVERGED = 2 };
+
+typedef struct {
+    void (*world_step)(void *world, bool reset_command);
+    void *(*skeleton_dof)(void *skeleton, size_t i);
+    double (*dof_position)(const void *dof);
+    double (*dof_velocity)(const void *dof);
+    void (*dof_set_force)(void *dof, double force);
+    const void *(*last_collision)(const void *world);
+    size_t (*num_contacts)(const void *result);
+    const void *(*contact)(const void *result, size_t i);
+    const void *(*shape_frame)(const void *collision_object);
+    void (*com)(double out[3], const void *body, const void *frame);
+    void (*set_ext_force)(void *body, const double force[3], const double offset[3], bool force_local,
+                          bool offset_local);
+} qt_dart_api;
+
+/* The plant as C sees it; the Python Plant owns this struct (ctypes) and is the only writer outside a step. */
+typedef struct {
+    qt_dart_api api;
+    void *world;
+    void *dofs[NDOF];
+    const void *feet[NFEET];
+    void *trunk;
+    const void *world_frame;
+    const void *shape_frames[16]; /* collision shapes of the robot */
+    int shape_codes[16];          /* 0..3 foot, 4 trunk */
+    int n_shapes;
+    long dof_of_joint[NJ];        /* quadturn joint order -> DART DOF index */
+    double tau_max[NJ];
+    double tau_min[NJ];
+    double fall_height, fall_angle;
+    int fall_on_trunk_contact;
+    /* state (PlantState) */
+    double forces[NDOF];
+    double push_force[3];
+    long push_steps;
+    int diverged;
+    /* collision-object -> code cache */
+    const void *cache_obj[NCACHE];
+    int cache_code[NCACHE];
+    int n_cache;
+    double *outputs; /* Plant.outputs: pos, rpy, rpy_rate, vel, omega, q, dq, f_n, f_t, contact, foot_pos, tau */
+} qt_plant;
+
+enum { O_POS = 0, O_RPY = 3, O_RATE = 6, O_VEL = 9, O_OMEGA = 12, O_Q = 15, O_DQ = 27, O_FN = 39, O_FT = 43,
+       O_CONTACT = 47, O_FOOT = 51, O_TAU = 63, O_END = 75 };
+
+/* Plant.set_tau: 0, or -(1 + i) for a non-finite torque of joint i (nothing changed). */
+int qt_plant_set_tau(qt_plant *p, const double *tau)
+{
+    double s = 0.0;
+    for (int i = 0; i < NJ; ++i) s += tau[i];
+    if (!isfinite(s))
+        for (int i = 0; i < NJ; ++i)
+            if (!isfinite(tau[i])) return -(1 + i);
+    double *view = p->outputs + O_TAU;
+    for (int i = 0; i < NJ; ++i) {
+        double v = tau[i] < p->tau_max[i] ? tau[i] : p->tau_max[i];
+        view[i] = v > p->tau_min[i] ? v : p->tau_min[i];
+        p->forces[p->dof_of_joint[i]] = view[i];
+    }
+    return 0;
+}
+
+static int code_of(qt_plant *p, const void *obj)
+{
+    for (int i = 0; i < p->n_cache; ++i)
+        if (p->cache_obj[i] == obj) return p->cache_code[i];
+    const void *frame = p->api.shape_frame(obj);
+    int code = 5;
+    for (int i = 0; i < p->n_shapes; ++i)
+        if (p->shape_frames[i] == frame) code = p->shape_codes[i];
+    if (p->n_cache < NCACHE) {
+        p->cache_obj[p->n_cache] = obj;
+        p->cache_code[p->n_cache++] = code;
+    }
+    return code;
+}
+
+/* Plant._contacts: accumulate the force on each foot and its normal part; returns whether the trunk touched. */
+static bool contacts(qt_plant *p, double acc[16])
+{
+    bool trunk = false;
+    for (int i = 0; i < 16; ++i) acc[i] = 0.0;
+    const void *res = p->api.last_collision(p->world);
+    size_t n = p->api.num_contacts(res);
+    for (size_t i = 0; i < n; ++i) {
+        const char *c = (const char *)p->api.contact(res, i);
+        const double *nrm = (const double *)c + CONTACT_NORMAL, *f = (const double *)c + CONTACT_FORCE;
+        int b = code_of(p, *(const void *const *)(c + CONTACT_OBJ2));
+        double fx = f[0], fy = f[1], fz = f[2];
+        if (b < 4) {
+            double *a = acc + 4 * b;
+            a[0] -= fx;
+            a[1] -= fy;
+            a[2] -= fz;
+            a[3] += fx * nrm[0] + fy * nrm[1] + fz * nrm[2];
+            continue;
+        }
+        if (b == 4) {
+            trunk = true;
+            continue;
+        }
+        int o = code_of(p, *(const void *const *)(c + CONTACT_OBJ1));
+        if (o < 4) {
+            double *a = acc + 4 * o;
+            a[0] += fx;
+            a[1] += fy;
+            a[2] += fz;
+            a[3] += fx * nrm[0] + fy * nrm[1] + fz * nrm[2];
+        } else if (o == 4) {
+            trunk = true;
+        }
+    }
+    return trunk;
+}
+
+/* sensors.rpy_from_rotvec */
+static void rpy_from_rotvec(double rx, double ry, double rz, double out[3])
+{
+    double th2 = rx * rx + ry * ry + rz * rz;
+    double r00, r10, r20, r21, r22;
+    if (th2 < 1e-16) {
+        r00 = 1.0; r10 = rz; r20 = -ry; r21 = rx; r22 = 1.0;
+    } else {
+        double th = sqrt(th2);
+        double s = sin(th) / th, c = (1.0 - cos(th)) / th2;
+        r00 = 1.0 - c * (ry * ry + rz * rz);
+        r10 = c * rx * ry + s * rz;
+        r20 = c * rx * rz - s * ry;
+        r21 = c * ry * rz + s * rx;
+        r22 = 1.0 - c * (rx * rx + ry * ry);
+    }
+    r20 = r20 < -1.0 ? -1.0 : (r20 > 1.0 ? 1.0 : r20);
+    out[0] = atan2(r21, r22);
+    out[1] = -asin(r20);
+    out[2] = atan2(r10, r00);
+}
+
+/* sensors.rpy_rates */
+static void rpy_rates(double pitch, double yaw, double wx, double wy, double wz, double out[3])
+{
+    double cy = cos(yaw), sy = sin(yaw), cp = cos(pitch);
+    if (fabs(cp) < 1e-9) cp = copysign(1e-9, cp);
+    double droll = (cy * wx + sy * wy) / cp;
+    out[0] = droll;
+    out[1] = -sy * wx + cy * wy;
+    out[2] = wz + sin(pitch) * droll;
+}
+
+/* Plant._refresh: every output but tau from the skeleton's state and the last collision result. */
+int qt_plant_refresh(qt_plant *p, int with_contacts)
+{
+    double pl[NDOF], vl[NDOF], sp = 0.0, sv = 0.0;
+    for (int i = 0; i < NDOF; ++i) {
+        pl[i] = p->api.dof_position(p->dofs[i]);
+        sp += pl[i];
+    }
+    for (int i = 0; i < NDOF; ++i) {
+        vl[i] = p->api.dof_velocity(p->dofs[i]);
+        sv += vl[i];
+    }
+    double *o = p->outputs;
+    if (!isfinite(sp + sv)) {
+        p->diverged = 1;
+        for (int i = 0; i < O_TAU; ++i) o[i] = NAN;
+        return DIVERGED;
+    }
+    double rpy[3], rate[3], acc[16];
+    rpy_from_rotvec(pl[0], pl[1], pl[2], rpy);
+    rpy_rates(rpy[1], rpy[2], vl[0], vl[1], vl[2], rate);
+    bool trunk = with_contacts ? contacts(p, acc) : false;
+    if (!with_contacts)
+        for (int i = 0; i < 16; ++i) acc[i] = 0.0;
+    for (int i = 0; i < 3; ++i) {
+        o[O_POS + i] = pl[3 + i];
+        o[O_RPY + i] = rpy[i];
+        o[O_RATE + i] = rate[i];
+        o[O_VEL + i] = vl[3 + i];
+        o[O_OMEGA + i] = vl[i];
+    }
+    for (int i = 0; i < NJ; ++i) {
+        o[O_Q + i] = pl[p->dof_of_joint[i]];
+        o[O_DQ + i] = vl[p->dof_of_joint[i]];
+    }
+    for (int b = 0; b < NFEET; ++b) {
+        double x = acc[4 * b], y = acc[4 * b + 1], z = acc[4 * b + 2], nf = acc[4 * b + 3];
+        double t = x * x + y * y + z * z - nf * nf;
+        o[O_FN + b] = nf;
+        o[O_FT + b] = t > 0.0 ? sqrt(t) : 0.0;
+        o[O_CONTACT + b] = nf > 0.0 ? 1.0 : 0.0;
+        p->api.com(o + O_FOOT + 3 * b, p->feet[b], p->world_frame);
+    }
+    if (pl[5] < p->fall_height || fabs(rpy[0]) > p->fall_angle || fabs(rpy[1]) > p->fall_angle
+        || (trunk && p->fall_on_trunk_contact))
+        return FELL;
+    return OK;
+}
+
+/* Plant.step: one DART step with the held torques (and a pending push), then the refresh. */
+int qt_plant_step(qt_plant *p)
+{
+    static const double zero[3] = {0.0, 0.0, 0.0};
+    if (p->diverged) return DIVERGED;
+    for (int i = 0; i < NDOF; ++i) p->api.dof_set_force(p->dofs[i], p->forces[i]);
+    if (p->push_steps) {
+        p->api.set_ext_force(p->trunk, p->push_force, zero, false, true);
+        p->push_steps -= 1;
+    }
+    p->api.world_step(p->world, true);
+    return qt_plant_refresh(p, 1);
+}
+
+/* The struct's size, so that native.py can check its ctypes mirror. */
+size_t qt_plant_sizeof(void) { return sizeof(qt_plant); }

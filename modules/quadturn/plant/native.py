@@ -1,0 +1,184 @@
+"""The plant's step in C (``native.c``), bound to a :class:`~quadturn.plant.Plant`'s DART objects.
+
+dartpy exports DART's C++ symbols; ``native.c`` calls the handful it needs (World::step, DegreeOfFreedom
+get/set, the last CollisionResult, BodyNode::getCOM / setExtForce) with the Itanium C++ ABI. The object pointers
+come from pybind11's cpp-conduit (``_pybind11_conduit_v1_``, the supported way for foreign code to get the C++
+pointer behind a pybind11 object), and the Contact layout native.c assumes is checked against dartpy's own view of
+a live contact before any native step runs. :func:`available` then runs a self-test once per process: a robot
+dropped on flat ground under zero torque and pushed, stepped natively and through the Python reference
+(:meth:`Plant._refresh`), must give bit-identical outputs at every step; otherwise the plant keeps its Python step
+and says why.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import functools
+import re
+from pathlib import Path
+
+import dartpy
+import numpy as np
+
+from quadturn import native
+
+SOURCE = Path(__file__).with_name("native.c")
+N_DOF, N_J, N_FEET, N_SHAPES, N_CACHE = 18, 12, 4, 16, 64
+
+_SYMBOLS = {
+    "world_step": "_ZN4dart10simulation5World4stepEb",
+    "skeleton_dof": "_ZN4dart8dynamics8Skeleton6getDofEm",
+    "dof_position": "_ZNK4dart8dynamics15DegreeOfFreedom11getPositionEv",
+    "dof_velocity": "_ZNK4dart8dynamics15DegreeOfFreedom11getVelocityEv",
+    "dof_set_force": "_ZN4dart8dynamics15DegreeOfFreedom8setForceEd",
+    "last_collision": "_ZNK4dart10simulation5World22getLastCollisionResultEv",
+    "num_contacts": "_ZNK4dart9collision15CollisionResult14getNumContactsEv",
+    "contact": "_ZNK4dart9collision15CollisionResult10getContactEm",
+    "shape_frame": "_ZNK4dart9collision15CollisionObject13getShapeFrameEv",
+    "com": "_ZNK4dart8dynamics8BodyNode6getCOMEPKNS0_5FrameE",
+    "set_ext_force": "_ZN4dart8dynamics8BodyNode11setExtForceERKN5Eigen6MatrixIdLi3ELi1ELi0ELi3ELi1EEES6_bb",
+}
+"""qt_dart_api's members, in order, and the dartpy symbols behind them."""
+_WORLD_FRAME = "_ZN4dart8dynamics5Frame5WorldEv"
+_TYPEINFO = {
+    "World": "_ZTIN4dart10simulation5WorldE",
+    "Skeleton": "_ZTIN4dart8dynamics8SkeletonE",
+    "BodyNode": "_ZTIN4dart8dynamics8BodyNodeE",
+    "ShapeFrame": "_ZTIN4dart8dynamics10ShapeFrameE",
+}
+CONTACT_LAYOUT = {"point": 0, "normal": 24, "force": 48}
+"""Byte offsets of dart::collision::Contact's Eigen::Vector3d members (collision objects at 72 and 80)."""
+
+_vp = ctypes.c_void_p
+
+
+class _Api(ctypes.Structure):
+    _fields_ = [(name, _vp) for name in _SYMBOLS]
+
+
+class QtPlant(ctypes.Structure):
+    """Mirror of native.c's ``qt_plant`` (checked against ``qt_plant_sizeof``)."""
+
+    _fields_ = [
+        ("api", _Api), ("world", _vp), ("dofs", _vp * N_DOF), ("feet", _vp * N_FEET), ("trunk", _vp),
+        ("world_frame", _vp), ("shape_frames", _vp * N_SHAPES), ("shape_codes", ctypes.c_int * N_SHAPES),
+        ("n_shapes", ctypes.c_int), ("dof_of_joint", ctypes.c_long * N_J), ("tau_max", ctypes.c_double * N_J),
+        ("tau_min", ctypes.c_double * N_J), ("fall_height", ctypes.c_double), ("fall_angle", ctypes.c_double),
+        ("fall_on_trunk_contact", ctypes.c_int), ("forces", ctypes.c_double * N_DOF),
+        ("push_force", ctypes.c_double * 3), ("push_steps", ctypes.c_long), ("diverged", ctypes.c_int),
+        ("cache_obj", _vp * N_CACHE), ("cache_code", ctypes.c_int * N_CACHE), ("n_cache", ctypes.c_int),
+        ("outputs", ctypes.POINTER(ctypes.c_double)),
+    ]
+
+
+class _Dart:
+    """dartpy's library, its resolved symbols and the pybind11 conduit (one per process)."""
+
+    def __init__(self):
+        self.lib = ctypes.CDLL(dartpy.__file__)
+        try:
+            self.addr = {k: ctypes.cast(getattr(self.lib, s), _vp).value for k, s in _SYMBOLS.items()}
+            self.typeinfo = {k: ctypes.cast(getattr(self.lib, s), _vp).value for k, s in _TYPEINFO.items()}
+            frame_world = self.lib[_WORLD_FRAME]
+        except AttributeError as e:
+            raise native.NativeUnavailable(f"dartpy {dartpy.__version__} lacks a symbol native.c needs: {e}") from None
+        frame_world.restype, frame_world.argtypes = _vp, []
+        self.world_frame = frame_world()
+        record = type(dartpy.simulation.World.step.__func__.__self__).__name__
+        m = re.fullmatch(r"pybind11_detail_function_record_v\d+_(.+)", record)
+        if m is None or not hasattr(dartpy.simulation.World, "_pybind11_conduit_v1_"):
+            raise native.NativeUnavailable("dartpy's pybind11 has no cpp-conduit (needs pybind11 >= 2.13)")
+        self.abi = m.group(1).encode()
+        api = ctypes.pythonapi
+        self._capsule_new = api.PyCapsule_New
+        self._capsule_new.restype, self._capsule_new.argtypes = ctypes.py_object, [_vp, ctypes.c_char_p, _vp]
+        self._capsule_ptr = api.PyCapsule_GetPointer
+        self._capsule_ptr.restype, self._capsule_ptr.argtypes = _vp, [ctypes.py_object, ctypes.c_char_p]
+        self._capsule_name = api.PyCapsule_GetName
+        self._capsule_name.restype, self._capsule_name.argtypes = ctypes.c_char_p, [ctypes.py_object]
+        get_dof = self.lib[_SYMBOLS["skeleton_dof"]]
+        get_dof.restype, get_dof.argtypes = _vp, [_vp, ctypes.c_size_t]
+        self.get_dof = get_dof
+        for k in ("last_collision", "num_contacts"):
+            f = self.lib[_SYMBOLS[k]]
+            f.restype, f.argtypes = (_vp if k == "last_collision" else ctypes.c_size_t), [_vp]
+            setattr(self, k, f)
+        contact = self.lib[_SYMBOLS["contact"]]
+        contact.restype, contact.argtypes = _vp, [_vp, ctypes.c_size_t]
+        self.contact = contact
+
+    def pointer(self, obj, cls: str) -> int:
+        """The C++ pointer (as ``cls``) behind a dartpy object, through pybind11's cpp-conduit."""
+        cap = self._capsule_new(self.typeinfo[cls], b"St9type_info", None)
+        res = obj._pybind11_conduit_v1_(self.abi, cap, b"raw_pointer_ephemeral")
+        if res is None:
+            raise native.NativeUnavailable(f"pybind11 conduit refused {type(obj).__name__} as {cls}")
+        ptr = self._capsule_ptr(res, self._capsule_name(res))
+        if not ptr:
+            raise native.NativeUnavailable(f"pybind11 conduit gave a null {cls} pointer")
+        return ptr
+
+
+@functools.cache
+def _setup() -> tuple[_Dart, ctypes.PyDLL]:
+    dart = _Dart()
+    lib = native.load(SOURCE)
+    lib.qt_plant_sizeof.restype = ctypes.c_size_t
+    if lib.qt_plant_sizeof() != ctypes.sizeof(QtPlant):
+        raise native.NativeUnavailable(f"qt_plant is {lib.qt_plant_sizeof()} bytes in C, "
+                                       f"{ctypes.sizeof(QtPlant)} in its ctypes mirror")
+    for name in ("qt_plant_step", "qt_plant_set_tau", "qt_plant_refresh"):
+        getattr(lib, name).restype = ctypes.c_int
+    lib.qt_plant_step.argtypes = [ctypes.POINTER(QtPlant)]
+    lib.qt_plant_refresh.argtypes = [ctypes.POINTER(QtPlant), ctypes.c_int]
+    lib.qt_plant_set_tau.argtypes = [ctypes.POINTER(QtPlant), ctypes.POINTER(ctypes.c_double)]
+    return dart, lib
+
+
+def library() -> ctypes.PyDLL:
+    """The loaded native plant library (raises :class:`~quadturn.native.NativeUnavailable`)."""
+    return _setup()[1]
+
+
+def bind(plant, st: QtPlant) -> None:
+    """Fill ``st``'s DART pointers for ``plant`` (its geometry, limits and state fields are the plant's)."""
+    dart, _ = _setup()
+    st.api = _Api(*[dart.addr[k] for k in _SYMBOLS])
+    st.world = dart.pointer(plant.world, "World")
+    skel = dart.pointer(plant.skeleton, "Skeleton")
+    for i in range(N_DOF):
+        st.dofs[i] = dart.get_dof(skel, i)
+        if not st.dofs[i]:
+            raise native.NativeUnavailable(f"Skeleton::getDof({i}) returned null")
+    for i, bn in enumerate(plant._feet):
+        st.feet[i] = dart.pointer(bn, "BodyNode")
+    st.trunk = dart.pointer(plant._trunk, "BodyNode")
+    st.world_frame = dart.world_frame
+    n = 0
+    for code, bn in [*enumerate(plant._feet), (4, plant._trunk)]:
+        for sn in bn.getShapeNodes():
+            if sn.hasCollisionAspect():
+                if n == N_SHAPES:
+                    raise native.NativeUnavailable(f"more than {N_SHAPES} robot collision shapes")
+                st.shape_frames[n] = dart.pointer(sn, "ShapeFrame")
+                st.shape_codes[n] = code
+                n += 1
+    st.n_shapes = n
+    st.n_cache = 0
+
+
+def check_contact_layout(plant) -> None:
+    """Compare the Contact members native.c reads by offset with dartpy's view of the same contacts (needs a
+    step with contacts behind it). Raises :class:`~quadturn.native.NativeUnavailable` on a mismatch."""
+    dart, _ = _setup()
+    res_ptr = dart.last_collision(dart.pointer(plant.world, "World"))
+    contacts = plant.world.getLastCollisionResult().getContacts()
+    if dart.num_contacts(res_ptr) != len(contacts) or not contacts:
+        raise native.NativeUnavailable(f"contact count: {dart.num_contacts(res_ptr)} natively, {len(contacts)} "
+                                       "in dartpy (the check needs at least one)")
+    for i, c in enumerate(contacts):
+        base = dart.contact(res_ptr, i)
+        for member, off in CONTACT_LAYOUT.items():
+            raw = np.ctypeslib.as_array((ctypes.c_double * 3).from_address(base + off))
+            if not np.array_equal(raw, getattr(c, member)):
+                raise native.NativeUnavailable(f"dart::collision::Contact.{member} is not at byte {off}")
