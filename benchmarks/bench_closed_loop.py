@@ -1,6 +1,10 @@
 """Closed-loop cost per communication step against the bare DART ``world.step()`` of the same world, one run.
 
-Run: ``.venv/bin/python benchmarks/bench_closed_loop.py [--scenario FILE] [--warmup S] [--seconds S] [--chunk N]``.
+Run: ``.venv/bin/python benchmarks/bench_closed_loop.py [--scenario FILE] [--warmup S] [--seconds S] [--chunk N]
+[--interval S] [--backend native|python|both]``.
+
+Each backend (``native``: the C algorithm over the C plant step; ``python``: the reference loop) is measured in its
+own run, with its own bare-DART probes, and gets its own ratio.
 
 One master run of the scenario (controller FMU through raw fmi2 calls + DART plant + observer), untouched except
 at chunk boundaries: after the warm-up, every ``chunk`` communication steps the master's progress callback (which
@@ -8,8 +12,9 @@ it calls anyway, once per ``progress_every``) takes over and, from the current s
 
 1. times ``BARE`` bare ``skeleton.setForces`` + ``world.step()`` calls with the held torques (``bare DART``),
    then ``plant.restore_state``;
-2. times ``BARE`` ``plant.step()`` calls from the same state (``plant``: DART + sensor/contact refresh and status),
-   then ``plant.restore_state``;
+2. times ``BARE`` plant steps from the same state (``plant``: DART + sensor/contact refresh and status; the C
+   ``qt_plant_step`` called directly for the native backend, ``plant.python_step`` for the Python one), then
+   ``plant.restore_state``;
 
 and the next ``chunk`` steps of the closed loop are timed as they run (``closed loop``). Bare, plant and closed-loop
 chunks therefore alternate along the same trajectory, so load from other processes hits all of them alike. Each
@@ -18,9 +23,9 @@ time is printed too); the medians over the chunks are reported. The run is repea
 recorded table must be identical (the probes restore the state exactly), which the script checks.
 
 The controller FMU alone is timed on the plant outputs recorded on the way (set its inputs, doStep, get its
-outputs), in the same chunks. Prints µs per step, the ratio closed loop / bare DART, and the breakdown: bare DART,
-plant refresh (plant - bare), FMU calls, master remainder (closed - plant - FMU: gathers, set_input, events,
-recording, loop).
+outputs through ctypes from Python, as the Python backend calls it), in the same chunks. Prints µs per step, the
+ratio closed loop / bare DART, and the breakdown: bare DART, plant refresh (plant - bare), FMU calls, and the rest
+(closed - plant: FMU calls, gathers, events, recording, loop).
 """
 
 from __future__ import annotations
@@ -38,23 +43,28 @@ ROOT = Path(__file__).resolve().parents[1]
 BARE = 10
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--scenario", type=Path, default=ROOT / "scenarios" / "flat_turn.yaml")
-    ap.add_argument("--warmup", type=float, default=3.0)
-    ap.add_argument("--seconds", type=float, default=5.0)
-    ap.add_argument("--chunk", type=int, default=50, help="closed-loop steps per chunk")
-    args = ap.parse_args()
-    sets = [f"duration={args.warmup + args.seconds}", "outputs.interval=0.01"]
+def measure(args, backend: str) -> float:
+    """One probed run with ``backend``; prints its lines and returns its ratio."""
+    sets = [f"duration={args.warmup + args.seconds}", f"outputs.interval={args.interval}"]
     sc = scenario.load(args.scenario, sets)
     h = sc.steps.communication
     n_warm, n = round(args.warmup / h), round(args.seconds / h)
     chunk = args.chunk
 
-    ex = Execution(sc)
+    native = backend == "native"
+    ex = Execution(sc, native=native)
     plant = ex.plant
     skel, world = plant.skeleton, plant.world
-    pstep = plant.step
+    if native:
+        import ctypes
+
+        lib, ptr = plant.c_plant()
+        c_step, ref = lib.qt_plant_step, ctypes.cast(ptr, ctypes.POINTER(type(plant._st)))
+
+        def pstep():
+            c_step(ref)
+    else:
+        pstep = plant.python_step
     clock, wall = time.thread_time, time.perf_counter
     bare, full, closed, closed_wall = [], [], [], []
     outs: list[np.ndarray] = []
@@ -88,7 +98,7 @@ def main() -> None:
     if n_warm % chunk:
         raise SystemExit("--warmup must be a whole number of chunks")
     res = ex.run(progress=progress, progress_every=chunk * h)
-    ref = Execution(sc).run()
+    ref = Execution(sc, native=native).run()
     same = res.status == ref.status and np.array_equal(res.recorder.table(), ref.recorder.table())
 
     # The controller FMU alone on the recorded plant outputs, in chunks of the same length.
@@ -117,17 +127,35 @@ def main() -> None:
     med = {name: float(np.median(v)) for name, v in
            (("bare", bare), ("plant", full), ("closed", closed), ("wall", closed_wall), ("fmu", fmu))}
     us = 1e6
-    print(f"scenario {args.scenario.name}: {len(closed)} chunks of {chunk} closed-loop steps after "
-          f"{args.warmup:g} s warm-up, each preceded by {BARE} bare and {BARE} plant steps from the same state "
+    print(f"[{ex.backend} backend] scenario {args.scenario.name}: {len(closed)} chunks of {chunk} closed-loop "
+          f"steps after {args.warmup:g} s warm-up, each preceded by {BARE} bare and {BARE} plant steps from the "
+          f"same state "
           f"(h = {h * 1e3:g} ms; thread CPU time, medians over chunks)")
     print(f"  bare DART world.step()          {med['bare'] * us:8.1f} µs/step")
-    print(f"  plant.step()                    {med['plant'] * us:8.1f} µs/step  (sensor/contact refresh "
+    print(f"  plant step                      {med['plant'] * us:8.1f} µs/step  (sensor/contact refresh "
           f"{(med['plant'] - med['bare']) * us:+.1f})")
-    print(f"  controller FMU set/doStep/get   {med['fmu'] * us:8.1f} µs/step")
-    print(f"  closed loop (master)            {med['closed'] * us:8.1f} µs/step  (master remainder "
-          f"{(med['closed'] - med['plant'] - med['fmu']) * us:+.1f}; wall {med['wall'] * us:.1f})")
+    print(f"  controller FMU via ctypes       {med['fmu'] * us:8.1f} µs/step  (set/doStep/get from Python)")
+    print(f"  closed loop (master)            {med['closed'] * us:8.1f} µs/step  (FMUs, gathers, events, recording: "
+          f"{(med['closed'] - med['plant']) * us:+.1f}; wall {med['wall'] * us:.1f})")
     print(f"  probes left the trajectory unchanged: {'yes' if same else 'NO'}")
-    print(f"ratio closed loop / bare DART = {med['closed'] / med['bare']:.2f}  (goal <= 1.5, push toward 1.25)")
+    ratio = med["closed"] / med["bare"]
+    print(f"  ratio closed loop / bare DART = {ratio:.2f}")
+    return ratio
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scenario", type=Path, default=ROOT / "scenarios" / "flat_turn.yaml")
+    ap.add_argument("--warmup", type=float, default=3.0)
+    ap.add_argument("--seconds", type=float, default=5.0)
+    ap.add_argument("--chunk", type=int, default=50, help="closed-loop steps per chunk")
+    ap.add_argument("--interval", type=float, default=0.01, help="output (recording) interval, s")
+    ap.add_argument("--backend", choices=("native", "python", "both"), default="both")
+    args = ap.parse_args()
+    backends = ("native", "python") if args.backend == "both" else (args.backend,)
+    ratios = {b: measure(args, b) for b in backends}
+    print("ratio closed loop / bare DART: " + ", ".join(f"{b} {r:.2f}" for b, r in ratios.items())
+          + "  (goal <= 1.5, push toward 1.25)")
 
 
 if __name__ == "__main__":

@@ -9,6 +9,10 @@ Per communication step ``[t_k, t_k + h]`` (``t_k = k h``, Gauss-Seidel order):
 3. the observer records a row if ``t_k`` is on the output grid;
 4. the plant gets its inputs (``plant.tau``) and takes ``h / plant_step`` steps.
 
+Events, records and progress reports are Python; the steps between them run in C (``algorithm.c`` over the
+plant's ``native.c``, bit-identical to the Python loop) when the plant steps natively, else in Python. The
+backend used is in ``Execution.backend`` and the run's summary.
+
 The run ends after ``duration`` or early when the plant reports a fall or a divergence, or an FMU rejects its
 inputs or step with fmi2Discard (status ``diverged``). fmi2Error/fmi2Fatal raise :class:`FmuError`.
 Everything that can be checked before the run (files, names, sizes, causalities, types, bounds) is checked in
@@ -18,7 +22,9 @@ Everything that can be checked before the run (files, names, sizes, causalities,
 from __future__ import annotations
 
 import math
+import os
 import time
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -26,10 +32,13 @@ from typing import Any
 import numpy as np
 
 from quadturn.fmu.controller_fmu import controller_fmu
+from quadturn.master import algorithm as _algorithm
 from quadturn.master import events as _events
 from quadturn.master.connections import Connection, ConnectionError_, Resolver, resolve
 from quadturn.master.observer import Recorder, expand
 from quadturn.master.slave import DISCARD, STATUS, FmuError, Model, RealBuffer, Scalar, Slave
+from quadturn.native import NativeUnavailable
+from quadturn.plant import PlantStatus
 from quadturn.scenario import CTRL, PLANT, Scenario, ScenarioError
 
 ALWAYS_RECORDED = ("plant.pos", "plant.rpy", "ctrl.theta_b")
@@ -52,6 +61,8 @@ class RunResult:
     terrain: dict[str, Any]
     robot_mass: float
     connections: list[str] = field(default_factory=list)
+    backend: str = "python"
+    """Where the steps ran: ``native`` (C) or ``python`` (see :class:`Execution`)."""
 
 
 class _Stop(Exception):
@@ -59,14 +70,28 @@ class _Stop(Exception):
         self.status, self.reason = status, reason
 
 
+class _InputRefused(Exception):
+    def __init__(self, k: int, error: ValueError):
+        self.k, self.error = k, error
+
+
 class _Adjust:
-    """Overrides and biases on an FMU's connected inputs (events), applied after the gather."""
+    """Overrides and biases on an FMU's connected inputs (events), applied after the gather (arrays the C
+    algorithm reads too)."""
 
     def __init__(self, n: int):
-        self.active = False
-        self.mask = np.zeros(n, dtype=bool)
+        self.flag = np.zeros(1, dtype=np.intc)
+        self.mask = np.zeros(max(1, n), dtype=np.uint8)[:n].view(bool)
         self.override = np.zeros(n)
         self.bias = np.zeros(n)
+
+    @property
+    def active(self) -> bool:
+        return bool(self.flag[0])
+
+    @active.setter
+    def active(self, value: bool) -> None:
+        self.flag[0] = int(bool(value))
 
 
 @dataclass
@@ -94,7 +119,10 @@ def _plant_error(sc: Scenario, e: Exception) -> ScenarioError:
 class Execution:
     """A checked, ready-to-run co-simulation of one scenario. ``run()`` once, then it is closed."""
 
-    def __init__(self, scenario: Scenario):
+    def __init__(self, scenario: Scenario, native: bool | None = None):
+        """``native``: run the hot loop in C (plant step and algorithm, bit-identical to Python): None = when
+        available (the environment variable ``QUADTURN_NATIVE=0`` turns it off, ``=1`` requires it), True =
+        required, False = the Python loop."""
         from quadturn.plant import Plant, TerrainSpec
 
         sc = self.scenario = scenario
@@ -134,9 +162,12 @@ class Execution:
         try:
             self.terrain_spec = TerrainSpec.from_dict(dict(sc.terrain))
             kw = {} if stance is None else {"stance_height": stance}
-            self.plant = Plant(terrain=self.terrain_spec, time_step=sc.steps.plant, detector=robot.detector,
-                               q0=robot.q0, base_xyz=robot.base_xyz, yaw0=robot.yaw0,
-                               fall_height=robot.fall_height, fall_angle=robot.fall_angle, **kw)
+            with warnings.catch_warnings():  # a Python fallback goes into the run's warnings instead
+                warnings.simplefilter("ignore", RuntimeWarning)
+                self.plant = Plant(terrain=self.terrain_spec, time_step=sc.steps.plant, detector=robot.detector,
+                                   q0=robot.q0, base_xyz=robot.base_xyz, yaw0=robot.yaw0,
+                                   fall_height=robot.fall_height, fall_angle=robot.fall_angle,
+                                   native=native_choice(native), **kw)
         except ValueError as e:
             raise _plant_error(sc, e) from None
 
@@ -155,6 +186,15 @@ class Execution:
         decim = round(sc.outputs.interval / self.h)
         self.decimation = decim
         n_rows = (self.n_steps + decim - 1) // decim
+        self.backend = "python"
+        if self.plant.native:
+            try:
+                _algorithm.library()
+                self.backend = "native"
+            except NativeUnavailable as e:
+                self.warnings.append(f"stepping in Python (about 2x slower): {e}")
+        elif native_choice(native) is None:
+            self.warnings.append(f"stepping in Python (about 2x slower): {self.plant.native_reason}")
         self.recorder = Recorder(self.endpoints, n_rows, self.plant.outputs,
                                  {k: v[2] for k, v in self.plant.SIGNALS.items()})
         self._closed = False
@@ -260,7 +300,7 @@ class Execution:
         return RunResult(sc, status, reason, k * self.h, wall, k, self.recorder, self.warnings, fmu_info, terrain,
                          float(self.plant.mass), [f"{c.source.text} -> {c.target.text}" if c.field != "auto_connect"
                                                   else f"{c.source.text} -> {c.target.text} (auto)"
-                                                  for c in self.connections])
+                                                  for c in self.connections], self.backend)
 
     @staticmethod
     def _parameters(slave: Slave, model: Model) -> dict[str, Any]:
@@ -272,45 +312,29 @@ class Execution:
         return out
 
     def _loop(self, slaves: dict[str, Slave], progress, progress_steps: int) -> tuple[str, str, int]:
-        from quadturn.plant import PlantStatus
-
+        """Drive the run: events, records and progress here in Python; the stretches between them in C
+        (:mod:`quadturn.master.algorithm`) or, without a native plant, in :meth:`_python_backend`."""
         plant = self.plant
         h = self.h
         n = self.n_steps
-        nsub = self.scenario.steps.substeps
         arrays: dict[str, np.ndarray] = {PLANT: plant.outputs}
         fmus = []
         adjust: dict[str, _Adjust] = {}
         positions: dict[str, dict[int, int]] = {}
         for name, plan in self.plans.items():
-            slave = slaves[name]
             ibuf = RealBuffer([s.vr for s in plan.inputs])
             obuf = RealBuffer([s.vr for s in plan.outputs])
             arrays[name] = obuf.array
             adj = adjust[name] = _Adjust(ibuf.n)
             positions[name] = {s.vr: i for i, s in enumerate(plan.inputs)}
-            fmus.append((slave, ibuf, obuf, plan.gathers, adj))
-        hot = []
-        for slave, ibuf, obuf, gathers, adj in fmus:
-            g = [(arrays[src], idx, ibuf.array[a:b]) for src, idx, a, b in gathers]
-            hot.append((slave.name, slave.c, slave.set_real, slave.do_step, slave.get_real, ibuf.vr, ibuf.n,
-                        ibuf.values, ibuf.array, obuf.vr, obuf.n, obuf.values, g, adj))
+            fmus.append((slaves[name], ibuf, obuf, plan.gathers, adj))
         n_tau = plant.INPUTS["tau"][0]
-        tau = np.zeros(n_tau)
-        tau_groups = []
         targets = np.array(self.plant_targets, dtype=np.intp)
-        for src, idx, a, b in self.plant_gathers:
-            tau_groups.append((arrays[src], idx, targets[a:b]))
-        direct = None
-        if len(tau_groups) == 1 and np.array_equal(tau_groups[0][2], np.arange(n_tau)):
-            src, idx, _ = tau_groups[0]
-            if np.array_equal(idx, np.arange(idx[0], idx[0] + n_tau)) and src is not plant.outputs:
-                direct = src[idx[0]: idx[0] + n_tau]
-        set_tau = plant.set_tau  # the buffers below are float64 with n_tau values: set_input's checks are done
-        pstep = plant.step
-        take = np.take
-        copyto = np.copyto
-        add = np.add
+        tau_groups = [(arrays[src], idx, targets[a:b]) for src, idx, a, b in self.plant_gathers]
+        if self.backend == "native":
+            fmus_phase, plant_phase, steps = self._native_backend(slaves, fmus, arrays, tau_groups, n_tau)
+        else:
+            fmus_phase, plant_phase, steps = self._python_backend(fmus, arrays, tau_groups, n_tau)
         record = self.recorder.record
         events = self.events
         ev_i = 0
@@ -321,61 +345,161 @@ class Execution:
         k = 0
         try:
             while k < n:
-                t = k * h
                 if k == next_ev:
                     while ev_i < len(events) and events[ev_i].step == k:
-                        self._apply(events[ev_i], slaves, adjust, positions, t)
+                        self._apply(events[ev_i], slaves, adjust, positions, k * h)
                         ev_i += 1
                     next_ev = events[ev_i].step if ev_i < len(events) else -1
-                for name, c, set_real, do_step, get_real, ivr, ni, ival, iarr, ovr, no, oval, g, adj in hot:
-                    if ni:
-                        for src, idx, dst in g:
-                            take(src, idx, out=dst)
-                        if adj.active:
-                            copyto(iarr, adj.override, where=adj.mask)
-                            add(iarr, adj.bias, out=iarr)
-                        st = set_real(c, ivr, ni, ival)
-                        if st > 1:
-                            self._fmu_status(slaves[name], st, "fmi2SetReal", t)
-                    st = do_step(c, t, h, 1)
-                    if st > 1:
-                        self._fmu_status(slaves[name], st, "fmi2DoStep", t)
-                    if no:
-                        st = get_real(c, ovr, no, oval)
-                        if st > 1:
-                            self._fmu_status(slaves[name], st, "fmi2GetReal", t)
-                if k == next_rec:
-                    record(t)
-                    next_rec += decim
-                if k == next_prog:
-                    progress(t)
-                    next_prog += progress_steps
-                if direct is not None:
-                    set_tau(direct)
-                elif tau_groups:
-                    for src, idx, dst in tau_groups:
-                        tau[dst] = src[idx]
-                    set_tau(tau)
-                ps = pstep()
-                if nsub > 1 and not ps:
-                    for _ in range(nsub - 1):
-                        ps = pstep()
-                        if ps:
-                            break
-                k += 1
+                if k == next_rec or k == next_prog:
+                    fmus_phase(k)
+                    if k == next_rec:
+                        record(k * h)
+                        next_rec += decim
+                    if k == next_prog:
+                        progress(k * h)
+                        next_prog += progress_steps
+                    ps = plant_phase()
+                    k += 1
+                else:
+                    stop = min(x for x in (n, next_ev, next_rec, next_prog) if x > k)
+                    k, ps = steps(k, stop)
                 if ps:
                     if ps == PlantStatus.FELL:
                         return "fell", f"the robot fell at t = {k * h:.3f} s", k
                     return "diverged", f"the plant state became non-finite at t = {k * h:.3f} s", k
         except _Stop as s:
             return s.status, s.reason, k
-        except ValueError as e:  # plant.set_input rejects a non-finite torque
-            if "non-finite" in str(e):
-                return "diverged", f"non-finite plant input at t = {k * h:.3f} s: {e}", k
-            raise
+        except _InputRefused as e:
+            return "diverged", f"non-finite plant input at t = {e.k * h:.3f} s: {e.error}", e.k
         if progress is not None:
             progress(n * h)
         return "completed", f"ran the full {n * h:g} s", k
+
+    def _python_backend(self, fmus, arrays, tau_groups, n_tau):
+        """(fmus_phase(k), plant_phase() -> status, steps(k0, k1) -> (k, status)) in Python: the reference."""
+        plant = self.plant
+        h = self.h
+        nsub = self.scenario.steps.substeps
+        names = [slave.name for slave, *_ in fmus]
+        hot = []
+        for slave, ibuf, obuf, gathers, adj in fmus:
+            g = [(arrays[src], idx, ibuf.array[a:b]) for src, idx, a, b in gathers]
+            hot.append((slave.name, slave.c, slave.set_real, slave.do_step, slave.get_real, ibuf.vr, ibuf.n,
+                        ibuf.values, ibuf.array, obuf.vr, obuf.n, obuf.values, g, adj))
+        slaves = dict(zip(names, (f[0] for f in fmus), strict=True))
+        tau = np.zeros(n_tau)
+        direct = None
+        if len(tau_groups) == 1 and np.array_equal(tau_groups[0][2], np.arange(n_tau)):
+            src, idx, _ = tau_groups[0]
+            if np.array_equal(idx, np.arange(idx[0], idx[0] + n_tau)) and src is not plant.outputs:
+                direct = src[idx[0]: idx[0] + n_tau]
+        set_tau = plant.set_tau  # the buffers below are float64 with n_tau values: set_input's checks are done
+        pstep = plant.step
+        take = np.take
+        copyto = np.copyto
+        add = np.add
+        k_now = [0]
+
+        def fmus_phase(k: int) -> None:
+            t = k * h
+            k_now[0] = k
+            for name, c, set_real, do_step, get_real, ivr, ni, ival, iarr, ovr, no, oval, g, adj in hot:
+                if ni:
+                    for src, idx, dst in g:
+                        take(src, idx, out=dst)
+                    if adj.active:
+                        copyto(iarr, adj.override, where=adj.mask)
+                        add(iarr, adj.bias, out=iarr)
+                    st = set_real(c, ivr, ni, ival)
+                    if st > 1:
+                        self._fmu_status(slaves[name], st, "fmi2SetReal", t)
+                st = do_step(c, t, h, 1)
+                if st > 1:
+                    self._fmu_status(slaves[name], st, "fmi2DoStep", t)
+                if no:
+                    st = get_real(c, ovr, no, oval)
+                    if st > 1:
+                        self._fmu_status(slaves[name], st, "fmi2GetReal", t)
+
+        def plant_phase() -> int:
+            try:
+                if direct is not None:
+                    set_tau(direct)
+                elif tau_groups:
+                    for src, idx, dst in tau_groups:
+                        tau[dst] = src[idx]
+                    set_tau(tau)
+            except ValueError as e:  # plant.set_tau refuses a non-finite torque
+                raise _InputRefused(k_now[0], e) from None
+            ps = pstep()
+            if nsub > 1 and not ps:
+                for _ in range(nsub - 1):
+                    ps = pstep()
+                    if ps:
+                        break
+            return ps
+
+        def steps(k0: int, k1: int) -> tuple[int, int]:
+            for k in range(k0, k1):
+                fmus_phase(k)
+                ps = plant_phase()
+                if ps:
+                    return k + 1, ps
+            return k1, 0
+
+        return fmus_phase, plant_phase, steps
+
+    def _native_backend(self, slaves, fmus, arrays, tau_groups, n_tau):
+        """The same three functions over :class:`~quadturn.master.algorithm.NativeAlgorithm`."""
+        from quadturn.plant import contact as _contact
+
+        plant = self.plant
+        h = self.h
+        items = []
+        for slave, ibuf, obuf, gathers, adj in fmus:
+            sources: list[tuple[np.ndarray, int]] = [None] * ibuf.n
+            for src, idx, a, _b in gathers:
+                for m, i in enumerate(idx.tolist()):
+                    sources[a + m] = (arrays[src], i)
+            items.append((slave, ibuf, obuf, sources, adj))
+        plant_sources: list[tuple[np.ndarray, int] | None] = []
+        if tau_groups:
+            plant_sources = [None] * n_tau
+            for src, idx, dst in tau_groups:
+                for i, j in zip(idx.tolist(), dst.tolist(), strict=True):
+                    plant_sources[j] = (src, i)
+        alg = self._algorithm = _algorithm.NativeAlgorithm(plant, items, plant_sources, self.scenario.steps.substeps, h)
+        st = alg.struct
+        names = [slave.name for slave, *_ in fmus]
+        cparams = plant._cparams
+
+        def check(r: int) -> int:
+            if r == _algorithm.RUN_PLANT:
+                return st.plant_code
+            if r == _algorithm.RUN_FMU:
+                self._fmu_status(slaves[names[st.fmu_index]], st.fmu_status, _algorithm.FMU_CALLS[st.fmu_call],
+                                 st.k * h)
+            if r == _algorithm.RUN_INPUT:
+                try:
+                    plant.set_tau(alg.u)  # raises the plant's own message for the refused value
+                except ValueError as e:
+                    raise _InputRefused(st.k, e) from None
+            return 0
+
+        def fmus_phase(k: int) -> None:
+            st.k = k
+            check(alg.fmus(k))
+
+        def plant_phase() -> int:
+            return check(alg.plant())
+
+        def steps(k0: int, k1: int) -> tuple[int, int]:
+            if _contact._active is not cparams:
+                _contact.set_contact_parameters(cparams)
+            ps = check(alg.steps(k0, k1))
+            return st.k, ps
+
+        return fmus_phase, plant_phase, steps
 
     @staticmethod
     def _fmu_status(slave: Slave, st: int, what: str, t: float) -> None:
@@ -407,6 +531,18 @@ class Execution:
             if st == DISCARD:
                 raise _Stop("diverged", f"{p.field}: {slave.name} rejected {s.name} = {new} at t = {t:.3f} s: "
                                         f"{slave.last_log()}")
+
+
+def native_choice(native: bool | None = None) -> bool | None:
+    """``native`` unless None; then ``QUADTURN_NATIVE`` (0/false/no/off: False, 1/true/yes/on: True), else None."""
+    if native is not None:
+        return native
+    env = os.environ.get("QUADTURN_NATIVE", "").strip().lower()
+    if env in ("0", "false", "no", "off"):
+        return False
+    if env in ("1", "true", "yes", "on"):
+        return True
+    return None
 
 
 def summary_time_info(result: RunResult) -> dict[str, float]:

@@ -55,6 +55,7 @@ def summary(result: RunResult) -> dict[str, Any]:
         "end_reason": result.reason,
         **summary_time_info(result),
         "steps": result.steps,
+        "backend": result.backend,
         "duration_s": sc.duration,
         "seed": sc.seed,
         **m,

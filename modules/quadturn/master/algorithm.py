@@ -1,0 +1,103 @@
+"""The co-simulation algorithm's hot loop in C (``algorithm.c``), set up from the execution's wiring.
+
+:class:`NativeAlgorithm` holds the ``qt_algorithm`` struct: per FMU its fmi2 function pointers, value references,
+value buffers and one source pointer per connected input; for the plant its C ``set_input``/``step`` and a source
+pointer per driven input. The buffers are the ones the Python master and recorder already use, so events, the
+recorder and the probes of the benchmark see the same memory.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import functools
+from pathlib import Path
+
+import numpy as np
+
+from quadturn import native
+
+SOURCE = Path(__file__).with_name("algorithm.c")
+RUN_DONE, RUN_PLANT, RUN_INPUT, RUN_FMU = range(4)
+FMU_CALLS = ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal")
+
+_vp = ctypes.c_void_p
+_dp = ctypes.POINTER(ctypes.c_double)
+
+
+class QtFmu(ctypes.Structure):
+    _fields_ = [("c", _vp), ("set_real", _vp), ("get_real", _vp), ("do_step", _vp), ("ivr", _vp),
+                ("ni", ctypes.c_size_t), ("ival", _vp), ("isrc", _vp), ("adj_active", _vp), ("adj_mask", _vp),
+                ("adj_override", _vp), ("adj_bias", _vp), ("ovr", _vp), ("no", ctypes.c_size_t), ("oval", _vp)]
+
+
+class QtAlgorithm(ctypes.Structure):
+    _fields_ = [("set_input", _vp), ("step", _vp), ("plant", _vp), ("nu", ctypes.c_size_t), ("u", _vp),
+                ("usrc", _vp), ("substeps", ctypes.c_long), ("h", ctypes.c_double), ("n_fmus", ctypes.c_long),
+                ("fmus", _vp), ("k", ctypes.c_long), ("fmu_index", ctypes.c_long), ("fmu_call", ctypes.c_long),
+                ("fmu_status", ctypes.c_long), ("plant_code", ctypes.c_int)]
+
+
+@functools.cache
+def library() -> ctypes.PyDLL:
+    """The loaded algorithm library (raises :class:`~quadturn.native.NativeUnavailable`)."""
+    lib = native.load(SOURCE)
+    lib.qt_algorithm_sizeof.restype = lib.qt_fmu_sizeof.restype = ctypes.c_size_t
+    for name, mirror in (("qt_algorithm_sizeof", QtAlgorithm), ("qt_fmu_sizeof", QtFmu)):
+        if getattr(lib, name)() != ctypes.sizeof(mirror):
+            raise native.NativeUnavailable(f"{name}: the C struct and its ctypes mirror differ in size")
+    ref = ctypes.POINTER(QtAlgorithm)
+    lib.qt_steps.argtypes = [ref, ctypes.c_long, ctypes.c_long]
+    lib.qt_fmus.argtypes = [ref, ctypes.c_long]
+    lib.qt_plant.argtypes = [ref]
+    lib.qt_steps.restype = lib.qt_fmus.restype = lib.qt_plant.restype = ctypes.c_int
+    return lib
+
+
+def _address(arr: np.ndarray, i: int) -> int:
+    return arr.ctypes.data + i * arr.itemsize
+
+
+def _fn(f) -> int:
+    return ctypes.cast(f, _vp).value
+
+
+class NativeAlgorithm:
+    """``qt_algorithm`` for one run. ``fmus`` items: (slave, in_buf, out_buf, sources, adjust) where ``sources``
+    lists, per input value, the (array, index) it is read from; ``plant_sources`` the same for the plant input
+    (None: an undriven element, held at 0), or an empty list when the plant input is never set."""
+
+    def __init__(self, plant, fmus: list[tuple], plant_sources: list[tuple[np.ndarray, int] | None],
+                 substeps: int, h: float):
+        self.lib = lib = library()
+        plib, pptr = plant.c_plant()
+        self._keep: list[object] = []
+        self._zero = np.zeros(1)
+        a = self.struct = QtAlgorithm()
+        a.set_input, a.step, a.plant = _fn(plib.qt_plant_set_tau), _fn(plib.qt_plant_step), pptr.value
+        self._keep.append(pptr)
+        a.nu = len(plant_sources)
+        self.u = np.zeros(max(1, len(plant_sources)))
+        a.u = self.u.ctypes.data
+        a.usrc = self._pointers(plant_sources)
+        a.substeps, a.h = int(substeps), float(h)
+        arr = (QtFmu * max(1, len(fmus)))()
+        for f, (slave, ibuf, obuf, sources, adj) in zip(arr, fmus, strict=False):
+            f.c = slave.c
+            f.set_real, f.get_real, f.do_step = _fn(slave.set_real), _fn(slave.get_real), _fn(slave.do_step)
+            f.ivr, f.ni, f.ival = ctypes.addressof(ibuf.vr), ibuf.n, ctypes.addressof(ibuf.values)
+            f.isrc = self._pointers(sources)
+            f.adj_active, f.adj_mask = adj.flag.ctypes.data, adj.mask.ctypes.data
+            f.adj_override, f.adj_bias = adj.override.ctypes.data, adj.bias.ctypes.data
+            f.ovr, f.no, f.oval = ctypes.addressof(obuf.vr), obuf.n, ctypes.addressof(obuf.values)
+        a.n_fmus, a.fmus = len(fmus), ctypes.addressof(arr)
+        self._keep.append(arr)
+        self.ref = ctypes.byref(a)
+        self.steps, self.fmus, self.plant = (functools.partial(lib.qt_steps, self.ref),
+                                             functools.partial(lib.qt_fmus, self.ref),
+                                             functools.partial(lib.qt_plant, self.ref))
+
+    def _pointers(self, sources: list[tuple[np.ndarray, int] | None]) -> int:
+        ptrs = (_vp * max(1, len(sources)))(*[_address(s[0], s[1]) if s is not None else self._zero.ctypes.data
+                                              for s in sources])
+        self._keep.append(ptrs)
+        return ctypes.addressof(ptrs)
