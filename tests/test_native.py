@@ -132,6 +132,35 @@ def test_non_finite_plant_input_is_a_diverged_result(count_fmu, monkeypatch):
     assert "count.out -> plant.tau[2]" in a.connections and "ctrl.tau[2] -> plant.tau[2] (auto)" not in a.connections
 
 
+def test_recorder_read_failure_raises_the_same_error(monkeypatch):
+    """A recorded Integer variable whose fmi2GetInteger fails (fmi2Error) after five calls: an FmuError from both
+    backends, with the same message, after the same rows."""
+    from quadturn.master import execution, slave
+
+    class Faulty(slave.Slave):
+        def __init__(self, model, name):
+            super().__init__(model, name)
+            real, calls = self.get_integer, [0]
+
+            def get_integer(c, vr, n, values):
+                calls[0] += 1
+                return real(c, vr, n, values) if calls[0] <= 5 else 3
+
+            self.get_integer = slave._SET_INT(get_integer)
+
+    monkeypatch.setattr(execution, "Slave", Faulty)
+    sc = scenario.from_dict({"duration": 0.2, "outputs": {"interval": 0.01, "signals": ["ctrl.mode"]}}, "r.yaml")
+    errors, rows = [], []
+    for native_ in (True, False):
+        ex = Execution(sc, native=native_)
+        with pytest.raises(slave.FmuError) as e:
+            ex.run()
+        errors.append(str(e.value))
+        rows.append(ex.recorder.rows)
+    assert errors[0] == errors[1] and errors[0].startswith("ctrl: fmi2GetInteger returned fmi2Error")
+    assert rows[0] == rows[1] > 0  # the rows recorded before the failing read
+
+
 def test_plant_set_tau_saturates_and_refuses_like_python():
     nat, py = Plant(native=True), Plant(native=False)
     tau = np.array([50.0, -50.0, 39.0, -1e9, 1e9, 0.5, -0.0, 29.999, 30.001, -31.0, 40.0, -40.0])

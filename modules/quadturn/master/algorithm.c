@@ -1,13 +1,16 @@
-/* The fixed-step Gauss-Seidel algorithm of execution.py in C: the FMUs in order, then the plant, per step.
+/* The fixed-step Gauss-Seidel algorithm of execution.py in C: the FMUs in order, the recorder's row when one is
+ * due, then the plant, per step.
  *
- * It knows FMI 2.0 (fmi2SetReal, fmi2DoStep, fmi2GetReal through the FMUs' own function pointers) and a plant
- * only as two functions (set_input, step) over an opaque pointer. Every input is read through a pointer to its
- * source value (a plant output or an earlier FMU's output buffer), so connections cost one load each. The Python
- * master applies events, records and reports progress between calls; qt_steps runs the stretches in between.
- * Bit-identical to the Python loop in execution.py (tests/test_master_native.py). */
+ * It knows FMI 2.0 (fmi2SetReal, fmi2DoStep, fmi2Get{Real,Integer,Boolean} through the FMUs' own function
+ * pointers) and a plant only as two functions (set_input, step) over an opaque pointer. Every input and every
+ * recorded column is read through a pointer to its source value (a plant output, an FMU's output buffer, a
+ * recorder buffer), so a connection costs one load. The Python master applies events and reports progress
+ * between calls; qt_steps runs the stretches in between. Bit-identical to the Python loop in execution.py and
+ * Recorder.record in observer.py (tests/test_native.py). */
 #include <stddef.h>
 
 typedef int (*fmi2_real_fn)(void *c, const unsigned *vr, size_t n, double *v);
+typedef int (*fmi2_int_fn)(void *c, const unsigned *vr, size_t n, int *v);
 typedef int (*fmi2_do_step_fn)(void *c, double t, double h, int no_set_fmu_state_prior);
 
 typedef struct {
@@ -26,6 +29,34 @@ typedef struct {
     double *oval;
 } qt_fmu;
 
+/* What the recorder reads from one FMU on a record step (observer.Recorder.reads): its Real, Integer and Boolean
+ * variables, each scattered into `merged` at `order`. */
+typedef struct {
+    void *c;
+    fmi2_real_fn get_real;
+    fmi2_int_fn get_int[2]; /* fmi2GetInteger, fmi2GetBoolean */
+    const unsigned *rvr;
+    size_t nr;
+    double *rval;
+    const long *rorder;
+    const unsigned *ivr[2];
+    size_t ni[2];
+    int *ival[2];
+    const long *iorder[2];
+    double *merged;
+} qt_read;
+
+typedef struct {
+    long next, every;   /* the next record step, and the steps between records */
+    long rows, max_rows;
+    double *data;       /* rows x (1 + ncols), row-major: time, then the columns */
+    size_t ncols;
+    const double *const *src;
+    long n_reads;
+    qt_read *reads;
+    long read_index, read_call, read_status; /* a failed read: which FMU, 0 Real / 1 Integer / 2 Boolean */
+} qt_recorder;
+
 typedef struct {
     int (*set_input)(void *plant, const double *u); /* 0, or -(1 + i) when u[i] is refused */
     int (*step)(void *plant);                       /* 0 ok, else the plant's stop status */
@@ -37,13 +68,14 @@ typedef struct {
     double h;
     long n_fmus;
     qt_fmu *fmus;
+    qt_recorder rec;
     /* why the last call stopped */
     long k;
     long fmu_index, fmu_call, fmu_status; /* fmu_call: 0 fmi2SetReal, 1 fmi2DoStep, 2 fmi2GetReal */
     int plant_code;
 } qt_algorithm;
 
-enum { RUN_DONE = 0, RUN_PLANT = 1, RUN_INPUT = 2, RUN_FMU = 3 };
+enum { RUN_DONE = 0, RUN_PLANT = 1, RUN_INPUT = 2, RUN_FMU = 3, RUN_RECORD = 4 };
 
 static int fmu_fail(qt_algorithm *a, long i, long call, int status)
 {
@@ -97,6 +129,48 @@ int qt_plant(qt_algorithm *a)
     return ps ? RUN_PLANT : RUN_DONE;
 }
 
+static int read_fail(qt_recorder *r, long i, long call, int status)
+{
+    r->read_index = i;
+    r->read_call = call;
+    r->read_status = status;
+    return RUN_RECORD;
+}
+
+/* Recorder.record: one row at t when k is a record step (and the table has room); fmi2Error or worse fails. */
+static int record(qt_algorithm *a, long k)
+{
+    qt_recorder *r = &a->rec;
+    if (k != r->next || r->rows >= r->max_rows) return RUN_DONE;
+    for (long i = 0; i < r->n_reads; ++i) {
+        qt_read *d = r->reads + i;
+        if (d->nr) {
+            int st = d->get_real(d->c, d->rvr, d->nr, d->rval);
+            if (st >= 3) return read_fail(r, i, 0, st);
+            for (size_t j = 0; j < d->nr; ++j) d->merged[d->rorder[j]] = d->rval[j];
+        }
+        for (int m = 0; m < 2; ++m) {
+            if (!d->ni[m]) continue;
+            int st = d->get_int[m](d->c, d->ivr[m], d->ni[m], d->ival[m]);
+            if (st >= 3) return read_fail(r, i, 1 + m, st);
+            for (size_t j = 0; j < d->ni[m]; ++j) d->merged[d->iorder[m][j]] = (double)d->ival[m][j];
+        }
+    }
+    double *row = r->data + (size_t)r->rows * (1 + r->ncols);
+    row[0] = (double)k * a->h;
+    for (size_t j = 0; j < r->ncols; ++j) row[1 + j] = *r->src[j];
+    r->rows += 1;
+    r->next += r->every;
+    return RUN_DONE;
+}
+
+/* The FMU phase of step k and its record. */
+int qt_fmus_record(qt_algorithm *a, long k)
+{
+    int r = qt_fmus(a, k);
+    return r ? r : record(a, k);
+}
+
 /* Whole steps k0 .. k1-1. a->k is the next step to run: k1, or where it stopped (after the step when the plant
  * stopped, at the step when an FMU or the plant input refused). */
 int qt_steps(qt_algorithm *a, long k0, long k1)
@@ -104,6 +178,7 @@ int qt_steps(qt_algorithm *a, long k0, long k1)
     for (long k = k0; k < k1; ++k) {
         a->k = k;
         int r = qt_fmus(a, k);
+        if (!r) r = record(a, k);
         if (!r) r = qt_plant(a);
         if (r) {
             if (r == RUN_PLANT) a->k = k + 1;
@@ -116,3 +191,4 @@ int qt_steps(qt_algorithm *a, long k0, long k1)
 
 size_t qt_algorithm_sizeof(void) { return sizeof(qt_algorithm); }
 size_t qt_fmu_sizeof(void) { return sizeof(qt_fmu); }
+size_t qt_read_sizeof(void) { return sizeof(qt_read); }

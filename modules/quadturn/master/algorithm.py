@@ -17,8 +17,9 @@ import numpy as np
 from quadturn import native
 
 SOURCE = Path(__file__).with_name("algorithm.c")
-RUN_DONE, RUN_PLANT, RUN_INPUT, RUN_FMU = range(4)
+RUN_DONE, RUN_PLANT, RUN_INPUT, RUN_FMU, RUN_RECORD = range(5)
 FMU_CALLS = ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal")
+READ_CALLS = ("fmi2GetReal", "fmi2GetInteger", "fmi2GetBoolean")
 
 _vp = ctypes.c_void_p
 _dp = ctypes.POINTER(ctypes.c_double)
@@ -30,26 +31,40 @@ class QtFmu(ctypes.Structure):
                 ("adj_override", _vp), ("adj_bias", _vp), ("ovr", _vp), ("no", ctypes.c_size_t), ("oval", _vp)]
 
 
+class QtRead(ctypes.Structure):
+    _fields_ = [("c", _vp), ("get_real", _vp), ("get_int", _vp * 2), ("rvr", _vp), ("nr", ctypes.c_size_t),
+                ("rval", _vp), ("rorder", _vp), ("ivr", _vp * 2), ("ni", ctypes.c_size_t * 2), ("ival", _vp * 2),
+                ("iorder", _vp * 2), ("merged", _vp)]
+
+
+class QtRecorder(ctypes.Structure):
+    _fields_ = [("next", ctypes.c_long), ("every", ctypes.c_long), ("rows", ctypes.c_long),
+                ("max_rows", ctypes.c_long), ("data", _vp), ("ncols", ctypes.c_size_t), ("src", _vp),
+                ("n_reads", ctypes.c_long), ("reads", _vp), ("read_index", ctypes.c_long),
+                ("read_call", ctypes.c_long), ("read_status", ctypes.c_long)]
+
+
 class QtAlgorithm(ctypes.Structure):
     _fields_ = [("set_input", _vp), ("step", _vp), ("plant", _vp), ("nu", ctypes.c_size_t), ("u", _vp),
                 ("usrc", _vp), ("substeps", ctypes.c_long), ("h", ctypes.c_double), ("n_fmus", ctypes.c_long),
-                ("fmus", _vp), ("k", ctypes.c_long), ("fmu_index", ctypes.c_long), ("fmu_call", ctypes.c_long),
-                ("fmu_status", ctypes.c_long), ("plant_code", ctypes.c_int)]
+                ("fmus", _vp), ("rec", QtRecorder), ("k", ctypes.c_long), ("fmu_index", ctypes.c_long),
+                ("fmu_call", ctypes.c_long), ("fmu_status", ctypes.c_long), ("plant_code", ctypes.c_int)]
 
 
 @functools.cache
 def library() -> ctypes.PyDLL:
     """The loaded algorithm library (raises :class:`~quadturn.native.NativeUnavailable`)."""
     lib = native.load(SOURCE)
-    lib.qt_algorithm_sizeof.restype = lib.qt_fmu_sizeof.restype = ctypes.c_size_t
-    for name, mirror in (("qt_algorithm_sizeof", QtAlgorithm), ("qt_fmu_sizeof", QtFmu)):
+    for name, mirror in (("qt_algorithm_sizeof", QtAlgorithm), ("qt_fmu_sizeof", QtFmu),
+                         ("qt_read_sizeof", QtRead)):
+        getattr(lib, name).restype = ctypes.c_size_t
         if getattr(lib, name)() != ctypes.sizeof(mirror):
             raise native.NativeUnavailable(f"{name}: the C struct and its ctypes mirror differ in size")
     ref = ctypes.POINTER(QtAlgorithm)
     lib.qt_steps.argtypes = [ref, ctypes.c_long, ctypes.c_long]
-    lib.qt_fmus.argtypes = [ref, ctypes.c_long]
+    lib.qt_fmus_record.argtypes = [ref, ctypes.c_long]
     lib.qt_plant.argtypes = [ref]
-    lib.qt_steps.restype = lib.qt_fmus.restype = lib.qt_plant.restype = ctypes.c_int
+    lib.qt_steps.restype = lib.qt_fmus_record.restype = lib.qt_plant.restype = ctypes.c_int
     return lib
 
 
@@ -64,10 +79,12 @@ def _fn(f) -> int:
 class NativeAlgorithm:
     """``qt_algorithm`` for one run. ``fmus`` items: (slave, in_buf, out_buf, sources, adjust) where ``sources``
     lists, per input value, the (array, index) it is read from; ``plant_sources`` the same for the plant input
-    (None: an undriven element, held at 0), or an empty list when the plant input is never set."""
+    (None: an undriven element, held at 0), or an empty list when the plant input is never set. The recorder
+    (a bound :class:`~quadturn.master.observer.Recorder`) takes a row every ``every`` steps from step 0; its
+    ``rows`` is kept up to date by :meth:`sync`."""
 
     def __init__(self, plant, fmus: list[tuple], plant_sources: list[tuple[np.ndarray, int] | None],
-                 substeps: int, h: float):
+                 substeps: int, h: float, recorder, every: int):
         self.lib = lib = library()
         plib, pptr = plant.c_plant()
         self._keep: list[object] = []
@@ -91,10 +108,46 @@ class NativeAlgorithm:
             f.ovr, f.no, f.oval = ctypes.addressof(obuf.vr), obuf.n, ctypes.addressof(obuf.values)
         a.n_fmus, a.fmus = len(fmus), ctypes.addressof(arr)
         self._keep.append(arr)
+        self._bind_recorder(recorder, every)
         self.ref = ctypes.byref(a)
-        self.steps, self.fmus, self.plant = (functools.partial(lib.qt_steps, self.ref),
-                                             functools.partial(lib.qt_fmus, self.ref),
-                                             functools.partial(lib.qt_plant, self.ref))
+        self.steps, self.fmus_record, self.plant = (functools.partial(lib.qt_steps, self.ref),
+                                                    functools.partial(lib.qt_fmus_record, self.ref),
+                                                    functools.partial(lib.qt_plant, self.ref))
+
+    def _bind_recorder(self, recorder, every: int) -> None:
+        r = self.struct.rec
+        data = recorder.data
+        if not (data.flags.c_contiguous and data.dtype == np.float64):
+            raise ValueError("the recorder's table must be a C-contiguous float64 array")
+        r.next, r.every, r.rows, r.max_rows = recorder.rows * every, int(every), recorder.rows, data.shape[0]
+        r.data, r.ncols = data.ctypes.data, data.shape[1] - 1
+        cols: list[tuple[np.ndarray, int]] = [None] * (data.shape[1] - 1)
+        for src, idx, sl in recorder.groups:
+            for m, i in enumerate(idx.tolist()):
+                cols[sl.start - 1 + m] = (src, i)
+        r.src = self._pointers(cols)
+        reads = (QtRead * max(1, len(recorder._reads)))()
+        for d, (slave, rbuf, order_r, others, merged) in zip(reads, recorder._reads, strict=False):
+            d.c, d.get_real, d.merged = slave.c, _fn(slave.get_real), merged.ctypes.data
+            d.rvr, d.nr, d.rval = ctypes.addressof(rbuf.vr), rbuf.n, ctypes.addressof(rbuf.values)
+            d.rorder = self._keep_array(order_r)
+            for typ, vrs, vals, _view, order in others:
+                m = 0 if typ == "Integer" else 1
+                d.get_int[m] = _fn(slave.get_integer if m == 0 else slave.get_boolean)
+                d.ivr[m], d.ni[m], d.ival[m] = ctypes.addressof(vrs), len(order), ctypes.addressof(vals)
+                d.iorder[m] = self._keep_array(order)
+        r.n_reads, r.reads = len(recorder._reads), ctypes.addressof(reads)
+        self._keep.append(reads)
+        self._recorder = recorder
+
+    def sync(self) -> None:
+        """Bring the Python recorder's row count up to what C recorded."""
+        self._recorder.rows = self.struct.rec.rows
+
+    def _keep_array(self, a: np.ndarray) -> int:
+        a = np.ascontiguousarray(a, dtype=np.intp)
+        self._keep.append(a)
+        return a.ctypes.data
 
     def _pointers(self, sources: list[tuple[np.ndarray, int] | None]) -> int:
         ptrs = (_vp * max(1, len(sources)))(*[_address(s[0], s[1]) if s is not None else self._zero.ctypes.data

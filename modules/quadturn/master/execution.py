@@ -331,16 +331,18 @@ class Execution:
         n_tau = plant.INPUTS["tau"][0]
         targets = np.array(self.plant_targets, dtype=np.intp)
         tau_groups = [(arrays[src], idx, targets[a:b]) for src, idx, a, b in self.plant_gathers]
-        if self.backend == "native":
+        decim = self.decimation
+        native = self.backend == "native"
+        if native:  # C records too: Python stops only for events and progress
             fmus_phase, plant_phase, steps = self._native_backend(slaves, fmus, arrays, tau_groups, n_tau)
+            next_rec = -1
         else:
             fmus_phase, plant_phase, steps = self._python_backend(fmus, arrays, tau_groups, n_tau)
+            next_rec = 0
         record = self.recorder.record
         events = self.events
         ev_i = 0
         next_ev = events[0].step if events else -1
-        decim = self.decimation
-        next_rec = 0
         next_prog = 0 if progress is not None else -1
         k = 0
         try:
@@ -351,7 +353,7 @@ class Execution:
                         ev_i += 1
                     next_ev = events[ev_i].step if ev_i < len(events) else -1
                 if k == next_rec or k == next_prog:
-                    fmus_phase(k)
+                    fmus_phase(k)  # the native one records too when a row is due
                     if k == next_rec:
                         record(k * h)
                         next_rec += decim
@@ -468,14 +470,21 @@ class Execution:
             for src, idx, dst in tau_groups:
                 for i, j in zip(idx.tolist(), dst.tolist(), strict=True):
                     plant_sources[j] = (src, i)
-        alg = self._algorithm = _algorithm.NativeAlgorithm(plant, items, plant_sources, self.scenario.steps.substeps, h)
+        alg = self._algorithm = _algorithm.NativeAlgorithm(plant, items, plant_sources, self.scenario.steps.substeps,
+                                                           h, self.recorder, self.decimation)
         st = alg.struct
         names = [slave.name for slave, *_ in fmus]
+        readers = [slave for slave, *_ in self.recorder._reads]
         cparams = plant._cparams
+        sync = alg.sync
 
         def check(r: int) -> int:
+            sync()
             if r == _algorithm.RUN_PLANT:
                 return st.plant_code
+            if r == _algorithm.RUN_RECORD:
+                rec = st.rec
+                readers[rec.read_index].check(rec.read_status, _algorithm.READ_CALLS[rec.read_call])
             if r == _algorithm.RUN_FMU:
                 self._fmu_status(slaves[names[st.fmu_index]], st.fmu_status, _algorithm.FMU_CALLS[st.fmu_call],
                                  st.k * h)
@@ -488,7 +497,7 @@ class Execution:
 
         def fmus_phase(k: int) -> None:
             st.k = k
-            check(alg.fmus(k))
+            check(alg.fmus_record(k))
 
         def plant_phase() -> int:
             return check(alg.plant())
