@@ -4,6 +4,10 @@ Physics only. The master drives it with ``set_input("tau", ...)`` and ``step()``
 preallocated array, refreshed in place every step). Vectors follow quadturn's order: legs LF, RF, LH, RH
 (:data:`quadturn.robot.LEGS`), joints abd, hip_pitch, knee within a leg; DART's own DOF order (LF, LH, RF, RH after
 the six root DOFs) is mapped by joint name.
+
+:meth:`Plant.step` runs in C (``native.c`` through :mod:`quadturn.plant.native`) when that passes its self-test
+here, else :meth:`Plant.python_step`, the reference it reproduces bit for bit. Both share one state (the ctypes
+``QtPlant``: held forces, pending push, divergence latch, fall limits) and write the same ``outputs``.
 """
 
 from __future__ import annotations
