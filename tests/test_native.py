@@ -244,6 +244,15 @@ def test_build_caches_by_source_and_reports_compiler_errors(tmp_path, monkeypatc
     with pytest.raises(native.NativeUnavailable, match="(?s)compiling twice.c failed: .*error: expected"):
         native.build(src)
     assert sorted(p.name for p in (tmp_path / "cache").iterdir()) == [path.name]  # no partial file left
+    ro = tmp_path / "read-only"
+    ro.mkdir()
+    ro.chmod(0o500)
+    monkeypatch.setenv("QUADTURN_CACHE_DIR", str(ro / "cache"))
+    if os.access(ro, os.W_OK):  # root ignores permissions
+        monkeypatch.setenv("QUADTURN_CACHE_DIR", "/proc/quadturn-cache")
+    with pytest.raises(native.NativeUnavailable, match="cannot write to the cache folder"):
+        native.build(src)
+    monkeypatch.setenv("QUADTURN_CACHE_DIR", str(tmp_path / "cache"))
     monkeypatch.setenv("CC", "no-such-compiler")
     src.write_text("int one(void) { return 1; }\n")
     with pytest.raises(native.NativeUnavailable, match="no C compiler"):

@@ -46,8 +46,12 @@ def build(source: Path) -> Path:
     cc = shutil.which(os.environ.get("CC", "gcc"))
     if cc is None:
         raise NativeUnavailable("no C compiler (gcc) on PATH")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{out.stem}-", suffix=".so", dir=out.parent)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{out.stem}-", suffix=".so", dir=out.parent)
+    except OSError as e:
+        raise NativeUnavailable(f"cannot write to the cache folder {out.parent} ({e.strerror}); set "
+                                "QUADTURN_CACHE_DIR to a writable folder") from None
     os.close(fd)
     try:
         res = subprocess.run([cc, *CFLAGS, "-o", tmp, str(source), "-lm"], capture_output=True, text=True,
