@@ -81,10 +81,12 @@ class _Dart:
             self.typeinfo = {k: ctypes.cast(getattr(self.lib, s), _vp).value for k, s in _TYPEINFO.items()}
             frame_world = self.lib[_WORLD_FRAME]
         except AttributeError as e:
-            raise native.NativeUnavailable(f"dartpy {dartpy.__version__} lacks a symbol native.c needs: {e}") from None
+            version = getattr(dartpy, "__version__", "?")
+            raise native.NativeUnavailable(f"dartpy {version} lacks a symbol native.c needs: {e}") from None
         frame_world.restype, frame_world.argtypes = _vp, []
         self.world_frame = frame_world()
-        record = type(dartpy.simulation.World.step.__func__.__self__).__name__
+        step = getattr(dartpy.simulation.World.step, "__func__", None)
+        record = type(getattr(step, "__self__", None)).__name__
         m = re.fullmatch(r"pybind11_detail_function_record_v\d+_(.+)", record)
         if m is None or not hasattr(dartpy.simulation.World, "_pybind11_conduit_v1_"):
             raise native.NativeUnavailable("dartpy's pybind11 has no cpp-conduit (needs pybind11 >= 2.13)")
