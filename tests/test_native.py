@@ -171,6 +171,12 @@ def test_plant_set_tau_saturates_and_refuses_like_python():
     assert nat._forces.tobytes() == py._forces.tobytes()
     assert nat.step() == py.python_step()
     assert nat.outputs.tobytes() == py.outputs.tobytes()
+    strided = np.zeros(24)
+    strided[::2] = tau[::-1]
+    for p in (nat, py):
+        p.set_input("tau", strided[::2])  # a non-contiguous view
+    expected = np.clip(tau[::-1], -nat._tau_max, nat._tau_max)
+    assert nat.read("tau").tobytes() == py.read("tau").tobytes() == expected.tobytes()
     bad = tau.copy()
     bad[7] = np.nan
     for p in (nat, py):

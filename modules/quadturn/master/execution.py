@@ -500,6 +500,8 @@ class Execution:
             check(alg.fmus_record(k))
 
         def plant_phase() -> int:
+            if _contact._active is not cparams:
+                _contact.set_contact_parameters(cparams)
             return check(alg.plant())
 
         def steps(k0: int, k1: int) -> tuple[int, int]:

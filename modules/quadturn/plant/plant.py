@@ -331,6 +331,8 @@ class Plant:
             i = int(np.flatnonzero(~np.isfinite(tau))[0])
             raise ValueError(f"tau: non-finite torque {tau[i]} for joint {self._joint_names[i]}")
         if self.native:
+            if tau.dtype != np.float64 or not tau.flags.c_contiguous:
+                tau = np.ascontiguousarray(tau, dtype=np.float64)
             code = self._c_set_tau(self._c_ref, tau.ctypes.data_as(ctypes.POINTER(ctypes.c_double)))
             if code:
                 i = -code - 1
