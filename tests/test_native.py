@@ -185,6 +185,25 @@ def test_plant_set_tau_saturates_and_refuses_like_python():
         assert p.read("tau").tobytes() == expected.tobytes()  # nothing changed
 
 
+@pytest.mark.parametrize("detector", ["dart", "bullet", "ode"])
+def test_native_step_matches_python_for_each_detector(detector):
+    """Two fresh plants on the paper terrain under the same sinusoidal torques: the C step and the Python step
+    give the same bits at every step, whichever collision detector fills the contacts."""
+    terrain = {"kind": "paper", "radius": 1.5}
+    nat = Plant(terrain=terrain, detector=detector, native=True)
+    py = Plant(terrain=terrain, detector=detector, native=False)
+    phase = np.arange(12.0)
+    touching = 0
+    for k in range(400):
+        tau = 0.2 * nat._tau_max * np.sin(0.03 * k + phase)
+        nat.set_tau(tau)
+        py.set_tau(tau)
+        assert nat.step() == py.step()
+        assert nat.outputs.tobytes() == py.outputs.tobytes(), k
+        touching += py.read("contact").sum() > 0
+    assert touching > 100
+
+
 def test_state_save_restore_round_trip_natively():
     p = Plant(terrain={"kind": "paper", "radius": 1.5})
     p.set_tau(np.full(12, 2.0))
