@@ -119,6 +119,27 @@ def test_compare_overlays_runs(tmp_path):
     assert html.count("paper_fixed_impedance") > 3 and "<script src=" not in html
 
 
+def test_compare_in_parallel_writes_the_same_runs(tmp_path):
+    args = [str(ROOT / "scenarios" / "paper_fixed_impedance.yaml"), str(SCEN), str(SCEN), "--set", "duration=1",
+            "--no-report", "--quiet"]
+    one = _run("compare", *args, "--out", str(tmp_path / "one"))
+    two = _run("compare", *args, "--out", str(tmp_path / "two"), "--workers", "2")
+    assert one.returncode == 0 and two.returncode == 0, two.stderr
+    names = ["paper_fixed_impedance", "paper_proposed", "paper_proposed-2"]
+    for name in names:
+        a, b = (tmp_path / d / name / "timeseries.csv" for d in ("one", "two"))
+        assert a.read_bytes() == b.read_bytes()
+    sa, sb = (json.loads((tmp_path / d / "summary.json").read_text()) for d in ("one", "two"))
+    assert list(sa) == list(sb) == names
+    for name in names:
+        for key in ("wall_time_s", "real_time_factor"):
+            sa[name].pop(key), sb[name].pop(key)
+        assert sa[name] == sb[name]
+    assert "paper_proposed-2" in (tmp_path / "two" / "report.html").read_text()
+    bad = _run("compare", *args, "--out", str(tmp_path / "bad"), "--workers", "0")
+    assert bad.returncode == 2 and "--workers" in bad.stderr and not (tmp_path / "bad").exists()
+
+
 def test_fall_exits_0_with_status_fell(tmp_path):
     res = _run("run", str(SCEN), "--set", "duration=1", "--set", "robot.fall_height=0.6", "--out",
                str(tmp_path / "f"), "--no-report", "-q")

@@ -136,11 +136,24 @@ def cmd_run(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _compare_one(task: tuple[str, list[str], str, bool]) -> tuple[dict, list[str], object]:
+    """One scenario of a parallel ``compare``, in a worker process: (summary, column names, table)."""
+    from quadturn import scenario
+    from quadturn.master import Execution
+
+    path, sets, folder, with_report = task
+    result, s = _execute(Execution(scenario.load(path, sets)), Path(folder), _Progress(False), with_report)
+    rec = result.recorder
+    return s, [c.name for c in rec.columns], rec.table()
+
+
 def cmd_compare(args: argparse.Namespace) -> int:
     from quadturn import report, scenario
     from quadturn.master import Execution
     from quadturn.master.outputs import staging
 
+    if args.workers < 1:
+        raise InputError(f"--workers: expected a whole number >= 1, got {args.workers}")
     scs = [scenario.load(p, args.sets) for p in args.scenarios]
     names: list[str] = []
     for sc in scs:
@@ -148,32 +161,61 @@ def cmd_compare(args: argparse.Namespace) -> int:
         while name in names:
             name, i = f"{sc.name}-{i}", i + 1
         names.append(name)
-    executions = [Execution(sc) for sc in scs]
+    executions = [Execution(sc) for sc in scs]  # every scenario is checked before any runs
     out = Path(args.out)
     _check_out(out)
-    summaries = []
-    with _Progress(not args.quiet) as progress, staging(out) as tmp:
-        runs = []
-        for name, ex in zip(names, executions, strict=True):
-            (tmp / name).mkdir()
-            result, s = _execute(ex, tmp / name, progress, report=not args.no_report)
-            summaries.append(s)
-            view = _run_view(result, s)
+    workers = min(args.workers, len(scs))
+    with _Progress(not args.quiet and workers == 1) as progress, staging(out) as tmp:
+        views: dict[str, object] = {}
+        summaries: dict[str, dict] = {}
+
+        def done(name: str, s: dict, view) -> None:
+            summaries[name] = s
             view.label = name
-            runs.append(view)
-            if args.quiet:
-                continue
-            print(_line(s), flush=True)
+            views[name] = view
+            if not args.quiet:
+                print(_line(s), flush=True)
+
+        for name in names:
+            (tmp / name).mkdir()
+        if workers == 1:
+            for name, ex in zip(names, executions, strict=True):
+                result, s = _execute(ex, tmp / name, progress, report=not args.no_report)
+                done(name, s, _run_view(result, s))
+        else:
+            done_views = _compare_parallel(args, names, tmp, workers)
+            executions.clear()
+            for name, s, view in done_views:
+                done(name, s, view)
+        runs = [views[n] for n in names]
         report.build(runs, tmp / "report.html", title="quadturn compare: " + ", ".join(names))
         keys = [k for k, _, _ in report.METRICS]
         with open(tmp / "summary.csv", "w") as f:
             f.write(",".join(["scenario", *keys]) + "\n")
-            for name, s in zip(names, summaries, strict=True):
+            for name in names:
+                s = summaries[name]
                 f.write(",".join([name, *("" if s.get(k) is None else str(s.get(k)) for k in keys)]) + "\n")
-        (tmp / "summary.json").write_text(json.dumps({n: s for n, s in zip(names, summaries, strict=True)},
-                                                     indent=2) + "\n")
+        (tmp / "summary.json").write_text(json.dumps({n: summaries[n] for n in names}, indent=2) + "\n")
     print(f"wrote {out}/report.html (and {', '.join(names)} folders, summary.csv, summary.json)")
     return EXIT_OK
+
+
+def _compare_parallel(args: argparse.Namespace, names: list[str], tmp: Path, workers: int):
+    """Yield (name, summary, run view) as the worker processes finish their scenarios."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    import pandas as pd
+
+    from quadturn.report import Run
+
+    ctx = multiprocessing.get_context("spawn")  # no fork of a process holding DART and FMU libraries
+    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+        futures = {pool.submit(_compare_one, (str(path), list(args.sets), str(tmp / name), not args.no_report)): name
+                   for path, name in zip(args.scenarios, names, strict=True)}
+        for fut in as_completed(futures):
+            s, columns, table = fut.result()
+            yield futures[fut], s, Run(s["scenario"], s, pd.DataFrame(table, columns=columns))
 
 
 def cmd_list(args: argparse.Namespace) -> int:
@@ -228,6 +270,9 @@ def add_compare_parser(sub, common) -> None:
     p.add_argument("scenarios", type=Path, nargs="+", help="scenario YAML files")
     p.add_argument("--out", type=Path, required=True, help="output folder (one sub-folder per scenario)")
     p.add_argument("--no-report", action="store_true", help="skip the per-scenario report.html files")
+    p.add_argument("--workers", "-j", type=int, default=1,
+                   help="scenarios run at once, each in its own process (default 1: one after the other, with a "
+                        "progress bar); the outputs are the same bytes either way")
     _sets(p)
     p.set_defaults(func=cmd_compare)
 
