@@ -19,6 +19,7 @@ import pytest
 
 from quadturn import cli
 from quadturn.sweep.results import METRIC_COLUMNS, read_rows
+from quadturn.sweep.runner import code_fingerprint
 from quadturn.sweep.spec import load_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -150,6 +151,17 @@ seeds: [0, 1]
     assert cli.main(args) == 0
     cap = capsys.readouterr()
     assert "ran 0 runs, skipped 6" in cap.out and "6 recorded runs were made with a different version" in cap.err
+    # so does a change of the code behind the numbers (plant, master, metrics, controller FMU), seen by its hash
+    base.write_text(base.read_text().replace("description: changed\n", ""))
+    rows = read_rows(out / "runs.jsonl")
+    assert {r["code_hash"] for r in rows} == {code_fingerprint(load_sweep(p))}
+    for r in rows[:2]:
+        r["code_hash"] = "000000000000"
+    (out / "runs.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    assert cli.main(args) == 0
+    cap = capsys.readouterr()
+    assert "ran 0 runs, skipped 6" in cap.out and "2 recorded runs were made with a different version" in cap.err
+    assert "controller FMU" in cap.err
 
 
 def test_interrupted_sweep_resumes(tmp_path):

@@ -13,6 +13,7 @@ be on a filesystem the workers share.
 
 from __future__ import annotations
 
+import hashlib
 import logging
 import os
 import socket
@@ -98,10 +99,37 @@ def _plan_row(run: Run) -> dict[str, Any]:
             "command": run.command}
 
 
-def stale(sweep: Sweep, rows: list[dict[str, Any]]) -> int:
-    """How many of this sweep's recorded rows were made from a different version of the base scenario."""
+def stale(sweep: Sweep, rows: list[dict[str, Any]], code_hash: str | None = None) -> int:
+    """How many of this sweep's recorded rows were made from a different version of the base scenario or (when
+    ``code_hash`` is given) of the code that computes a run (:func:`code_fingerprint`). Rows without a hash
+    (older sweeps) are not counted."""
     ids = {r.id for r in sweep.runs}
-    return sum(1 for r in rows if r["id"] in ids and r.get("base_hash") not in (None, sweep.base_hash))
+    return sum(1 for r in rows if r["id"] in ids and (r.get("base_hash") not in (None, sweep.base_hash)
+                                                        or (code_hash is not None
+                                                            and r.get("code_hash") not in (None, code_hash))))
+
+
+def code_fingerprint(sweep: Sweep) -> str:
+    """Hash of what decides a run's numbers besides the scenario: the controller FMU file the base scenario uses
+    (built first if it is the default one; its archive is deterministic) and quadturn's plant, master, metrics
+    and robot description sources."""
+    import quadturn
+    from quadturn.scenario import load
+
+    sc = load(sweep.scenario, sweep.fixed)
+    fmu = sc.fmu_path("ctrl")
+    if fmu is None:
+        from quadturn.master import controller_fmu
+
+        fmu = controller_fmu()
+    pkg = Path(quadturn.__file__).parent
+    files = [Path(fmu), *sorted(pkg.glob("plant/*.[pc]*")), *sorted(pkg.glob("master/*.[pc]*")),
+             pkg / "metrics.py", *sorted(pkg.glob("data/*"))]
+    h = hashlib.sha1()
+    for f in files:
+        if f.is_file():
+            h.update(f.name.encode() + b"\0" + f.read_bytes())
+    return h.hexdigest()[:12]
 
 
 @dataclass
@@ -203,11 +231,12 @@ def run_sweep(sweep: Sweep, out: Path, *, client=None, workers: int | None = Non
     out.mkdir(parents=True, exist_ok=True)
     rows = read_rows(out / RUNS_FILE)
     done = {r["id"]: r for r in rows}
-    n_stale = stale(sweep, rows)
+    code_hash = code_fingerprint(sweep)
+    n_stale = stale(sweep, rows, code_hash)
     if n_stale:
         print(f"sweep: warning: {n_stale} recorded run{'s were' if n_stale != 1 else ' was'} made with a different "
-              f"version of {sweep.scenario.name} (skipped all the same; use a new --out to redo them)",
-              file=sys.stderr)
+              f"version of {sweep.scenario.name} or of quadturn's code / controller FMU (skipped all the same; use "
+              "a new --out to redo them)", file=sys.stderr)
     if retry_errors:
         done = {k: r for k, r in done.items() if r.get("status") != "error"}
     todo = [r for r in sweep.runs if r.id not in done]
@@ -246,7 +275,7 @@ def run_sweep(sweep: Sweep, out: Path, *, client=None, workers: int | None = Non
                     row = {"id": run.id, "status": "error", "reason": "task failed",
                            "error": f"{type(result).__name__}: {msg}"[:2000],
                            "mode": _mode_of(str(sweep.scenario), list(run.overrides)), "finished_at": _now()}
-                row = {**row, **_plan_row(run), "base_hash": sweep.base_hash}
+                row = {**row, **_plan_row(run), "base_hash": sweep.base_hash, "code_hash": code_hash}
                 append_row(out / RUNS_FILE, row)
                 counts[row["status"]] = counts.get(row["status"], 0) + 1
                 bar.update(row["status"])
