@@ -140,6 +140,15 @@ def test_compare_in_parallel_writes_the_same_runs(tmp_path):
     assert bad.returncode == 2 and "--workers" in bad.stderr and not (tmp_path / "bad").exists()
 
 
+def test_run_warnings_go_to_stderr_and_the_summary(tmp_path):
+    res = _run("run", str(SCEN), "--set", "duration=0.05", "--set", "auto_connect=false", "--out",
+               str(tmp_path / "w"), "--no-report", "-q")
+    assert res.returncode == 0, res.stderr
+    msg = "plant.tau elements [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12] are not driven (held at 0 N.m)"
+    assert res.stderr.strip() == f"warning: paper_proposed: {msg}"
+    assert json.loads((tmp_path / "w" / "summary.json").read_text())["warnings"] == [msg]
+
+
 def test_fall_exits_0_with_status_fell(tmp_path):
     res = _run("run", str(SCEN), "--set", "duration=1", "--set", "robot.fall_height=0.6", "--out",
                str(tmp_path / "f"), "--no-report", "-q")

@@ -113,6 +113,11 @@ def _execute(ex, folder: Path, progress: _Progress, report: bool = True):
     return result, s
 
 
+def _warn(s: dict) -> None:
+    for w in s.get("warnings", []):
+        print(f"warning: {s['scenario']}: {w}", file=sys.stderr)
+
+
 def _line(s: dict) -> str:
     rad = s.get("turn_radius_m")
     rad = f", r = {rad:.3f} m" if isinstance(rad, float) else ""
@@ -131,6 +136,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     _check_out(out)
     with _Progress(not args.quiet) as progress, staging(out) as tmp:
         _, s = _execute(ex, tmp, progress, report=not args.no_report)
+    _warn(s)
     print(_line(s))
     print(f"wrote {out}/ (timeseries.csv, columns.json, summary.json{', report.html' if not args.no_report else ''})")
     return EXIT_OK
@@ -173,6 +179,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
             summaries[name] = s
             view.label = name
             views[name] = view
+            _warn(s)
             if not args.quiet:
                 print(_line(s), flush=True)
 
