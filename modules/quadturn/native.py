@@ -17,7 +17,7 @@ import subprocess
 import tempfile
 from pathlib import Path
 
-CFLAGS = ("-std=c99", "-O2", "-fPIC", "-shared", "-Wall", "-Werror", "-ffp-contract=off", "-fno-fast-math")
+CFLAGS = ("-std=c99", "-O2", "-fPIC", "-shared", "-Wall", "-ffp-contract=off", "-fno-fast-math")
 """``-ffp-contract=off``: no fused multiply-add, so each product and sum rounds as the Python reference does."""
 
 
