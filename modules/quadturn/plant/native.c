@@ -4,8 +4,8 @@
  * reference): same operations in the same order, so the outputs are bit-identical (tests/test_plant_native.py).
  * DART is reached through C++ member functions that dartpy exports, called with the Itanium C++ ABI (the object
  * pointer first; a returned Eigen vector through a hidden result pointer before it). The pointers to the world,
- * skeleton, DOFs, bodies and shape frames come from pybind11's cpp-conduit (native.py); native.py checks the
- * Contact layout assumed below against dartpy before it trusts this file.
+ * skeleton, DOFs, bodies and shape frames come from pybind11's cpp-conduit (native.py), and so do the byte
+ * offsets of a Contact's members, which native.py checks against dartpy before it trusts this file.
  *
  * Built by quadturn.native with -ffp-contract=off: no fused multiply-add, so every product and sum rounds as in
  * Python. */
@@ -17,9 +17,6 @@
 #define NJ 12
 #define NFEET 4
 #define NCACHE 64
-
-/* dart::collision::Contact: point, normal, force (Eigen::Vector3d, 24 bytes each), collisionObject1, 2. */
-enum { CONTACT_NORMAL = 3, CONTACT_FORCE = 6, CONTACT_OBJ1 = 72, CONTACT_OBJ2 = 80 };
 
 /* Status codes, as quadturn.plant.PlantStatus. */
 enum { OK = 0, FELL = 1, DIVERGED = 2 };
@@ -50,6 +47,7 @@ typedef struct {
     const void *shape_frames[16]; /* collision shapes of the robot */
     int shape_codes[16];          /* 0..3 foot, 4 trunk */
     int n_shapes;
+    size_t contact_normal, contact_force, contact_obj1, contact_obj2; /* byte offsets in a Contact (native.py) */
     long dof_of_joint[NJ];        /* quadturn joint order -> DART DOF index */
     double tau_max[NJ];
     double tau_min[NJ];
@@ -111,8 +109,8 @@ static bool contacts(qt_plant *p, double acc[16])
     size_t n = p->api.num_contacts(res);
     for (size_t i = 0; i < n; ++i) {
         const char *c = (const char *)p->api.contact(res, i);
-        const double *nrm = (const double *)c + CONTACT_NORMAL, *f = (const double *)c + CONTACT_FORCE;
-        int b = code_of(p, *(const void *const *)(c + CONTACT_OBJ2));
+        const double *nrm = (const double *)(c + p->contact_normal), *f = (const double *)(c + p->contact_force);
+        int b = code_of(p, *(const void *const *)(c + p->contact_obj2));
         double fx = f[0], fy = f[1], fz = f[2];
         if (b < 4) {
             double *a = acc + 4 * b;
@@ -126,7 +124,7 @@ static bool contacts(qt_plant *p, double acc[16])
             trunk = true;
             continue;
         }
-        int o = code_of(p, *(const void *const *)(c + CONTACT_OBJ1));
+        int o = code_of(p, *(const void *const *)(c + p->contact_obj1));
         if (o < 4) {
             double *a = acc + 4 * o;
             a[0] += fx;

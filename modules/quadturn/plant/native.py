@@ -46,8 +46,9 @@ _TYPEINFO = {
     "BodyNode": "_ZTIN4dart8dynamics8BodyNodeE",
     "ShapeFrame": "_ZTIN4dart8dynamics10ShapeFrameE",
 }
-CONTACT_LAYOUT = {"point": 0, "normal": 24, "force": 48}
-"""Byte offsets of dart::collision::Contact's Eigen::Vector3d members (collision objects at 72 and 80)."""
+CONTACT_LAYOUT = {"point": 0, "normal": 24, "force": 48, "collisionObject1": 72, "collisionObject2": 80}
+"""Byte offsets of dart::collision::Contact's members (three Eigen::Vector3d, then two CollisionObject pointers):
+the offsets native.c reads, set into each ``qt_plant``; the vectors are checked against dartpy's own view."""
 
 _vp = ctypes.c_void_p
 
@@ -62,7 +63,9 @@ class QtPlant(ctypes.Structure):
     _fields_ = [
         ("api", _Api), ("world", _vp), ("dofs", _vp * N_DOF), ("feet", _vp * N_FEET), ("trunk", _vp),
         ("world_frame", _vp), ("shape_frames", _vp * N_SHAPES), ("shape_codes", ctypes.c_int * N_SHAPES),
-        ("n_shapes", ctypes.c_int), ("dof_of_joint", ctypes.c_long * N_J), ("tau_max", ctypes.c_double * N_J),
+        ("n_shapes", ctypes.c_int), ("contact_normal", ctypes.c_size_t), ("contact_force", ctypes.c_size_t),
+        ("contact_obj1", ctypes.c_size_t), ("contact_obj2", ctypes.c_size_t), ("dof_of_joint", ctypes.c_long * N_J),
+        ("tau_max", ctypes.c_double * N_J),
         ("tau_min", ctypes.c_double * N_J), ("fall_height", ctypes.c_double), ("fall_angle", ctypes.c_double),
         ("fall_on_trunk_contact", ctypes.c_int), ("forces", ctypes.c_double * N_DOF),
         ("push_force", ctypes.c_double * 3), ("push_steps", ctypes.c_long), ("diverged", ctypes.c_int),
@@ -167,6 +170,9 @@ def bind(plant, st: QtPlant) -> None:
                 n += 1
     st.n_shapes = n
     st.n_cache = 0
+    lay = CONTACT_LAYOUT
+    st.contact_normal, st.contact_force = lay["normal"], lay["force"]
+    st.contact_obj1, st.contact_obj2 = lay["collisionObject1"], lay["collisionObject2"]
 
 
 def check_contact_layout(plant) -> None:
@@ -180,7 +186,8 @@ def check_contact_layout(plant) -> None:
                                        "in dartpy (the check needs at least one)")
     for i, c in enumerate(contacts):
         base = dart.contact(res_ptr, i)
-        for member, off in CONTACT_LAYOUT.items():
+        for member in ("point", "normal", "force"):
+            off = CONTACT_LAYOUT[member]
             raw = np.ctypeslib.as_array((ctypes.c_double * 3).from_address(base + off))
             if not np.array_equal(raw, getattr(c, member)):
                 raise native.NativeUnavailable(f"dart::collision::Contact.{member} is not at byte {off}")
