@@ -234,5 +234,13 @@ int qt_plant_step(qt_plant *p)
     return qt_plant_refresh(p, 1);
 }
 
+/* Where each signal starts in Plant.outputs (and the end), so that plant.py can check them against SIGNALS. */
+void qt_plant_layout(long out[13])
+{
+    static const long starts[13] = {O_POS, O_RPY, O_RATE, O_VEL, O_OMEGA, O_Q, O_DQ, O_FN, O_FT, O_CONTACT,
+                                    O_FOOT, O_TAU, O_END};
+    for (int i = 0; i < 13; ++i) out[i] = starts[i];
+}
+
 /* The struct's size, so that native.py can check its ctypes mirror. */
 size_t qt_plant_sizeof(void) { return sizeof(qt_plant); }

@@ -137,6 +137,7 @@ def _setup() -> tuple[_Dart, ctypes.PyDLL]:
     lib.qt_plant_step.argtypes = [ctypes.POINTER(QtPlant)]
     lib.qt_plant_refresh.argtypes = [ctypes.POINTER(QtPlant), ctypes.c_int]
     lib.qt_plant_set_tau.argtypes = [ctypes.POINTER(QtPlant), ctypes.POINTER(ctypes.c_double)]
+    lib.qt_plant_layout.argtypes, lib.qt_plant_layout.restype = [ctypes.POINTER(ctypes.c_long)], None
     return dart, lib
 
 

@@ -485,10 +485,16 @@ class Plant:
 @functools.cache
 def native_self_test() -> str | None:
     """None when ``native.c`` reproduces :meth:`Plant.python_step` bit for bit here, else the reason (once per
-    process): a robot dropped from 12 cm onto flat ground under sinusoidal torques, pushed sideways
-    from step 300 to 350, until it has collapsed onto its trunk (600 steps), every output and status compared."""
+    process). Its output layout must be that of :data:`SIGNALS`; then a robot is dropped from 12 cm onto flat
+    ground under sinusoidal torques, pushed sideways from step 300 to 350, until it has collapsed onto its trunk
+    (600 steps), every output and status compared."""
     try:
         lib = _cplant.library()
+        starts = (ctypes.c_long * 13)()
+        lib.qt_plant_layout(starts)
+        expected = [sl.start for sl in _slices().values()] + [sum(n for n, _, _ in SIGNALS.values())]
+        if list(starts) != expected:
+            return f"native.c lays out the outputs at {list(starts)}, SIGNALS at {expected}"
         ref = Plant(native=False, base_xyz=(0.0, 0.0, 0.5))
         nat = Plant(native=False, base_xyz=(0.0, 0.0, 0.5))
         st = nat._st
