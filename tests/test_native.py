@@ -88,6 +88,7 @@ def test_fmu_discard_stops_the_run_the_same_way(probe_fmu):  # noqa: F811
     a, b = _both(sc)
     _same(a, b)
     assert a.status == "diverged" and "fmi2SetReal at t = 0.100 s with fmi2Discard" in a.reason
+    assert a.steps == 100  # the step the FMU refused, not the start of the stretch it was in
 
 
 @pytest.fixture(scope="module")
@@ -159,6 +160,19 @@ def test_recorder_read_failure_raises_the_same_error(monkeypatch):
         rows.append(ex.recorder.rows)
     assert errors[0] == errors[1] and errors[0].startswith("ctrl: fmi2GetInteger returned fmi2Error")
     assert rows[0] == rows[1] > 0  # the rows recorded before the failing read
+
+
+def test_fmu_discard_mid_stretch_reports_its_step(probe_fmu, count_fmu):  # noqa: F811
+    """The counting FMU drives the probe's input w (bounded to 100): the probe discards at step 101, inside a
+    stretch of steps run without a stop (records every 7 steps)."""
+    sc = scenario.from_dict({"duration": 0.3, "outputs": {"interval": 0.007},
+                             "fmus": {"ctrl": {}, "count": {"path": str(count_fmu)},
+                                      "probe": {"path": str(probe_fmu)}},
+                             "connections": ["count.out -> probe.w", "plant.rpy -> probe.u"]}, "mid.yaml")
+    a, b = _both(sc)
+    _same(a, b)
+    assert a.status == "diverged" and a.steps == 101
+    assert "probe answered fmi2SetReal at t = 0.101 s with fmi2Discard" in a.reason
 
 
 def test_plant_set_tau_saturates_and_refuses_like_python():

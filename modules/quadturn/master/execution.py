@@ -66,8 +66,10 @@ class RunResult:
 
 
 class _Stop(Exception):
-    def __init__(self, status: str, reason: str):
-        self.status, self.reason = status, reason
+    """Ends the run as a result; ``k`` is the step it ended on (None: the driver's current step)."""
+
+    def __init__(self, status: str, reason: str, k: int | None = None):
+        self.status, self.reason, self.k = status, reason, k
 
 
 class _InputRefused(Exception):
@@ -370,7 +372,7 @@ class Execution:
                         return "fell", f"the robot fell at t = {k * h:.3f} s", k
                     return "diverged", f"the plant state became non-finite at t = {k * h:.3f} s", k
         except _Stop as s:
-            return s.status, s.reason, k
+            return s.status, s.reason, k if s.k is None else s.k
         except _InputRefused as e:
             return "diverged", f"non-finite plant input at t = {e.k * h:.3f} s: {e.error}", e.k
         if progress is not None:
@@ -414,14 +416,14 @@ class Execution:
                         add(iarr, adj.bias, out=iarr)
                     st = set_real(c, ivr, ni, ival)
                     if st > 1:
-                        self._fmu_status(slaves[name], st, "fmi2SetReal", t)
+                        self._fmu_status(slaves[name], st, "fmi2SetReal", k, h)
                 st = do_step(c, t, h, 1)
                 if st > 1:
-                    self._fmu_status(slaves[name], st, "fmi2DoStep", t)
+                    self._fmu_status(slaves[name], st, "fmi2DoStep", k, h)
                 if no:
                     st = get_real(c, ovr, no, oval)
                     if st > 1:
-                        self._fmu_status(slaves[name], st, "fmi2GetReal", t)
+                        self._fmu_status(slaves[name], st, "fmi2GetReal", k, h)
 
         def plant_phase() -> int:
             try:
@@ -487,7 +489,7 @@ class Execution:
                 readers[rec.read_index].check(rec.read_status, _algorithm.READ_CALLS[rec.read_call])
             if r == _algorithm.RUN_FMU:
                 self._fmu_status(slaves[names[st.fmu_index]], st.fmu_status, _algorithm.FMU_CALLS[st.fmu_call],
-                                 st.k * h)
+                                 st.k, h)
             if r == _algorithm.RUN_INPUT:
                 try:
                     plant.set_tau(alg.u)  # raises the plant's own message for the refused value
@@ -513,10 +515,11 @@ class Execution:
         return fmus_phase, plant_phase, steps
 
     @staticmethod
-    def _fmu_status(slave: Slave, st: int, what: str, t: float) -> None:
+    def _fmu_status(slave: Slave, st: int, what: str, k: int, h: float) -> None:
+        t = k * h
         if st == DISCARD:
             raise _Stop("diverged", f"{slave.name} answered {what} at t = {t:.3f} s with fmi2Discard: "
-                                    f"{slave.last_log()}")
+                                    f"{slave.last_log()}", k)
         slave.check(st, f"{what} at t = {t:.3f} s")
 
     def _apply(self, p: _events.Planned, slaves, adjust, positions, t: float) -> None:
