@@ -83,7 +83,7 @@ class _Adjust:
 
     def __init__(self, n: int):
         self.flag = np.zeros(1, dtype=np.intc)
-        self.mask = np.zeros(max(1, n), dtype=np.uint8)[:n].view(bool)
+        self.mask = np.zeros(n, dtype=bool)
         self.override = np.zeros(n)
         self.bias = np.zeros(n)
 
@@ -164,12 +164,13 @@ class Execution:
         try:
             self.terrain_spec = TerrainSpec.from_dict(dict(sc.terrain))
             kw = {} if stance is None else {"stance_height": stance}
+            choice = native_choice(native)
             with warnings.catch_warnings():  # a Python fallback goes into the run's warnings instead
                 warnings.simplefilter("ignore", RuntimeWarning)
                 self.plant = Plant(terrain=self.terrain_spec, time_step=sc.steps.plant, detector=robot.detector,
                                    q0=robot.q0, base_xyz=robot.base_xyz, yaw0=robot.yaw0,
                                    fall_height=robot.fall_height, fall_angle=robot.fall_angle,
-                                   native=native_choice(native), **kw)
+                                   native=choice, **kw)
         except ValueError as e:
             raise _plant_error(sc, e) from None
 
@@ -188,15 +189,17 @@ class Execution:
         decim = round(sc.outputs.interval / self.h)
         self.decimation = decim
         n_rows = (self.n_steps + decim - 1) // decim
-        self.backend = "python"
+        self.backend, why = "python", None
         if self.plant.native:
             try:
                 _algorithm.library()
                 self.backend = "native"
             except NativeUnavailable as e:
-                self.warnings.append(f"stepping in Python (about 2x slower): {e}")
-        elif native_choice(native) is None:
-            self.warnings.append(f"stepping in Python (about 2x slower): {self.plant.native_reason}")
+                why = str(e)
+        elif choice is None:  # not asked for Python: say why it is used
+            why = self.plant.native_reason
+        if why is not None:
+            self.warnings.append(f"stepping in Python (about 2x slower): {why}")
         self.recorder = Recorder(self.endpoints, n_rows, self.plant.outputs,
                                  {k: v[2] for k, v in self.plant.SIGNALS.items()})
         self._closed = False
@@ -339,7 +342,7 @@ class Execution:
             fmus_phase, plant_phase, steps = self._native_backend(slaves, fmus, arrays, tau_groups, n_tau)
             next_rec = -1
         else:
-            fmus_phase, plant_phase, steps = self._python_backend(fmus, arrays, tau_groups, n_tau)
+            fmus_phase, plant_phase, steps = self._python_backend(slaves, fmus, arrays, tau_groups, n_tau)
             next_rec = 0
         record = self.recorder.record
         events = self.events
@@ -379,18 +382,16 @@ class Execution:
             progress(n * h)
         return "completed", f"ran the full {n * h:g} s", k
 
-    def _python_backend(self, fmus, arrays, tau_groups, n_tau):
+    def _python_backend(self, slaves, fmus, arrays, tau_groups, n_tau):
         """(fmus_phase(k), plant_phase() -> status, steps(k0, k1) -> (k, status)) in Python: the reference."""
         plant = self.plant
         h = self.h
         nsub = self.scenario.steps.substeps
-        names = [slave.name for slave, *_ in fmus]
         hot = []
         for slave, ibuf, obuf, gathers, adj in fmus:
             g = [(arrays[src], idx, ibuf.array[a:b]) for src, idx, a, b in gathers]
             hot.append((slave.name, slave.c, slave.set_real, slave.do_step, slave.get_real, ibuf.vr, ibuf.n,
                         ibuf.values, ibuf.array, obuf.vr, obuf.n, obuf.values, g, adj))
-        slaves = dict(zip(names, (f[0] for f in fmus), strict=True))
         tau = np.zeros(n_tau)
         direct = None
         if len(tau_groups) == 1 and np.array_equal(tau_groups[0][2], np.arange(n_tau)):
@@ -455,8 +456,6 @@ class Execution:
 
     def _native_backend(self, slaves, fmus, arrays, tau_groups, n_tau):
         """The same three functions over :class:`~quadturn.master.algorithm.NativeAlgorithm`."""
-        from quadturn.plant import contact as _contact
-
         plant = self.plant
         h = self.h
         items = []
@@ -477,7 +476,7 @@ class Execution:
         st = alg.struct
         names = [slave.name for slave, *_ in fmus]
         readers = [slave for slave, *_ in self.recorder._reads]
-        cparams = plant._cparams
+        activate = plant.activate_contact_parameters
         sync = alg.sync
 
         def check(r: int) -> int:
@@ -502,13 +501,11 @@ class Execution:
             check(alg.fmus_record(k))
 
         def plant_phase() -> int:
-            if _contact._active is not cparams:
-                _contact.set_contact_parameters(cparams)
+            activate()
             return check(alg.plant())
 
         def steps(k0: int, k1: int) -> tuple[int, int]:
-            if _contact._active is not cparams:
-                _contact.set_contact_parameters(cparams)
+            activate()
             ps = check(alg.steps(k0, k1))
             return st.k, ps
 

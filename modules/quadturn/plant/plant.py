@@ -46,7 +46,7 @@ DEFAULT_STANCE_HEIGHT = 0.36
 """Default foot depth below the hip pitch joint in the standing crouch (m); the controller's nominal stance."""
 GRAVITY = 9.81
 _NO_CONTACT = (0.0,) * 12
-_SELF_TEST_STEPS = 400
+_SELF_TEST_STEPS = 600
 
 SIGNALS: dict[str, tuple[int, str, str]] = {
     "pos": (3, "m", "Trunk origin in the world"),
@@ -327,21 +327,27 @@ class Plant:
 
         Raises ValueError on a NaN/inf entry, like :meth:`set_input`.
         """
-        if not math.isfinite(sum(tau.tolist())) and not np.isfinite(tau).all():  # the sum is the cheap test
-            i = int(np.flatnonzero(~np.isfinite(tau))[0])
-            raise ValueError(f"tau: non-finite torque {tau[i]} for joint {self._joint_names[i]}")
-        if self.native:
+        if self.native:  # native.c checks, saturates and stores
             if tau.dtype != np.float64 or not tau.flags.c_contiguous:
                 tau = np.ascontiguousarray(tau, dtype=np.float64)
             code = self._c_set_tau(self._c_ref, tau.ctypes.data_as(ctypes.POINTER(ctypes.c_double)))
             if code:
-                i = -code - 1
-                raise ValueError(f"tau: non-finite torque {tau[i]} for joint {self._joint_names[i]}")
+                raise self._refused(tau, -code - 1)
             return
+        if not math.isfinite(sum(tau.tolist())) and not np.isfinite(tau).all():  # the sum is the cheap test
+            raise self._refused(tau, int(np.flatnonzero(~np.isfinite(tau))[0]))
         view = self._tau_view
         np.minimum(tau, self._tau_max, out=view)
         np.maximum(view, self._tau_min, out=view)
         self._forces[self._idx] = view
+
+    def _refused(self, tau: np.ndarray, i: int) -> ValueError:
+        return ValueError(f"tau: non-finite torque {tau[i]} for joint {self._joint_names[i]}")
+
+    def activate_contact_parameters(self) -> None:
+        """Make this plant's contact parameters DART's process-wide ones again if another plant changed them."""
+        if _contact._active is not self._cparams:
+            _contact.set_contact_parameters(self._cparams)
 
     def push(self, force_xyz_world, duration: float) -> None:
         """Apply a world-frame force (N) at the trunk origin for ``duration`` s (whole steps, at least one)."""
@@ -357,8 +363,7 @@ class Plant:
         """Advance one time step with the held torques, refresh :attr:`outputs`, return the status. Never raises
         for a fall or a non-finite state."""
         if self.native:
-            if _contact._active is not self._cparams:
-                _contact.set_contact_parameters(self._cparams)
+            self.activate_contact_parameters()
             return _STATUS[self._c_step(self._c_ref)]
         return self.python_step()
 
@@ -366,8 +371,7 @@ class Plant:
         """:meth:`step` in Python: the reference that ``native.c`` reproduces bit for bit."""
         if self._diverged:
             return PlantStatus.DIVERGED
-        if _contact._active is not self._cparams:
-            _contact.set_contact_parameters(self._cparams)
+        self.activate_contact_parameters()
         self._set_forces(self._forces)
         if self._push_steps:
             self._trunk.setExtForce(self._push_force)
@@ -487,7 +491,7 @@ def native_self_test() -> str | None:
     """None when ``native.c`` reproduces :meth:`Plant.python_step` bit for bit here, else the reason (once per
     process). Its output layout must be that of :data:`SIGNALS`; then a robot is dropped from 12 cm onto flat
     ground under sinusoidal torques, pushed sideways from step 300 to 350, until it has collapsed onto its trunk
-    (600 steps), every output and status compared."""
+    (:data:`_SELF_TEST_STEPS` = 600 steps), every output and status compared."""
     try:
         lib = _cplant.library()
         starts = (ctypes.c_long * 13)()
@@ -502,7 +506,7 @@ def native_self_test() -> str | None:
         amp = 0.25 * ref._tau_max
         phase = np.arange(12.0)
         checked = False
-        for k in range(600):
+        for k in range(_SELF_TEST_STEPS):
             if k == 300:
                 ref.push((0.0, 60.0, 0.0), 0.05)
                 nat.push((0.0, 60.0, 0.0), 0.05)

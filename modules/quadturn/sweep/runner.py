@@ -197,16 +197,6 @@ def default_workers() -> int:
     return max(1, int(CPU_COUNT))
 
 
-def ensure_fmu(sweep: Sweep) -> None:
-    """Build the default controller FMU once in the client if the base scenario uses it."""
-    from quadturn.master import controller_fmu
-    from quadturn.scenario import load
-
-    sc = load(sweep.scenario, sweep.fixed)
-    if sc.fmus["ctrl"].path is None:
-        controller_fmu()
-
-
 def connect(workers: int | None = None, scheduler: str | None = None):
     """A (client, cluster) pair: an embedded LocalCluster of ``workers`` single-threaded process workers, or a
     client of the scheduler at ``scheduler`` (cluster None)."""
@@ -231,7 +221,7 @@ def run_sweep(sweep: Sweep, out: Path, *, client=None, workers: int | None = Non
     out.mkdir(parents=True, exist_ok=True)
     rows = read_rows(out / RUNS_FILE)
     done = {r["id"]: r for r in rows}
-    code_hash = code_fingerprint(sweep)
+    code_hash = code_fingerprint(sweep)  # also builds the default controller FMU here, once, before any task
     n_stale = stale(sweep, rows, code_hash)
     if n_stale:
         print(f"sweep: warning: {n_stale} recorded run{'s were' if n_stale != 1 else ' was'} made with a different "
@@ -246,7 +236,6 @@ def run_sweep(sweep: Sweep, out: Path, *, client=None, workers: int | None = Non
         if progress:
             print(f"sweep: all {len(sweep.runs)} runs already in {out / RUNS_FILE}; nothing to run", file=sys.stderr)
         return Outcome(0, skipped, counts)
-    ensure_fmu(sweep)
     opened = None
     if client is None:
         n = workers or default_workers()
