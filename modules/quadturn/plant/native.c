@@ -111,28 +111,19 @@ static bool contacts(qt_plant *p, double acc[16])
         const char *c = (const char *)p->api.contact(res, i);
         const double *nrm = (const double *)(c + p->contact_normal), *f = (const double *)(c + p->contact_force);
         int b = code_of(p, *(const void *const *)(c + p->contact_obj2));
-        double fx = f[0], fy = f[1], fz = f[2];
-        if (b < 4) {
-            double *a = acc + 4 * b;
-            a[0] -= fx;
-            a[1] -= fy;
-            a[2] -= fz;
-            a[3] += fx * nrm[0] + fy * nrm[1] + fz * nrm[2];
-            continue;
+        double sign = -1.0; /* the force acts on object 1's body */
+        if (b == 5) {
+            b = code_of(p, *(const void *const *)(c + p->contact_obj1));
+            sign = 1.0;
         }
         if (b == 4) {
             trunk = true;
-            continue;
-        }
-        int o = code_of(p, *(const void *const *)(c + p->contact_obj1));
-        if (o < 4) {
-            double *a = acc + 4 * o;
-            a[0] += fx;
-            a[1] += fy;
-            a[2] += fz;
+        } else if (b < 4) {
+            double fx = f[0], fy = f[1], fz = f[2], *a = acc + 4 * b;
+            a[0] += sign * fx;
+            a[1] += sign * fy;
+            a[2] += sign * fz;
             a[3] += fx * nrm[0] + fy * nrm[1] + fz * nrm[2];
-        } else if (o == 4) {
-            trunk = true;
         }
     }
     return trunk;

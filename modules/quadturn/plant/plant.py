@@ -412,39 +412,29 @@ class Plant:
         skeletons), so object 2 is read first: when it is a foot, object 1 is the terrain and need not be read.
         """
         codes = self._obj_codes
+
+        def code(obj) -> int:
+            b = codes.get(obj)
+            if b is None:
+                b = codes[obj] = self._code_of(obj)
+            return b
+
         acc = [0.0] * 16  # per foot: force on the foot (x, y, z, world) and the normal force
         trunk = False
         for c in self._last_collision().getContacts():
-            o2 = c.collisionObject2
-            b = codes.get(o2)
-            if b is None:
-                b = codes[o2] = self._code_of(o2)
-            if b < 4:
+            b, sign = code(c.collisionObject2), -1.0  # a + (-1.0 f) is a - f, bit for bit
+            if b == 5:
+                b, sign = code(c.collisionObject1), 1.0
+            if b == 4:
+                trunk = True
+            elif b < 4:
                 fx, fy, fz = c.force.tolist()
                 nx, ny, nz = c.normal.tolist()
                 j = 4 * b
-                acc[j] -= fx  # a - f is a + (-1.0 f), bit for bit
-                acc[j + 1] -= fy
-                acc[j + 2] -= fz
+                acc[j] += sign * fx
+                acc[j + 1] += sign * fy
+                acc[j + 2] += sign * fz
                 acc[j + 3] += fx * nx + fy * ny + fz * nz
-                continue
-            if b == 4:
-                trunk = True
-                continue
-            o1 = c.collisionObject1
-            a = codes.get(o1)
-            if a is None:
-                a = codes[o1] = self._code_of(o1)
-            if a < 4:
-                fx, fy, fz = c.force.tolist()
-                nx, ny, nz = c.normal.tolist()
-                j = 4 * a
-                acc[j] += fx
-                acc[j + 1] += fy
-                acc[j + 2] += fz
-                acc[j + 3] += fx * nx + fy * ny + fz * nz
-            elif a == 4:
-                trunk = True
         x0, y0, z0, n0, x1, y1, z1, n1, x2, y2, z2, n2, x3, y3, z3, n3 = acc
         t0 = x0 * x0 + y0 * y0 + z0 * z0 - n0 * n0
         t1 = x1 * x1 + y1 * y1 + z1 * z1 - n1 * n1
