@@ -101,8 +101,9 @@ def test_same_scenario_and_seed_give_byte_identical_csv(two_runs):
 def test_list_shows_shipped_scenarios():
     res = _run("list")
     assert res.returncode == 0
-    assert "paper_proposed.yaml" in res.stdout and "straight_trot.yaml" in res.stdout
-    assert "_base.yaml" not in res.stdout and "geometric compensation" in res.stdout
+    names = [line.split()[0] for line in res.stdout.splitlines() if line.startswith("  ")]
+    assert {"paper_proposed", "straight_trot", "smoke", "robustness"} <= set(names)
+    assert "_base" not in names and "geometric compensation" in res.stdout
 
 
 def test_compare_overlays_runs(tmp_path):

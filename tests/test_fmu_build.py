@@ -137,11 +137,12 @@ def test_info_describes_the_fmu(fmu):
 
 
 def test_missing_wrapper_sources_fail_clearly(monkeypatch, tmp_path):
-    import quadturn.fmu.build as b
+    import quadturn.resources as r
 
-    monkeypatch.setattr(b, "__file__", str(tmp_path / "x" / "build.py"))
+    monkeypatch.setattr(r, "PACKAGE", tmp_path / "x" / "quadturn")
+    monkeypatch.setattr(r, "CHECKOUT", tmp_path)
     with pytest.raises(FileNotFoundError, match="fmus/casadi_cs"):
-        b.fmus_dir()
+        r.wrapper_dir()
 
 
 def test_cli_build_prints_the_path_last_and_validates(tmp_path):

@@ -229,9 +229,14 @@ def cmd_list(args: argparse.Namespace) -> int:
     from quadturn import scenario
 
     items = scenario.shipped()
-    width = max((len(p.name) for p, _ in items), default=0)
+    sweeps = scenario.shipped_sweeps()
+    width = max((len(p.stem) for p, _ in [*items, *sweeps]), default=0)
+    print(f"scenarios (quadturn run NAME; files in {scenario.shipped_dir()}):")
     for path, desc in items:
-        print(f"{path.name:<{width}}  {desc}")
+        print(f"  {path.stem:<{width}}  {desc}")
+    print(f"sweeps (quadturn sweep NAME; files in {scenario.shipped_dir() / 'sweeps'}):")
+    for path, desc in sweeps:
+        print(f"  {path.stem:<{width}}  {desc}")
     return EXIT_OK
 
 
@@ -253,6 +258,12 @@ def cmd_report(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _scenario_arg(text: str) -> Path:
+    from quadturn.scenario import find
+
+    return find(text)
+
+
 def add_report_parser(sub, common) -> None:
     p = sub.add_parser("report", parents=[common],
                        help="(re)build report.html from run folders; several folders are overlaid")
@@ -264,7 +275,8 @@ def add_report_parser(sub, common) -> None:
 
 def add_run_parser(sub, common) -> None:
     p = sub.add_parser("run", parents=[common], help="run one scenario and write its outputs")
-    p.add_argument("scenario", type=Path, help="scenario YAML file")
+    p.add_argument("scenario", type=_scenario_arg,
+                   help="scenario YAML file, or the name of a shipped scenario (see 'quadturn list')")
     p.add_argument("--out", type=Path, default=None,
                    help="output folder (default reports/<scenario>-<UTC timestamp>/; replaced if it exists)")
     p.add_argument("--no-report", action="store_true", help="skip report.html")
@@ -274,7 +286,8 @@ def add_run_parser(sub, common) -> None:
 
 def add_compare_parser(sub, common) -> None:
     p = sub.add_parser("compare", parents=[common], help="run several scenarios and overlay them in one report")
-    p.add_argument("scenarios", type=Path, nargs="+", help="scenario YAML files")
+    p.add_argument("scenarios", type=_scenario_arg, nargs="+",
+                   help="scenario YAML files or names of shipped scenarios")
     p.add_argument("--out", type=Path, required=True, help="output folder (one sub-folder per scenario)")
     p.add_argument("--no-report", action="store_true", help="skip the per-scenario report.html files")
     p.add_argument("--workers", "-j", type=int, default=1,
@@ -300,8 +313,11 @@ SUBCOMMANDS.append(add_sweep_parser)
 
 def build_parser() -> argparse.ArgumentParser:
     common = _common()
+    from quadturn import __version__
+
     parser = argparse.ArgumentParser(prog="quadturn", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--version", action="version", version=f"quadturn {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for add in SUBCOMMANDS:
         add(sub, common)

@@ -17,19 +17,14 @@ import subprocess
 import tempfile
 from pathlib import Path
 
+from quadturn.resources import cache_dir
+
 CFLAGS = ("-std=c99", "-O2", "-fPIC", "-shared", "-Wall", "-ffp-contract=off", "-fno-fast-math")
 """``-ffp-contract=off``: no fused multiply-add, so each product and sum rounds as the Python reference does."""
 
 
 class NativeUnavailable(RuntimeError):
     """The C library cannot be built or loaded here (the message says why)."""
-
-
-def cache_dir() -> Path:
-    env = os.environ.get("QUADTURN_CACHE_DIR")
-    if env:
-        return Path(env)
-    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "quadturn"
 
 
 def library_path(source: Path) -> Path:

@@ -260,6 +260,8 @@ def read_yaml(path: Path, _seen: tuple[Path, ...] = ()) -> dict[str, Any]:
     if not isinstance(base, str):
         raise ScenarioError(path, "base", f"expected a file name, got {base!r}")
     base_path = (path.parent / base).resolve()
+    if not base_path.is_file() and len(Path(base).parts) == 1 and (shipped_dir() / base).is_file():
+        base_path = (shipped_dir() / base).resolve()
     if base_path in _seen:
         raise ScenarioError(path, "base", f"circular base chain through {base}")
     if not base_path.is_file():
@@ -417,12 +419,24 @@ def _check_ctrl_parameters(sc: Scenario) -> None:
 
 
 def shipped_dir() -> Path:
-    """The repository's ``scenarios/`` folder."""
-    here = Path(__file__).resolve()
-    for parent in here.parents:
-        if (parent / "scenarios").is_dir() and (parent / "pyproject.toml").is_file():
-            return parent / "scenarios"
-    return Path.cwd() / "scenarios"
+    """The shipped scenarios' folder (the checkout's ``scenarios/`` or the installed package's copy)."""
+    from quadturn.resources import scenarios_dir
+
+    return scenarios_dir()
+
+
+def find(arg: str | Path, kind: str = "scenario") -> Path:
+    """The file a command-line argument names: an existing path as given, else a shipped scenario (or, with
+    ``kind="sweep"``, a shipped sweep) of that name, with or without ``.yaml``. Anything else is returned as given,
+    so loading it reports the missing file."""
+    path = Path(arg)
+    if path.exists() or len(path.parts) != 1:
+        return path
+    folder = shipped_dir() / ("sweeps" if kind == "sweep" else "")
+    for candidate in (folder / path.name, folder / f"{path.name}.yaml"):
+        if candidate.is_file() and not candidate.name.startswith("_"):
+            return candidate
+    return path
 
 
 def shipped() -> list[tuple[Path, str]]:
@@ -435,5 +449,18 @@ def shipped() -> list[tuple[Path, str]]:
             desc = load(path).description
         except ScenarioError as e:
             desc = f"(invalid: {e.message})"
+        out.append((path, desc))
+    return out
+
+
+def shipped_sweeps() -> list[tuple[Path, str]]:
+    """(path, description) of every shipped sweep file."""
+    out = []
+    for path in sorted((shipped_dir() / "sweeps").glob("*.yaml")):
+        try:
+            data = yaml.safe_load(path.read_text()) or {}
+            desc = str(data.get("description", "")) if isinstance(data, dict) else ""
+        except yaml.YAMLError:
+            desc = "(invalid YAML)"
         out.append((path, desc))
     return out

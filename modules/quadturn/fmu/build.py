@@ -27,6 +27,7 @@ import casadi as ca
 
 from quadturn.fmu.codegen import config_h, model_c, output_dependencies, wrapped_functions, write_casadi_c
 from quadturn.fmu.modeldescription import interface_guid, model_description
+from quadturn.resources import wrapper_dir
 from quadturn.varspec import VariableTable
 
 FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
@@ -34,22 +35,6 @@ WRAPPER_FILES = ("fmi2Functions.c", "model.h")
 CFLAGS = ("-std=c99", "-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-Wall",
           "-Werror=implicit-function-declaration")
 ZIP_DATE = (1980, 1, 1, 0, 0, 0)
-
-
-def fmus_dir() -> Path:
-    """The repository's ``fmus/`` folder (C sources of the wrapper), found relative to this package."""
-    here = Path(__file__).resolve()
-    for parent in here.parents:
-        candidate = parent / "fmus" / "casadi_cs" / "fmi2Functions.c"
-        if candidate.is_file():
-            return candidate.parent.parent
-    raise FileNotFoundError(f"cannot find fmus/casadi_cs/fmi2Functions.c above {here}: the FMU wrapper sources "
-                            "live in the repository's fmus/ folder, run from a source checkout")
-
-
-def default_build_dir() -> Path:
-    """The git-ignored build folder ``fmus/build/``."""
-    return fmus_dir() / "build"
 
 
 def fmi_headers_dir() -> Path:
@@ -76,7 +61,7 @@ def write_sources(init_fn: ca.Function, step_fn: ca.Function, table: VariableTab
     guid = interface_guid(table, model_identifier, dt)
     (out_dir / "config.h").write_text(config_h(table, model_identifier, guid, dt, functions))
     (out_dir / "model.c").write_text(model_c(table, model_identifier))
-    wrapper = fmus_dir() / "casadi_cs"
+    wrapper = wrapper_dir()
     for name in WRAPPER_FILES:
         shutil.copyfile(wrapper / name, out_dir / name)
     headers = fmi_headers_dir()
@@ -115,14 +100,13 @@ def write_zip(path: Path, files: dict[str, bytes]) -> None:
 
 
 def build_fmu(init_fn: ca.Function, step_fn: ca.Function, table: VariableTable, model_identifier: str,
-              out_dir: str | os.PathLike | None = None, dt: float = 0.001, description: str = "",
-              stop_time: float = 10.0) -> Path:
+              out_dir: str | os.PathLike, dt: float = 0.001, description: str = "", stop_time: float = 10.0) -> Path:
     """Generate, compile and zip ``<out_dir>/<model_identifier>.fmu``; returns its path.
 
     ``init_fn(p) -> x0`` and ``step_fn(x, u, p) -> (x_next, y)`` are CasADi Functions on dense column vectors
     laid out by ``table``; ``dt`` is the model's sample time. Building twice gives byte-identical files.
     """
-    out = Path(out_dir) if out_dir is not None else default_build_dir()
+    out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix=f"{model_identifier}_") as tmp:
         sources = Path(tmp) / "sources"

@@ -4,12 +4,48 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
-from quadturn.fmu.controller_fmu import build_controller_fmu, controller_fmu_path
+from quadturn.fmu.controller_fmu import CONTROLLER_ID, controller_fmu
+
+
+def _is_controller_fmu(path: Path) -> bool:
+    import zipfile
+
+    try:
+        with zipfile.ZipFile(path) as zf:
+            return f'modelName="{CONTROLLER_ID}"'.encode() in zf.read("modelDescription.xml")
+    except (OSError, KeyError, zipfile.BadZipFile):
+        return False
 
 
 def _build(args: argparse.Namespace) -> int:
-    path = build_controller_fmu(args.out, stop_time=args.stop_time)
+    """Build (or reuse) the cached FMU; with ``--out`` copy it there. The path used is printed last."""
+    import os
+    import shutil
+    import tempfile
+
+    path = controller_fmu(stop_time=args.stop_time)
+    if args.out is not None:
+        out = args.out / f"{CONTROLLER_ID}.fmu" if args.out.is_dir() or args.out.suffix != ".fmu" else args.out
+        if out.exists() and not _is_controller_fmu(out):
+            print(f"quadturn: error: --out: {out} exists and is not a {CONTROLLER_ID} FMU; not overwriting it",
+                  file=sys.stderr)
+            return 2
+        try:
+            out.parent.mkdir(parents=True, exist_ok=True)
+            fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", dir=out.parent)
+            os.close(fd)
+            try:
+                shutil.copyfile(path, tmp)
+                os.replace(tmp, out)
+            finally:
+                if os.path.exists(tmp):
+                    os.unlink(tmp)
+        except OSError as e:
+            print(f"quadturn: error: --out: cannot write {out} ({e.strerror})", file=sys.stderr)
+            return 2
+        path = out
     print(path.resolve())
     return 0
 
@@ -17,7 +53,7 @@ def _build(args: argparse.Namespace) -> int:
 def _validate(args: argparse.Namespace) -> int:
     from quadturn.fmu.validation import validate
 
-    path = args.path or controller_fmu_path()
+    path = args.path or controller_fmu()
     if not path.exists():
         print(f"{path} does not exist (run `quadturn fmu build` first)", file=sys.stderr)
         return 2
@@ -31,7 +67,7 @@ def _validate(args: argparse.Namespace) -> int:
 def _info(args: argparse.Namespace) -> int:
     from quadturn.fmu.validation import info
 
-    path = args.path or controller_fmu_path()
+    path = args.path or controller_fmu()
     if not path.exists():
         print(f"{path} does not exist (run `quadturn fmu build` first)", file=sys.stderr)
         return 2
@@ -41,12 +77,12 @@ def _info(args: argparse.Namespace) -> int:
 
 def add_fmu_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     """Add the ``fmu`` command with ``build``, ``validate`` and ``info`` to an argparse subparsers object."""
-    from pathlib import Path
-
     fmu = subparsers.add_parser("fmu", help="build and check the controller FMU (FMI 2.0 Co-Simulation)")
     sub = fmu.add_subparsers(dest="fmu_command", required=True)
     b = sub.add_parser("build", help="build quadturn_ctrl.fmu; prints its path as the last line")
-    b.add_argument("--out", type=Path, default=None, help="output folder (default fmus/build/)")
+    b.add_argument("--out", type=Path, default=None, metavar="PATH",
+                   help="also copy the FMU to PATH (a folder, or a file name ending in .fmu); by default it stays "
+                        "in the per-user cache, keyed by the sources that made it")
     b.add_argument("--stop-time", type=float, default=10.0, help="DefaultExperiment stopTime (s)")
     b.set_defaults(func=_build)
     for name, func, text in (("validate", _validate, "check an FMU with fmpy and archive checks"),

@@ -1,22 +1,31 @@
-"""The quadturn controller as an FMU: ``ctrl_init``/``ctrl_step`` with the controller's variables table."""
+"""The quadturn controller as an FMU: ``ctrl_init``/``ctrl_step`` with the controller's variables table.
+
+The default FMU lives in the per-user cache (:func:`quadturn.resources.cache_dir`) under ``fmu/<key>/``, where the
+key hashes everything that makes its bytes: the controller, FMU packaging and robot description sources, the C
+wrapper, the FMI headers, the CasADi version, the C compiler and the stop time. A changed source gives a new key,
+so a cached FMU is never stale, and parallel processes (Dask workers, ``compare --workers``) build into a
+temporary folder renamed into place.
+"""
 
 from __future__ import annotations
 
+import functools
+import hashlib
 import os
+import shutil
+import subprocess
+import tempfile
 from pathlib import Path
 
-from quadturn.fmu.build import build_fmu, default_build_dir, fmus_dir
+from quadturn.fmu.build import FMI_HEADERS, build_fmu, fmi_headers_dir
+from quadturn.resources import PACKAGE, cache_dir, wrapper_dir
 
 CONTROLLER_ID = "quadturn_ctrl"
+DEFAULT_STOP_TIME = 10.0
 
 
-def controller_fmu_path(out_dir: str | os.PathLike | None = None) -> Path:
-    """Where :func:`build_controller_fmu` puts the FMU (default: the git-ignored ``fmus/build/``)."""
-    return (Path(out_dir) if out_dir is not None else default_build_dir()) / f"{CONTROLLER_ID}.fmu"
-
-
-def build_controller_fmu(out_dir: str | os.PathLike | None = None, stop_time: float = 10.0) -> Path:
-    """Build ``quadturn_ctrl.fmu`` deterministically; returns its path."""
+def build_controller_fmu(out_dir: str | os.PathLike, stop_time: float = DEFAULT_STOP_TIME) -> Path:
+    """Build ``<out_dir>/quadturn_ctrl.fmu`` deterministically; returns its path."""
     from quadturn.controller.step import TABLE, ctrl_init, ctrl_step
     from quadturn.controller.variables import DT
 
@@ -25,15 +34,48 @@ def build_controller_fmu(out_dir: str | os.PathLike | None = None, stop_time: fl
                                  "steering, banked roll, variable impedance, geometric roll compensation, IK, PD")
 
 
-def controller_fmu() -> Path:
-    """Path of the default ``quadturn_ctrl.fmu``, (re)built first when missing or older than any of its sources
-    (controller, FMU packaging, robot description, C wrapper)."""
-    path = controller_fmu_path()
+def _sources() -> list[Path]:
+    files = [*PACKAGE.glob("controller/*.py"), *PACKAGE.glob("fmu/*.py"), PACKAGE / "robot.py",
+             PACKAGE / "varspec.py", PACKAGE / "resources.py", *PACKAGE.glob("data/*.urdf"),
+             *(p for p in wrapper_dir().iterdir() if p.suffix in (".c", ".h")),
+             *(fmi_headers_dir() / name for name in FMI_HEADERS)]
+    return sorted(files, key=lambda p: (p.name, str(p)))
+
+
+@functools.cache
+def _compiler() -> str:
+    try:
+        res = subprocess.run([os.environ.get("CC", "gcc"), "--version"], capture_output=True, text=True, timeout=30)
+        return res.stdout.splitlines()[0] if res.returncode == 0 and res.stdout else "no gcc"
+    except (OSError, subprocess.SubprocessError):
+        return "no gcc"
+
+
+def source_key(stop_time: float = DEFAULT_STOP_TIME) -> str:
+    """16 hex digits of the SHA-256 of what makes the controller FMU's bytes."""
+    import casadi
+
+    h = hashlib.sha256(f"casadi {casadi.__version__}\0{_compiler()}\0stop_time {stop_time!r}\0".encode())
+    for path in _sources():
+        h.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
+    return h.hexdigest()[:16]
+
+
+def controller_fmu(stop_time: float = DEFAULT_STOP_TIME) -> Path:
+    """Path of the up-to-date controller FMU in the cache, built first if this source key has none."""
+    folder = cache_dir() / "fmu" / f"{CONTROLLER_ID}-{source_key(stop_time)}"
+    path = folder / f"{CONTROLLER_ID}.fmu"
     if path.is_file():
-        pkg = Path(__file__).resolve().parents[1]
-        sources = [*pkg.glob("controller/*.py"), *pkg.glob("fmu/*.py"), pkg / "robot.py", pkg / "varspec.py",
-                   *pkg.glob("data/*.urdf"), *(fmus_dir() / "casadi_cs").glob("*")]
-        newest = max((p.stat().st_mtime for p in sources if p.is_file()), default=0.0)
-        if newest <= path.stat().st_mtime:
-            return path
-    return build_controller_fmu()
+        return path
+    folder.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", dir=folder.parent))
+    try:
+        build_controller_fmu(tmp, stop_time)
+        try:
+            tmp.rename(folder)
+        except OSError:
+            if not path.is_file():  # another process won the race with a complete folder, or a real failure
+                raise
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return path

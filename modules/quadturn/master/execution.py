@@ -27,6 +27,7 @@ import time
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -121,10 +122,11 @@ def _plant_error(sc: Scenario, e: Exception) -> ScenarioError:
 class Execution:
     """A checked, ready-to-run co-simulation of one scenario. ``run()`` once, then it is closed."""
 
-    def __init__(self, scenario: Scenario, native: bool | None = None):
+    def __init__(self, scenario: Scenario, native: bool | None = None, fmu_files: dict[str, Path] | None = None):
         """``native``: run the hot loop in C (plant step and algorithm, bit-identical to Python): None = when
         available (the environment variable ``QUADTURN_NATIVE=0`` turns it off, ``=1`` requires it), True =
-        required, False = the Python loop."""
+        required, False = the Python loop. ``fmu_files``: where the FMU of a name really is, in place of its
+        ``path`` (a sweep worker's local copy of the bytes the client sent)."""
         from quadturn.plant import Plant, TerrainSpec
 
         sc = self.scenario = scenario
@@ -134,7 +136,7 @@ class Execution:
         self.models: dict[str, Model] = {}
         for name in sc.fmus:
             fld = f"fmus.{name}.path"
-            path = sc.fmu_path(name)
+            path = (fmu_files or {}).get(name) or sc.fmu_path(name)
             if path is None:
                 if name != CTRL:
                     raise ScenarioError(sc.file, fld, "required: the FMU file of this extra FMU")

@@ -1,8 +1,8 @@
 """``quadturn sweep FILE``: run a parameter sweep / Monte Carlo study on dask.distributed.
 
-Writes into ``--out`` (default ``reports/sweeps/<sweep name>/``): ``runs.jsonl`` (appended as runs finish),
-``sweep.json`` (the plan: ids, overrides, commands), ``results.csv``, ``summary.md`` and ``report.html``, and
-with ``--timeseries`` one ``runs/<id>/`` folder per run. Rerunning into the same folder skips the runs done.
+The client alone writes into ``--out`` (default ``reports/sweeps/<sweep name>/``): ``runs.jsonl`` (appended as
+runs finish), ``sweep.json`` (the plan: ids, overrides, commands), ``results.csv``, ``summary.md`` and
+``report.html``, and with ``--timeseries`` one ``runs/<id>/`` folder per run (sent back by the workers). Rerunning into the same folder skips the runs done.
 Exit 0 when the sweep ran (whatever the runs did), 2 for a bad sweep file or option, 130 when interrupted.
 """
 
@@ -21,12 +21,19 @@ def _common() -> argparse.ArgumentParser:
     return p
 
 
+def _sweep_arg(text: str) -> Path:
+    from quadturn.scenario import find
+
+    return find(text, kind="sweep")
+
+
 def add_sweep_parser(sub, common: argparse.ArgumentParser | None = None) -> argparse.ArgumentParser:
     """Register the ``sweep`` subcommand on an argparse subparsers object."""
     p = sub.add_parser("sweep", parents=[common if common is not None else _common()],
                        help="run a parameter sweep / Monte Carlo terrain study on dask.distributed",
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("file", type=Path, help="sweep YAML file (see quadturn.sweep.spec)")
+    p.add_argument("file", type=_sweep_arg,
+                   help="sweep YAML file (see quadturn.sweep.spec) or the name of a shipped sweep ('quadturn list')")
     p.add_argument("--out", type=Path, default=None,
                    help="output folder (default reports/sweeps/<sweep name>/); runs already in it are skipped")
     p.add_argument("--workers", type=int, default=None,

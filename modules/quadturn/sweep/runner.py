@@ -1,25 +1,36 @@
 """Running a sweep on dask.distributed: one task per run, results appended to ``runs.jsonl`` as they finish.
 
-The client builds the controller FMU once (so workers never race to build it), then submits every run not yet in
-``runs.jsonl`` as a task of :func:`run_task`, which loads the scenario and its FMUs inside the worker process. A
-run that falls or diverges is a row with that status; a run that raises (bad value, FMU error, a worker that
-died) is a row with status ``error`` and the message. Rows are appended (one JSON object per line, flushed) in
-the order runs finish, so an interrupted sweep loses only the runs in flight; rerunning it into the same folder
-skips the ids already there.
+Nothing a task needs is a path of the client's machine, so any cluster runs it (workers that share no
+filesystem with the client and have only the installed package):
 
-Workers write ``runs/<id>/`` themselves with ``timeseries=True``: with a remote scheduler the output folder must
-be on a filesystem the workers share.
+- each task carries its run's fully resolved scenario (the base chain merged, the overrides applied) as data;
+- every FMU the runs use (the controller FMU built once here, or the scenario's own files) is read by the
+  client and scattered to every worker once, keyed by its SHA-256; a worker writes it into its local folder
+  on first use and runs from that copy (:class:`~quadturn.master.Execution`'s ``fmu_files``);
+- rows and, with ``timeseries``, each run's files come back as the task's result; only the client writes the
+  output folder.
+
+A worker whose quadturn code differs from the client's (another version installed) answers with an error row
+instead of numbers from other code. A run that falls or diverges is a row with that status; a run that raises
+(bad value, FMU error, a worker that died) is a row with status ``error`` and the message. Rows are appended
+(one JSON object per line, flushed) in the order runs finish, so an interrupted sweep loses only the runs in
+flight; rerunning it into the same folder skips the ids already there.
 """
 
 from __future__ import annotations
 
+import copy
+import functools
 import hashlib
 import logging
 import os
+import signal
 import socket
 import sys
+import tempfile
 import time
 import traceback
+import zlib
 from collections.abc import Callable
 from dataclasses import dataclass
 from datetime import UTC, datetime
@@ -38,45 +49,84 @@ SUMMARY_KEYS = (
 )
 """Copied from the master's run summary into each row."""
 
+RUN_FILES = ("timeseries.csv", "columns.json", "summary.json")
+"""What a run sends back with ``timeseries`` (zlib-compressed) and the client writes under ``runs/<id>/``."""
+
 
 def _now() -> str:
     return datetime.now(UTC).isoformat(timespec="milliseconds")
 
 
-def _mode_of(scenario: str, overrides: list[str]) -> Any:
-    """The controller mode a run asked for, read without validation (for rows of runs that raised)."""
+def _mode_of(data: dict[str, Any]) -> Any:
+    """The controller mode a run asked for, read from its raw scenario (for rows of runs that raised)."""
     from quadturn.controller.variables import MODE_PROPOSED
-    from quadturn.scenario import apply_override, read_yaml
 
     try:
-        data = read_yaml(Path(scenario))
-        for o in overrides:
-            apply_override(data, o)
         return ((data.get("fmus") or {}).get("ctrl") or {}).get("parameters", {}).get("mode", MODE_PROPOSED)
-    except Exception:
+    except AttributeError:
         return None
 
 
-def run_task(task: dict[str, Any]) -> dict[str, Any]:
+@functools.cache
+def package_fingerprint() -> str:
+    """Hash of this installation's plant, master, metrics and robot description sources: what decides a run's
+    numbers besides the scenario and the FMUs."""
+    from quadturn.resources import PACKAGE
+
+    files = [*sorted(PACKAGE.glob("plant/*.[pc]*")), *sorted(PACKAGE.glob("master/*.[pc]*")),
+             PACKAGE / "metrics.py", *sorted(PACKAGE.glob("data/*"))]
+    h = hashlib.sha1()
+    for f in files:
+        if f.is_file():
+            h.update(f.name.encode() + b"\0" + f.read_bytes())
+    return h.hexdigest()[:12]
+
+
+def _local_fmu(digest: str, blob: bytes) -> Path:
+    """This worker's copy of an FMU sent as bytes, written once (atomically) into its local folder."""
+    try:
+        from distributed import get_worker
+
+        root = Path(get_worker().local_directory)
+    except (ImportError, ValueError):
+        root = Path(tempfile.gettempdir())
+    path = root / "quadturn-fmus" / f"{digest}.fmu"
+    if not path.is_file():
+        if hashlib.sha256(blob).hexdigest() != digest:
+            raise RuntimeError(f"the FMU bytes received do not match their hash {digest[:12]}")
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{digest}.", dir=path.parent)
+        with os.fdopen(fd, "wb") as f:
+            f.write(blob)
+        os.replace(tmp, path)
+    return path
+
+
+def run_task(task: dict[str, Any], blobs: dict[str, bytes]) -> dict[str, Any]:
     """Run one sweep run in this process and return its row. Never raises for a failing run.
 
-    ``task``: ``id``, ``scenario`` (absolute path), ``overrides`` (list of ``key=value``), ``timeseries_dir``
-    (folder for ``runs/<id>/`` or None)."""
+    ``task``: ``id``, ``name`` and ``file`` (the base scenario's name and file name, for messages),
+    ``scenario`` (the resolved raw scenario mapping), ``fmus`` ({FMU name: SHA-256 of its bytes}),
+    ``package`` (the client's :func:`package_fingerprint`) and ``timeseries`` (send the run's files back).
+    ``blobs``: {SHA-256: FMU bytes} (scattered futures, resolved by dask)."""
     t0 = time.perf_counter()
     row: dict[str, Any] = {"id": task["id"], "started_at": _now(),
                            "worker": f"{socket.gethostname()}:{os.getpid()}"}
     try:
+        if task["package"] != package_fingerprint():
+            raise RuntimeError(f"this worker's quadturn code ({package_fingerprint()}) differs from the client's "
+                               f"({task['package']}): install the same quadturn on the client and the workers")
         from quadturn import scenario
         from quadturn.master import Execution
-        from quadturn.master.outputs import summary
+        from quadturn.master.outputs import summary, write_run
 
-        sc = scenario.load(task["scenario"], task["overrides"])
-        result = Execution(sc).run()
-        if task.get("timeseries_dir"):
-            from quadturn.master.outputs import staging, write_run
-
-            with staging(Path(task["timeseries_dir"]) / task["id"]) as tmp:
-                s = write_run(result, tmp, None)
+        sc = scenario.from_dict(copy.deepcopy(task["scenario"]), task["file"], task["name"])
+        files = {name: _local_fmu(digest, blobs[digest]) for name, digest in task["fmus"].items()}
+        result = Execution(sc, fmu_files=files).run()
+        if task.get("timeseries"):
+            with tempfile.TemporaryDirectory(prefix="quadturn-run-") as tmp:
+                s = write_run(result, Path(tmp), None)
+                row["files"] = {n: zlib.compress((Path(tmp) / n).read_bytes(), 6) for n in RUN_FILES}
         else:
             s = summary(result)
         row.update(status=s["status"], reason=s["end_reason"], error="", mode=s.get("mode"),
@@ -85,13 +135,83 @@ def run_task(task: dict[str, Any]) -> dict[str, Any]:
         if result.warnings:
             row["warnings"] = list(result.warnings)
     except Exception as e:
+        row.pop("files", None)
         msg = " ".join(str(e).split())
         row.update(status="error", reason="raised", error=f"{type(e).__name__}: {msg}"[:2000],
-                   mode=_mode_of(task["scenario"], task["overrides"]),
-                   traceback=traceback.format_exc(limit=6)[-4000:])
+                   mode=_mode_of(task["scenario"]), traceback=traceback.format_exc(limit=6)[-4000:])
     row["finished_at"] = _now()
     row["task_time_s"] = round(time.perf_counter() - t0, 3)
     return row
+
+
+def _error_row(run: Run, data: dict[str, Any], error: Exception, reason: str) -> dict[str, Any]:
+    msg = " ".join(str(error).split())
+    return {"id": run.id, "status": "error", "reason": reason, "error": f"{type(error).__name__}: {msg}"[:2000],
+            "mode": _mode_of(data), "finished_at": _now()}
+
+
+@dataclass
+class _Prepared:
+    """The client's side of a sweep: per run a task or, when the run cannot start, its error row."""
+
+    tasks: dict[str, dict[str, Any]]
+    errors: dict[str, dict[str, Any]]
+    blobs: dict[str, bytes]
+
+
+def _fmu_digest(path: Path, blobs: dict[str, bytes], digests: dict[Path, str]) -> str:
+    key = path.resolve()
+    if key not in digests:
+        data = key.read_bytes()
+        digests[key] = hashlib.sha256(data).hexdigest()
+        blobs[digests[key]] = data
+    return digests[key]
+
+
+def prepare(sweep: Sweep, runs: list[Run], timeseries: bool) -> _Prepared:
+    """Resolve each run's scenario and FMU files here, on the client, into self-contained tasks."""
+    from quadturn.fmu.controller_fmu import controller_fmu
+    from quadturn.scenario import CTRL, ScenarioError, apply_override, from_dict, read_yaml
+
+    raw = read_yaml(sweep.scenario)
+    default_fmu: list[Path] = []
+    blobs: dict[str, bytes] = {}
+    digests: dict[Path, str] = {}
+    tasks: dict[str, dict[str, Any]] = {}
+    errors: dict[str, dict[str, Any]] = {}
+    for run in runs:
+        data = copy.deepcopy(raw)
+        try:
+            for o in run.overrides:
+                apply_override(data, o)
+            sc = from_dict(copy.deepcopy(data), sweep.scenario, sweep.scenario.stem)
+            fmus = {}
+            for name in sc.fmus:
+                path = sc.fmu_path(name)
+                if path is None and name == CTRL:
+                    if not default_fmu:
+                        default_fmu.append(controller_fmu())
+                    path = default_fmu[0]
+                if path is None:
+                    continue  # an extra FMU without a file: the worker's Execution reports it
+                if not path.is_file():
+                    raise ScenarioError(sc.file, f"fmus.{name}.path", f"FMU file not found: {path}")
+                fmus[name] = _fmu_digest(path, blobs, digests)
+        except (ScenarioError, ValueError, OSError) as e:
+            errors[run.id] = _error_row(run, data, e, "raised")
+            continue
+        tasks[run.id] = {"id": run.id, "name": sweep.scenario.stem, "file": sweep.scenario.name, "scenario": data,
+                         "fmus": fmus, "package": package_fingerprint(), "timeseries": timeseries}
+    return _Prepared(tasks, errors, blobs)
+
+
+def write_run_files(folder: Path, files: dict[str, bytes]) -> None:
+    """Write a run's files sent back by a worker into ``folder`` (staged: complete or absent)."""
+    from quadturn.master.outputs import staging
+
+    with staging(folder) as tmp:
+        for name, blob in files.items():
+            (tmp / name).write_bytes(zlib.decompress(blob))
 
 
 def _plan_row(run: Run) -> dict[str, Any]:
@@ -110,25 +230,19 @@ def stale(sweep: Sweep, rows: list[dict[str, Any]], code_hash: str | None = None
 
 
 def code_fingerprint(sweep: Sweep) -> str:
-    """Hash of what decides a run's numbers besides the scenario: the controller FMU file the base scenario uses
-    (built first if it is the default one; its archive is deterministic) and quadturn's plant, master, metrics
-    and robot description sources."""
-    import quadturn
+    """Hash of what decides a run's numbers besides the scenario: the controller FMU the base scenario uses
+    (built first if it is the default one; its archive is deterministic) and :func:`package_fingerprint`."""
     from quadturn.scenario import load
 
     sc = load(sweep.scenario, sweep.fixed)
     fmu = sc.fmu_path("ctrl")
     if fmu is None:
-        from quadturn.master import controller_fmu
+        from quadturn.fmu.controller_fmu import controller_fmu
 
         fmu = controller_fmu()
-    pkg = Path(quadturn.__file__).parent
-    files = [Path(fmu), *sorted(pkg.glob("plant/*.[pc]*")), *sorted(pkg.glob("master/*.[pc]*")),
-             pkg / "metrics.py", *sorted(pkg.glob("data/*"))]
-    h = hashlib.sha1()
-    for f in files:
-        if f.is_file():
-            h.update(f.name.encode() + b"\0" + f.read_bytes())
+    h = hashlib.sha1(package_fingerprint().encode())
+    if fmu.is_file():
+        h.update(b"\0" + fmu.read_bytes())
     return h.hexdigest()[:12]
 
 
@@ -199,24 +313,36 @@ def default_workers() -> int:
 
 def connect(workers: int | None = None, scheduler: str | None = None):
     """A (client, cluster) pair: an embedded LocalCluster of ``workers`` single-threaded process workers, or a
-    client of the scheduler at ``scheduler`` (cluster None)."""
+    client of the scheduler at ``scheduler`` (cluster None). The LocalCluster's processes ignore SIGINT, so a
+    Ctrl-C reaches only this process, which stops the sweep (no traceback from each worker)."""
     from distributed import Client, LocalCluster
 
     if scheduler:
         return Client(scheduler, timeout="20s"), None
-    cluster = LocalCluster(n_workers=workers or default_workers(), threads_per_worker=1, processes=True,
-                           dashboard_address=":0", silence_logs=logging.ERROR)
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)  # inherited by the worker processes
+    try:
+        cluster = LocalCluster(n_workers=workers or default_workers(), threads_per_worker=1, processes=True,
+                               dashboard_address=":0", silence_logs=logging.ERROR)
+    finally:
+        signal.signal(signal.SIGINT, previous)
     return Client(cluster), cluster
+
+
+def _quiet_shutdown() -> None:
+    """After an interrupt: no connection-closed noise from distributed's loggers while the client closes."""
+    for name in ("distributed", "tornado", "asyncio"):
+        logging.getLogger(name).setLevel(logging.CRITICAL)
 
 
 def run_sweep(sweep: Sweep, out: Path, *, client=None, workers: int | None = None, scheduler: str | None = None,
               timeseries: bool = False, progress: bool = True, retry_errors: bool = False,
               on_row: Callable[[dict[str, Any]], None] | None = None) -> Outcome:
-    """Run the sweep's runs missing from ``out/runs.jsonl`` and append their rows.
+    """Run the sweep's runs missing from ``out/runs.jsonl`` and append their rows (and, with ``timeseries``,
+    write ``out/runs/<id>/``); only this process writes ``out``.
 
     Uses ``client`` if given, else connects (see :func:`connect`) and closes what it opened. Rows with status
     ``error`` count as done unless ``retry_errors``. A KeyboardInterrupt stops the sweep (rows written so far
-    stay) and returns with ``interrupted`` set."""
+    stay, the runs in flight are cancelled) and returns with ``interrupted`` set."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     rows = read_rows(out / RUNS_FILE)
@@ -236,42 +362,35 @@ def run_sweep(sweep: Sweep, out: Path, *, client=None, workers: int | None = Non
         if progress:
             print(f"sweep: all {len(sweep.runs)} runs already in {out / RUNS_FILE}; nothing to run", file=sys.stderr)
         return Outcome(0, skipped, counts)
-    opened = None
-    if client is None:
-        n = workers or default_workers()
-        client, cluster = connect(min(n, len(todo)) if not scheduler else None, scheduler)
-        opened = (client, cluster)
-    from distributed import as_completed
+    prepared = prepare(sweep, todo, timeseries)
+    by_id = {r.id: r for r in todo}
 
-    by_key: dict[str, Run] = {}
+    def record(run: Run, row: dict[str, Any], bar: _Bar) -> None:
+        files = row.pop("files", None)
+        if files:
+            write_run_files(out / "runs" / run.id, files)
+        row = {**row, **_plan_row(run), "base_hash": sweep.base_hash, "code_hash": code_hash}
+        append_row(out / RUNS_FILE, row)
+        counts[row["status"]] = counts.get(row["status"], 0) + 1
+        bar.update(row["status"])
+        if on_row is not None:
+            on_row(row)
+
+    opened = None
     futures = []
-    ts_dir = str((out / "runs").resolve()) if timeseries else None
     try:
-        for run in todo:
-            task = {"id": run.id, "scenario": str(sweep.scenario), "overrides": list(run.overrides),
-                    "timeseries_dir": ts_dir}
-            fut = client.submit(run_task, task, key=f"quadturn-run-{run.id}-{os.getpid()}", pure=False,
-                                priority=-run.index)
-            by_key[fut.key] = run
-            futures.append(fut)
         with _Bar(len(todo), skipped, progress) as bar:
-            for fut, result in as_completed(futures, with_results=True, raise_errors=False):
-                run = by_key.pop(fut.key)
-                if isinstance(result, dict):
-                    row = result
-                else:
-                    msg = " ".join(str(result).split())
-                    row = {"id": run.id, "status": "error", "reason": "task failed",
-                           "error": f"{type(result).__name__}: {msg}"[:2000],
-                           "mode": _mode_of(str(sweep.scenario), list(run.overrides)), "finished_at": _now()}
-                row = {**row, **_plan_row(run), "base_hash": sweep.base_hash, "code_hash": code_hash}
-                append_row(out / RUNS_FILE, row)
-                counts[row["status"]] = counts.get(row["status"], 0) + 1
-                bar.update(row["status"])
-                if on_row is not None:
-                    on_row(row)
-                fut.release()
+            for rid, row in prepared.errors.items():
+                record(by_id[rid], row, bar)
+            if prepared.tasks:
+                if client is None:
+                    n = workers or default_workers()
+                    client, cluster = connect(min(n, len(prepared.tasks)) if not scheduler else None, scheduler)
+                    opened = (client, cluster)
+                futures = _submit(client, prepared, by_id)
+                _collect(futures, by_id, prepared, record, bar)
     except KeyboardInterrupt:
+        _quiet_shutdown()
         for fut in futures:
             fut.cancel()
         todo_ids = {r.id for r in todo}
@@ -287,3 +406,29 @@ def run_sweep(sweep: Sweep, out: Path, *, client=None, workers: int | None = Non
             if cluster is not None:
                 cluster.close()
     return Outcome(len(todo), skipped, counts)
+
+
+def _submit(client, prepared: _Prepared, by_id: dict[str, Run]) -> list:
+    """Scatter each FMU's bytes to every worker once, then submit one task per run (in plan order)."""
+    blobs = client.scatter(prepared.blobs, broadcast=True, hash=False) if prepared.blobs else {}
+    futures = []
+    for rid, task in prepared.tasks.items():
+        run = by_id[rid]
+        needed = {d: blobs[d] for d in set(task["fmus"].values())}
+        fut = client.submit(run_task, task, needed, key=f"quadturn-run-{rid}-{os.getpid()}", pure=False,
+                            priority=-run.index)
+        futures.append(fut)
+    return futures
+
+
+def _collect(futures: list, by_id: dict[str, Run], prepared: _Prepared, record, bar: _Bar) -> None:
+    from distributed import as_completed
+
+    keys = {fut.key: rid for fut, rid in zip(futures, prepared.tasks, strict=True)}
+    for fut, result in as_completed(futures, with_results=True, raise_errors=False):
+        rid = keys.pop(fut.key)
+        run = by_id[rid]
+        row = result if isinstance(result, dict) else _error_row(run, prepared.tasks[rid]["scenario"], result,
+                                                                 "task failed")
+        record(run, row, bar)
+        fut.release()

@@ -1,0 +1,48 @@
+"""Where quadturn's own files are, in a source checkout and in an installed package alike.
+
+The FMU wrapper's C sources live in the checkout's ``fmus/casadi_cs/`` and the shipped scenarios in
+``scenarios/``; ``pyproject.toml`` maps both into the wheel as the data-only packages ``quadturn._wrapper`` and
+``quadturn._scenarios``. An editable install (``pip install -e``) keeps using the checkout's folders. Files quadturn
+builds (controller FMUs, the native libraries) go to the per-user cache :func:`cache_dir`.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+PACKAGE = Path(__file__).resolve().parent
+CHECKOUT = PACKAGE.parents[1]
+"""The source checkout's root when quadturn runs from one (``modules/quadturn`` → the repository)."""
+
+
+def _find(installed: str, checkout: str, probe: str) -> Path:
+    for folder in (PACKAGE / installed, CHECKOUT / checkout):
+        if (folder / probe).is_file():
+            return folder
+    raise FileNotFoundError(f"quadturn's {checkout}/ files are missing (looked for {probe} in "
+                            f"{PACKAGE / installed} and {CHECKOUT / checkout}): reinstall the package")
+
+
+def wrapper_dir() -> Path:
+    """The generic FMI 2.0 wrapper's C sources (``fmi2Functions.c``, ``model.h``)."""
+    return _find("_wrapper", "fmus/casadi_cs", "fmi2Functions.c")
+
+
+def scenarios_dir() -> Path:
+    """The shipped scenarios (``*.yaml``, bases ``_*.yaml``) with ``sweeps/`` under it."""
+    return _find("_scenarios", "scenarios", "_base.yaml")
+
+
+def in_checkout() -> bool:
+    """True when quadturn runs from a source checkout (editable install or ``modules/`` on the path)."""
+    return (CHECKOUT / "pyproject.toml").is_file() and (CHECKOUT / "fmus" / "casadi_cs").is_dir()
+
+
+def cache_dir() -> Path:
+    """Per-user cache for built files: ``$QUADTURN_CACHE_DIR``, else ``$XDG_CACHE_HOME/quadturn``, else
+    ``~/.cache/quadturn``."""
+    env = os.environ.get("QUADTURN_CACHE_DIR")
+    if env:
+        return Path(env)
+    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "quadturn"
