@@ -39,8 +39,11 @@ def _pip(*args: str, cwd: Path | None = None) -> None:
 
 @pytest.fixture(scope="module")
 def wheel(tmp_path_factory) -> Path:
+    """``python -m build``: the sdist, then the wheel built from the sdist (so both carry every file)."""
     dist = tmp_path_factory.mktemp("dist")
-    _pip(sys.executable, "-m", "pip", "wheel", str(ROOT), "--no-deps", "-w", str(dist))
+    res = subprocess.run([sys.executable, "-m", "build", "--outdir", str(dist), str(ROOT)], capture_output=True,
+                         text=True, timeout=900)
+    assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
     (whl,) = dist.glob("quadturn-*.whl")
     return whl
 
