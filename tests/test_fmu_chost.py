@@ -131,6 +131,50 @@ int main(int argc, char **argv) {
         fmi2Terminate(c);
         fmi2FreeInstance(c);
         printf("%d\n", n_logged);
+    } else if (strcmp(mode, "states") == 0) {  /* corrupted and foreign states, buffers of their exact size */
+        LOAD(fmi2SerializedFMUstateSize) LOAD(fmi2SerializeFMUstate) LOAD(fmi2DeSerializeFMUstate)
+        LOAD(fmi2SetFMUstate)
+        fmi2Component a = fmi2Instantiate("a", fmi2CoSimulation, argv[2], "", &cb, fmi2False, fmi2False);
+        fmi2Component b = fmi2Instantiate("b", fmi2CoSimulation, argv[2], "", &cb, fmi2False, fmi2False);
+        fmi2FMUstate sa = NULL, sb = NULL, d = NULL;
+        size_t n = 0, len, i;
+        int refused = 0;
+        unsigned char *blob, *bad;
+        if (!a || !b) return 4;
+        fmi2SetupExperiment(a, fmi2False, 0.0, 0.0, fmi2False, 0.0);
+        fmi2EnterInitializationMode(a);
+        fmi2ExitInitializationMode(a);
+        fmi2DoStep(a, 0.0, 0.05, fmi2True);
+        if (fmi2GetFMUstate(a, &sa) != fmi2OK || fmi2GetFMUstate(b, &sb) != fmi2OK) return 40;
+        if (fmi2SerializedFMUstateSize(a, sa, &n) != fmi2OK) return 41;
+        blob = malloc(n);
+        if (fmi2SerializeFMUstate(a, sa, (fmi2Byte *)blob, n) != fmi2OK) return 42;
+        for (len = 0; len <= n + 1; len++) {  /* every truncation and one extension */
+            bad = malloc(len ? len : 1);
+            memcpy(bad, blob, len < n ? len : n);
+            if (len > n) bad[n] = 0;
+            if (fmi2DeSerializeFMUstate(a, (fmi2Byte *)bad, len, &d) != fmi2OK) refused++;
+            else if (len != n || fmi2FreeFMUstate(a, &d) != fmi2OK) return 43;
+            free(bad);
+        }
+        for (i = 0; i < 8 * n; i++) {  /* every single-bit flip */
+            bad = malloc(n);
+            memcpy(bad, blob, n);
+            bad[i / 8] ^= (unsigned char)(1u << (i % 8));
+            if (fmi2DeSerializeFMUstate(a, (fmi2Byte *)bad, n, &d) != fmi2Error || d) return 44;
+            refused++;
+            free(bad);
+        }
+        if (fmi2SetFMUstate(a, sb) != fmi2Error || fmi2GetFMUstate(a, &sb) != fmi2Error) return 45;
+        if (fmi2FreeFMUstate(a, &sb) != fmi2Error || !sb) return 46;
+        if (fmi2SerializeFMUstate(a, sb, (fmi2Byte *)blob, n) != fmi2Error) return 47;
+        if (fmi2SetFMUstate(a, sa) != fmi2OK || fmi2DoStep(a, 0.05, 0.01, fmi2True) != fmi2OK) return 48;
+        fmi2FreeFMUstate(a, &sa);
+        fmi2FreeFMUstate(b, &sb);
+        free(blob);
+        fmi2FreeInstance(a);
+        fmi2FreeInstance(b);
+        printf("%lu %d\n", (unsigned long)n, refused);
     }
     dlclose(lib);
     return 0;
@@ -196,7 +240,7 @@ def test_1000_instantiate_free_cycles_do_not_grow_memory(host):
 
 
 @pytest.mark.skipif(not shutil.which("valgrind"), reason="valgrind not installed")
-@pytest.mark.parametrize("args", [["cycles", "50"], ["robust"]])
+@pytest.mark.parametrize("args", [["cycles", "50"], ["robust"], ["states"]])
 def test_valgrind_finds_no_memory_errors_or_leaks(host, args):
     exe, so, md, _ = host
     res = subprocess.run(["valgrind", "--leak-check=full", "--errors-for-leak-kinds=definite,indirect",
@@ -205,8 +249,19 @@ def test_valgrind_finds_no_memory_errors_or_leaks(host, args):
     assert res.returncode == 0, res.stderr[-3000:]
 
 
+def test_c_host_corrupted_and_foreign_states_are_refused(host):
+    """Every truncation, extension and single-bit flip of a serialized state is refused, and so are states of
+    another instance (see test_fmu_robustness.py for the state left unchanged and the log lines)."""
+    exe, so, md, _ = host
+    res = subprocess.run([str(exe), str(so), md.guid, "states"], capture_output=True, text=True, timeout=60)
+    assert res.returncode == 0, (res.returncode, res.stderr)
+    n, refused = map(int, res.stdout.split())
+    assert refused == (n + 1) + 8 * n  # all lengths 0..n+1 but n, every bit of n bytes
+
+
 def test_serialized_state_has_a_versioned_header(host):
-    """The serialized bytes start with magic, version and the payload size (checked on deserialize)."""
+    """The serialized bytes: magic, version, payload size, GUID, payload, 8-byte checksum (all checked on
+    deserialize, see test_fmu_robustness.py)."""
     from fmu_models import Slave
 
     s = Slave(built_toy_fmu())
@@ -214,8 +269,8 @@ def test_serialized_state_has_a_versioned_header(host):
         s.init()
         blob = s.fmu.serializeFMUstate(s.fmu.getFMUstate())
         magic, version, size = struct.unpack("<III", bytes(blob[:12]))
-        assert (magic, version) == (0x51544653, 1)
-        assert len(blob) == 12 + 64 + size
+        assert (magic, version) == (0x51544653, 2)
+        assert len(blob) == 12 + 64 + size + 8
         assert md_guid_in(blob, s.md.guid)
     finally:
         s.fmu.freeInstance()

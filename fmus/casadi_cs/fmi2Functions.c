@@ -17,9 +17,18 @@
  * - NaN, inf or out-of-[min, max] values: fmi2Discard, logged, instance unchanged (the whole call is
  *   rejected). Illegal call sequences, unknown value references, type mismatches, setting an output or a
  *   fixed parameter after initialisation: fmi2Error, logged, instance unchanged.
+ * - Times are compared to TIME_TOL = STEP_SLACK * MODEL_DT. A time (start, stop, end of a step) is usable
+ *   only while doubles near it are at most TIME_TOL / 4 apart, so that the few roundings of the master's
+ *   and the FMU's time arithmetic cannot change a substep count; otherwise the call is refused (fmi2Error,
+ *   logged, instance unchanged). This also keeps every substep count below 2^53 * STEP_SLACK / 4.
+ * - FMU states belong to the instance that made them (fmi2SerializeFMUstate moves them between
+ *   instances). A serialized state carries a header (magic, version, body size, GUID), the SimState and an
+ *   FNV-1a 64 checksum of all that; fmi2DeSerializeFMUstate and fmi2SetFMUstate accept only a state that
+ *   this FMU could have reached (see state_problem), and leave the instance unchanged otherwise.
  */
 #include <math.h>
 #include <stdarg.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -59,36 +68,49 @@ typedef enum {
 #define MASK_Status (PH_STEP | PH_STEP_FAILED | PH_TERMINATED)
 
 #define SNAPSHOT_MAGIC 0x51544653u /* "QTFS" */
-#define SNAPSHOT_VERSION 1u
-#define STEP_SLACK 1e-6            /* fraction of MODEL_DT tolerated when counting substeps */
+#define SNAPSHOT_VERSION 2u        /* 2: FNV-1a 64 checksum after the body */
+#define STEP_SLACK 1e-6            /* fraction of MODEL_DT tolerated when counting substeps and comparing times */
+#define TIME_TOL (STEP_SLACK * MODEL_DT)
+#define MAX_SUBSTEPS ((long long)(0x1p53 * STEP_SLACK / 4) + 1) /* bound implied by time_resolved */
 
 /* Everything that defines where a simulation is: copied by get/set FMU state and serialized. */
 typedef struct {
     int phase;
     int dirty; /* outputs must be recomputed from x_prev, u, p */
     double t_start, time;
-    long long n_steps;
+    long long n_steps; /* substeps run since initialization */
     double x[NX], x_prev[NX], u[NU], p[NP], y[NY];
 } SimState;
 
+/* SimState has no padding, so its bytes (and a serialized state) are fully determined by its fields. */
+#define SIMSTATE_FIELD_BYTES \
+    (2 * sizeof(int) + 2 * sizeof(double) + sizeof(long long) + sizeof(double) * (2 * NX + NU + NP + NY))
+typedef char SimState_has_no_padding[sizeof(SimState) == SIMSTATE_FIELD_BYTES ? 1 : -1];
+
+typedef struct Instance Instance;
+
 typedef struct {
     unsigned int magic;
+    const Instance *owner;
     SimState s;
 } Snapshot;
 
 typedef struct {
-    unsigned int magic, version, size;
+    uint32_t magic, version, size;
     char guid[64];
 } SerialHeader;
 
-typedef struct {
+/* Serialized state: SerialHeader, SimState, FNV-1a 64 of both. */
+#define SERIAL_SIZE (sizeof(SerialHeader) + sizeof(SimState) + sizeof(uint64_t))
+
+struct Instance {
     fmi2CallbackFunctions cb;
     char *name;
     int logging_on;
     int log_calls;
     SimState s;
     ModelWork work;
-} Instance;
+};
 
 /* ---------------------------------------------------------------- logging and state machine */
 
@@ -161,6 +183,71 @@ static int all_finite(const double *v, int n) {
     for (i = 0; i < n; i++)
         if (!isfinite(v[i])) return 0;
     return 1;
+}
+
+/* A value fmi2Set* accepts for v: finite, in [min, max], integral for an Integer, 0 or 1 for a Boolean. */
+static int value_ok(const ModelVariable *v, double val) {
+    if (!isfinite(val) || val < v->min || val > v->max) return 0;
+    if (v->type == VT_INTEGER) return val == floor(val);
+    if (v->type == VT_BOOLEAN) return val == 0.0 || val == 1.0;
+    return 1;
+}
+
+/* Distance from |t| to the next larger double (NaN or inf for a non-finite t). */
+static double spacing(double t) {
+    double a = fabs(t);
+    return nextafter(a, INFINITY) - a;
+}
+
+/* Doubles are at most TIME_TOL / 4 apart (see the header comment) exactly below this limit, since those in
+ * [2^e, 2^(e+1)) are 2^(e-52) apart. It is at most 2^53 * TIME_TOL / 4, hence MAX_SUBSTEPS. */
+static double time_limit(void) { return ldexp(1.0, ilogb(TIME_TOL / 4) + 53); }
+
+/* Whether times near t are resolved well enough to count substeps; false for NaN and inf. */
+static int time_resolved(double t) { return fabs(t) < time_limit(); }
+
+/* time_resolved with a log line naming the refused time. */
+static int time_usable(const Instance *I, const char *fname, const char *what, double t) {
+    if (!isfinite(t)) log_msg(I, fmi2Error, "%s: %s = %g is not finite.", fname, what, t);
+    else if (!time_resolved(t))
+        log_msg(I, fmi2Error,
+                "%s: %s = %.17g cannot be represented: doubles there are %g apart, more than a quarter of the time "
+                "tolerance %g (%g * the sample time %g); usable times are below %.17g in magnitude.",
+                fname, what, t, spacing(t), TIME_TOL, STEP_SLACK, MODEL_DT, time_limit());
+    else return 1;
+    return 0;
+}
+
+/* Substeps that have run in total once the FMU time is t (t and t - t_start must be time_resolved). */
+static long long substeps_until(const SimState *s, double t) {
+    return (long long)floor((t - s->t_start) / MODEL_DT + STEP_SLACK);
+}
+
+static int known_phase(int phase) { return phase > 0 && (phase & PH_ANY) == phase && !(phase & (phase - 1)); }
+
+/* Why s is not a state this FMU can reach, or NULL if it is one. */
+static const char *state_problem(const SimState *s) {
+    int i;
+    if (!known_phase(s->phase)) return "unknown phase";
+    if (s->dirty != 0 && s->dirty != 1) return "invalid output flag";
+    if (!time_resolved(s->t_start) || !time_resolved(s->time) || !time_resolved(s->time - s->t_start))
+        return "start time or time not finite or not representable";
+    if (s->phase & (PH_INSTANTIATED | PH_INIT)) {
+        if (s->n_steps != 0 || s->time != s->t_start) return "time or substep count set before initialization";
+    } else if (!(s->time >= s->t_start)) return "time before the start time";
+    else if (s->phase == PH_ERROR) {
+        if (s->n_steps < substeps_until(s, s->time) || s->n_steps > MAX_SUBSTEPS)
+            return "substep count inconsistent with the time";
+    } else if (s->n_steps != substeps_until(s, s->time)) return "substep count inconsistent with the time";
+    if (!all_finite(s->x, NX) || !all_finite(s->x_prev, NX) || !all_finite(s->y, NY))
+        return "non-finite state or outputs";
+    for (i = 0; i < MODEL_N_VARS; i++) {
+        const ModelVariable *v = &MODEL_VARIABLES[i];
+        const double val = v->kind == VK_INPUT ? s->u[v->index] : v->kind == VK_PARAMETER ? s->p[v->index] : 0.0;
+        if (v->kind != VK_OUTPUT && val != v->start && !value_ok(v, val))
+            return "an input or parameter with a value fmi2Set* would refuse";
+    }
+    return NULL;
 }
 
 static void load_start_values(SimState *s) {
@@ -243,7 +330,7 @@ static fmi2Status set_values(Instance *I, const char *fname, const fmi2ValueRefe
             return fmi2Error;
         }
         val = value_at(type, values, i);
-        if (!isfinite(val) || val < v->min || val > v->max) {
+        if (!value_ok(v, val)) {
             log_msg(I, fmi2Discard, "%s: rejected %s = %.17g (must be finite and in [%.17g, %.17g]).", fname,
                     v->name, val, v->min, v->max);
             status = fmi2Discard;
@@ -359,12 +446,21 @@ void fmi2FreeInstance(fmi2Component c) {
 
 fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
                                fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime) {
+    static const char *fname = "fmi2SetupExperiment";
     BEGIN("fmi2SetupExperiment", MASK_SetupExperiment);
-    (void)toleranceDefined;
-    (void)tolerance;
-    if (!isfinite(startTime) || (stopTimeDefined && !(stopTime >= startTime))) {
-        log_msg(I, fmi2Error, "fmi2SetupExperiment: invalid startTime %g / stopTime %g.", startTime, stopTime);
+    if (toleranceDefined && !(tolerance > 0.0 && isfinite(tolerance))) {
+        log_msg(I, fmi2Error, "%s: invalid tolerance %g (must be finite and > 0).", fname, tolerance);
         return fmi2Error;
+    }
+    if (!time_usable(I, fname, "startTime", startTime)) return fmi2Error;
+    if (stopTimeDefined) {
+        if (!time_usable(I, fname, "stopTime", stopTime) ||
+            !time_usable(I, fname, "stopTime - startTime", stopTime - startTime))
+            return fmi2Error;
+        if (!(stopTime >= startTime)) {
+            log_msg(I, fmi2Error, "%s: stopTime %.17g is before startTime %.17g.", fname, stopTime, startTime);
+            return fmi2Error;
+        }
     }
     I->s.t_start = startTime;
     I->s.time = startTime;
@@ -452,33 +548,59 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 
 /* ---------------------------------------------------------------- FMU state */
 
-fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
-    Snapshot *snap;
-    BEGIN("fmi2GetFMUstate", MASK_FMUstate);
-    REQUIRE(FMUstate, "fmi2GetFMUstate");
-    snap = (Snapshot *)*FMUstate;
+/* Whether snap is a state made by this instance (reads only the Snapshot prefix shared by all FMUs built from
+ * this wrapper, so a state of another such FMU is refused safely). */
+static int own_state(const Instance *I, const char *fname, const Snapshot *snap) {
+    if (snap->magic == SNAPSHOT_MAGIC && snap->owner == I) return 1;
+    log_msg(I, fmi2Error,
+            "%s: not a state of this instance (states move between instances through fmi2SerializeFMUstate).",
+            fname);
+    return 0;
+}
+
+/* FNV-1a 64 */
+static uint64_t checksum(const unsigned char *data, size_t n) {
+    uint64_t hash = 14695981039346656037u;
+    size_t i;
+    for (i = 0; i < n; i++) {
+        hash ^= data[i];
+        hash *= 1099511628211u;
+    }
+    return hash;
+}
+
+/* Store s in *FMUstate: a new FMU state if it is NULL, else the state of this instance it points to. */
+static fmi2Status store_state(Instance *I, const char *fname, fmi2FMUstate *FMUstate, const SimState *s) {
+    Snapshot *snap = (Snapshot *)*FMUstate;
     if (!snap) {
         snap = (Snapshot *)mem_alloc(I, &I->cb, 1, sizeof(Snapshot));
         if (!snap) {
-            log_msg(I, fmi2Error, "fmi2GetFMUstate: out of memory.");
+            log_msg(I, fmi2Error, "%s: out of memory.", fname);
             return fmi2Error;
         }
-    } else if (snap->magic != SNAPSHOT_MAGIC) {
-        log_msg(I, fmi2Error, "fmi2GetFMUstate: the state to overwrite was not made by this FMU.");
-        return fmi2Error;
-    }
+    } else if (!own_state(I, fname, snap)) return fmi2Error;
     snap->magic = SNAPSHOT_MAGIC;
-    snap->s = I->s;
+    snap->owner = I;
+    snap->s = *s;
     *FMUstate = snap;
     return fmi2OK;
 }
 
+fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
+    BEGIN("fmi2GetFMUstate", MASK_FMUstate);
+    REQUIRE(FMUstate, "fmi2GetFMUstate");
+    return store_state(I, "fmi2GetFMUstate", FMUstate, &I->s);
+}
+
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
     const Snapshot *snap = (const Snapshot *)FMUstate;
+    const char *problem;
     BEGIN("fmi2SetFMUstate", MASK_FMUstate);
     REQUIRE(snap, "fmi2SetFMUstate");
-    if (snap->magic != SNAPSHOT_MAGIC) {
-        log_msg(I, fmi2Error, "fmi2SetFMUstate: not a state of this FMU.");
+    if (!own_state(I, "fmi2SetFMUstate", snap)) return fmi2Error;
+    problem = state_problem(&snap->s);
+    if (problem) {
+        log_msg(I, fmi2Error, "fmi2SetFMUstate: invalid state (%s).", problem);
         return fmi2Error;
     }
     I->s = snap->s;
@@ -486,73 +608,90 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
 }
 
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
+    Snapshot *snap;
     BEGIN("fmi2FreeFMUstate", MASK_FMUstate);
     REQUIRE(FMUstate, "fmi2FreeFMUstate");
-    if (*FMUstate) {
-        ((Snapshot *)*FMUstate)->magic = 0;
-        mem_free(&I->cb, *FMUstate);
-        *FMUstate = NULL;
-    }
+    snap = (Snapshot *)*FMUstate;
+    if (!snap) return fmi2OK;
+    if (!own_state(I, "fmi2FreeFMUstate", snap)) return fmi2Error;
+    snap->magic = 0;
+    mem_free(&I->cb, snap);
+    *FMUstate = NULL;
     return fmi2OK;
 }
 
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size) {
     BEGIN("fmi2SerializedFMUstateSize", MASK_FMUstate);
-    (void)FMUstate;
+    REQUIRE(FMUstate, "fmi2SerializedFMUstateSize");
     REQUIRE(size, "fmi2SerializedFMUstateSize");
-    *size = sizeof(SerialHeader) + sizeof(SimState);
+    if (!own_state(I, "fmi2SerializedFMUstateSize", (const Snapshot *)FMUstate)) return fmi2Error;
+    *size = SERIAL_SIZE;
     return fmi2OK;
 }
 
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byte serializedState[],
                                  size_t size) {
     SerialHeader h;
+    uint64_t sum;
     const Snapshot *snap = (const Snapshot *)FMUstate;
+    unsigned char *out = (unsigned char *)serializedState;
     BEGIN("fmi2SerializeFMUstate", MASK_FMUstate);
     REQUIRE(snap, "fmi2SerializeFMUstate");
     REQUIRE(serializedState, "fmi2SerializeFMUstate");
-    if (snap->magic != SNAPSHOT_MAGIC || size < sizeof h + sizeof(SimState)) {
-        log_msg(I, fmi2Error, "fmi2SerializeFMUstate: invalid state or buffer of %lu bytes too small.",
-                (unsigned long)size);
+    if (!own_state(I, "fmi2SerializeFMUstate", snap)) return fmi2Error;
+    if (size < SERIAL_SIZE) {
+        log_msg(I, fmi2Error, "fmi2SerializeFMUstate: buffer of %lu bytes, %lu needed.", (unsigned long)size,
+                (unsigned long)SERIAL_SIZE);
         return fmi2Error;
     }
     memset(&h, 0, sizeof h);
     h.magic = SNAPSHOT_MAGIC;
     h.version = SNAPSHOT_VERSION;
-    h.size = (unsigned int)sizeof(SimState);
+    h.size = (uint32_t)sizeof(SimState);
     strncpy(h.guid, MODEL_GUID, sizeof h.guid - 1);
-    memcpy(serializedState, &h, sizeof h);
-    memcpy(serializedState + sizeof h, &snap->s, sizeof(SimState));
+    memcpy(out, &h, sizeof h);
+    memcpy(out + sizeof h, &snap->s, sizeof(SimState));
+    sum = checksum(out, sizeof h + sizeof(SimState));
+    memcpy(out + sizeof h + sizeof(SimState), &sum, sizeof sum);
     return fmi2OK;
 }
 
+/* Everything is checked before anything is stored: header, checksum, then the state itself. Like
+ * fmi2GetFMUstate, a non-NULL *FMUstate of this instance is reused. */
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[], size_t size,
                                    fmi2FMUstate *FMUstate) {
+    static const char *fname = "fmi2DeSerializeFMUstate";
     SerialHeader h;
-    Snapshot *snap;
+    SimState s;
+    uint64_t sum;
+    const char *problem;
+    const unsigned char *in = (const unsigned char *)serializedState;
     BEGIN("fmi2DeSerializeFMUstate", MASK_FMUstate);
-    REQUIRE(serializedState, "fmi2DeSerializeFMUstate");
-    REQUIRE(FMUstate, "fmi2DeSerializeFMUstate");
-    if (size != sizeof h + sizeof(SimState)) {
-        log_msg(I, fmi2Error, "fmi2DeSerializeFMUstate: %lu bytes, expected %lu.", (unsigned long)size,
-                (unsigned long)(sizeof h + sizeof(SimState)));
+    REQUIRE(serializedState, fname);
+    REQUIRE(FMUstate, fname);
+    if (size != SERIAL_SIZE) {
+        log_msg(I, fmi2Error, "%s: %lu bytes, expected %lu.", fname, (unsigned long)size,
+                (unsigned long)SERIAL_SIZE);
         return fmi2Error;
     }
-    memcpy(&h, serializedState, sizeof h);
+    memcpy(&h, in, sizeof h);
     if (h.magic != SNAPSHOT_MAGIC || h.version != SNAPSHOT_VERSION || h.size != sizeof(SimState) ||
         strncmp(h.guid, MODEL_GUID, sizeof h.guid) != 0) {
-        log_msg(I, fmi2Error, "fmi2DeSerializeFMUstate: not a serialized state of this FMU (version, size or GUID).");
+        log_msg(I, fmi2Error, "%s: not a serialized state of this FMU (magic, version, size or GUID).", fname);
         return fmi2Error;
     }
-    snap = (Snapshot *)mem_alloc(I, &I->cb, 1, sizeof(Snapshot));
-    if (!snap) {
-        log_msg(I, fmi2Error, "fmi2DeSerializeFMUstate: out of memory.");
+    memcpy(&sum, in + sizeof h + sizeof(SimState), sizeof sum);
+    if (sum != checksum(in, sizeof h + sizeof(SimState))) {
+        log_msg(I, fmi2Error, "%s: checksum mismatch, the serialized state is corrupted.", fname);
         return fmi2Error;
     }
-    snap->magic = SNAPSHOT_MAGIC;
-    memcpy(&snap->s, serializedState + sizeof h, sizeof(SimState));
-    *FMUstate = snap;
-    return fmi2OK;
+    memcpy(&s, in + sizeof h, sizeof s);
+    problem = state_problem(&s);
+    if (problem) {
+        log_msg(I, fmi2Error, "%s: invalid state (%s).", fname, problem);
+        return fmi2Error;
+    }
+    return store_state(I, fname, FMUstate, &s);
 }
 
 /* ---------------------------------------------------------------- directional derivatives */
@@ -585,6 +724,10 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
     for (i = 0; i < nKnown; i++) {
         const ModelVariable *v = lookup(I, fname, vKnown_ref[i], VT_REAL);
         if (!v) return fmi2Error;
+        if (!isfinite(dvKnown[i])) {
+            log_msg(I, fmi2Error, "%s: seed %g of %s is not finite.", fname, dvKnown[i], v->name);
+            return fmi2Error;
+        }
         if (v->kind == VK_INPUT) du[v->index] += dvKnown[i];
         else if (v->kind == VK_PARAMETER && v->tunable) dp[v->index] += dvKnown[i];
         else {
@@ -594,8 +737,8 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
     }
     status = refresh(I, fname);
     if (status != fmi2OK) return status;
-    if (model_fwd(&I->work, I->s.x_prev, I->s.u, I->s.p, du, dp, dy) != 0) {
-        log_msg(I, fmi2Error, "%s: the derivative function failed.", fname);
+    if (model_fwd(&I->work, I->s.x_prev, I->s.u, I->s.p, du, dp, dy) != 0 || !all_finite(dy, MODEL_NY)) {
+        log_msg(I, fmi2Error, "%s: the derivative function failed or gave non-finite values.", fname);
         return fmi2Error;
     }
     for (i = 0; i < nUnknown; i++) dvUnknown[i] = dy[MODEL_VARIABLES[vUnknown_ref[i]].index];
@@ -630,7 +773,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
                       fmi2Boolean noSetFMUStatePriorToCurrentCommunicationPoint) {
     static const char *fname = "fmi2DoStep";
     SimState *s;
-    double t = currentCommunicationPoint, h = communicationStepSize, x_next[NX];
+    double t = currentCommunicationPoint, h = communicationStepSize, end, x_next[NX], y_next[NY];
     long long target;
     BEGIN("fmi2DoStep", MASK_DoStep);
     (void)noSetFMUStatePriorToCurrentCommunicationPoint;
@@ -639,15 +782,23 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
         log_msg(I, fmi2Error, "%s: invalid communication step size %g at t = %g.", fname, h, t);
         return fmi2Error;
     }
-    if (fabs(t - s->time) > 1e-9 * (fabs(s->time) > 1.0 ? fabs(s->time) : 1.0)) {
-        log_msg(I, fmi2Error, "%s: currentCommunicationPoint %.17g differs from the FMU time %.17g.", fname, t,
-                s->time);
+    if (fabs(t - s->time) > TIME_TOL) {
+        log_msg(I, fmi2Error, "%s: currentCommunicationPoint %.17g differs from the FMU time %.17g by more than %g.",
+                fname, t, s->time, TIME_TOL);
         return fmi2Error;
     }
-    target = (long long)floor((t + h - s->t_start) / MODEL_DT + STEP_SLACK);
+    end = t + h;
+    if (!time_usable(I, fname, "t + h", end) || !time_usable(I, fname, "t + h - startTime", end - s->t_start))
+        return fmi2Error;
+    if (!(end > s->time)) { /* also makes the substep count monotonic, as state_problem expects */
+        log_msg(I, fmi2Error, "%s: step size %g does not advance the FMU time %.17g (doubles there are %g apart).",
+                fname, h, s->time, spacing(s->time));
+        return fmi2Error;
+    }
+    target = substeps_until(s, end);
     while (s->n_steps < target) {
-        if (model_step(&I->work, s->x, s->u, s->p, x_next, s->y) != 0 || !all_finite(x_next, MODEL_NX) ||
-            !all_finite(s->y, MODEL_NY)) {
+        if (model_step(&I->work, s->x, s->u, s->p, x_next, y_next) != 0 || !all_finite(x_next, MODEL_NX) ||
+            !all_finite(y_next, MODEL_NY)) {
             log_msg(I, fmi2Error, "%s: the step function failed or gave non-finite values at substep %lld.", fname,
                     s->n_steps);
             s->phase = PH_ERROR;
@@ -655,10 +806,11 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
         }
         memcpy(s->x_prev, s->x, sizeof s->x);
         memcpy(s->x, x_next, sizeof s->x);
+        memcpy(s->y, y_next, sizeof s->y);
         s->n_steps++;
         s->dirty = 0;
     }
-    s->time = t + h;
+    s->time = end;
     return fmi2OK;
 }
 

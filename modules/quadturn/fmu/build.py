@@ -12,6 +12,13 @@ Policies of the generated FMU (implemented in ``fmus/casadi_cs/fmi2Functions.c``
 - NaN, inf or out-of-[min, max] values return fmi2Discard (FMI 2.0 allows it for fmi2Set*, the instance is
   unchanged); illegal call sequences, unknown value references, type mismatches and setting a fixed parameter
   after initialisation return fmi2Error (instance unchanged). Both are logged.
+- Values that cannot be represented return fmi2Error (logged, instance unchanged): times where doubles are
+  coarser than a quarter of ``1e-6*dt`` (startTime, stopTime, ``t + h``; e.g. ``h >= 9.3e15`` or
+  ``startTime=1e300``), a step that does not advance time, ``t`` off the FMU time by more than ``1e-6*dt``,
+  NaN/inf/non-positive ``h`` or tolerance, non-finite derivative seeds. A long step is not refused.
+- FMU states belong to their instance; a serialized state (version 2) carries a header with the GUID and an
+  FNV-1a 64 checksum, and deserializing or setting refuses any state the FMU cannot reach (see
+  ``fmus/casadi_cs/README.md``).
 """
 
 from __future__ import annotations
