@@ -174,18 +174,19 @@ seeds: [0, 1, 2]
     out = tmp_path / "out"
     runs = out / "runs.jsonl"
     cmd = [sys.executable, "-m", "quadturn.cli", "sweep", str(p), "--out", str(out), "--workers", "1", "-q"]
-    proc = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    proc = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            start_new_session=True)
     try:
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline and (not runs.is_file() or not runs.read_text().count("\n")):
             time.sleep(0.05)
-        os.kill(proc.pid, signal.SIGINT)
+        os.killpg(proc.pid, signal.SIGINT)  # as a terminal's Ctrl-C: the client and its worker processes
         output, _ = proc.communicate(timeout=60)
     finally:
         if proc.poll() is None:
             proc.kill()
     assert proc.returncode == 130, output
-    assert "interrupted" in output
+    assert "Traceback" not in output and output.count("interrupted after") == 1, output
     done = [json.loads(line)["id"] for line in runs.read_text().splitlines()]
     assert 1 <= len(done) < 9
     assert len(pd.read_csv(out / "results.csv")) == len(done)  # the table of what finished is written
