@@ -7,6 +7,7 @@ Exit codes: 0 the command ran (whatever the robot did: a fall is a result), 2 ba
 from __future__ import annotations
 
 import argparse
+import errno
 import json
 import sys
 import traceback
@@ -240,20 +241,61 @@ def cmd_list(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _report_run(folder: Path):
+    """A run folder read for the report (:func:`quadturn.report.load_run`); InputError naming the file that is
+    missing, unreadable or not what ``quadturn run`` writes."""
+    import pandas as pd
+
+    from quadturn import report
+
+    expected = "expected the --out folder of 'quadturn run'"
+    for name in ("summary.json", "timeseries.csv"):
+        if not (folder / name).is_file():
+            raise InputError(f"{folder}: not a run folder (no {name}); {expected}")
+    summary = folder / "summary.json"
+    try:
+        s = json.loads(summary.read_bytes())
+    except OSError as e:
+        raise InputError(f"{summary}: cannot read the file: {e.strerror}") from None
+    except ValueError as e:
+        raise InputError(f"{summary}: not valid JSON ({e}); {expected}") from None
+    if not isinstance(s, dict):
+        raise InputError(f"{summary}: expected a JSON object, got {type(s).__name__}; {expected}")
+    csv = folder / "timeseries.csv"
+    try:
+        run = report.load_run(folder)
+    except OSError as e:
+        raise InputError(f"{csv}: cannot read the file: {e.strerror}") from None
+    except ValueError as e:
+        raise InputError(f"{csv}: not a quadturn time series ({e}); {expected}") from None
+    bad = [c for c in run.data.columns if not pd.api.types.is_numeric_dtype(run.data[c])]
+    what = "no 'time [s]' column" if "time" not in run.data.columns else "no rows" if run.data.empty else \
+        f"non-numeric column {bad[0]!r}" if bad else None
+    if what is not None:
+        raise InputError(f"{csv}: not a quadturn time series ({what}); {expected}")
+    return run
+
+
 def cmd_report(args: argparse.Namespace) -> int:
     from quadturn import report
 
     folders = [Path(f) for f in args.runs]
-    for f in folders:
-        for name in ("summary.json", "timeseries.csv"):
-            if not (f / name).is_file():
-                raise InputError(f"{f}: not a run folder (no {name}); expected the --out folder of 'quadturn run'")
+    runs = [_report_run(f) for f in folders]
     if args.out is None and len(folders) > 1:
         raise InputError("--out: required when several run folders are given")
     out = args.out if args.out is not None else folders[0] / "report.html"
+    if out.is_dir():
+        raise InputError(f"--out {out}: is a folder; expected the HTML file to write")
+    if not out.parent.is_dir():
+        raise InputError(f"--out {out}: folder {out.parent} does not exist")
     tmp = out.with_name(f".{out.name}.partial")
-    report.build_from_folders(folders, tmp)
-    tmp.replace(out)
+    try:
+        report.build(runs, tmp)
+        tmp.replace(out)
+    except OSError as e:
+        raise InputError(f"--out {out}: cannot write it: {e.strerror or e}") from None
+    finally:
+        tmp.unlink(missing_ok=True)
     print(f"wrote {out}")
     return EXIT_OK
 
@@ -324,6 +366,11 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+_FILE_ERRNOS = frozenset({errno.EACCES, errno.EPERM, errno.EROFS, errno.ENOSPC, errno.EDQUOT})
+"""OSErrors reported as bad input (exit 2): a file that cannot be read, or a folder or disk that cannot be
+written."""
+
+
 def main(argv: list[str] | None = None) -> int:
     from quadturn.scenario import ScenarioError
 
@@ -338,6 +385,9 @@ def main(argv: list[str] | None = None) -> int:
         print("quadturn: interrupted (nothing written)", file=sys.stderr)
         return 130
     except Exception as e:
+        if isinstance(e, OSError) and e.errno in _FILE_ERRNOS:  # the file system refused: not quadturn's fault
+            print(f"quadturn: error: {f'{e.filename}: ' if e.filename else ''}{e.strerror}", file=sys.stderr)
+            return EXIT_INPUT
         if debug:
             traceback.print_exc()
         msg = " ".join(str(e).split())

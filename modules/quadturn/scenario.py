@@ -25,10 +25,17 @@ A scenario is one mapping. Every field but ``duration`` has a default::
 
 Relative FMU paths are resolved against the scenario file's folder, then the working directory. Errors are
 :class:`ScenarioError` with the file, the dotted field path and what is expected; ``str()`` is one line.
+
+Every number is checked before the run: floats finite (no ``.nan``/``.inf``) and in range, no bool or string where
+a number is meant, step sizes >= 1 µs, and the recording (rows x columns x 8 bytes) at most
+:data:`MAX_RECORDING_BYTES`. YAML that is valid but surely wrong is refused too: a key given twice in one mapping,
+nesting deeper than :data:`MAX_DEPTH`. An event after the end of the run is a warning (it is never applied), not
+an error: ``--set duration=...`` may shorten a scenario on purpose.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 import re
 from pathlib import Path
@@ -47,6 +54,12 @@ DEFAULT_SIGNALS = (
     "ctrl.comp_stage", "ctrl.kappa", "ctrl.stride_delta", "ctrl.phase",
 )
 """Recorded when ``outputs.signals`` is not given: what the metrics and the paper's figures need."""
+MAX_RECORDING_BYTES = 2 * 2**30
+"""Largest recording a run may allocate (its rows x columns float64 array)."""
+MAX_DEPTH = 20
+"""Deepest nesting of mappings and lists accepted in a YAML file or ``--set`` value."""
+MAX_MESSAGE = 400
+"""Characters of an error message kept (a huge value in the input is cut)."""
 
 
 class ScenarioError(ValueError):
@@ -55,18 +68,13 @@ class ScenarioError(ValueError):
     def __init__(self, file: str | Path | None, field: str, message: str):
         self.file = str(file) if file is not None else "<scenario>"
         self.field = field
-        self.message = " ".join(str(message).split())
+        text = " ".join(str(message).split())
+        self.message = text if len(text) <= MAX_MESSAGE else text[:MAX_MESSAGE] + "…"
         super().__init__(f"{self.file}: {field}: {self.message}" if field else f"{self.file}: {self.message}")
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", strict=False, validate_default=True)
-
-
-def _finite(v: float) -> float:
-    if not math.isfinite(v):
-        raise ValueError("must be a finite number")
-    return v
+    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False, validate_default=True)
 
 
 class Robot(_Strict):
@@ -81,14 +89,12 @@ class Robot(_Strict):
     fall_height: float = Field(default=0.15, ge=0)
     fall_angle: float = Field(default=0.8, gt=0, le=math.pi)
 
-    _fin = field_validator("yaw0", "fall_height", "fall_angle")(_finite)
-
 
 class Steps(_Strict):
     """Fixed step sizes (s)."""
 
-    communication: float = Field(default=0.001, gt=0, le=1.0)
-    plant: float = Field(default=0.001, gt=0, le=0.01)
+    communication: float = Field(default=0.001, ge=1e-6, le=1.0)
+    plant: float = Field(default=0.001, ge=1e-6, le=0.01)
 
     @model_validator(mode="after")
     def _divides(self) -> Steps:
@@ -113,12 +119,13 @@ class FmuConfig(_Strict):
 class Outputs(_Strict):
     """What the observer records, every ``interval`` s (a whole multiple of the communication step)."""
 
-    interval: float = Field(default=0.01, gt=0)
+    interval: float = Field(default=0.01, gt=0, le=1e5)
     signals: list[str] = Field(default_factory=lambda: list(DEFAULT_SIGNALS), min_length=1)
 
 
 class Event(_Strict):
-    """A timed action, applied at the first communication point >= ``time``.
+    """A timed action, applied at the first communication point >= ``time`` (one at or after the end of the run
+    is never applied: a warning).
 
     ``set``/``bias`` a variable of an FMU (an input or a tunable parameter; a vector takes one value for all
     elements or a list); ``push`` applies ``force`` (N, world frame) at the trunk for ``duration`` s (target
@@ -165,8 +172,6 @@ class Scenario(_Strict):
     name: str = Field(default="scenario", exclude=True)
     file: str | None = Field(default=None, exclude=True)
 
-    _fin = field_validator("duration")(_finite)
-
     @field_validator("fmus")
     @classmethod
     def _ctrl_first(cls, v: dict[str, FmuConfig]) -> dict[str, FmuConfig]:
@@ -179,6 +184,12 @@ class Scenario(_Strict):
     def n_steps(self) -> int:
         """Communication steps in ``duration`` (rounded to the nearest whole step)."""
         return max(1, round(self.duration / self.steps.communication))
+
+    @property
+    def n_rows(self) -> int:
+        """Rows the observer records: one every ``outputs.interval`` over the run."""
+        decim = round(self.outputs.interval / self.steps.communication)
+        return (self.n_steps + decim - 1) // decim
 
     def ctrl_parameters(self) -> dict[str, Any]:
         return dict(self.fmus[CTRL].parameters)
@@ -232,19 +243,70 @@ def _merge(base: dict[str, Any], top: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-def load_yaml_file(path: Path, missing: str = "file not found") -> Any:
-    """Parse one YAML file; a missing file or invalid YAML raises :class:`ScenarioError` naming the file and line."""
-    if not path.is_file():
-        raise ScenarioError(path, "", missing if not path.exists() else "not a file")
+class UniqueKeyLoader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` that refuses a key given twice in one mapping (plain YAML keeps the last silently)."""
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
+        seen: dict[Any, int] = {}
+        for key_node, _ in node.value:
+            if key_node.tag == "tag:yaml.org,2002:merge":
+                continue
+            key = self.construct_object(key_node, deep=True)
+            try:
+                first = seen.get(key)
+            except TypeError:  # unhashable: the SafeLoader says so below
+                continue
+            if first is not None:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"duplicate key {key!r} (first given at line {first + 1})", key_node.start_mark)
+            seen[key] = key_node.start_mark.line
+        return super().construct_mapping(node, deep)
+
+
+def _depth(data: Any) -> int:
+    """Nesting depth of mappings and lists (a scalar is 0), without recursion."""
+    deepest, stack = 0, [(data, 1)]
+    while stack:
+        node, d = stack.pop()
+        if isinstance(node, dict | list):
+            deepest = max(deepest, d)
+            if d <= MAX_DEPTH:
+                stack += [(v, d + 1) for v in (node.values() if isinstance(node, dict) else node)]
+    return deepest
+
+
+def parse_yaml(text: str) -> Any:
+    """Parse YAML like ``yaml.safe_load``, refusing duplicate keys and nesting deeper than :data:`MAX_DEPTH`;
+    raises ValueError ``invalid YAML [at line L, column C]: problem``."""
     try:
-        return yaml.safe_load(path.read_text())
+        data = yaml.load(text, Loader=UniqueKeyLoader)
     except yaml.YAMLError as e:
         mark = getattr(e, "problem_mark", None)
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
         problem = getattr(e, "problem", None) or str(e)
-        raise ScenarioError(path, "", f"invalid YAML{where}: {problem}") from None
+        raise ValueError(f"invalid YAML{where}: {problem}") from None
+    except RecursionError:
+        raise ValueError(f"invalid YAML: nested more than {MAX_DEPTH} levels deep") from None
+    if _depth(data) > MAX_DEPTH:
+        raise ValueError(f"invalid YAML: nested more than {MAX_DEPTH} levels deep")
+    return data
+
+
+def load_yaml_file(path: Path, missing: str = "file not found") -> Any:
+    """Parse one YAML file (:func:`parse_yaml`); a missing or unreadable file or invalid YAML raises
+    :class:`ScenarioError` naming the file and line."""
+    if not path.is_file():
+        raise ScenarioError(path, "", missing if not path.exists() else "not a file")
+    try:
+        text = path.read_text()
     except UnicodeDecodeError:
         raise ScenarioError(path, "", "invalid YAML: not UTF-8 text") from None
+    except OSError as e:
+        raise ScenarioError(path, "", f"cannot read the file: {e.strerror or e}") from None
+    try:
+        return parse_yaml(text)
+    except ValueError as e:
+        raise ScenarioError(path, "", str(e)) from None
 
 
 def read_yaml(path: Path, _seen: tuple[Path, ...] = ()) -> dict[str, Any]:
@@ -265,7 +327,8 @@ def read_yaml(path: Path, _seen: tuple[Path, ...] = ()) -> dict[str, Any]:
     if base_path in _seen:
         raise ScenarioError(path, "base", f"circular base chain through {base}")
     if not base_path.is_file():
-        raise ScenarioError(path, "base", f"base file {base} not found next to the scenario")
+        raise ScenarioError(path, "base", f"base file {base} not found next to the scenario nor among the "
+                            "shipped scenarios")
     return _merge(read_yaml(base_path, (*_seen, path.resolve())), data)
 
 
@@ -296,9 +359,9 @@ def apply_override(data: dict[str, Any], assignment: str) -> None:
     if not sep or not key:
         raise ValueError(f"--set {assignment!r}: expected key=value")
     try:
-        value = yaml.safe_load(text) if text.strip() else None
-    except yaml.YAMLError:
-        raise ValueError(f"--set {key}: cannot parse value {text!r} as YAML") from None
+        value = parse_yaml(text) if text.strip() else None
+    except ValueError as e:
+        raise ValueError(f"--set {key}: cannot parse value {text!r}: {e}") from None
     parts = [int(p) if isinstance(p, str) and p.isdigit() else p for p in _path_parts(key)]
     node: Any = data
     for i, part in enumerate(parts):
@@ -331,9 +394,9 @@ def from_dict(data: dict[str, Any], file: str | Path | None = None, name: str | 
     sc.file = str(file) if file is not None else None
     sc.name = name or (Path(file).stem if file is not None else "scenario")
     _check_values(sc)
-    _fill_terrain(sc)
-    _check_terrain(sc)
+    check_recording(sc)
     _check_ctrl_parameters(sc)
+    _check_terrain(sc, _fill_terrain(sc))
     return sc
 
 
@@ -376,46 +439,114 @@ def _check_values(sc: Scenario) -> None:
         raise ScenarioError(sc.file, "duration", f"{sc.duration} s is shorter than one communication step")
 
 
-def _fill_terrain(sc: Scenario) -> None:
+def check_recording(sc: Scenario, columns: int | None = None) -> None:
+    """Refuse a recording of more than :data:`MAX_RECORDING_BYTES` (rows x columns x 8 bytes). ``columns``: the
+    recorded columns, time included, once the signals are resolved; None: a lower bound from the listed names."""
+    n = columns if columns is not None else 1 + len({name.strip() for name in sc.outputs.signals})
+    size = sc.n_rows * n * 8
+    if size > MAX_RECORDING_BYTES:
+        raise ScenarioError(sc.file, "outputs.interval",
+                            f"recording {sc.n_rows} rows x {n}{'' if columns is not None else '+'} columns needs "
+                            f"{'' if columns is not None else 'at least '}{size / 2**30:.1f} GiB, over the "
+                            f"{MAX_RECORDING_BYTES / 2**30:g} GiB limit: use a larger outputs.interval (now "
+                            f"{sc.outputs.interval:g} s), a shorter duration or fewer outputs.signals")
+
+
+def _fill_terrain(sc: Scenario) -> dict[str, str]:
+    """Fill the terrain fields that follow other fields; returns {terrain field: the field it came from}."""
     t = sc.terrain
     p = sc.ctrl_parameters()
+    filled: dict[str, str] = {}
     if t.get("kind") == "paper":
         if "radius" not in t and isinstance(p.get("radius"), int | float):
             t["radius"] = float(p["radius"])
+            filled["radius"] = "fmus.ctrl.parameters.radius"
         if "direction" not in t and p.get("turn_dir") in (1, -1):
             t["direction"] = int(p["turn_dir"])
+            filled["direction"] = "fmus.ctrl.parameters.turn_dir"
     if t.get("kind") == "random" and "seed" not in t:
         t["seed"] = sc.seed
+        filled["seed"] = "seed"
+    return filled
 
 
-def _check_terrain(sc: Scenario) -> None:
-    from quadturn.plant import TerrainSpec
+def _check_terrain(sc: Scenario, filled: dict[str, str]) -> None:
+    """Check the terrain, naming the field the user wrote: a filled-in value by its source, a ground too small
+    for sizes the user chose by the first of those."""
+    from quadturn.plant.terrain import TerrainError, TerrainSpec
 
     try:
         TerrainSpec.from_dict(dict(sc.terrain))
-    except ValueError as e:
-        msg = str(e)
-        m = re.match(r"terrain(\.\w+)?: (.*)", msg)
-        field, text = (("terrain" + (m.group(1) or "")), m.group(2)) if m else ("terrain", msg)
-        unknown = re.match(r"unknown field '(\w+)'", text)
-        if unknown:
-            field = f"terrain.{unknown.group(1)}"
-        raise ScenarioError(sc.file, field, text) from None
+    except TerrainError as e:
+        field = e.field
+        if field not in sc.terrain and field not in filled:
+            field = next((c for c in e.causes if c in sc.terrain), field)
+        if field in filled:
+            raise ScenarioError(sc.file, filled[field], f"{e.message} (as terrain.{field} of the {sc.terrain['kind']} "
+                                "terrain)") from None
+        raise ScenarioError(sc.file, f"terrain.{field}" if field else "terrain", e.message) from None
+
+
+@functools.lru_cache(maxsize=16)
+def _controller_starts(path: str, stamp: tuple[int, int]) -> dict[str, Any] | None:
+    """Start values of the parameters of a prebuilt quadturn controller FMU (the model name and parameter table
+    of :mod:`quadturn.controller.params`), else None. ``stamp`` (mtime, size) keys the cache."""
+    from fmpy import read_model_description
+
+    from quadturn.controller import params
+    from quadturn.fmu.controller_fmu import CONTROLLER_ID
+
+    try:
+        md = read_model_description(path, validate=False)
+    except Exception:  # not an FMU: the run names the file
+        return None
+    if md.modelName != CONTROLLER_ID:
+        return None
+    starts: dict[str, list[float]] = {}
+    for v in md.modelVariables:
+        if v.causality == "parameter":
+            starts.setdefault(v.name.partition("[")[0], []).append(float(v.start) if v.start is not None else 0.0)
+    table = params.defaults()
+    sizes = {k: len(v) if isinstance(v, tuple) else 1 for k, v in table.items()}
+    if {k: len(v) for k, v in starts.items()} != sizes:
+        return None
+    return {k: vals if len(vals) > 1 else vals[0] for k, vals in starts.items()}
+
+
+def controller_rule_values(sc: Scenario) -> dict[str, Any] | None:
+    """The values the controller's own rules (:func:`quadturn.controller.params.validate`) apply to: the
+    scenario's ``fmus.ctrl.parameters``, over the start values of ``fmus.ctrl.path`` when that is a prebuilt
+    quadturn controller. None for another FMU: only the bounds its modelDescription declares apply (checked by
+    the execution, as for every FMU)."""
+    values = sc.ctrl_parameters()
+    path = sc.fmu_path(CTRL)
+    if path is None:
+        return values
+    try:
+        st = path.stat()
+    except OSError:
+        return None
+    starts = _controller_starts(str(path.resolve()), (st.st_mtime_ns, st.st_size))
+    return None if starts is None else {**starts, **values}
 
 
 def _check_ctrl_parameters(sc: Scenario) -> None:
-    """Check the controller's parameters with its own rules (only for the default controller FMU)."""
-    if sc.fmus[CTRL].path is not None:
-        return
+    """Check the controller's parameters with its own rules, naming the parameter the user wrote (the one the
+    rule names, else one the message mentions, else the whole mapping)."""
     from quadturn.controller import params
 
-    values = {k: v for k, v in sc.ctrl_parameters().items()}
+    values = controller_rule_values(sc)
+    if values is None:
+        return
     try:
         params.validate(values)
     except ValueError as e:
+        written = sc.ctrl_parameters()
         m = re.search(r"parameter '(\w+)'", str(e))
-        field = f"fmus.ctrl.parameters.{m.group(1)}" if m else "fmus.ctrl.parameters"
-        raise ScenarioError(sc.file, field, str(e)) from None
+        name = m.group(1) if m and m.group(1) in written else None
+        name = name or next((k for k in written if re.search(rf"\b{re.escape(k)}\b", str(e))), None)
+        raise ScenarioError(sc.file, f"fmus.ctrl.parameters.{name}" if name else "fmus.ctrl.parameters",
+                            str(e)) from None
 
 
 def shipped_dir() -> Path:

@@ -50,12 +50,36 @@ def _build(args: argparse.Namespace) -> int:
     return 0
 
 
+def _fmu_problem(path: Path) -> str | None:
+    """Why ``path`` cannot be read as an FMI 2.0 Co-Simulation FMU (one line), or None."""
+    from quadturn.master.slave import Model
+
+    if not path.exists():
+        return "file not found"
+    if not path.is_file():
+        return "not a file"
+    try:
+        Model(path)
+    except Exception as e:
+        return "cannot read it as an FMI 2.0 Co-Simulation FMU: " + " ".join(str(e).split())
+    return None
+
+
+def _checked(args: argparse.Namespace) -> Path | None:
+    """The FMU a command names (default: the controller FMU), or None after printing why it cannot be read."""
+    path = args.path or controller_fmu()
+    problem = _fmu_problem(path)
+    if problem is not None:
+        print(f"quadturn: error: {path}: {problem}", file=sys.stderr)
+        return None
+    return path
+
+
 def _validate(args: argparse.Namespace) -> int:
     from quadturn.fmu.validation import validate
 
-    path = args.path or controller_fmu()
-    if not path.exists():
-        print(f"{path} does not exist (run `quadturn fmu build` first)", file=sys.stderr)
+    path = _checked(args)
+    if path is None:
         return 2
     problems = validate(path)
     for p in problems:
@@ -67,9 +91,8 @@ def _validate(args: argparse.Namespace) -> int:
 def _info(args: argparse.Namespace) -> int:
     from quadturn.fmu.validation import info
 
-    path = args.path or controller_fmu()
-    if not path.exists():
-        print(f"{path} does not exist (run `quadturn fmu build` first)", file=sys.stderr)
+    path = _checked(args)
+    if path is None:
         return 2
     print(info(path))
     return 0

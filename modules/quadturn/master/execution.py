@@ -40,7 +40,7 @@ from quadturn.master.observer import Recorder, expand
 from quadturn.master.slave import DISCARD, STATUS, FmuError, Model, RealBuffer, Scalar, Slave
 from quadturn.native import NativeUnavailable
 from quadturn.plant import PlantStatus
-from quadturn.scenario import CTRL, PLANT, Scenario, ScenarioError
+from quadturn.scenario import CTRL, PLANT, Scenario, ScenarioError, check_recording, controller_rule_values
 
 ALWAYS_RECORDED = ("plant.pos", "plant.rpy", "ctrl.theta_b")
 """Recorded even when ``outputs.signals`` leaves them out (the summary's metrics need them)."""
@@ -182,15 +182,17 @@ class Execution:
             self.endpoints = expand(sc.outputs.signals, self.resolver, ALWAYS_RECORDED)
             start = {n: {s.name: v for s, v in p.start} for n, p in self.plans.items()}
             self.events, warns = _events.plan(sc.events, self.resolver, self.h, self.n_steps, start)
-            if sc.fmus[CTRL].path is None:
-                _events.check_controller(self.events, ctrl_params)
+            rules = controller_rule_values(sc)
+            if rules is not None:
+                _events.check_controller(self.events, rules)
         except ConnectionError_ as e:
             raise ScenarioError(sc.file, e.field, e.message) from None
         self.warnings += warns
         self._plan_wiring(self.connections)
         decim = round(sc.outputs.interval / self.h)
         self.decimation = decim
-        n_rows = (self.n_steps + decim - 1) // decim
+        n_rows = sc.n_rows
+        check_recording(sc, 1 + sum(ep.size for ep in self.endpoints))
         self.backend, why = "python", None
         if self.plant.native:
             try:

@@ -32,6 +32,19 @@ FRICTION = 0.6
 
 Box = tuple[tuple[float, float, float], tuple[float, float, float], float]
 """``(center_xyz, size_xyz, yaw)`` of a box in the world (m, m, rad)."""
+MAX_LENGTH = 1000.0
+"""Largest length (m) any terrain field may have."""
+MAX_FRICTION = 10.0
+"""Largest Coulomb coefficient accepted."""
+
+
+class TerrainError(ValueError):
+    """A bad terrain description: ``field`` (empty: the whole mapping), ``message``, and ``causes``: the fields
+    whose sizes a too small ``ground_size`` fails to cover. ``str()`` is ``terrain.<field>: <message>``."""
+
+    def __init__(self, field: str, message: str, causes: tuple[str, ...] = ()):
+        self.field, self.message, self.causes = field, message, causes
+        super().__init__(f"terrain.{field}: {message}" if field else f"terrain: {message}")
 
 
 @dataclass(frozen=True)
@@ -89,28 +102,27 @@ class TerrainSpec:
     def from_dict(cls, d: dict[str, Any]) -> TerrainSpec:
         """Build from a plain mapping (scenario YAML), e.g. ``{"kind": "paper", "radius": 1.5}``.
 
-        Raises ValueError naming the unknown or invalid field.
+        Raises :class:`TerrainError` naming the unknown or invalid field.
         """
         if not isinstance(d, dict):
-            raise ValueError(f"terrain: expected a mapping, got {type(d).__name__}")
+            raise TerrainError("", f"expected a mapping, got {type(d).__name__}")
         names = {f.name: f for f in fields(cls) if f.init}
         kw: dict[str, Any] = {}
         for key, value in d.items():
             if key not in names:
-                raise ValueError(f"terrain: unknown field {key!r} (known: {', '.join(sorted(names))})")
+                raise TerrainError(str(key), f"unknown field {key!r} (known: {', '.join(sorted(names))})")
             default = names[key].default
-            if isinstance(default, bool) or isinstance(value, bool):
-                raise ValueError(f"terrain.{key}: expected a number, got {value!r}")
             if isinstance(default, str):
                 if not isinstance(value, str):
-                    raise ValueError(f"terrain.{key}: expected a string, got {value!r}")
+                    raise TerrainError(key, f"expected a string, got {value!r}")
+            elif isinstance(value, bool) or not isinstance(value, int | float):
+                raise TerrainError(key, f"expected {'an integer' if isinstance(default, int) else 'a number'}, "
+                                        f"got {value!r}")
             elif isinstance(default, int):
-                if not isinstance(value, int | float) or float(value) != int(value):
-                    raise ValueError(f"terrain.{key}: expected an integer, got {value!r}")
+                if not math.isfinite(value) or value != int(value):
+                    raise TerrainError(key, f"expected an integer, got {value!r}")
                 value = int(value)
             else:
-                if not isinstance(value, int | float):
-                    raise ValueError(f"terrain.{key}: expected a number, got {value!r}")
                 value = float(value)
             kw[key] = value
         return cls(**kw)
@@ -129,40 +141,45 @@ class TerrainSpec:
 
 
 def _check(s: TerrainSpec) -> None:
-    def positive(name: str) -> None:
+    def length(name: str, low: float = 0.0, strict: bool = True) -> None:
         v = getattr(s, name)
-        if not (math.isfinite(v) and v > 0):
-            raise ValueError(f"terrain.{name}: must be a finite positive number, got {v!r}")
+        if not (math.isfinite(v) and (v > low if strict else v >= low) and v <= MAX_LENGTH):
+            bound = f"> {low:g}" if strict else f">= {low:g}"
+            raise TerrainError(name, f"must be a finite length {bound} and <= {MAX_LENGTH:g} m, got {v!r}")
 
     if s.kind not in ("flat", "paper", "random"):
-        raise ValueError(f"terrain.kind: must be 'flat', 'paper' or 'random', got {s.kind!r}")
-    for name in ("ground_size", "friction"):
-        positive(name)
+        raise TerrainError("kind", f"must be 'flat', 'paper' or 'random', got {s.kind!r}")
+    length("ground_size")
+    if not (math.isfinite(s.friction) and 0 < s.friction <= MAX_FRICTION):
+        raise TerrainError("friction", f"must be a Coulomb coefficient in (0, {MAX_FRICTION:g}], got {s.friction!r}")
     if s.kind == "paper":
-        for name in ("radius", "bump_length", "bump_width"):
-            positive(name)
-        positive("bump_run")
+        for name in ("radius", "bump_length", "bump_width", "bump_run"):
+            length(name)
         if not 1 <= s.bump_steps <= 20:
-            raise ValueError(f"terrain.bump_steps: must be an integer in 1..20, got {s.bump_steps!r}")
+            raise TerrainError("bump_steps", f"must be an integer in 1..20, got {s.bump_steps!r}")
         if s.direction not in (1, -1):
-            raise ValueError(f"terrain.direction: must be +1 (left) or -1 (right), got {s.direction!r}")
+            raise TerrainError("direction", f"must be +1 (left) or -1 (right), got {s.direction!r}")
         if not math.isfinite(s.first_angle):
-            raise ValueError(f"terrain.first_angle: must be finite, got {s.first_angle!r}")
+            raise TerrainError("first_angle", f"must be finite, got {s.first_angle!r}")
     if s.kind == "random":
+        if s.seed < 0:
+            raise TerrainError("seed", f"must be an integer >= 0, got {s.seed!r}")
         for name in ("max_height", "extent", "min_size", "max_size"):
-            positive(name)
+            length(name)
+        length("clear_radius", strict=False)
         if not (math.isfinite(s.density) and s.density >= 0):
-            raise ValueError(f"terrain.density: must be >= 0 boxes per m², got {s.density!r}")
+            raise TerrainError("density", f"must be >= 0 boxes per m², got {s.density!r}")
         if s.min_size > s.max_size:
-            raise ValueError(f"terrain.min_size: {s.min_size} exceeds max_size {s.max_size}")
-        if not (math.isfinite(s.clear_radius) and s.clear_radius >= 0):
-            raise ValueError(f"terrain.clear_radius: must be >= 0, got {s.clear_radius!r}")
+            raise TerrainError("min_size", f"{s.min_size} exceeds max_size {s.max_size}")
         if s.density * (2 * s.extent) ** 2 > 100000:
-            raise ValueError(f"terrain.density: {s.density} over extent {s.extent} asks for too many boxes")
+            raise TerrainError("density", f"{s.density} over extent {s.extent} asks for too many boxes")
     if s.kind != "flat":
+        causes = ("radius", "bump_width") if s.kind == "paper" else ("extent", "max_size")
         reach = s.radius * 2 + s.bump_width if s.kind == "paper" else s.extent + s.max_size
         if reach > s.ground_size / 2:
-            raise ValueError(f"terrain.ground_size: {s.ground_size} m does not cover the terrain (needs > {2 * reach})")
+            sizes = ", ".join(f"{c} {getattr(s, c):g} m" for c in causes)
+            raise TerrainError("ground_size", f"the {s.ground_size:g} m ground does not cover the terrain ({sizes}: "
+                                              f"ground_size needs > {2 * reach:g} m)", causes)
 
 
 def _make_boxes(s: TerrainSpec) -> list[Box]:

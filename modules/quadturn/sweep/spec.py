@@ -26,11 +26,15 @@ fastest), so a ``limit`` keeps whole grid blocks of the first seeds. Uniform dra
 digits so that the rerun command states them exactly. Every run is the base scenario with its overrides, in the
 order fixed, grid, random, seed; its id is a hash of the base file name and those overrides.
 
-Errors are :class:`~quadturn.scenario.ScenarioError` naming the sweep file and the field (the CLI exits 2).
+Everything is checked before a run starts: the run count (from the sizes, before expanding; at most
+:data:`MAX_RUNS` after ``limit``), and every value a run can get, each against the base scenario with the fixed
+overrides: every grid value, every ``choice``, both ends of a ``uniform``/``loguniform`` range, the first and last
+seed. Errors are :class:`~quadturn.scenario.ScenarioError` naming the sweep file and the field (the CLI exits 2).
 """
 
 from __future__ import annotations
 
+import copy
 import hashlib
 import itertools
 import json
@@ -44,14 +48,24 @@ from typing import Any
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-from quadturn.scenario import ScenarioError, _pydantic_error, apply_override, load, load_yaml_file, read_yaml
+from quadturn.scenario import (
+    ScenarioError,
+    _pydantic_error,
+    apply_override,
+    from_dict,
+    load,
+    load_yaml_file,
+    read_yaml,
+)
 
 DIGITS = 6
 """Significant digits kept of a uniform draw."""
+MAX_RUNS = 100_000
+"""Most runs a sweep may plan (after ``limit``)."""
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
 
 
 class Distribution(_Strict):
@@ -75,6 +89,13 @@ class Distribution(_Strict):
                 if key == "loguniform" and lo <= 0:
                     raise ValueError(f"loguniform: needs lo > 0, got {lims}")
         return self
+
+    def extremes(self) -> list[Any]:
+        """The values to check up front: every choice, or both ends of the range (as given and as rounded)."""
+        if self.choice is not None:
+            return list(self.choice)
+        lims = self.uniform if self.uniform is not None else self.loguniform
+        return list(dict.fromkeys([*lims, *(float(f"{x:.{DIGITS}g}") for x in lims)]))
 
     def draw(self, rng) -> Any:
         if self.choice is not None:
@@ -142,6 +163,17 @@ class SweepFile(_Strict):
         return list(self.seeds)
 
 
+def _same(a: Any, b: Any) -> bool:
+    """Equal, with NaN equal to NaN (so that a NaN reaches the scenario's own check)."""
+    if isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b):
+        return True
+    if isinstance(a, list) and isinstance(b, list):
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b, strict=True))
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(_same(a[k], b[k]) for k in a)
+    return a == b
+
+
 def format_value(v: Any) -> str:
     """``v`` as the YAML text ``--set`` parses back to the same value (flow style for lists and mappings)."""
     text = yaml.safe_dump(v, default_flow_style=True, width=math.inf, sort_keys=False).strip()
@@ -149,7 +181,7 @@ def format_value(v: Any) -> str:
         text = text[: -len("\n...")].strip()
     elif text.endswith("..."):
         text = text[:-3].strip()
-    if yaml.safe_load(text) != v:
+    if not _same(yaml.safe_load(text), v):
         raise ValueError(f"value {v!r} does not round-trip through YAML")
     return text
 
@@ -221,20 +253,39 @@ def _assign(key: str, value: Any, file: Path, fld: str) -> str:
         raise ScenarioError(file, fld, str(e)) from None
 
 
-def _check_path(raw: dict[str, Any], base: Path, fixed: list[str], key: str, value: Any, file: Path,
-                fld: str) -> None:
-    """Reject a path that cannot be applied or that names an unknown key (a typo, whatever the value)."""
-    data = yaml.safe_load(yaml.safe_dump(raw))
-    try:
-        apply_override(data, f"{key}={format_value(value)}")
-    except ValueError as e:
-        raise ScenarioError(file, fld, str(e).removeprefix("--set ")) from None
-    try:
-        load(base, [*fixed, f"{key}={format_value(value)}"])
-    except ScenarioError as e:
-        under = key == e.field or key.startswith((e.field + ".", e.field + "["))
-        if "unknown" in e.message and under:
-            raise ScenarioError(file, fld, f"{e.message} (in the scenario {base.name})") from None
+def _check_values(raw: dict[str, Any], base: Path, key: str, values: list[Any], file: Path, fld: str) -> None:
+    """Reject a path that cannot be applied, or a value the base scenario (with the fixed overrides, ``raw``)
+    refuses; the error names the sweep field, the value and what the scenario said."""
+    for value in values:
+        data = copy.deepcopy(raw)
+        assignment = _assign(key, value, file, fld)
+        try:
+            apply_override(data, assignment)
+        except ValueError as e:
+            raise ScenarioError(file, fld, str(e).removeprefix("--set ")) from None
+        try:
+            from_dict(data, base, base.stem)
+        except ScenarioError as e:
+            under = key == e.field or key.startswith((e.field + ".", e.field + "["))
+            what = e.message if under else f"{e.field}: {e.message}" if e.field else e.message
+            head = "" if under and "unknown" in e.message else f"value {format_value(value)}: "
+            raise ScenarioError(file, fld, f"{head}{what} (in the scenario {base.name})") from None
+
+
+def _count(spec: SweepFile, limit: int | None, file: Path) -> int:
+    """The number of runs the sweep expands to, from the sizes alone; refuses more than :data:`MAX_RUNS`."""
+    sizes = {f"grid.{k}": len(v) for k, v in spec.grid.items()}
+    if spec.random is not None:
+        sizes["random.n"] = spec.random.n
+    if spec.seeds is not None:
+        sizes["seeds"] = spec.seeds.count if isinstance(spec.seeds, SeedRange) else len(spec.seeds)
+    total = math.prod(sizes.values())
+    planned = total if limit is None else min(total, limit)
+    if planned > MAX_RUNS:
+        fld = max(sizes, key=sizes.get)
+        raise ScenarioError(file, fld, f"the sweep expands to {total} runs ({' x '.join(map(str, sizes.values()))} "
+                            f"for {', '.join(sizes)}), over the {MAX_RUNS} limit: use fewer values or limit: N")
+    return total
 
 
 def load_sweep(path: str | Path, extra_sets: list[str] | tuple[str, ...] = (), limit: int | None = None) -> Sweep:
@@ -250,6 +301,8 @@ def load_sweep(path: str | Path, extra_sets: list[str] | tuple[str, ...] = (), l
         spec = SweepFile.model_validate(data)
     except ValidationError as e:
         raise _pydantic_error(path, e) from None
+    limit = limit if limit is not None else spec.limit
+    total = _count(spec, limit, path)
 
     base = (path.parent / spec.scenario).resolve()
     if not base.is_file():
@@ -281,25 +334,23 @@ def load_sweep(path: str | Path, extra_sets: list[str] | tuple[str, ...] = (), l
     for s in fixed:
         apply_override(raw, s)
     for key, values in spec.grid.items():
-        _check_path(raw, base, fixed, key, values[0], path, f"grid.{key}")
+        _check_values(raw, base, key, values, path, f"grid.{key}")
     draws: list[dict[str, Any]] = [{}]
     if spec.random is not None:
+        for key, dist in spec.random.parameters.items():
+            _check_values(raw, base, key, dist.extremes(), path, f"random.parameters.{key}")
         rng = np.random.default_rng(spec.random.seed)
         draws = [{k: d.draw(rng) for k, d in spec.random.parameters.items()} for _ in range(spec.random.n)]
-        for key in spec.random.parameters:
-            _check_path(raw, base, fixed, key, draws[0][key], path, f"random.parameters.{key}")
     seeds: list[int | None] = spec.seed_values() or [None]
     if spec.seeds is not None:
-        _check_path(raw, base, fixed, spec.seed_path, seeds[0], path, "seed_path")
+        _check_values(raw, base, spec.seed_path, sorted({min(seeds), max(seeds)}), path, "seed_path")
 
-    grid = [dict(zip(spec.grid, combo, strict=True)) for combo in itertools.product(*spec.grid.values())]
     runs: list[Run] = []
     seen: dict[str, int] = {}
-    limit = limit if limit is not None else spec.limit
-    total = len(seeds) * len(draws) * len(grid)
-    for seed, draw, point in itertools.product(seeds, draws, grid):
+    for seed, draw, *combo in itertools.product(seeds, draws, *spec.grid.values()):  # lazily: limit may stop it
         if limit is not None and len(runs) >= limit:
             break
+        point = dict(zip(spec.grid, combo, strict=True))
         values = {**point, **draw}
         ov = list(fixed) + [_assign(k, v, path, f"grid.{k}") for k, v in point.items()]
         ov += [_assign(k, v, path, f"random.parameters.{k}") for k, v in draw.items()]
