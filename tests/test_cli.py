@@ -36,7 +36,7 @@ def two_runs(tmp_path_factory):
 
 def test_run_writes_all_outputs_and_nothing_else(two_runs):
     out = two_runs[0]
-    assert sorted(p.name for p in out.iterdir()) == ["columns.json", "report.html", "summary.json",
+    assert sorted(p.name for p in out.iterdir()) == [".quadturn", "columns.json", "report.html", "summary.json",
                                                      "timeseries.csv"]
     assert not [p for p in out.parent.iterdir() if p.name.startswith(".")]  # no staging folder left behind
 
@@ -111,8 +111,8 @@ def test_compare_overlays_runs(tmp_path):
     res = _run("compare", str(ROOT / "scenarios" / "paper_fixed_impedance.yaml"), str(SCEN), "--set",
                "duration=1", "--out", str(out), "--no-report", "--quiet")
     assert res.returncode == 0, res.stderr
-    assert sorted(p.name for p in out.iterdir()) == ["paper_fixed_impedance", "paper_proposed", "report.html",
-                                                     "summary.csv", "summary.json"]
+    assert sorted(p.name for p in out.iterdir()) == [".quadturn", "paper_fixed_impedance", "paper_proposed",
+                                                     "report.html", "summary.csv", "summary.json"]
     table = pd.read_csv(out / "summary.csv")
     assert list(table["scenario"]) == ["paper_fixed_impedance", "paper_proposed"]
     assert list(table["mode"]) == [0, 1 * 2]

@@ -1,7 +1,8 @@
 """quadturn: run quadruped turning co-simulations (DART plant + FMI 2.0 CS controller FMU) from YAML scenarios.
 
-Exit codes: 0 the command ran (whatever the robot did: a fall is a result), 2 bad input (scenario, option, file),
-1 internal failure (a short message; the traceback with --debug).
+Exit codes: 0 the command ran (whatever the robot did: a fall is a result), 2 bad input (scenario, option, file,
+an --out quadturn did not write), 1 internal failure (a short message; the traceback with --debug), 130
+interrupted (the first Ctrl-C or SIGTERM stops the run and keeps what it computed; the second aborts).
 """
 
 from __future__ import annotations
@@ -9,15 +10,17 @@ from __future__ import annotations
 import argparse
 import errno
 import json
+import signal
 import sys
 import traceback
+from contextlib import contextmanager
 from datetime import UTC, datetime
 from pathlib import Path
 
 from quadturn.fmu.cli import add_fmu_parser
 from quadturn.sweep.cli import add_sweep_parser
 
-EXIT_OK, EXIT_INTERNAL, EXIT_INPUT = 0, 1, 2
+EXIT_OK, EXIT_INTERNAL, EXIT_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 
 class InputError(Exception):
@@ -80,9 +83,25 @@ def _default_out(name: str) -> Path:
     return Path("reports") / f"{name}-{stamp}"
 
 
-def _check_out(out: Path) -> None:
-    if out.exists() and not out.is_dir():
-        raise InputError(f"--out {out}: exists and is not a folder")
+@contextmanager
+def _staging(out: Path, scs: list, kind: str):
+    """:func:`quadturn.master.outputs.staging` for ``--out``, checked against the scenarios' files (exit 2)."""
+    from quadturn.master.outputs import OutputError, staging
+
+    inputs = [p for sc in scs for p in (sc.file, *(sc.fmu_path(n) for n in sc.fmus))]
+    try:
+        with staging(out, inputs, kind) as tmp:
+            yield tmp
+    except OutputError as e:
+        raise InputError(f"--out {e}") from None
+
+
+def _interrupted(stop, what: str) -> int:
+    """Exit 130 (with one line on stderr) when a stop was asked for, else 0."""
+    if not stop.requested:
+        return EXIT_OK
+    print(f"quadturn: interrupted{f' by {stop.signal}' if stop.signal else ''}: {what}", file=sys.stderr)
+    return EXIT_INTERRUPTED
 
 
 def _run_view(result, summary):
@@ -95,13 +114,14 @@ def _run_view(result, summary):
     return Run(result.scenario.name, summary, df)
 
 
-def _execute(ex, folder: Path, progress: _Progress, report: bool = True):
-    """Run one execution and write its folder; returns (result, summary)."""
+def _execute(ex, folder: Path, progress: _Progress, report: bool = True, stop=None):
+    """Run one execution (until ``stop()``, see :meth:`Execution.run`) and write its folder; returns (result,
+    summary)."""
     from quadturn import report as _report
-    from quadturn.master.outputs import write_run
+    from quadturn.master.outputs import mark, write_run
 
     sc = ex.scenario
-    result = ex.run(progress.callback(sc.name, sc.n_steps * sc.steps.communication))
+    result = ex.run(progress.callback(sc.name, sc.n_steps * sc.steps.communication), stop=stop)
     holder = {}
 
     def make_report(d: Path) -> None:
@@ -111,6 +131,7 @@ def _execute(ex, folder: Path, progress: _Progress, report: bool = True):
     holder["s"] = s
     if report:
         make_report(folder)
+    mark(folder, "run")
     return result, s
 
 
@@ -129,27 +150,43 @@ def _line(s: dict) -> str:
 def cmd_run(args: argparse.Namespace) -> int:
     from quadturn import scenario
     from quadturn.master import Execution
-    from quadturn.master.outputs import staging
+    from quadturn.master.interrupts import Interrupts
 
     sc = scenario.load(args.scenario, args.sets)
-    ex = Execution(sc)
     out = Path(args.out) if args.out else _default_out(sc.name)
-    _check_out(out)
-    with _Progress(not args.quiet) as progress, staging(out) as tmp:
-        _, s = _execute(ex, tmp, progress, report=not args.no_report)
+    with Interrupts() as stop, _staging(out, [sc], "run") as tmp:
+        ex = Execution(sc)
+        stop.keeping = True
+        with _Progress(not args.quiet) as progress:
+            _, s = _execute(ex, tmp, progress, not args.no_report, stop)
     _warn(s)
     print(_line(s))
     print(f"wrote {out}/ (timeseries.csv, columns.json, summary.json{', report.html' if not args.no_report else ''})")
-    return EXIT_OK
+    return _interrupted(stop, f"kept the run up to t = {s['sim_time_s']:.3f} s in {out}/")
 
 
-def _compare_one(task: tuple[str, list[str], str, bool]) -> tuple[dict, list[str], object]:
-    """One scenario of a parallel ``compare``, in a worker process: (summary, column names, table)."""
+_worker_stop = None
+"""A ``compare`` worker's :class:`~quadturn.master.interrupts.Interrupts`, following the parent's."""
+
+
+def _compare_worker(state) -> None:
+    global _worker_stop
+    from quadturn.master.interrupts import Interrupts
+
+    _worker_stop = Interrupts(state, escalate=False).install()
+
+
+def _compare_one(task: tuple[str, list[str], str, bool]) -> tuple[dict, list[str], object] | None:
+    """One scenario of a parallel ``compare``, in a worker process: (summary, column names, table), or None when
+    the compare was interrupted before it started."""
     from quadturn import scenario
     from quadturn.master import Execution
 
     path, sets, folder, with_report = task
-    result, s = _execute(Execution(scenario.load(path, sets)), Path(folder), _Progress(False), with_report)
+    ex = Execution(scenario.load(path, sets))
+    if _worker_stop():
+        return None
+    result, s = _execute(ex, Path(folder), _Progress(False), with_report, _worker_stop)
     rec = result.recorder
     return s, [c.name for c in rec.columns], rec.table()
 
@@ -157,7 +194,7 @@ def _compare_one(task: tuple[str, list[str], str, bool]) -> tuple[dict, list[str
 def cmd_compare(args: argparse.Namespace) -> int:
     from quadturn import report, scenario
     from quadturn.master import Execution
-    from quadturn.master.outputs import staging
+    from quadturn.master.interrupts import Interrupts
 
     if args.workers < 1:
         raise InputError(f"--workers: expected a whole number >= 1, got {args.workers}")
@@ -168,11 +205,16 @@ def cmd_compare(args: argparse.Namespace) -> int:
         while name in names:
             name, i = f"{sc.name}-{i}", i + 1
         names.append(name)
-    executions = [Execution(sc) for sc in scs]  # every scenario is checked before any runs
     out = Path(args.out)
-    _check_out(out)
     workers = min(args.workers, len(scs))
-    with _Progress(not args.quiet and workers == 1) as progress, staging(out) as tmp:
+    state = None
+    if workers > 1:
+        import multiprocessing
+
+        state = multiprocessing.get_context("spawn").RawValue("i", 0)  # the workers follow this process's count
+    with Interrupts(state) as stop, _staging(out, scs, "compare") as tmp:
+        executions = [Execution(sc) for sc in scs]  # every scenario is checked before any runs
+        stop.keeping = True
         views: dict[str, object] = {}
         summaries: dict[str, dict] = {}
 
@@ -187,29 +229,39 @@ def cmd_compare(args: argparse.Namespace) -> int:
         for name in names:
             (tmp / name).mkdir()
         if workers == 1:
-            for name, ex in zip(names, executions, strict=True):
-                result, s = _execute(ex, tmp / name, progress, report=not args.no_report)
-                done(name, s, _run_view(result, s))
+            with _Progress(not args.quiet) as progress:
+                for name, ex in zip(names, executions, strict=True):
+                    if stop():
+                        break
+                    result, s = _execute(ex, tmp / name, progress, not args.no_report, stop)
+                    done(name, s, _run_view(result, s))
         else:
-            done_views = _compare_parallel(args, names, tmp, workers)
             executions.clear()
-            for name, s, view in done_views:
-                done(name, s, view)
-        runs = [views[n] for n in names]
-        report.build(runs, tmp / "report.html", title="quadturn compare: " + ", ".join(names))
+            _compare_parallel(args, names, tmp, workers, state, done)
+        ran = [n for n in names if n in summaries]
+        if not ran:  # interrupted before any run had started
+            raise KeyboardInterrupt
+        for name in set(names) - set(ran):
+            (tmp / name).rmdir()
+        report.build([views[n] for n in ran], tmp / "report.html", title="quadturn compare: " + ", ".join(ran))
         keys = [k for k, _, _ in report.METRICS]
         with open(tmp / "summary.csv", "w") as f:
             f.write(",".join(["scenario", *keys]) + "\n")
-            for name in names:
+            for name in ran:
                 s = summaries[name]
                 f.write(",".join([name, *("" if s.get(k) is None else str(s.get(k)) for k in keys)]) + "\n")
-        (tmp / "summary.json").write_text(json.dumps({n: summaries[n] for n in names}, indent=2) + "\n")
-    print(f"wrote {out}/report.html (and {', '.join(names)} folders, summary.csv, summary.json)")
-    return EXIT_OK
+        (tmp / "summary.json").write_text(json.dumps({n: summaries[n] for n in ran}, indent=2) + "\n")
+    print(f"wrote {out}/report.html (and {', '.join(ran)} folders, summary.csv, summary.json)")
+    partial = [n for n in ran if summaries[n]["status"] == "interrupted"]
+    skipped = [n for n in names if n not in ran]
+    return _interrupted(stop, f"kept {', '.join(ran)} in {out}/" + (f" ({', '.join(partial)} partial)" if partial
+                                                                      else "")
+                        + (f"; not run: {', '.join(skipped)}" if skipped else ""))
 
 
-def _compare_parallel(args: argparse.Namespace, names: list[str], tmp: Path, workers: int):
-    """Yield (name, summary, run view) as the worker processes finish their scenarios."""
+def _compare_parallel(args: argparse.Namespace, names: list[str], tmp: Path, workers: int, state, done) -> None:
+    """Run the scenarios in worker processes, calling ``done(name, summary, run view)`` as they finish. The
+    workers stop with this process (``state``: the shared interrupt count); none is left running on return."""
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
@@ -218,12 +270,17 @@ def _compare_parallel(args: argparse.Namespace, names: list[str], tmp: Path, wor
     from quadturn.report import Run
 
     ctx = multiprocessing.get_context("spawn")  # no fork of a process holding DART and FMU libraries
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_compare_worker, initargs=(state,))
+    try:
         futures = {pool.submit(_compare_one, (str(path), list(args.sets), str(tmp / name), not args.no_report)): name
                    for path, name in zip(args.scenarios, names, strict=True)}
         for fut in as_completed(futures):
-            s, columns, table = fut.result()
-            yield futures[fut], s, Run(s["scenario"], s, pd.DataFrame(table, columns=columns))
+            got = fut.result()
+            if got is not None:
+                s, columns, table = got
+                done(futures[fut], s, Run(s["scenario"], s, pd.DataFrame(table, columns=columns)))
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
 def cmd_list(args: argparse.Namespace) -> int:
@@ -320,7 +377,8 @@ def add_run_parser(sub, common) -> None:
     p.add_argument("scenario", type=_scenario_arg,
                    help="scenario YAML file, or the name of a shipped scenario (see 'quadturn list')")
     p.add_argument("--out", type=Path, default=None,
-                   help="output folder (default reports/<scenario>-<UTC timestamp>/; replaced if it exists)")
+                   help="output folder (default reports/<scenario>-<UTC timestamp>/); an existing one is replaced only "
+                        "if quadturn wrote it")
     p.add_argument("--no-report", action="store_true", help="skip report.html")
     _sets(p)
     p.set_defaults(func=cmd_run)
@@ -371,19 +429,28 @@ _FILE_ERRNOS = frozenset({errno.EACCES, errno.EPERM, errno.EROFS, errno.ENOSPC, 
 written."""
 
 
+def _finish(code: int, argv: list[str] | None) -> int:
+    """``code``; once the program itself (``argv`` None) was interrupted, later signals are ignored: only its exit
+    is left to interrupt."""
+    if code == EXIT_INTERRUPTED and argv is None:
+        for s in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(s, signal.SIG_IGN)
+    return code
+
+
 def main(argv: list[str] | None = None) -> int:
     from quadturn.scenario import ScenarioError
 
     args = build_parser().parse_args(argv)
     debug = getattr(args, "debug", False)
     try:
-        return args.func(args)
+        return _finish(args.func(args), argv)
     except (ScenarioError, InputError) as e:
         print(f"quadturn: error: {e}", file=sys.stderr)
         return EXIT_INPUT
     except KeyboardInterrupt:
         print("quadturn: interrupted (nothing written)", file=sys.stderr)
-        return 130
+        return _finish(EXIT_INTERRUPTED, argv)
     except Exception as e:
         if isinstance(e, OSError) and e.errno in _FILE_ERRNOS:  # the file system refused: not quadturn's fault
             print(f"quadturn: error: {f'{e.filename}: ' if e.filename else ''}{e.strerror}", file=sys.stderr)

@@ -14,7 +14,9 @@ plant's ``native.c``, bit-identical to the Python loop) when the plant steps nat
 backend used is in ``Execution.backend`` and the run's summary.
 
 The run ends after ``duration`` or early when the plant reports a fall or a divergence, or an FMU rejects its
-inputs or step with fmi2Discard (status ``diverged``). fmi2Error/fmi2Fatal raise :class:`FmuError`.
+inputs or step with fmi2Discard (status ``diverged``), or when its ``stop`` check says so (status ``interrupted``:
+asked about every :data:`STRETCH_WALL_S` of wall time, the stretches cut to match, which changes no result).
+fmi2Error/fmi2Fatal raise :class:`FmuError`.
 Everything that can be checked before the run (files, names, sizes, causalities, types, bounds) is checked in
 :meth:`Execution.__init__` and raised as :class:`~quadturn.scenario.ScenarioError`.
 """
@@ -44,6 +46,8 @@ from quadturn.scenario import CTRL, PLANT, Scenario, ScenarioError, check_record
 
 ALWAYS_RECORDED = ("plant.pos", "plant.rpy", "ctrl.theta_b")
 """Recorded even when ``outputs.signals`` leaves them out (the summary's metrics need them)."""
+STRETCH_WALL_S = 0.1
+"""With a ``stop`` check, the wall time of a stretch of steps between two checks (aimed at, from the last rate)."""
 
 
 @dataclass
@@ -276,8 +280,10 @@ class Execution:
             self.warnings.append(f"plant.tau elements {[m + 1 for m in missing]} are not driven (held at 0 N.m)")
 
     # ------------------------------------------------------------------------------------------- running
-    def run(self, progress: Callable[[float], None] | None = None, progress_every: float = 0.25) -> RunResult:
-        """Run to the end (or the fall); ``progress(t)`` is called every ``progress_every`` s of simulated time."""
+    def run(self, progress: Callable[[float], None] | None = None, progress_every: float = 0.25,
+            stop: Callable[[], bool] | None = None) -> RunResult:
+        """Run to the end (or the fall); ``progress(t)`` is called every ``progress_every`` s of simulated time,
+        ``stop()`` about every :data:`STRETCH_WALL_S` s of wall time (True: end here, status ``interrupted``)."""
         if self._closed:
             raise RuntimeError("an Execution runs once")
         self._closed = True
@@ -299,7 +305,7 @@ class Execution:
                                "parameters": self._parameters(slaves[name], p.model)}
                         for name, p in self.plans.items()}
             self.recorder.bind(slaves)
-            status, reason, k = self._loop(slaves, progress, max(1, round(progress_every / self.h)))
+            status, reason, k = self._loop(slaves, progress, max(1, round(progress_every / self.h)), stop)
         finally:
             for slave in slaves.values():
                 slave.close()
@@ -320,7 +326,7 @@ class Execution:
             out[name] = vals if len(vals) > 1 else vals[0]
         return out
 
-    def _loop(self, slaves: dict[str, Slave], progress, progress_steps: int) -> tuple[str, str, int]:
+    def _loop(self, slaves: dict[str, Slave], progress, progress_steps: int, stop) -> tuple[str, str, int]:
         """Drive the run: events, records and progress here in Python; the stretches between them in C
         (:mod:`quadturn.master.algorithm`) or, without a native plant, in :meth:`_python_backend`."""
         plant = self.plant
@@ -353,9 +359,13 @@ class Execution:
         ev_i = 0
         next_ev = events[0].step if events else -1
         next_prog = 0 if progress is not None else -1
+        stretch = 64 if stop is not None else n  # steps per stretch at most, adapted to STRETCH_WALL_S
+        clock = time.perf_counter
         k = 0
         try:
             while k < n:
+                if stop is not None and stop():
+                    return "interrupted", f"interrupted at t = {k * h:.3f} s", k
                 if k == next_ev:
                     while ev_i < len(events) and events[ev_i].step == k:
                         self._apply(events[ev_i], slaves, adjust, positions, k * h)
@@ -372,8 +382,11 @@ class Execution:
                     ps = plant_phase()
                     k += 1
                 else:
-                    stop = min(x for x in (n, next_ev, next_rec, next_prog) if x > k)
-                    k, ps = steps(k, stop)
+                    k0, t0 = k, clock()
+                    k, ps = steps(k, min(k + stretch, *(x for x in (n, next_ev, next_rec, next_prog) if x > k)))
+                    if stop is not None:
+                        rate = (k - k0) / max(clock() - t0, 1e-6)
+                        stretch = max(1, min(4 * stretch, int(rate * STRETCH_WALL_S)))
                 if ps:
                     if ps == PlantStatus.FELL:
                         return "fell", f"the robot fell at t = {k * h:.3f} s", k

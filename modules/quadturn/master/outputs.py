@@ -1,18 +1,26 @@
-"""Writing a run's folder: ``timeseries.csv``, ``columns.json``, ``summary.json``, ``report.html``.
+"""Writing a run's folder: ``timeseries.csv``, ``columns.json``, ``summary.json``, ``report.html``, and the
+output folders of quadturn's commands in general.
 
-Folders are written under a temporary name next to the destination and renamed into place at the end, so a
-destination never holds a half-written run; an existing destination is replaced only after the new one is
-complete.
+Every folder quadturn writes holds a :data:`MARKER` file listing what it wrote. :func:`staging` replaces an
+existing destination only when it is empty or holds nothing but what a quadturn command of an accepted kind wrote
+(folders of the same files written before the marker existed are recognised too); anything else, the working
+folder or one of its parents, a folder holding an input of the run, or a destination another quadturn command is
+writing (a lock file beside it) is refused with :class:`OutputError` before anything is computed
+(:func:`check_out`). The new folder is written under a temporary name beside the destination and renamed into
+place only when complete; every other exit removes the temporary folder and the parents it created.
 """
 
 from __future__ import annotations
 
+import errno
+import fcntl
 import json
 import math
 import os
 import shutil
+import signal
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
@@ -75,29 +83,213 @@ def summary(result: RunResult) -> dict[str, Any]:
     return jsonable(out)
 
 
-@contextmanager
-def staging(dest: Path):
-    """Yield a fresh temporary folder next to ``dest``; on success rename it to ``dest`` (replacing an existing
-    one), on failure delete it."""
-    dest = Path(dest)
-    dest.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{dest.name}.", suffix=".tmp", dir=dest.parent))
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o777 & ~umask)
+MARKER = ".quadturn"
+"""Written into every output folder: ``{"written_by": "quadturn", "kind": ..., "files": [relative paths]}``."""
+REPLACES = ("run", "compare")
+"""The kinds of folder ``run`` and ``compare`` replace (a sweep's folder, say, is not theirs to delete)."""
+_LEGACY_FILES = frozenset({"timeseries.csv", "columns.json", "summary.json", "report.html", "summary.csv"})
+
+
+class OutputError(ValueError):
+    """An output folder quadturn must not write; ``str()`` is one line naming the folder."""
+
+
+def mark(folder: Path, kind: str) -> None:
+    """Write ``folder``'s :data:`MARKER`, listing every file in it, as a folder of this ``kind`` (run, compare...)."""
+    folder = Path(folder)
+    files, _, _ = _contents(folder)
+    files = sorted((files - {MARKER}) | {MARKER})
+    (folder / MARKER).write_text(json.dumps({"written_by": "quadturn", "kind": kind, "files": files}) + "\n")
+
+
+def _contents(folder: Path) -> tuple[set[str], set[str], list[str]]:
+    """(files, folders, other entries such as symbolic links) under ``folder``, as relative POSIX paths."""
+    files: set[str] = set()
+    dirs: set[str] = set()
+    other: list[str] = []
+    for root, dirnames, filenames in os.walk(folder):
+        rel = Path(root).relative_to(folder)
+        for name in sorted(dirnames + filenames):
+            path, r = Path(root) / name, (rel / name).as_posix()
+            if path.is_symlink() or not (path.is_file() or path.is_dir()):
+                other.append(r)
+            elif path.is_dir():
+                dirs.add(r)
+            else:
+                files.add(r)
+        dirnames[:] = [d for d in dirnames if not (Path(root) / d).is_symlink()]
+    return files, dirs, other
+
+
+def _written(folder: Path, files: set[str]) -> tuple[str | None, set[str]]:
+    """(kind, files quadturn wrote) by ``folder``'s marker, or for a folder from before markers the run and compare
+    files by name (kind None when neither)."""
     try:
+        m = json.loads((folder / MARKER).read_text())
+        if m.get("written_by") == "quadturn" and isinstance(m.get("files"), list):
+            return str(m.get("kind")), {str(f) for f in m["files"]}
+    except (OSError, ValueError, AttributeError):
+        pass
+    if MARKER in files or "summary.json" not in files:
+        return None, set()
+    return "run", {f for f in files if f.count("/") <= 1 and f.rsplit("/", 1)[-1] in _LEGACY_FILES}
+
+
+def _refusal(folder: Path, replaces: Iterable[str]) -> str | None:
+    """Why the existing ``folder`` may not be replaced (None: it may)."""
+    if folder.is_symlink():
+        return "is a symbolic link (give the folder it points to, or another one)"
+    if not folder.is_dir():
+        return "exists and is not a folder"
+    files, dirs, other = _contents(folder)
+    if not files and not dirs and not other:
+        return None
+    kind, written = _written(folder, files)
+    listed_dirs = {p.as_posix() for f in written for p in Path(f).parents} - {"."}
+    alien_dirs = dirs - listed_dirs
+    foreign = [f"{d}/" if d in dirs else d for d in sorted({*other, *(files - written), *alien_dirs},
+                                                            key=lambda d: (d in dirs, d))
+               if not any(p.as_posix() in alien_dirs for p in Path(d).parents)]
+    if kind is None or foreign:
+        more = f" and {len(foreign) - 1} more" if len(foreign) > 1 else ""
+        return (f"holds {foreign[0] if foreign else 'files'}{more}, which quadturn did not write; choose another "
+                "folder (nothing was replaced)")
+    if kind not in replaces:
+        return f"holds a quadturn {kind}, not replaced by this command; choose another folder"
+    return None
+
+
+def check_out(dest: Path, inputs: Iterable[Path | str | None] = (), replaces: Iterable[str] = REPLACES) -> Path:
+    """Check, before anything is computed, that ``dest`` may be written (see the module docstring); ``inputs`` are
+    files the run reads. Returns ``dest``'s real path; raises :class:`OutputError`."""
+    dest = Path(dest)
+    if dest.is_symlink():
+        raise OutputError(f"{dest}: is a symbolic link (give the folder it points to, or another one)")
+    real = Path(os.path.realpath(dest))
+    cwd = Path(os.path.realpath(Path.cwd()))
+    if real == cwd or real in cwd.parents:
+        raise OutputError(f"{dest}: is the working folder or one of its parents; give a new or quadturn-written "
+                          "folder")
+    for f in inputs:
+        if f is not None and real in Path(os.path.realpath(f)).parents:
+            raise OutputError(f"{dest}: holds {f}, which this run reads; choose another folder")
+    above = real.parent
+    while not above.exists():
+        above = above.parent
+    if not above.is_dir():
+        raise OutputError(f"{dest}: {above} is not a folder")
+    if real.exists() or real.is_symlink():
+        why = _refusal(real, replaces)
+        if why is not None:
+            raise OutputError(f"{dest}: {why}")
+    return real
+
+
+def _make_parents(folder: Path, dest: Path) -> list[Path]:
+    """Create ``folder`` and its missing parents; returns those created, deepest first."""
+    missing: list[Path] = []
+    p = folder
+    while not p.exists():
+        missing.append(p)
+        p = p.parent
+    made: list[Path] = []
+    for d in reversed(missing):
+        try:
+            d.mkdir()
+        except FileExistsError:
+            continue
+        except OSError as e:
+            _remove_empty(made)
+            raise OutputError(f"{dest}: cannot create {d}: {e.strerror}") from None
+        made.insert(0, d)
+    return made
+
+
+def _remove_empty(folders: list[Path]) -> None:
+    for d in folders:
+        try:
+            d.rmdir()
+        except OSError:
+            return
+
+
+def _lock(real: Path, dest: Path) -> tuple[int, Path]:
+    """An exclusive lock on ``real`` (the lock file ``.<name>.lock`` beside it), or :class:`OutputError`."""
+    path = real.parent / f".{real.name}.lock"
+    while True:
+        try:
+            fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        except OSError as e:
+            raise OutputError(f"{dest}: cannot write beside it: {e.strerror}") from None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as e:
+            os.close(fd)
+            if e.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
+                raise OutputError(f"{dest}: another quadturn command is writing it; wait for it or choose "
+                                  "another folder") from None
+            raise
+        try:
+            if os.stat(path).st_ino == os.fstat(fd).st_ino:  # not unlinked by the previous holder meanwhile
+                return fd, path
+        except FileNotFoundError:
+            pass
+        os.close(fd)
+
+
+@contextmanager
+def _signals_blocked():
+    sigs = {signal.SIGINT, signal.SIGTERM}
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, sigs)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
+@contextmanager
+def staging(dest: Path, inputs: Iterable[Path | str | None] = (), kind: str = "run",
+            replaces: Iterable[str] = REPLACES):
+    """Yield a fresh temporary folder beside ``dest``; when the block succeeds, mark it as a ``kind`` folder and
+    rename it to ``dest`` (replacing what :func:`check_out` allows). On any other exit nothing of it is left: no
+    temporary folder, lock file or created parent. Raises :class:`OutputError` before the block runs."""
+    dest = Path(dest)
+    replaces = tuple(replaces)
+    real = check_out(dest, inputs, replaces)
+    made = _make_parents(real.parent, dest)
+    lock = tmp = old = None
+    done = False
+    try:
+        lock = _lock(real, dest)
+        check_out(dest, inputs, replaces)  # again: another command may have written it before we held the lock
+        tmp = Path(tempfile.mkdtemp(prefix=f".{real.name}.", suffix=".tmp", dir=real.parent))
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o777 & ~umask)
         yield tmp
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    old = None
-    if dest.exists():
-        old = dest.parent / f".{dest.name}.old-{os.getpid()}"
-        shutil.rmtree(old, ignore_errors=True)
-        dest.rename(old)
-    tmp.rename(dest)
-    if old is not None:
-        shutil.rmtree(old, ignore_errors=True)
+        mark(tmp, kind)
+        with _signals_blocked():
+            if real.exists() or real.is_symlink():
+                why = _refusal(real, replaces)
+                if why is not None:  # changed while we ran
+                    raise OutputError(f"{dest}: {why}")
+                old = real.parent / f".{real.name}.old-{os.getpid()}"
+                real.rename(old)
+            tmp.rename(real)
+            done = True
+    finally:
+        with _signals_blocked():
+            if old is not None and done:
+                shutil.rmtree(old, ignore_errors=True)
+            elif old is not None and not real.exists():  # interrupted between the renames: put it back
+                old.rename(real)
+            if tmp is not None and not done:
+                shutil.rmtree(tmp, ignore_errors=True)
+            if lock is not None:
+                os.unlink(lock[1])
+                os.close(lock[0])
+            if not done:
+                _remove_empty(made)
 
 
 def write_run(result: RunResult, folder: Path, report: Callable[[Path], None] | None = None) -> dict[str, Any]:
