@@ -116,12 +116,14 @@ def _run_view(result, summary):
 
 def _execute(ex, folder: Path, progress: _Progress, report: bool = True, stop=None):
     """Run one execution (until ``stop()``, see :meth:`Execution.run`) and write its folder; returns (result,
-    summary)."""
+    summary), or None when it was stopped before its first step (nothing to keep)."""
     from quadturn import report as _report
     from quadturn.master.outputs import mark, write_run
 
     sc = ex.scenario
     result = ex.run(progress.callback(sc.name, sc.n_steps * sc.steps.communication), stop=stop)
+    if result.status == "interrupted" and result.steps == 0:
+        return None
     holder = {}
 
     def make_report(d: Path) -> None:
@@ -158,7 +160,10 @@ def cmd_run(args: argparse.Namespace) -> int:
         ex = Execution(sc)
         stop.keeping = True
         with _Progress(not args.quiet) as progress:
-            _, s = _execute(ex, tmp, progress, not args.no_report, stop)
+            got = _execute(ex, tmp, progress, not args.no_report, stop)
+        if got is None:
+            raise KeyboardInterrupt
+    s = got[1]
     _warn(s)
     print(_line(s))
     print(f"wrote {out}/ (timeseries.csv, columns.json, summary.json{', report.html' if not args.no_report else ''})")
@@ -171,22 +176,24 @@ _worker_stop = None
 
 def _compare_worker(state) -> None:
     global _worker_stop
-    from quadturn.master.interrupts import Interrupts
+    from quadturn.master import interrupts
 
-    _worker_stop = Interrupts(state, escalate=False).install()
+    _worker_stop = interrupts.worker(state)
 
 
 def _compare_one(task: tuple[str, list[str], str, bool]) -> tuple[dict, list[str], object] | None:
     """One scenario of a parallel ``compare``, in a worker process: (summary, column names, table), or None when
     the compare was interrupted before it started."""
+    if _worker_stop():
+        return None
     from quadturn import scenario
     from quadturn.master import Execution
 
     path, sets, folder, with_report = task
-    ex = Execution(scenario.load(path, sets))
-    if _worker_stop():
+    got = _execute(Execution(scenario.load(path, sets)), Path(folder), _Progress(False), with_report, _worker_stop)
+    if got is None:
         return None
-    result, s = _execute(ex, Path(folder), _Progress(False), with_report, _worker_stop)
+    result, s = got
     rec = result.recorder
     return s, [c.name for c in rec.columns], rec.table()
 
@@ -231,10 +238,10 @@ def cmd_compare(args: argparse.Namespace) -> int:
         if workers == 1:
             with _Progress(not args.quiet) as progress:
                 for name, ex in zip(names, executions, strict=True):
-                    if stop():
+                    got = _execute(ex, tmp / name, progress, not args.no_report, stop)
+                    if got is None:
                         break
-                    result, s = _execute(ex, tmp / name, progress, not args.no_report, stop)
-                    done(name, s, _run_view(result, s))
+                    done(name, got[1], _run_view(*got))
         else:
             executions.clear()
             _compare_parallel(args, names, tmp, workers, state, done)
@@ -267,18 +274,24 @@ def _compare_parallel(args: argparse.Namespace, names: list[str], tmp: Path, wor
 
     import pandas as pd
 
+    from quadturn.master.interrupts import blocked
     from quadturn.report import Run
 
     ctx = multiprocessing.get_context("spawn")  # no fork of a process holding DART and FMU libraries
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_compare_worker, initargs=(state,))
     try:
-        futures = {pool.submit(_compare_one, (str(path), list(args.sets), str(tmp / name), not args.no_report)): name
-                   for path, name in zip(args.scenarios, names, strict=True)}
+        with blocked():  # the workers (started by submit) take no signal before they follow ``state``
+            futures = {pool.submit(_compare_one, (str(path), list(args.sets), str(tmp / name), not args.no_report)):
+                       name for path, name in zip(args.scenarios, names, strict=True)}
         for fut in as_completed(futures):
             got = fut.result()
             if got is not None:
                 s, columns, table = got
                 done(futures[fut], s, Run(s["scenario"], s, pd.DataFrame(table, columns=columns)))
+    except BaseException:  # an abort: end the workers now (SIGTERM), not after their set-up or writing
+        for proc in list((getattr(pool, "_processes", None) or {}).values()):
+            proc.terminate()
+        raise
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
 

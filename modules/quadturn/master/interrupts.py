@@ -3,40 +3,37 @@ they computed (status ``interrupted``), the second aborts at once (KeyboardInter
 the first aborts.
 
 An :class:`Interrupts` is the ``stop`` check of :meth:`~quadturn.master.Execution.run`. Its count may live in
-shared memory (``multiprocessing`` ``RawValue("i")``) so that worker processes follow the parent's: a worker's
-own signals only ask for the stop, the parent's second one aborts them too.
+shared memory (``multiprocessing`` ``RawValue("i")``): worker processes that check it (and take no signal of their
+own, see :func:`worker`) stop and abort with the parent.
 """
 
 from __future__ import annotations
 
 import ctypes
+import os
 import signal
 import threading
+from contextlib import contextmanager
 
 SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
 class Interrupts:
-    """Counts SIGINT/SIGTERM while installed (``with``, or :meth:`install` in a worker); set :attr:`keeping` when
-    the runs start. ``escalate=False`` (a worker) never aborts on its own signals."""
+    """Counts SIGINT/SIGTERM while installed (``with``); set :attr:`keeping` when the runs start."""
 
-    def __init__(self, state=None, escalate: bool = True):
+    def __init__(self, state=None):
         self.state = ctypes.c_int(0) if state is None else state
-        self.escalate = escalate
         self.keeping = False
         """True once there is something to keep: a first signal then asks for a stop instead of aborting."""
         self.signal: str | None = None
-        """The name of the first signal received here (None: none, or the stop came from the parent)."""
+        """The name of the first signal received."""
         self._previous: dict[int, object] = {}
 
-    def install(self) -> Interrupts:
+    def __enter__(self) -> Interrupts:
         if threading.current_thread() is threading.main_thread():
             for s in SIGNALS:
                 self._previous[s] = signal.signal(s, self._handle)
         return self
-
-    def __enter__(self) -> Interrupts:
-        return self.install()
 
     def __exit__(self, *exc) -> None:
         for s, handler in self._previous.items():
@@ -46,10 +43,6 @@ class Interrupts:
     def _handle(self, signum: int, frame) -> None:
         if self.signal is None:
             self.signal = signal.Signals(signum).name
-        if not self.escalate:
-            if self.state.value == 0:
-                self.state.value = 1
-            return
         self.state.value = 2 if self.state.value or not self.keeping else 1
         if self.state.value == 2:
             raise KeyboardInterrupt
@@ -63,3 +56,23 @@ class Interrupts:
         if self.state.value >= 2:
             raise KeyboardInterrupt
         return self.state.value > 0
+
+
+@contextmanager
+def blocked():
+    """SIGINT and SIGTERM held back in this thread (delivered on exit); processes started meanwhile are born with
+    them blocked."""
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, SIGNALS)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
+def worker(state) -> Interrupts:
+    """Set up a worker process started under :func:`blocked`: in a process group of its own (a terminal's Ctrl-C
+    goes to the parent only), SIGINT ignored, SIGTERM default; returns the check following the parent's ``state``."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    os.setpgrp()
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, SIGNALS)
+    return Interrupts(state)

@@ -18,7 +18,6 @@ import json
 import math
 import os
 import shutil
-import signal
 import tempfile
 from collections.abc import Callable, Iterable
 from contextlib import contextmanager
@@ -27,6 +26,7 @@ from typing import Any
 
 from quadturn import metrics
 from quadturn.master.execution import RunResult, summary_time_info
+from quadturn.master.interrupts import blocked
 from quadturn.scenario import CTRL
 
 SCHEMA_VERSION = 1
@@ -238,16 +238,6 @@ def _lock(real: Path, dest: Path) -> tuple[int, Path]:
 
 
 @contextmanager
-def _signals_blocked():
-    sigs = {signal.SIGINT, signal.SIGTERM}
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, sigs)
-    try:
-        yield
-    finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)
-
-
-@contextmanager
 def staging(dest: Path, inputs: Iterable[Path | str | None] = (), kind: str = "run",
             replaces: Iterable[str] = REPLACES):
     """Yield a fresh temporary folder beside ``dest``; when the block succeeds, mark it as a ``kind`` folder and
@@ -268,7 +258,7 @@ def staging(dest: Path, inputs: Iterable[Path | str | None] = (), kind: str = "r
         os.chmod(tmp, 0o777 & ~umask)
         yield tmp
         mark(tmp, kind)
-        with _signals_blocked():
+        with blocked():
             if real.exists() or real.is_symlink():
                 why = _refusal(real, replaces)
                 if why is not None:  # changed while we ran
@@ -278,7 +268,7 @@ def staging(dest: Path, inputs: Iterable[Path | str | None] = (), kind: str = "r
             tmp.rename(real)
             done = True
     finally:
-        with _signals_blocked():
+        with blocked():
             if old is not None and done:
                 shutil.rmtree(old, ignore_errors=True)
             elif old is not None and not real.exists():  # interrupted between the renames: put it back
