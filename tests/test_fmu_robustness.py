@@ -338,7 +338,8 @@ def test_a_state_from_before_initialization_is_accepted(pair, fmu):
 
 @pytest.fixture(scope="module")
 def other_fmu(tmp_path_factory):
-    """A second FMU built from the same wrapper with other sizes: an integrator s += k*v*dt."""
+    """A second FMU built from the same wrapper with other sizes: an integrator s += k*v*dt whose step gives NaN
+    once s > 1.5."""
     from quadturn.fmu import build_fmu
 
     table = VariableTable((
@@ -348,7 +349,7 @@ def other_fmu(tmp_path_factory):
     ), n_state=1)
     x, u, p = ca.SX.sym("x"), ca.SX.sym("u"), ca.SX.sym("p")
     init = ca.Function("other_init", [p], [ca.SX(0.0)])
-    step = ca.Function("other_step", [x, u, p], [x + 0.002 * p * u, x])
+    step = ca.Function("other_step", [x, u, p], [(x + 0.002 * p * u) * (1 + 1e-300 * ca.log(1.5 - x)), x])
     return build_fmu(init, step, table, "other_integrator", tmp_path_factory.mktemp("other"), dt=0.002)
 
 
@@ -377,6 +378,31 @@ def test_states_of_other_instances_and_other_fmus_are_refused(pair, other_fmu):
     finally:
         other.fmu.freeInstance()
     lockstep((a, twin), 5, 20)
+
+
+def test_a_failed_substep_keeps_the_last_good_outputs_and_a_state_that_round_trips(other_fmu):
+    s = Slave(other_fmu, "failing")
+    try:
+        s.init({"k": 100.0})
+        s.set("v", 1.0)  # 0.2 per substep: the substep from s = 1.6 fails
+        n = len(s.log)
+        with pytest.raises(FMICallException) as exc:
+            s.fmu.doStep(0.0, 20 * 0.002)
+        assert exc.value.status == ERROR
+        assert [m for _, m in s.log[n:]] == [
+            "fmi2DoStep: the step function failed or gave non-finite values at substep 8."]
+        assert s.get("s") == pytest.approx(1.4, abs=1e-12)  # y of the last good substep
+        blob = state_bytes(s)
+        phase, _, _, time, n_steps = SCALARS.unpack_from(blob, BODY_START)
+        assert (phase, time, n_steps) == (PHASE["error"], 0.0, 8)  # more substeps than the time accounts for
+        s.fmu.setFMUstate(s.fmu.deSerializeFMUstate(blob))
+        assert state_bytes(s) == blob
+        refused(s, "not allowed in state Error", s.fmu.doStep, 0.0, 0.002)
+        s.fmu.reset()
+        s.init()
+        s.fmu.doStep(0.0, 0.002)
+    finally:
+        s.fmu.freeInstance()
 
 
 def test_deserialize_reuses_a_state_of_this_instance(pair, blob):
