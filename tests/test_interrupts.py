@@ -58,13 +58,19 @@ def _finish(proc, sig, cwd: Path, group: bool = False) -> tuple[float, str, str]
     return time.perf_counter() - t0, out, (cwd / "stderr.txt").read_text()
 
 
-def _group_gone(pgid: int, timeout: float = 5) -> bool:
-    """Whether the process group has no process left (exited workers may linger a moment as zombies)."""
+def _none_left(cwd: Path, timeout: float = 5) -> bool:
+    """Whether no process is left working in ``cwd`` (the command and its workers; exited workers may linger a
+    moment as zombies)."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
-        try:
-            os.killpg(pgid, 0)
-        except ProcessLookupError:
+        left = []
+        for d in Path("/proc").iterdir():
+            try:
+                if d.name.isdigit() and Path(os.readlink(d / "cwd")) == cwd:
+                    left.append(d.name)
+            except OSError:
+                pass
+        if not left:
             return True
         time.sleep(0.1)
     return False
@@ -83,7 +89,7 @@ def test_a_stopped_run_keeps_a_prefix_of_the_full_run(monkeypatch):
         calls = iter(range(41))
         part = Execution(sc, native=native).run(stop=lambda calls=calls: next(calls, None) is None)
         assert part.status == "interrupted" and 0 < part.steps < full.steps, native
-        assert part.reason == f"interrupted at t = {part.steps * 1e-3:.3f} s" and part.sim_time == part.steps * 1e-3
+        assert part.reason == f"stopped at t = {part.steps * 1e-3:.3f} s" and part.sim_time == part.steps * 1e-3
         a, b = full.recorder.table(), part.recorder.table()
         assert len(b) == -(-part.steps // 10) and a[:len(b)].tobytes() == b.tobytes()
 
@@ -111,7 +117,7 @@ def test_quiet_run_stops_within_a_second_and_keeps_its_results(tmp_path, built_f
     assert took < 1.0, took
     s = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert s["status"] == "interrupted" and s["backend"] == ("native" if native == "1" else "python")
-    assert s["end_reason"] == f"interrupted at t = {s['sim_time_s']:.3f} s" and 0.5 < s["sim_time_s"] < 300
+    assert s["end_reason"] == f"stopped at t = {s['sim_time_s']:.3f} s" and 0.5 < s["sim_time_s"] < 300
     t = _rows(tmp_path / "out")
     assert t[0] == 0 and s["sim_time_s"] - 0.011 < t[-1] < s["sim_time_s"] and s["samples"] == len(t)
     assert err == f"quadturn: interrupted by {sig.name}: kept the run up to t = {s['sim_time_s']:.3f} s in out/\n"
@@ -155,7 +161,7 @@ def test_parallel_compare_stops_its_workers_with_a_terminal_ctrl_c(tmp_path, bui
     assert err == "quadturn: interrupted by SIGINT: kept a, b in cmp/ (a, b partial)\n"
     s = json.loads((tmp_path / "cmp" / "summary.json").read_text())
     assert [r["status"] for r in s.values()] == ["interrupted", "interrupted"]
-    assert _group_gone(proc.pid)  # no worker left behind
+    assert _none_left(tmp_path)  # no worker left behind
 
 
 def test_a_second_ctrl_c_aborts_a_parallel_compare(tmp_path, built_fmu):
@@ -163,9 +169,9 @@ def test_a_second_ctrl_c_aborts_a_parallel_compare(tmp_path, built_fmu):
     proc = _start(["compare", *files, "--out", "cmp", "-q", "--workers", "2"], tmp_path, start_new_session=True)
     assert started(tmp_path, settle=6.0)
     os.killpg(proc.pid, signal.SIGINT)
-    time.sleep(0.01)
+    time.sleep(0.2)  # a person's second Ctrl-C; the workers are writing their folders by then
     took, out, err = _finish(proc, signal.SIGINT, tmp_path, group=True)
     assert proc.returncode == 130 and took < 5 and out == "", err
     assert err == "quadturn: interrupted (nothing written)\n"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.yaml", "b.yaml", "stderr.txt"]
-    assert _group_gone(proc.pid)
+    assert _none_left(tmp_path)

@@ -365,7 +365,7 @@ class Execution:
         try:
             while k < n:
                 if stop is not None and stop():
-                    return "interrupted", f"interrupted at t = {k * h:.3f} s", k
+                    return "interrupted", f"stopped at t = {k * h:.3f} s", k
                 if k == next_ev:
                     while ev_i < len(events) and events[ev_i].step == k:
                         self._apply(events[ev_i], slaves, adjust, positions, k * h)
