@@ -71,9 +71,28 @@ def _run(capsys, tmp_path, text: str, field: str, *words: str, base: Path = FLAT
     ("terrain: {kind: random, max_height: 1.0e+300}\n", "terrain.max_height", "<= 1000 m"),
     ("terrain: {kind: random, friction: 1.0e+9}\n", "terrain.friction", "(0, 10]"),
     ("terrain: {kind: random, seed: .inf}\n", "terrain.seed", "expected an integer, got inf"),
+    ("events: [{time: 1.0e+305, target: plant, action: push, force: [1, 0, 0], duration: 0.1}]\n",
+     "events[0].time", "less than or equal to 100000"),
+    ("fmus: {ctrl: {path: \"a\\0b.fmu\"}}\n", "fmus.ctrl.path", "NUL byte"),
+    (f"fmus: {{ctrl: {{path: {'a' * 300}.fmu}}}}\n", "fmus.ctrl.path", "too long"),
 ])
 def test_values_no_field_can_mean(capsys, tmp_path, text, field, words):
     _run(capsys, tmp_path, text, field, words)
+
+
+def test_a_base_no_file_system_can_take(capsys, tmp_path):
+    p = tmp_path / "s.yaml"
+    p.write_text('base: "a\\0b.yaml"\nduration: 1\n')
+    _refused(capsys, tmp_path, ["run", str(p), "--out", str(tmp_path / "o"), "-q"], f"{p}: base: ", "NUL byte")
+
+
+@pytest.mark.parametrize("text,words", [
+    ('description: "\\ud800"\n', "unpaired surrogate"),
+    ('robot: {"co\\nlour\\x1e": red}\n', "co\\nlour\\x1e"),
+])
+def test_text_that_would_break_the_one_line(capsys, tmp_path, text, words):
+    p = _scenario(tmp_path, text)
+    _refused(capsys, tmp_path, ["run", str(p), "--out", str(tmp_path / "o"), "-q"], str(p), words)
 
 
 def test_nan_push_is_refused_before_a_compare_runs_anything(capsys, tmp_path):
@@ -188,6 +207,8 @@ def test_a_controller_rule_on_a_default_names_what_the_user_wrote(capsys, tmp_pa
     ("seeds: [0, 1, 5]\nseed_path: fmus.ctrl.parameters.turn_dir\n", "seed_path", ("value 5", "turn_dir")),
     ("grid: {fmus.ctrl.parameters.radius: [1, .nan]}\n", "grid.fmus.ctrl.parameters.radius",
      ("value .nan", "finite")),
+    ("seeds: 5\n", "seeds", ("a list of seeds or {start: S, count: N}",)),
+    ("seeds: {start: 0, count: x}\n", "seeds.count", ("valid integer",)),
 ])
 def test_every_sweep_value_is_checked_up_front(capsys, tmp_path, text, field, words):
     p = tmp_path / "sw.yaml"

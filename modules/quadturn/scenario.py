@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import functools
 import math
+import os
 import re
 from pathlib import Path
 from typing import Any, Literal
@@ -54,6 +55,8 @@ DEFAULT_SIGNALS = (
     "ctrl.comp_stage", "ctrl.kappa", "ctrl.stride_delta", "ctrl.phase",
 )
 """Recorded when ``outputs.signals`` is not given: what the metrics and the paper's figures need."""
+MAX_DURATION = 1e5
+"""Longest run (s); no interval or event time may exceed it either."""
 MAX_RECORDING_BYTES = 2 * 2**30
 """Largest recording a run may allocate (its rows x columns float64 array)."""
 MAX_DEPTH = 20
@@ -62,19 +65,34 @@ MAX_MESSAGE = 400
 """Characters of an error message kept (a huge value in the input is cut)."""
 
 
+def _printable(text: str) -> str:
+    """``text`` with every non-printable character (a newline, a control character) as its escape."""
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+
+
 class ScenarioError(ValueError):
     """A bad scenario: ``file``, dotted ``field`` path (may be empty) and ``message``; ``str()`` is one line."""
 
     def __init__(self, file: str | Path | None, field: str, message: str):
         self.file = str(file) if file is not None else "<scenario>"
         self.field = field
-        text = " ".join(str(message).split())
+        text = _printable(" ".join(str(message).split()))
         self.message = text if len(text) <= MAX_MESSAGE else text[:MAX_MESSAGE] + "…"
-        super().__init__(f"{self.file}: {field}: {self.message}" if field else f"{self.file}: {self.message}")
+        where = _printable(self.file) + (f": {_printable(field)}" if field else "")
+        super().__init__(f"{where}: {self.message}")
 
 
 class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False, validate_default=True)
+
+
+def _file_name(text: str) -> str:
+    """``text`` if the system can take it as a path (no NUL byte, no over-long name), else ValueError."""
+    if "\0" in text:
+        raise ValueError("expected a file name, got one with a NUL byte")
+    if len(os.fsencode(text)) > 4095 or any(len(os.fsencode(part)) > 255 for part in Path(text).parts):
+        raise ValueError("expected a file name, got one too long for the file system")
+    return text
 
 
 class Robot(_Strict):
@@ -115,11 +133,13 @@ class FmuConfig(_Strict):
     path: str | None = None
     parameters: dict[str, Any] = Field(default_factory=dict)
 
+    _path = field_validator("path")(lambda v: v if v is None else _file_name(v))
+
 
 class Outputs(_Strict):
     """What the observer records, every ``interval`` s (a whole multiple of the communication step)."""
 
-    interval: float = Field(default=0.01, gt=0, le=1e5)
+    interval: float = Field(default=0.01, gt=0, le=MAX_DURATION)
     signals: list[str] = Field(default_factory=lambda: list(DEFAULT_SIGNALS), min_length=1)
 
 
@@ -131,7 +151,7 @@ class Event(_Strict):
     elements or a list); ``push`` applies ``force`` (N, world frame) at the trunk for ``duration`` s (target
     ``plant``)."""
 
-    time: float = Field(ge=0)
+    time: float = Field(ge=0, le=MAX_DURATION)
     target: str
     action: Literal["set", "bias", "push"]
     value: Any = None
@@ -159,7 +179,7 @@ class Scenario(_Strict):
     """A whole co-simulation run. ``name`` and ``file`` are filled in by :func:`load`."""
 
     description: str = ""
-    duration: float = Field(gt=0, le=1e5)
+    duration: float = Field(gt=0, le=MAX_DURATION)
     seed: int = Field(default=0, ge=0)
     robot: Robot = Field(default_factory=Robot)
     terrain: dict[str, Any] = Field(default_factory=lambda: {"kind": "flat"})
@@ -263,21 +283,28 @@ class UniqueKeyLoader(yaml.SafeLoader):
         return super().construct_mapping(node, deep)
 
 
-def _depth(data: Any) -> int:
-    """Nesting depth of mappings and lists (a scalar is 0), without recursion."""
-    deepest, stack = 0, [(data, 1)]
+def _check_tree(data: Any) -> None:
+    """Refuse nesting deeper than :data:`MAX_DEPTH` and strings that are not Unicode text (an unpaired surrogate
+    from a ``"\\ud800"`` escape); ValueError. Without recursion."""
+    stack = [(data, 0)]
     while stack:
         node, d = stack.pop()
-        if isinstance(node, dict | list):
-            deepest = max(deepest, d)
-            if d <= MAX_DEPTH:
-                stack += [(v, d + 1) for v in (node.values() if isinstance(node, dict) else node)]
-    return deepest
+        if isinstance(node, str):
+            try:
+                node.encode()
+            except UnicodeEncodeError:
+                raise ValueError(f"invalid YAML: the string {node!r} holds an unpaired surrogate") from None
+        elif isinstance(node, dict | list):
+            if d >= MAX_DEPTH:
+                raise ValueError(f"invalid YAML: nested more than {MAX_DEPTH} levels deep")
+            stack += [(v, d + 1) for v in (node.values() if isinstance(node, dict) else node)]
+            if isinstance(node, dict):
+                stack += [(k, d + 1) for k in node]
 
 
 def parse_yaml(text: str) -> Any:
-    """Parse YAML like ``yaml.safe_load``, refusing duplicate keys and nesting deeper than :data:`MAX_DEPTH`;
-    raises ValueError ``invalid YAML [at line L, column C]: problem``."""
+    """Parse YAML like ``yaml.safe_load``, refusing duplicate keys, nesting deeper than :data:`MAX_DEPTH` and
+    strings that are not text; raises ValueError ``invalid YAML [at line L, column C]: problem``."""
     try:
         data = yaml.load(text, Loader=UniqueKeyLoader)
     except yaml.YAMLError as e:
@@ -287,16 +314,19 @@ def parse_yaml(text: str) -> Any:
         raise ValueError(f"invalid YAML{where}: {problem}") from None
     except RecursionError:
         raise ValueError(f"invalid YAML: nested more than {MAX_DEPTH} levels deep") from None
-    if _depth(data) > MAX_DEPTH:
-        raise ValueError(f"invalid YAML: nested more than {MAX_DEPTH} levels deep")
+    _check_tree(data)
     return data
 
 
 def load_yaml_file(path: Path, missing: str = "file not found") -> Any:
     """Parse one YAML file (:func:`parse_yaml`); a missing or unreadable file or invalid YAML raises
     :class:`ScenarioError` naming the file and line."""
-    if not path.is_file():
-        raise ScenarioError(path, "", missing if not path.exists() else "not a file")
+    try:
+        problem = None if path.is_file() else missing if not path.exists() else "not a file"
+    except (OSError, ValueError) as e:  # a NUL byte, a name too long
+        problem = f"cannot use it as a file name: {getattr(e, 'strerror', None) or e}"
+    if problem is not None:
+        raise ScenarioError(path, "", problem)
     try:
         text = path.read_text()
     except UnicodeDecodeError:
@@ -321,7 +351,10 @@ def read_yaml(path: Path, _seen: tuple[Path, ...] = ()) -> dict[str, Any]:
         return data
     if not isinstance(base, str):
         raise ScenarioError(path, "base", f"expected a file name, got {base!r}")
-    base_path = (path.parent / base).resolve()
+    try:
+        base_path = (path.parent / _file_name(base)).resolve()
+    except ValueError as e:
+        raise ScenarioError(path, "base", str(e)) from None
     if not base_path.is_file() and len(Path(base).parts) == 1 and (shipped_dir() / base).is_file():
         base_path = (shipped_dir() / base).resolve()
     if base_path in _seen:

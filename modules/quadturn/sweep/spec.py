@@ -46,7 +46,7 @@ from pathlib import Path
 from typing import Any
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError, field_validator, model_validator
 
 from quadturn.scenario import (
     ScenarioError,
@@ -123,6 +123,9 @@ class SeedRange(_Strict):
     count: int = Field(ge=1, le=1_000_000)
 
 
+_SEED_LIST = TypeAdapter(list[int], config=ConfigDict(strict=True))
+
+
 class SweepFile(_Strict):
     """The sweep file's fields (see the module docstring)."""
 
@@ -143,16 +146,23 @@ class SweepFile(_Strict):
                 raise ValueError(f"grid path {key!r} needs at least one value")
         return v
 
-    @field_validator("seeds")
+    @field_validator("seeds", mode="wrap")
     @classmethod
-    def _seeds(cls, v):
-        if isinstance(v, list):
-            if not v:
-                raise ValueError("needs at least one seed")
-            if any(s < 0 for s in v):
-                raise ValueError("seeds must be >= 0")
-            if len(set(v)) != len(v):
-                raise ValueError("seeds must be distinct")
+    def _seeds(cls, v, handler):
+        """A list validates as seeds, a mapping as a :class:`SeedRange` (an error names the one meant)."""
+        if v is None:
+            return v
+        if isinstance(v, dict):
+            return SeedRange.model_validate(v)
+        if not isinstance(v, list):
+            raise ValueError(f"expected a list of seeds or {{start: S, count: N}}, got {v!r}")
+        v = _SEED_LIST.validate_python(v)
+        if not v:
+            raise ValueError("needs at least one seed")
+        if any(s < 0 for s in v):
+            raise ValueError("seeds must be >= 0")
+        if len(set(v)) != len(v):
+            raise ValueError("seeds must be distinct")
         return v
 
     def seed_values(self) -> list[int]:
