@@ -73,6 +73,10 @@ def _run(capsys, tmp_path, text: str, field: str, *words: str, base: Path = FLAT
     ("terrain: {kind: random, seed: .inf}\n", "terrain.seed", "expected an integer, got inf"),
     ("events: [{time: 1.0e+305, target: plant, action: push, force: [1, 0, 0], duration: 0.1}]\n",
      "events[0].time", "less than or equal to 100000"),
+    ("fmus: {ctrl: {parameters: {radius: 1" + "0" * 400 + "}}}\n", "fmus.ctrl.parameters.radius", "finite number"),
+    ("events: [{time: 0.01, target: ctrl.radius, action: set, value: -1" + "0" * 400 + "}]\n", "events[0].value",
+     "finite number"),
+    ("terrain: {kind: random, max_height: 1" + "0" * 400 + "}\n", "terrain.max_height", "a float can hold"),
     ("fmus: {ctrl: {path: \"a\\0b.fmu\"}}\n", "fmus.ctrl.path", "NUL byte"),
     (f"fmus: {{ctrl: {{path: {'a' * 300}.fmu}}}}\n", "fmus.ctrl.path", "too long"),
 ])

@@ -86,8 +86,8 @@ def _deep(n: int, mapping: bool) -> Any:
 
 BAD_VALUES = st.one_of(
     st.sampled_from([None, True, False, "", "x", "plant", "ctrl.radius", "1.5", 0, 1, -1, 2, 7, 0.5, -0.5, 1e-300,
-                     1e300, -1e300, 10**20, 2**63, -(2**63), math.nan, math.inf, -math.inf, [], Map(), [1, 2, 3],
-                     ["a"], [math.nan], [1e300] * 3, Map([["a", 1]]), _deep(8, False), _deep(30, False),
+                     1e300, -1e300, 10**20, 2**63, -(2**63), 10**400, math.nan, math.inf, -math.inf, [], Map(),
+                     [1, 2, 3], ["a"], [math.nan], [1e300] * 3, Map([["a", 1]]), _deep(8, False), _deep(30, False),
                      _deep(30, True)]),
     st.floats(allow_nan=True, allow_infinity=True),
     st.integers(min_value=-(2**70), max_value=2**70),

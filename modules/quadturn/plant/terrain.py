@@ -119,11 +119,14 @@ class TerrainSpec:
                 raise TerrainError(key, f"expected {'an integer' if isinstance(default, int) else 'a number'}, "
                                         f"got {value!r}")
             elif isinstance(default, int):
-                if not math.isfinite(value) or value != int(value):
+                if isinstance(value, float) and not (math.isfinite(value) and value.is_integer()):
                     raise TerrainError(key, f"expected an integer, got {value!r}")
                 value = int(value)
             else:
-                value = float(value)
+                try:
+                    value = float(value)
+                except OverflowError:
+                    raise TerrainError(key, f"expected a number a float can hold, got {value!r}") from None
             kw[key] = value
         return cls(**kw)
 
