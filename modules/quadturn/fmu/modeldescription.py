@@ -1,4 +1,5 @@
-"""modelDescription.xml (FMI 2.0 Co-Simulation) and the interface GUID, generated from a variables table."""
+"""modelDescription.xml (FMI 2.0 or 3.0 Co-Simulation), the FMI 3.0 buildDescription.xml and the interface GUID
+(the FMI 3.0 instantiation token), generated from a variables table."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ import uuid
 from lxml import etree
 
 from quadturn.fmu.codegen import scalars
-from quadturn.varspec import VariableTable
+from quadturn.varspec import Variable, VariableTable
 
 BASE_UNITS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
 """The SI base units FMI 2.0 BaseUnit exponents refer to (plus rad)."""
@@ -26,11 +27,19 @@ _SYMBOLS: dict[str, tuple[float, dict[str, int]]] = {
     "Pa": (1.0, {"kg": 1, "m": -1, "s": -2}), "V": (1.0, {"kg": 1, "m": 2, "s": -3, "A": -1}),
 }
 
-LOG_CATEGORIES = {
-    "logStatusError": "Calls that returned fmi2Error (always logged)",
-    "logStatusDiscard": "Calls that returned fmi2Discard, e.g. rejected values (always logged)",
-    "logCalls": "Every fmi2 call (only with debug logging on)",
-}
+FMI3_TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"}
+
+
+def log_categories(prefix: str = "fmi2") -> dict[str, str]:
+    """The wrappers' log categories; ``prefix`` is ``fmi2`` or ``fmi3``."""
+    return {
+        "logStatusError": f"Calls that returned {prefix}Error (always logged)",
+        "logStatusDiscard": f"Calls that returned {prefix}Discard, e.g. rejected values (always logged)",
+        "logCalls": f"Every {prefix} call (only with debug logging on)",
+    }
+
+
+LOG_CATEGORIES = log_categories()
 
 
 def parse_unit(unit: str) -> tuple[float, dict[str, int]]:
@@ -90,13 +99,32 @@ def _num(value: float, integer: bool) -> str:
     return str(int(value)) if integer else repr(float(value))
 
 
-def interface_guid(table: VariableTable, model_identifier: str, dt: float) -> str:
+def _value_attrs(v: Variable, starts: list[float] | tuple[float, ...]) -> dict[str, str]:
+    """unit, displayUnit, min, max and start (space-separated for an array) of a variable's type element."""
+    attrs: dict[str, str] = {}
+    integer = v.type != "Real"
+    if v.type == "Real":
+        attrs["unit"] = v.unit
+        if v.display_unit:
+            attrs["displayUnit"] = v.display_unit
+    if v.type != "Boolean":
+        if math.isfinite(v.min):
+            attrs["min"] = _num(v.min, integer)
+        if math.isfinite(v.max):
+            attrs["max"] = _num(v.max, integer)
+    if v.causality != "output":
+        attrs["start"] = " ".join(("true" if x else "false") if v.type == "Boolean" else _num(x, integer)
+                                  for x in starts)
+    return attrs
+
+
+def interface_guid(table: VariableTable, model_identifier: str, dt: float, fmi_version: int = 2) -> str:
     """A GUID that is a pure function of the interface: it changes iff a variable, unit, bound, start,
-    the state size or the sample time changes."""
+    the state size, the sample time or the FMI version changes."""
     items = [[s.vr, s.name, s.var.type, s.var.causality, s.var.fmi_variability, s.var.unit, s.var.display_unit,
               repr(s.var.min), repr(s.var.max), repr(s.start) if s.var.causality != "output" else None]
              for s in scalars(table)]
-    blob = json.dumps({"fmi": "2.0-cs", "id": model_identifier, "dt": repr(dt), "nx": table.n_state,
+    blob = json.dumps({"fmi": f"{fmi_version}.0-cs", "id": model_identifier, "dt": repr(dt), "nx": table.n_state,
                        "vars": items}, sort_keys=True)
     digest = hashlib.sha256(blob.encode()).digest()
     return "{" + str(uuid.UUID(bytes=digest[:16], version=5)) + "}"
@@ -119,25 +147,8 @@ def model_description(table: VariableTable, model_identifier: str, guid: str, dt
     for f in source_files:
         etree.SubElement(files, "File", name=f)
 
-    units_el = etree.SubElement(root, "UnitDefinitions")
-    for unit, displays in sorted(_real_units(table).items()):
-        factor, exps = parse_unit(unit)
-        u_el = etree.SubElement(units_el, "Unit", name=unit)
-        base = {k: str(exps[k]) for k in BASE_UNITS if k in exps}
-        if factor != 1.0:
-            base["factor"] = repr(factor)
-        etree.SubElement(u_el, "BaseUnit", **base)
-        for d in sorted(displays):
-            d_factor, d_exps = parse_unit(d)
-            if d_exps != exps:
-                raise ValueError(f"display unit {d!r} is not compatible with unit {unit!r}")
-            etree.SubElement(u_el, "DisplayUnit", name=d, factor=repr(factor / d_factor))
-
-    cats = etree.SubElement(root, "LogCategories")
-    for name, text in LOG_CATEGORIES.items():
-        etree.SubElement(cats, "Category", name=name, description=text)
-    etree.SubElement(root, "DefaultExperiment", startTime="0.0", stopTime=repr(float(stop_time)),
-                     stepSize=repr(float(dt)))
+    _unit_definitions(root, table)
+    _common_tail(root, "fmi2", dt, stop_time)
 
     mv = etree.SubElement(root, "ModelVariables")
     output_index: list[tuple[int, int]] = []
@@ -153,19 +164,7 @@ def model_description(table: VariableTable, model_identifier: str, guid: str, dt
         elif v.causality == "output":
             attrs["initial"] = "calculated"
         sv = etree.SubElement(mv, "ScalarVariable", **attrs)
-        t_attrs: dict[str, str] = {}
-        integer = v.type != "Real"
-        if v.type == "Real":
-            t_attrs["unit"] = v.unit
-            if v.display_unit:
-                t_attrs["displayUnit"] = v.display_unit
-        if v.type != "Boolean":
-            if math.isfinite(v.min):
-                t_attrs["min"] = _num(v.min, integer)
-            if math.isfinite(v.max):
-                t_attrs["max"] = _num(v.max, integer)
-        if v.causality != "output":
-            t_attrs["start"] = ("true" if s.start else "false") if v.type == "Boolean" else _num(s.start, integer)
+        t_attrs = _value_attrs(v, [s.start])
         etree.SubElement(sv, v.type, **t_attrs)
         position = len(mv)  # 1-based ScalarVariable index
         if v.causality == "input":
@@ -182,4 +181,98 @@ def model_description(table: VariableTable, model_identifier: str, guid: str, dt
     inits = etree.SubElement(ms, "InitialUnknowns")
     for _, position in output_index:
         etree.SubElement(inits, "Unknown", index=str(position))
+    return etree.tostring(root, pretty_print=True, xml_declaration=True, encoding="UTF-8")
+
+
+def _unit_definitions(root: etree._Element, table: VariableTable) -> None:
+    units_el = etree.SubElement(root, "UnitDefinitions")
+    for unit, displays in sorted(_real_units(table).items()):
+        factor, exps = parse_unit(unit)
+        u_el = etree.SubElement(units_el, "Unit", name=unit)
+        base = {k: str(exps[k]) for k in BASE_UNITS if k in exps}
+        if factor != 1.0:
+            base["factor"] = repr(factor)
+        etree.SubElement(u_el, "BaseUnit", **base)
+        for d in sorted(displays):
+            d_factor, d_exps = parse_unit(d)
+            if d_exps != exps:
+                raise ValueError(f"display unit {d!r} is not compatible with unit {unit!r}")
+            etree.SubElement(u_el, "DisplayUnit", name=d, factor=repr(factor / d_factor))
+
+
+def _common_tail(root: etree._Element, prefix: str, dt: float, stop_time: float) -> None:
+    """LogCategories and DefaultExperiment."""
+    cats = etree.SubElement(root, "LogCategories")
+    for name, text in log_categories(prefix).items():
+        etree.SubElement(cats, "Category", name=name, description=text)
+    etree.SubElement(root, "DefaultExperiment", startTime="0.0", stopTime=repr(float(stop_time)),
+                     stepSize=repr(float(dt)))
+
+
+def fmi3_value_references(table: VariableTable) -> dict[str, int]:
+    """FMI 3.0 value reference of each table variable (a whole array): 1, 2, ... in table order; 0 is time."""
+    return {v.name: k + 1 for k, v in enumerate(table.variables)}
+
+
+def model_description3(table: VariableTable, model_identifier: str, token: str, dt: float, *,
+                       dependencies: list[list[int]], description: str = "", stop_time: float = 10.0,
+                       generation_tool: str = "quadturn.fmu") -> bytes:
+    """The FMI 3.0 Co-Simulation modelDescription.xml bytes: vector variables as arrays (``<Dimension>``),
+    Integer as Int32, value references from :func:`fmi3_value_references`. ``dependencies[j]``: 0-based input
+    indices output element j depends on (merged per array)."""
+    root = etree.Element("fmiModelDescription", fmiVersion="3.0", modelName=model_identifier,
+                         instantiationToken=token, description=description, generationTool=generation_tool,
+                         variableNamingConvention="structured")
+    etree.SubElement(root, "CoSimulation", modelIdentifier=model_identifier, needsExecutionTool="false",
+                     canBeInstantiatedOnlyOncePerProcess="false", canGetAndSetFMUState="true",
+                     canSerializeFMUState="true", providesDirectionalDerivatives="true",
+                     providesAdjointDerivatives="true", providesPerElementDependencies="false",
+                     canHandleVariableCommunicationStepSize="true", fixedInternalStepSize=repr(float(dt)),
+                     maxOutputDerivativeOrder="0", providesIntermediateUpdate="false",
+                     mightReturnEarlyFromDoStep="false", canReturnEarlyAfterIntermediateUpdate="false",
+                     hasEventMode="false", providesEvaluateDiscreteStates="false")
+    _unit_definitions(root, table)
+    _common_tail(root, "fmi3", dt, stop_time)
+
+    vrs = fmi3_value_references(table)
+    input_vr: dict[int, int] = {}
+    for s in scalars(table):
+        if s.var.causality == "input":
+            input_vr[s.index] = vrs[s.var.name]
+    mv = etree.SubElement(root, "ModelVariables")
+    etree.SubElement(mv, "Float64", name="time", valueReference="0", causality="independent",
+                     variability="continuous", description="Simulation time")
+    for v in table.variables:
+        attrs = {"name": v.name, "valueReference": str(vrs[v.name]), "causality": v.causality,
+                 "variability": v.fmi_variability}
+        if v.description:
+            attrs["description"] = v.description
+        if v.causality == "parameter":
+            attrs["initial"] = "exact"
+        elif v.causality == "output":
+            attrs["initial"] = "calculated"
+        attrs.update(_value_attrs(v, v.starts))
+        el = etree.SubElement(mv, FMI3_TYPES[v.type], **attrs)
+        if v.size > 1:
+            etree.SubElement(el, "Dimension", start=str(v.size))
+
+    ms = etree.SubElement(root, "ModelStructure")
+    outputs = table.of("output")
+    for v in outputs:
+        _, first, size = table.offset(v.name)
+        deps = sorted({input_vr[i] for j in range(first, first + size) for i in dependencies[j]})
+        etree.SubElement(ms, "Output", valueReference=str(vrs[v.name]), dependencies=" ".join(map(str, deps)),
+                         dependenciesKind=" ".join(["dependent"] * len(deps)))
+    for v in outputs:
+        etree.SubElement(ms, "InitialUnknown", valueReference=str(vrs[v.name]))
+    return etree.tostring(root, pretty_print=True, xml_declaration=True, encoding="UTF-8")
+
+
+def build_description(model_identifier: str, source_files: list[str]) -> bytes:
+    """``sources/buildDescription.xml`` of an FMI 3.0 source FMU (C99, no defines or include folders)."""
+    root = etree.Element("fmiBuildDescription", fmiVersion="3.0")
+    build = etree.SubElement(root, "BuildConfiguration", modelIdentifier=model_identifier)
+    files = etree.SubElement(build, "SourceFileSet", language="C99")
+    for f in source_files:
+        etree.SubElement(files, "SourceFile", name=f)
     return etree.tostring(root, pretty_print=True, xml_declaration=True, encoding="UTF-8")
