@@ -36,8 +36,8 @@ def two_runs(tmp_path_factory):
 
 def test_run_writes_all_outputs_and_nothing_else(two_runs):
     out = two_runs[0]
-    assert sorted(p.name for p in out.iterdir()) == [".quadturn", "columns.json", "report.html", "summary.json",
-                                                     "timeseries.csv"]
+    assert sorted(p.name for p in out.iterdir()) == [".quadturn", "columns.json", "replay.npz", "report.html",
+                                                     "summary.json", "timeseries.csv"]
     assert not [p for p in out.parent.iterdir() if p.name.startswith(".")]  # no staging folder left behind
 
 

@@ -111,7 +111,7 @@ def _run_view(result, summary):
 
     rec = result.recorder
     df = pd.DataFrame(rec.table(), columns=[c.name for c in rec.columns])
-    return Run(result.scenario.name, summary, df)
+    return Run(result.scenario.name, summary, df, result.frames.frames() if result.frames is not None else None)
 
 
 def _execute(ex, folder: Path, progress: _Progress, report: bool = True, stop=None):
@@ -275,7 +275,7 @@ def _compare_parallel(args: argparse.Namespace, names: list[str], tmp: Path, wor
     import pandas as pd
 
     from quadturn.master.interrupts import blocked
-    from quadturn.report import Run
+    from quadturn.report import Run, attach_frames
 
     ctx = multiprocessing.get_context("spawn")  # no fork of a process holding DART and FMU libraries
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_compare_worker, initargs=(state,))
@@ -287,7 +287,8 @@ def _compare_parallel(args: argparse.Namespace, names: list[str], tmp: Path, wor
             got = fut.result()
             if got is not None:
                 s, columns, table = got
-                done(futures[fut], s, Run(s["scenario"], s, pd.DataFrame(table, columns=columns)))
+                view = Run(s["scenario"], s, pd.DataFrame(table, columns=columns))
+                done(futures[fut], s, attach_frames(view, tmp / futures[fut]))
     except BaseException:  # an abort: end the workers now (SIGTERM), not after their set-up or writing
         for proc in list((getattr(pool, "_processes", None) or {}).values()):
             proc.terminate()
@@ -353,14 +354,17 @@ def cmd_report(args: argparse.Namespace) -> int:
     runs = [_report_run(f) for f in folders]
     if args.out is None and len(folders) > 1:
         raise InputError("--out: required when several run folders are given")
-    out = args.out if args.out is not None else folders[0] / "report.html"
+    out = args.out if args.out is not None else folders[0] / ("replay.html" if args.replay_only else "report.html")
+    if args.replay_only and not any(r.frames is not None for r in runs):
+        raise InputError("--replay-only: no replay.npz in these run folders (rerun them with outputs.replay_rate "
+                         "> 0)")
     if out.is_dir():
         raise InputError(f"--out {out}: is a folder; expected the HTML file to write")
     if not out.parent.is_dir():
         raise InputError(f"--out {out}: folder {out.parent} does not exist")
     tmp = out.with_name(f".{out.name}.partial")
     try:
-        report.build(runs, tmp)
+        (report.build_replay if args.replay_only else report.build)(runs, tmp)
         tmp.replace(out)
     except OSError as e:
         raise InputError(f"--out {out}: cannot write it: {e.strerror or e}") from None
@@ -381,7 +385,9 @@ def add_report_parser(sub, common) -> None:
                        help="(re)build report.html from run folders; several folders are overlaid")
     p.add_argument("runs", type=Path, nargs="+", help="run folders written by 'quadturn run' (or compare)")
     p.add_argument("--out", type=Path, default=None,
-                   help="HTML file to write (default: RUN/report.html for a single run folder)")
+                   help="HTML file to write (default: RUN/report.html, or RUN/replay.html, for a single run folder)")
+    p.add_argument("--replay-only", action="store_true",
+                   help="write only the 3D replay (no plots; about 1 MB for 60 s), to share")
     p.set_defaults(func=cmd_report)
 
 

@@ -3,8 +3,9 @@
 Figures after the paper: top view of trunk and feet against the desired circle with the terrain drawn (Fig. 18),
 body angles roll/pitch/yaw (Fig. 19), stiffness K_i with the roll (Fig. 20), foot trajectory trace x-z per leg in
 the trunk frame (Fig. 21), lateral foot shift m(t) with the estimated radius (Fig. 22), and the metrics table.
-Several runs (``quadturn compare``) are overlaid, one colour per run. Built from run folders (``timeseries.csv``
-and ``summary.json``), so a report can be rebuilt without re-running.
+Several runs (``quadturn compare``) are overlaid, one colour per run. Above the figures, the 3D replay of the runs
+on one clock (:mod:`quadturn.replay`), linked to the time plots. Built from run folders (``timeseries.csv``,
+``summary.json`` and ``replay.npz``), so a report can be rebuilt without re-running.
 """
 
 from __future__ import annotations
@@ -12,12 +13,14 @@ from __future__ import annotations
 import html
 import json
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pandas as pd
+
+from quadturn import replay
 
 COLORS = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2", "#17becf")
 LEGS = ("LF", "RF", "LH", "RH")
@@ -42,6 +45,9 @@ class Run:
     summary: dict[str, Any]
     data: pd.DataFrame
     """Columns named without units (``plant.rpy[1]``)."""
+    frames: dict[str, Any] | None = None
+    """The replay's frames (:func:`quadturn.master.observer.read_frames`), None without ``replay.npz``."""
+    notes: list[str] = field(default_factory=list)
 
     def col(self, name: str) -> np.ndarray | None:
         return self.data[name].to_numpy() if name in self.data.columns else None
@@ -52,7 +58,20 @@ def load_run(folder: str | Path, label: str | None = None) -> Run:
     s = json.loads((folder / "summary.json").read_text())
     df = pd.read_csv(folder / "timeseries.csv")
     df.columns = [c.rsplit(" [", 1)[0] for c in df.columns]
-    return Run(label or s.get("scenario", folder.name), s, df)
+    return attach_frames(Run(label or s.get("scenario", folder.name), s, df), folder)
+
+
+def attach_frames(run: Run, folder: str | Path) -> Run:
+    """``run`` with the replay frames of its ``folder`` (a note instead when its ``replay.npz`` is unreadable)."""
+    from quadturn.master.observer import FRAMES_FILE, read_frames
+
+    path = Path(folder) / FRAMES_FILE
+    if path.is_file():
+        try:
+            run.frames = read_frames(path)
+        except ValueError as e:
+            run.notes.append(f"no 3D replay: {e}")
+    return run
 
 
 def _dec(n: int) -> slice:
@@ -94,17 +113,19 @@ def fig_top_view(runs: list[Run]):
         x, y = run.col("plant.pos[1]"), run.col("plant.pos[2]")
         if x is None:
             continue
-        r = run.summary.get("desired_radius_m")
-        tdir = run.summary.get("turn_dir") or 0
         yaw = run.col("plant.rpy[3]")
-        if r and tdir and yaw is not None and len(x):
+        circle = replay.desired_circle(run.summary, x[0], y[0], yaw[0]) if yaw is not None and len(x) else None
+        if circle is not None:
             th = np.linspace(0, 2 * np.pi, 361)
-            cx = x[0] - tdir * r * math.sin(yaw[0])
-            cy = y[0] + tdir * r * math.cos(yaw[0])
+            cx, cy, r = circle
             fig.add_trace(go.Scatter(x=cx + r * np.cos(th), y=cy + r * np.sin(th), mode="lines",
                                      name=f"desired r = {r:g} m" + (f" ({run.label})" if len(runs) > 1 else ""),
                                      line={"color": color, "dash": "dash", "width": 1}))
-        fig.add_trace(_line(x, y, f"{run.label}: trunk", color, width=2.5))
+        trunk = _line(x, y, f"{run.label}: trunk", color, width=2.5)
+        t = run.col("time")
+        if t is not None:
+            trunk.customdata = t[_dec(len(t))]
+        fig.add_trace(trunk)
         contact = [run.col(f"plant.contact[{i}]") for i in range(1, 5)]
         for i in range(len(LEGS)):
             fx, fy = run.col(f"plant.foot_pos[{3 * i + 1}]"), run.col(f"plant.foot_pos[{3 * i + 2}]")
@@ -238,6 +259,14 @@ table.metrics th[scope=row]{text-align:left;font-weight:normal}.note{color:#555;
 .fig{margin:1.5em 0;border-top:1px solid #eee}"""
 
 FIGURES = (fig_top_view, fig_body_angles, fig_stiffness, fig_foot_trace, fig_lateral_shift)
+TIME_FIGURES = (fig_body_angles, fig_stiffness, fig_lateral_shift)
+"""Figures over time: the replay's time is a line on them, a click on them moves the replay."""
+
+
+def _replayed(runs: list[Run]) -> list[tuple[str, str, dict[str, Any], dict[str, Any]]]:
+    """(label, colour, summary, frames) of the runs that have replay frames, in the plots' colours."""
+    return [(r.label, COLORS[k % len(COLORS)], r.summary, r.frames) for k, r in enumerate(runs)
+            if r.frames is not None and len(r.frames["time"])]
 
 
 def build(runs: list[Run], path: str | Path, title: str | None = None) -> Path:
@@ -246,10 +275,13 @@ def build(runs: list[Run], path: str | Path, title: str | None = None) -> Path:
 
     path = Path(path)
     title = title or ("quadturn: " + ", ".join(r.label for r in runs))
-    divs = []
+    replayed = _replayed(runs)
+    divs, plots = [], []
     for i, make in enumerate(FIGURES):
         fig = make(runs)
         fig.update_layout(template="plotly_white", margin={"l": 60, "r": 20, "t": 60, "b": 50})
+        if replayed and (make in TIME_FIGURES or make is fig_top_view):
+            plots.append({"id": f"fig{i}", "kind": "time" if make in TIME_FIGURES else "top"})
         divs.append(f"<div class='fig'>{fig.to_html(full_html=False, include_plotlyjs=False, div_id=f'fig{i}')}"
                     "</div>")
     notes = []
@@ -258,18 +290,35 @@ def build(runs: list[Run], path: str | Path, title: str | None = None) -> Path:
         notes.append(f"<li><b>{html.escape(r.label)}</b>: {html.escape(s.get('description') or '')} — "
                      f"{html.escape(str(s.get('end_reason', '')))}; seed {s.get('seed')}, "
                      f"file {html.escape(str(s.get('scenario_file')))}</li>")
-        for w in s.get("warnings", []):
+        for w in [*s.get("warnings", []), *r.notes]:
             notes.append(f"<li class='note'>{html.escape(r.label)}: warning: {html.escape(w)}</li>")
+    if replayed:
+        panel = replay.panel(replayed, plots) + replay.scripts()
+    else:
+        panel = ("<p class='note'>No 3D replay: these runs recorded no replay frames (replay.npz; "
+                 "outputs.replay_rate > 0 records them).</p>")
     page = (
         "<!DOCTYPE html>\n<html lang='en'><head><meta charset='utf-8'>"
-        f"<title>{html.escape(title)}</title><style>{_CSS}</style>"
+        f"<title>{html.escape(title)}</title><style>{_CSS}{replay.CSS}</style>"
         f"<script type='text/javascript'>{plotly.offline.get_plotlyjs()}</script></head><body>"
         f"<h1>{html.escape(title)}</h1><ul>{''.join(notes)}</ul><h2>Metrics</h2>{metrics_table(runs)}"
         "<p class='note'>Metrics after the first two gait periods; roll is measured about the bank reference −θb. "
         "Definitions: quadturn.metrics.</p>"
-        f"{''.join(divs)}</body></html>\n"
+        f"{panel}{''.join(divs)}</body></html>\n"
     )
     path.write_text(page, encoding="utf-8")
+    return path
+
+
+def build_replay(runs: list[Run], path: str | Path, title: str | None = None) -> Path:
+    """Write only the 3D replay of ``runs`` (self-contained, no plots) to ``path``; ValueError when no run has
+    replay frames."""
+    replayed = _replayed(runs)
+    if not replayed:
+        raise ValueError("no replay frames (replay.npz) in these runs: rerun them with outputs.replay_rate > 0")
+    path = Path(path)
+    path.write_text(replay.page(replayed, title or ("quadturn replay: " + ", ".join(r.label for r in runs))),
+                    encoding="utf-8")
     return path
 
 

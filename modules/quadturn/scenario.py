@@ -141,6 +141,8 @@ class Outputs(_Strict):
 
     interval: float = Field(default=0.01, gt=0, le=MAX_DURATION)
     signals: list[str] = Field(default_factory=lambda: list(DEFAULT_SIGNALS), min_length=1)
+    replay_rate: float = Field(default=30.0, ge=0, le=1000)
+    """Frames per second of simulated time of the report's 3D replay (``replay.npz``; 0: none)."""
 
 
 class Event(_Strict):

@@ -38,7 +38,7 @@ from quadturn.fmu.controller_fmu import controller_fmu
 from quadturn.master import algorithm as _algorithm
 from quadturn.master import events as _events
 from quadturn.master.connections import Connection, ConnectionError_, Resolver, resolve
-from quadturn.master.observer import Recorder, expand
+from quadturn.master.observer import FrameRecorder, Recorder, expand
 from quadturn.master.slave import DISCARD, STATUS, FmuError, Model, RealBuffer, Scalar, Slave
 from quadturn.native import NativeUnavailable
 from quadturn.plant import PlantStatus
@@ -68,6 +68,8 @@ class RunResult:
     connections: list[str] = field(default_factory=list)
     backend: str = "python"
     """Where the steps ran: ``native`` (C) or ``python`` (see :class:`Execution`)."""
+    frames: FrameRecorder | None = None
+    """The 3D replay's frames (None when ``outputs.replay_rate`` is 0)."""
 
 
 class _Stop(Exception):
@@ -210,6 +212,9 @@ class Execution:
             self.warnings.append(f"stepping in Python (about 2x slower): {why}")
         self.recorder = Recorder(self.endpoints, n_rows, self.plant.outputs,
                                  {k: v[2] for k, v in self.plant.SIGNALS.items()})
+        rate = sc.outputs.replay_rate
+        self.frames = (FrameRecorder(self.plant, round(1 / (rate * self.h)), self.h, self.n_steps) if rate > 0
+                       else None)
         self._closed = False
 
     # ------------------------------------------------------------------------------------------- checking
@@ -306,6 +311,10 @@ class Execution:
                         for name, p in self.plans.items()}
             self.recorder.bind(slaves)
             status, reason, k = self._loop(slaves, progress, max(1, round(progress_every / self.h)), stop)
+            if self.frames is not None:
+                self.frames.finish(k * self.h)
+                if status == "fell":
+                    self.frames.after_fall(self.plant, k * self.h)
         finally:
             for slave in slaves.values():
                 slave.close()
@@ -315,7 +324,7 @@ class Execution:
         return RunResult(sc, status, reason, k * self.h, wall, k, self.recorder, self.warnings, fmu_info, terrain,
                          float(self.plant.mass), [f"{c.source.text} -> {c.target.text}" if c.field != "auto_connect"
                                                   else f"{c.source.text} -> {c.target.text} (auto)"
-                                                  for c in self.connections], self.backend)
+                                                  for c in self.connections], self.backend, self.frames)
 
     @staticmethod
     def _parameters(slave: Slave, model: Model) -> dict[str, Any]:
@@ -355,6 +364,8 @@ class Execution:
             fmus_phase, plant_phase, steps = self._python_backend(slaves, fmus, arrays, tau_groups, n_tau)
             next_rec = 0
         record = self.recorder.record
+        frames = self.frames
+        next_frame = 0 if frames is not None else -1
         events = self.events
         ev_i = 0
         next_ev = events[0].step if events else -1
@@ -366,6 +377,9 @@ class Execution:
             while k < n:
                 if stop is not None and stop():
                     return "interrupted", f"stopped at t = {k * h:.3f} s", k
+                if k == next_frame:
+                    frames.record(k * h)
+                    next_frame += frames.every
                 if k == next_ev:
                     while ev_i < len(events) and events[ev_i].step == k:
                         self._apply(events[ev_i], slaves, adjust, positions, k * h)
@@ -383,7 +397,8 @@ class Execution:
                     k += 1
                 else:
                     k0, t0 = k, clock()
-                    k, ps = steps(k, min(k + stretch, *(x for x in (n, next_ev, next_rec, next_prog) if x > k)))
+                    due = (n, next_ev, next_rec, next_prog, next_frame)
+                    k, ps = steps(k, min(k + stretch, *(x for x in due if x > k)))
                     if stop is not None:
                         rate = (k - k0) / max(clock() - t0, 1e-6)
                         stretch = max(1, min(4 * stretch, int(rate * STRETCH_WALL_S)))

@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import ctypes
 import json
+import math
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -159,3 +161,101 @@ class Recorder:
         cols = [{"column": c.header, "name": c.name, "unit": c.unit or "1", "description": c.description}
                 for c in self.columns]
         path.write_text(json.dumps(cols, indent=1) + "\n")
+
+
+FRAMES_FILE = "replay.npz"
+"""The run folder's file of :class:`FrameRecorder` frames."""
+FRAME_SIGNALS = ("pos", "rpy", "q", "contact")
+"""Plant signals of a replay frame, in this order after the time."""
+MAX_FRAMES = 500_000
+"""Frames a run records at most: a longer run records at a lower rate than asked."""
+AFTER_FALL_S = 1.0
+"""Seconds of the plant alone, motors off, that the replay adds after a fall (:meth:`FrameRecorder.after_fall`)."""
+
+
+class FrameRecorder:
+    """The robot's pose for the report's 3D replay (:mod:`quadturn.replay`): :data:`FRAME_SIGNALS` every ``every``
+    communication steps from t = 0 (``outputs.replay_rate``, a grid of its own, independent of the observer's) and
+    the state the run ended in. The frames are taken between steps, where the plant's outputs hold its state at
+    ``t``; ``meta["terrain"]`` is the ground as built in DART, ``meta["end_s"]`` the time the run ended (later
+    frames: :meth:`after_fall`)."""
+
+    def __init__(self, plant, every: int, h: float, n_steps: int):
+        every = max(int(every), 1, -(-n_steps // MAX_FRAMES))
+        sl = plant.slices
+        self.sizes = {s: sl[s].stop - sl[s].start for s in FRAME_SIGNALS}
+        self.idx = np.concatenate([np.arange(sl[s].start, sl[s].stop) for s in FRAME_SIGNALS])
+        self.every, self.h, self.src = every, h, plant.outputs
+        self.data = np.zeros((n_steps // every + 3 + math.ceil(AFTER_FALL_S / (every * h)), 1 + self.idx.size))
+        self.rows = 0
+        t = plant.terrain
+        self.meta = {"rate_hz": 1.0 / (every * h), "signals": self.sizes,
+                     "terrain": {"boxes": [[list(c), list(s), y] for c, s, y in t.boxes()],
+                                 "ground_top": float(t.ground_top()), "ground_size": float(t.spec.ground_size)}}
+
+    def record(self, t: float) -> None:
+        row = self.data[self.rows]
+        row[0] = t
+        np.take(self.src, self.idx, out=row[1:])
+        self.rows += 1
+
+    def finish(self, t: float) -> None:
+        """Add the final state at ``t`` (the end of the run) unless it is recorded already or not finite."""
+        if (self.rows == 0 or t > self.data[self.rows - 1, 0]) and np.isfinite(self.src[self.idx]).all():
+            self.record(t)
+        self.meta["end_s"] = t
+
+    def after_fall(self, plant, t: float) -> None:
+        """Record :data:`AFTER_FALL_S` more seconds from ``t``, when the run ended with a fall, of ``plant`` alone
+        with zero joint torques (motors off, as a robot's fall detection would switch them), so the replay shows
+        where the robot comes to lie. Nothing of the run's results depends on it; call it after the run."""
+        plant.set_tau(np.zeros(plant.INPUTS["tau"][0]))
+        substeps = max(1, round(self.h / plant.time_step))
+        for j in range(1, math.ceil(AFTER_FALL_S / (self.every * self.h)) + 1):
+            for _ in range(self.every * substeps):
+                if plant.step() == 2:  # PlantStatus.DIVERGED
+                    return
+            self.record(t + j * self.every * self.h)
+
+    def frames(self) -> dict:
+        """``{"time": (n,), "pos": (n, 3), "rpy": (n, 3), "q": (n, 12), "contact": (n, 4), "meta": {...}}``, the
+        mapping :func:`read_frames` returns."""
+        d = self.data[: self.rows]
+        out: dict = {"time": d[:, 0].copy()}
+        j = 1
+        for s, n in self.sizes.items():
+            out[s] = d[:, j:j + n].copy()
+            j += n
+        out["meta"] = self.meta
+        return out
+
+    def write(self, path: Path) -> None:
+        write_frames(path, self.frames())
+
+
+def write_frames(path: Path, frames: dict) -> None:
+    """``frames`` (see :meth:`FrameRecorder.frames`) as an ``.npz`` (float64 arrays, ``meta`` as JSON text) whose
+    bytes depend on the frames only."""
+    arrays = {k: np.ascontiguousarray(v, dtype=np.float64) for k, v in frames.items() if k != "meta"}
+    arrays["meta"] = np.array(json.dumps(frames["meta"], sort_keys=True))
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as zf:
+        for name, arr in arrays.items():
+            info = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))
+            info.compress_type = zipfile.ZIP_DEFLATED
+            with zf.open(info, "w") as f:
+                np.lib.format.write_array(f, arr, allow_pickle=False)
+
+
+def read_frames(path: Path) -> dict:
+    """The frames :func:`write_frames` wrote; ValueError when the file is not such a file."""
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            out = {k: z[k] for k in z.files}
+        out["meta"] = json.loads(str(out["meta"]))
+    except (KeyError, EOFError, ValueError, zipfile.BadZipFile) as e:
+        raise ValueError(f"{path}: not a replay file ({e})") from None
+    n = len(out.get("time", ()))
+    for s in ("time", *FRAME_SIGNALS):
+        if s not in out or out[s].shape[:1] != (n,):
+            raise ValueError(f"{path}: not a replay file (no {s!r} of {n} frames)")
+    return out

@@ -27,6 +27,7 @@ from typing import Any
 from quadturn import metrics
 from quadturn.master.execution import RunResult, summary_time_info
 from quadturn.master.interrupts import blocked
+from quadturn.master.observer import FRAMES_FILE
 from quadturn.scenario import CTRL
 
 SCHEMA_VERSION = 1
@@ -78,7 +79,8 @@ def summary(result: RunResult) -> dict[str, Any]:
         "connections": result.connections,
         "events": [e.model_dump(exclude_none=True) for e in sc.events],
         "warnings": result.warnings,
-        "files": {"timeseries": "timeseries.csv", "columns": "columns.json", "report": "report.html"},
+        "files": {"timeseries": "timeseries.csv", "columns": "columns.json", "report": "report.html",
+                  **({"replay": FRAMES_FILE} if result.frames is not None else {})},
     }
     return jsonable(out)
 
@@ -289,6 +291,8 @@ def write_run(result: RunResult, folder: Path, report: Callable[[Path], None] | 
     rec = result.recorder
     rec.write_csv(folder / "timeseries.csv")
     rec.write_columns(folder / "columns.json")
+    if result.frames is not None:
+        result.frames.write(folder / FRAMES_FILE)
     s = summary(result)
     (folder / "summary.json").write_text(json.dumps(s, indent=2, sort_keys=False) + "\n")
     if report is not None:

@@ -1,0 +1,188 @@
+"""The 3D replay of a run inside its report: the robot, the terrain, the desired circle and the trunk's path so far,
+played back in the browser on one clock for all runs of a report.
+
+A run records its frames at ``outputs.replay_rate`` into ``replay.npz``
+(:class:`quadturn.master.observer.FrameRecorder`: trunk position and roll/pitch/yaw, joint angles, foot contacts,
+and the terrain as built in DART). The legs are placed here, in Python, by :func:`link_points`: the controller's
+leg kinematics (:func:`quadturn.controller.kinematics.leg_fk`) with the URDF's geometry
+(:func:`quadturn.robot.hunter`), the one description both the controller and DART use; ``tests/test_replay.py``
+checks it against DART's body positions. The browser only draws what Python computed: per frame the trunk pose
+and 16 link end points, float32, base64 (:data:`FLOATS_PER_FRAME`).
+
+The viewer is three.js 0.147.0 from npm, vendored in ``vendor/`` (see its README) and inlined with a small player
+(``replay.js``), so a report stays one file that opens offline.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+import math
+from functools import cache
+from importlib import resources
+from typing import Any
+
+import numpy as np
+
+from quadturn.robot import FORE, LEGS, SIDE, RobotDescription, hunter
+
+FLOATS_PER_FRAME = 60
+"""Time, trunk position (3) and orientation quaternion (x, y, z, w), per leg the abduction joint, hip-pitch joint,
+knee and foot centre (4 x 4 x 3, world), foot contacts (4)."""
+MAX_FRAMES = 4000
+"""Frames per run put into a report at most (a longer run is shown at a lower frame rate)."""
+SPEEDS = (0.25, 0.5, 1.0, 2.0, 4.0)
+VENDOR = ("three.min.js", "OrbitControls.js")
+
+
+def rotation(rpy: np.ndarray) -> np.ndarray:
+    """(n, 3, 3) trunk rotations R = Rz(yaw) Ry(pitch) Rx(roll) of (n, 3) roll, pitch, yaw."""
+    r, p, y = (np.asarray(rpy, dtype=float)[:, i] for i in range(3))
+    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
+    return np.stack([np.stack([cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr], -1),
+                     np.stack([sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr], -1),
+                     np.stack([-sp, cp * sr, cp * cr], -1)], -2)
+
+
+def quaternion(rpy: np.ndarray) -> np.ndarray:
+    """(n, 4) unit quaternions (x, y, z, w) of :func:`rotation`."""
+    h = np.asarray(rpy, dtype=float) / 2
+    cr, sr, cp, sp, cy, sy = (f(h[:, i]) for i in range(3) for f in (np.cos, np.sin))
+    return np.stack([sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy,
+                     cr * cp * cy + sr * sp * sy], -1)
+
+
+def leg_points(q: np.ndarray, robot: RobotDescription | None = None) -> np.ndarray:
+    """(n, 4, 4, 3): per leg (:data:`~quadturn.robot.LEGS`) the abduction joint, hip-pitch joint, knee and foot
+    centre in the trunk frame, for (n, 12) joint angles; :func:`~quadturn.controller.kinematics.leg_fk` with the
+    thigh, the shank or both set to zero gives the joints along the leg."""
+    from quadturn.controller.kinematics import leg_fk
+
+    robot = robot or hunter()
+    q = np.asarray(q, dtype=float)
+    out = np.zeros((len(q), 4, 4, 3))
+    lengths = ((0.0, 0.0), (robot.thigh, 0.0), (robot.thigh, robot.shank))
+    for j, leg in enumerate(LEGS):
+        out[:, j] = (FORE[leg] * robot.hip_x, SIDE[leg] * robot.hip_y, 0.0)
+        for m, (l1, l2) in enumerate(lengths, start=1):
+            p = leg_fk(q[:, 3 * j], q[:, 3 * j + 1], q[:, 3 * j + 2], l1, l2, robot.abd_offset, SIDE[leg])
+            for c in range(3):
+                out[:, j, m, c] += np.broadcast_to(np.asarray(p[c], dtype=float).reshape(-1), (len(q),))
+    return out
+
+
+def link_points(pos: np.ndarray, rpy: np.ndarray, q: np.ndarray, robot: RobotDescription | None = None) -> np.ndarray:
+    """(n, 4, 4, 3): :func:`leg_points` in the world, for the trunk at ``pos`` (n, 3) with angles ``rpy`` (n, 3)."""
+    local = leg_points(q, robot)
+    return np.asarray(pos, dtype=float)[:, None, None, :] + np.einsum("nij,nlmj->nlmi", rotation(rpy), local)
+
+
+def desired_circle(summary: dict[str, Any], x0: float, y0: float, yaw0: float) -> tuple[float, float, float] | None:
+    """(cx, cy, r) of the circle a run starting at (x0, y0) heading ``yaw0`` is asked to trot (None: no turn)."""
+    r, tdir = summary.get("desired_radius_m"), summary.get("turn_dir") or 0
+    if not r or not tdir or not all(math.isfinite(v) for v in (x0, y0, yaw0)):
+        return None
+    return x0 - tdir * r * math.sin(yaw0), y0 + tdir * r * math.cos(yaw0), float(r)
+
+
+def frame_array(frames: dict[str, Any], robot: RobotDescription | None = None) -> np.ndarray:
+    """(n, :data:`FLOATS_PER_FRAME`) float32 rows the player reads, at most :data:`MAX_FRAMES` (the last kept),
+    rows with a non-finite value left out."""
+    t, pos, rpy, q, contact = (np.asarray(frames[k], dtype=float) for k in ("time", "pos", "rpy", "q", "contact"))
+    keep = np.isfinite(np.column_stack([t, pos, rpy, q, contact])).all(axis=1)
+    idx = np.flatnonzero(keep)
+    if len(idx) > MAX_FRAMES:
+        idx = np.unique(np.append(idx[:: math.ceil(len(idx) / MAX_FRAMES)], idx[-1]))
+    t, pos, rpy, q, contact = t[idx], pos[idx], rpy[idx], q[idx], contact[idx]
+    pts = link_points(pos, rpy, q, robot).reshape(len(idx), 48)
+    return np.column_stack([t, pos, quaternion(rpy), pts, contact]).astype(np.float32)
+
+
+def _run_config(label: str, color: str, summary: dict[str, Any], frames: dict[str, Any]) -> dict[str, Any]:
+    a = frame_array(frames)
+    circle = None
+    if len(a):
+        x0, y0 = float(frames["pos"][0][0]), float(frames["pos"][0][1])
+        circle = desired_circle(summary, x0, y0, float(frames["rpy"][0][2]))
+    end = summary.get("end_reason") or summary.get("status") or ""
+    return {"label": label, "color": color, "rate": float(frames["meta"].get("rate_hz", 0)), "frames": len(a),
+            "status": str(summary.get("status") or ""), "end": str(end), "end_s": frames["meta"].get("end_s"),
+            "circle": circle,
+            "terrain": frames["meta"].get("terrain") or {},
+            "data": base64.b64encode(a.tobytes()).decode("ascii")}
+
+
+def config(runs: list[tuple[str, str, dict[str, Any], dict[str, Any]]], plots: list[dict] | None = None,
+           robot: RobotDescription | None = None) -> dict[str, Any]:
+    """What the player reads: ``runs`` as (label, colour, summary, frames); ``plots``: the report's plotly
+    figures to link (``{"id": div id, "kind": "time" | "top"}``: a line at the replay's time on a plot over time,
+    a dot per run on the top view; a click on them moves the replay)."""
+    robot = robot or hunter()
+    cfg_runs = [_run_config(*r) for r in runs]
+    terrains: list[dict[str, Any]] = []
+    for k, r in enumerate(cfg_runs):
+        t = r.pop("terrain")
+        for known in terrains:
+            if {x: known[x] for x in t} == t:
+                known["runs"].append(k)
+                break
+        else:
+            terrains.append({**t, "runs": [k]})
+    return {"runs": cfg_runs, "terrains": terrains, "trunk": list(robot.trunk_size),
+            "foot_radius": robot.foot_radius, "speeds": list(SPEEDS), "plots": plots or []}
+
+
+@cache
+def _asset(name: str) -> str:
+    base = resources.files("quadturn")
+    path = base / "vendor" / name if name in VENDOR else base / name
+    return path.read_text(encoding="utf-8")
+
+
+def scripts() -> str:
+    """The inlined ``<script>`` tags of three.js, its OrbitControls and the player (once per page, after every
+    :func:`panel`)."""
+    return "".join(f"<script>{_asset(n)}</script>" for n in (*VENDOR, "replay.js"))
+
+
+CSS = """.qt-replay{margin:1.5em 0}.qt-bar{display:flex;flex-wrap:wrap;gap:.4em 1em;align-items:center;margin:.4em 0}
+.qt-bar input[type=range]{flex:1;min-width:14em}.qt-clock{font-variant-numeric:tabular-nums;min-width:12em}
+.qt-view{position:relative;width:100%;height:560px;border:1px solid #ddd;background:#f3f5f7}
+.qt-view canvas{display:block}.qt-legend span.sw{display:inline-block;width:.9em;height:.9em;margin:0 .3em 0 1em;
+vertical-align:-.1em}.qt-replay .note{color:#555;font-size:.9em}"""
+
+
+def panel(runs: list[tuple[str, str, dict[str, Any], dict[str, Any]]], plots: list[dict] | None = None) -> str:
+    """The replay panel's HTML (markup and its data); :func:`scripts` must follow it on the page."""
+    cfg = config(runs, plots)
+    several = len(cfg["runs"]) > 1
+    speeds = "".join(f"<option value='{s:g}'{' selected' if s == 1 else ''}>{s:g}x</option>" for s in SPEEDS)
+    cams = "".join(f"<option value='{k}'>follow {html.escape(r['label'])}</option>" for k, r in enumerate(cfg["runs"]))
+    legend = "".join(f"<span class='sw' style='background:{r['color']}'></span>{html.escape(r['label'])} "
+                     f"<span class='qt-status' data-run='{k}'></span>" for k, r in enumerate(cfg["runs"]))
+    side = "<label><input type='checkbox' class='qt-side'> side by side</label>" if several else ""
+    data = json.dumps(cfg, separators=(",", ":")).replace("</", "<\\/")
+    return (
+        "<section class='qt-replay' id='replay'><h2>3D replay</h2>"
+        "<div class='qt-bar'><button type='button' class='qt-play'>▶ play</button>"
+        f"<label>speed <select class='qt-speed'>{speeds}</select></label>"
+        "<input type='range' class='qt-time' min='0' max='1' step='any' value='0' aria-label='time'>"
+        "<span class='qt-clock'></span>"
+        f"<label>camera <select class='qt-camera'>{cams}<option value='-1'>fixed</option></select></label>{side}</div>"
+        "<div class='qt-view'></div>"
+        f"<div class='qt-legend'>{legend}</div>"
+        "<p class='note'>Drag to orbit, scroll to zoom, right-drag to pan. Trunk and legs from the recorded trunk pose "
+        "and joint angles; feet orange in contact, grey in swing; dashed: the desired circle, line on the ground: the "
+        "trunk's path so far" + ("; click a time plot below to jump there, the plots show the replay's time" if plots
+                                  else "") + ".</p>"
+        f"<script type='application/json' class='qt-replay-data'>{data}</script></section>"
+    )
+
+
+def page(runs: list[tuple[str, str, dict[str, Any], dict[str, Any]]], title: str) -> str:
+    """A self-contained HTML page holding only the replay (``quadturn report --replay-only``)."""
+    return ("<!DOCTYPE html>\n<html lang='en'><head><meta charset='utf-8'>"
+            f"<title>{html.escape(title)}</title><style>body{{font-family:system-ui,sans-serif;margin:1.5em;"
+            f"color:#222}}{CSS}</style></head><body><h1>{html.escape(title)}</h1>{panel(runs)}{scripts()}"
+            "</body></html>\n")

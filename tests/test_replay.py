@@ -1,0 +1,218 @@
+"""The 3D replay: its forward kinematics against DART's bodies, the frames a run records (own rate, the time series
+untouched, the fall), the vendored three.js, and the panel in headless Chromium (drawn where the recorded trunk
+is, two times differ, the plots linked, compare overlaid and side by side, --replay-only)."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import re
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import browser
+import numpy as np
+import pytest
+
+from quadturn import replay
+from quadturn.master.observer import FRAMES_FILE, FrameRecorder, read_frames
+from quadturn.plant import Plant
+from quadturn.robot import LEGS
+
+ROOT = Path(__file__).resolve().parents[1]
+QUADTURN = str(Path(sys.executable).parent / "quadturn")
+BODIES = ("hip", "thigh", "shank", "foot")
+"""Child bodies of the abduction, hip-pitch and knee joints and the foot: their origins are the replay's points."""
+
+
+def _q(*args, cwd=ROOT):
+    return subprocess.run([QUADTURN, *args], capture_output=True, text=True, cwd=cwd, timeout=600)
+
+
+def _dart_points(plant: Plant) -> np.ndarray:
+    return np.array([[plant.skeleton.getBodyNode(f"{leg}_{b}").getWorldTransform().translation() for b in BODIES]
+                     for leg in LEGS])
+
+
+def test_forward_kinematics_equals_dart_bodies_for_recorded_frames():
+    plant = Plant(base_xyz=(0.1, -0.2, 0.55), yaw0=0.7)  # dropped, kicked, pushed: contacts and large tilts
+    rec = FrameRecorder(plant, every=7, h=plant.time_step, n_steps=700)
+    rng = np.random.default_rng(3)
+    amp, phase = 0.5 * np.array(plant.robot.effort_limit), rng.uniform(0, 2 * np.pi, 12)
+    expected, rotations = [], []
+    for k in range(700):
+        if k % 7 == 0:
+            rec.record(plant.time)
+            expected.append(_dart_points(plant))
+            rotations.append(plant._trunk.getWorldTransform().rotation())
+        if k == 250:
+            plant.push((30.0, 80.0, 0.0), 0.1)
+        plant.set_tau(amp * np.sin(0.03 * k + phase))
+        plant.step()
+    f = rec.frames()
+    assert len(f["time"]) == 100 and np.ptp(f["rpy"][:, 0]) > 0.3 and f["contact"].any()
+    pts = replay.link_points(f["pos"], f["rpy"], f["q"])
+    np.testing.assert_allclose(pts, np.array(expected), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(replay.rotation(f["rpy"]), np.array(rotations), rtol=0, atol=1e-9)
+    quat = replay.quaternion(f["rpy"])
+    x, y, z, w = quat.T
+    from_quat = np.stack([np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
+                          np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
+                          np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1)], -2)
+    np.testing.assert_allclose(from_quat, np.array(rotations), rtol=0, atol=1e-9)
+    shipped = replay.frame_array(f).reshape(-1, 60)
+    np.testing.assert_allclose(shipped[:, 8:56].reshape(-1, 4, 4, 3), np.array(expected), atol=1e-6)
+
+
+@pytest.fixture(scope="module")
+def folders(tmp_path_factory):
+    """Two short paper_proposed runs (replay at 25 frames/s with outputs every 0.02 s, and no replay) and the fall of
+    paper_fixed_impedance."""
+    base = tmp_path_factory.mktemp("replay")
+    out = {"on": base / "on", "off": base / "off", "fall": base / "fall"}
+    common = ("run", "scenarios/paper_proposed.yaml", "--set", "duration=2.5", "--set", "outputs.interval=0.02", "-q")
+    for name, sets in (("on", ("--set", "outputs.replay_rate=25")), ("off", ("--set", "outputs.replay_rate=0"))):
+        res = _q(*common, *sets, "--out", str(out[name]))
+        assert res.returncode == 0, res.stderr
+    res = _q("run", "scenarios/paper_fixed_impedance.yaml", "-q", "--out", str(out["fall"]))
+    assert res.returncode == 0, res.stderr
+    return out
+
+
+def test_frames_have_their_own_rate_and_leave_the_time_series_alone(folders):
+    on, off = folders["on"], folders["off"]
+    assert (on / "timeseries.csv").read_bytes() == (off / "timeseries.csv").read_bytes()
+    assert not (off / FRAMES_FILE).exists() and "replay" not in json.loads((off / "summary.json").read_text())["files"]
+    f = read_frames(on / FRAMES_FILE)
+    assert json.loads((on / "summary.json").read_text())["files"]["replay"] == FRAMES_FILE
+    np.testing.assert_allclose(np.diff(f["time"][:-1]), 0.04, atol=1e-12)  # and the state the run ended in:
+    assert f["time"][0] == 0 and f["time"][-2:].tolist() == pytest.approx([2.48, 2.5])
+    assert f["meta"]["rate_hz"] == pytest.approx(25) and f["meta"]["end_s"] == pytest.approx(2.5)
+    assert f["q"].shape == (len(f["time"]), 12) and f["contact"].shape == (len(f["time"]), 4)
+    csv = np.loadtxt(on / "timeseries.csv", delimiter=",", skiprows=1)
+    rows = np.searchsorted(csv[:, 0], f["time"][:10])
+    np.testing.assert_allclose(csv[rows, 1:4], f["pos"][:10], rtol=1e-8)  # the same plant state as the CSV rows
+    assert f["meta"]["terrain"]["boxes"] and f["meta"]["terrain"]["ground_top"] == pytest.approx(0.0)
+
+
+def test_the_fall_ends_low_and_tilted(folders):
+    s = json.loads((folders["fall"] / "summary.json").read_text())
+    f = read_frames(folders["fall"] / FRAMES_FILE)
+    assert s["status"] == "fell" and f["meta"]["end_s"] == pytest.approx(s["sim_time_s"])
+    assert f["time"][-1] == pytest.approx(s["sim_time_s"] + 1.0, abs=0.05)  # then a second with the motors off
+    up_z = replay.rotation(f["rpy"][-1:])[0, 2, 2]
+    assert f["pos"][-1, 2] < 0.2 and up_z < np.cos(0.8), (f["pos"][-1], f["rpy"][-1])
+
+
+def test_vendored_three_js_is_the_pinned_npm_file():
+    table = (ROOT / "modules" / "quadturn" / "vendor" / "README.md").read_text()
+    pins = dict(re.findall(r"\| `([^`]+)` \| npm `three@0\.147\.0`[^|]*\| `([0-9a-f]{64})` \|", table))
+    assert set(pins) == {"three.min.js", "OrbitControls.js", "three-LICENSE"}
+    for name, digest in pins.items():
+        assert hashlib.sha256((ROOT / "modules" / "quadturn" / "vendor" / name).read_bytes()).hexdigest() == digest
+
+
+chromium = pytest.mark.skipif(not browser.available(), reason="chromium/chromium-driver not installed")
+
+
+def _bluish(rgb) -> bool:
+    r, g, b = (int(v) for v in rgb)
+    return b - r > 60 and b > g
+
+
+def _show(s: browser.Session, t: float) -> tuple[dict, np.ndarray]:
+    """Set the replay to ``t``; the trunk's projected point and the screenshot."""
+    p = s.js("const r = window.quadturnReplay; r.setTime(arguments[0]); return r.project(0);", t)
+    time.sleep(0.2)
+    return p, browser.png_rgb(s.screenshot())
+
+
+@chromium
+def test_replay_draws_the_robot_where_the_frames_say(folders, tmp_path):
+    with browser.chromium(tmp_path / "profile") as s:
+        s.open(folders["on"] / "report.html")
+        s.wait("return window.quadturnReplay && window.quadturnReplay.ready")
+        s.js("document.getElementById('replay').scrollIntoView(); window.quadturnReplay.setCamera('fixed');")
+        (p1, a1), (p2, a2) = _show(s, 0.4), _show(s, 2.4)
+        assert not s.errors(), s.errors()
+        view = (slice(int(p1["top"]), int(p1["top"] + p1["height"])), slice(int(p1["left"]),
+                                                                            int(p1["left"] + p1["width"])))
+        for p, img in ((p1, a1), (p2, a2)):
+            x, y = round(p["x"]), round(p["y"])
+            assert _bluish(img[y, x]), (p, img[y, x])
+        assert abs(p1["x"] - p2["x"]) + abs(p1["y"] - p2["y"]) > 20, (p1, p2)
+        for p in (p1, p2):  # the pictures differ where the robot is, at either time
+            x, y = round(p["x"]), round(p["y"])
+            patch = (slice(y - 15, y + 16), slice(x - 15, x + 16))
+            assert np.abs(a1[patch].astype(int) - a2[patch].astype(int)).sum(axis=2).max() > 100
+        assert (a1[view] != a2[view]).any(axis=2).mean() < 0.2  # a fixed camera: the rest stays
+
+        state = s.js("const r = window.quadturnReplay; r.setTime(1.0); return [r.trunk(0), r.time()];")
+        f = read_frames(folders["on"] / FRAMES_FILE)
+        i = int(np.argmin(np.abs(f["time"] - 1.0)))
+        np.testing.assert_allclose(state[0]["pos"], f["pos"][i], atol=1e-6)
+        s.js("const r = window.quadturnReplay; r.setTime(0); r.setSpeed(0.25); r.play();"
+             "window.qtStart = performance.now();")
+        time.sleep(1.5)
+        playing, t, wall = s.js("const r = window.quadturnReplay; return [r.playing(), r.time(),"
+                                "(performance.now() - window.qtStart) / 1000];")
+        assert playing and 0.25 * (wall - 0.7) < t <= 0.25 * wall + 1e-6, (t, wall)  # a frame is slow in software
+
+
+@chromium
+def test_replay_and_plots_share_a_time_cursor(folders, tmp_path):
+    with browser.chromium(tmp_path / "profile") as s:
+        s.open(folders["on"] / "report.html")
+        s.wait("return window.quadturnReplay && window.quadturnReplay.ready && "
+               "!!document.getElementById('fig1')._fullLayout")
+        s.js("document.getElementById('fig1').emit('plotly_click', {points: [{x: 1.7}]});")
+        assert s.js("return window.quadturnReplay.time();") == pytest.approx(1.7)
+        lefts = []
+        for t in (0.5, 1.7):
+            line = s.js("window.quadturnReplay.setTime(arguments[0]);"
+                        "const m = document.querySelector('#fig2 .qt-cursor'), fl = document.getElementById('fig2')"
+                        "._fullLayout; return [+m.dataset.t, m.style.display, parseFloat(m.style.left), fl._size.l,"
+                        "fl._size.l + fl._size.w];", t)
+            assert line[0] == pytest.approx(t) and line[1] == "block" and line[3] < line[2] < line[4], line
+            lefts.append(line[2])
+        assert lefts[1] - lefts[0] > 50  # the line moves with the replay's time
+        dots = s.js("return [...document.querySelectorAll('#fig0 .qt-cursor')].map(m => m.style.display);")
+        assert dots == ["block"]
+        s.js("const gd = document.getElementById('fig0'); const tr = gd._fullData.find(d => d.customdata);"
+             "gd.emit('plotly_click', {points: [{x: 0, customdata: tr.customdata[40]}]});")
+        t = s.js("return window.quadturnReplay.time();")
+        csv = np.loadtxt(folders["on"] / "timeseries.csv", delimiter=",", skiprows=1, usecols=0)
+        assert t == pytest.approx(csv[40])
+        assert not s.errors(), s.errors()
+
+
+@chromium
+def test_compare_overlays_runs_on_one_clock_and_replay_only(folders, tmp_path):
+    both = tmp_path / "both.html"
+    res = _q("report", str(folders["on"]), str(folders["fall"]), "--out", str(both))
+    assert res.returncode == 0, res.stderr
+    only = tmp_path / "only.html"
+    res = _q("report", str(folders["fall"]), "--replay-only", "--out", str(only))
+    assert res.returncode == 0, res.stderr
+    html = only.read_text()
+    assert "plotly.js" not in html and "<script src=" not in html and "quadturnReplay" in html
+    assert only.stat().st_size < 1_000_000
+    with browser.chromium(tmp_path / "profile") as s:
+        s.open(both)
+        s.wait("return window.quadturnReplay && window.quadturnReplay.ready")
+        got = s.js("const r = window.quadturnReplay; r.setTime(2.0); return [r.runs, r.duration, r.trunk(0).index,"
+                   "r.trunk(1).index, r.frameTime(0, r.trunk(0).index), r.frameTime(1, r.trunk(1).index)];")
+        assert got[0] == 2 and got[1] > 3 and got[4] == pytest.approx(2.0, abs=0.04) and got[5] == pytest.approx(2.0,
+                                                                                                                abs=0.04)
+        s.js("document.getElementById('replay').scrollIntoView(); window.quadturnReplay.setSideBySide(true);"
+             "window.quadturnReplay.setTime(2.2);")
+        img = browser.png_rgb(s.screenshot())
+        assert img.std() > 10
+        assert not s.errors(), s.errors()
+        s.open(only)
+        s.wait("return window.quadturnReplay && window.quadturnReplay.ready")
+        end = s.js("const r = window.quadturnReplay; r.setTime(r.duration); return r.trunk(0);")
+        assert end["pos"][2] < 0.2 and end["tilt"] > 0.8, end  # the fall, visible in the panel
+        assert not s.errors(), s.errors()
