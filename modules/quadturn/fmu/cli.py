@@ -25,9 +25,10 @@ def _build(args: argparse.Namespace) -> int:
     import shutil
     import tempfile
 
-    path = controller_fmu(stop_time=args.stop_time)
+    path = controller_fmu(stop_time=args.stop_time, fmi_version=args.fmi)
     if args.out is not None:
-        out = args.out / f"{CONTROLLER_ID}.fmu" if args.out.is_dir() or args.out.suffix != ".fmu" else args.out
+        name = f"{CONTROLLER_ID}.fmu" if args.fmi == 2 else f"{CONTROLLER_ID}-fmi3.fmu"
+        out = args.out / name if args.out.is_dir() or args.out.suffix != ".fmu" else args.out
         if out.exists() and not _is_controller_fmu(out):
             print(f"quadturn: error: --out: {out} exists and is not a {CONTROLLER_ID} FMU; not overwriting it",
                   file=sys.stderr)
@@ -51,7 +52,7 @@ def _build(args: argparse.Namespace) -> int:
 
 
 def _fmu_problem(path: Path) -> str | None:
-    """Why ``path`` cannot be read as an FMI 2.0 Co-Simulation FMU (one line), or None."""
+    """Why ``path`` cannot be read as an FMI 2.0 or 3.0 Co-Simulation FMU (one line), or None."""
     from quadturn.master.slave import Model
 
     if not path.exists():
@@ -61,13 +62,13 @@ def _fmu_problem(path: Path) -> str | None:
     try:
         Model(path)
     except Exception as e:
-        return "cannot read it as an FMI 2.0 Co-Simulation FMU: " + " ".join(str(e).split())
+        return "cannot read it as an FMI 2.0 or 3.0 Co-Simulation FMU: " + " ".join(str(e).split())
     return None
 
 
 def _checked(args: argparse.Namespace) -> Path | None:
     """The FMU a command names (default: the controller FMU), or None after printing why it cannot be read."""
-    path = args.path or controller_fmu()
+    path = args.path or controller_fmu(fmi_version=args.fmi)
     problem = _fmu_problem(path)
     if problem is not None:
         print(f"quadturn: error: {path}: {problem}", file=sys.stderr)
@@ -98,20 +99,26 @@ def _info(args: argparse.Namespace) -> int:
     return 0
 
 
+def _fmi_option(parser: argparse.ArgumentParser, text: str) -> None:
+    parser.add_argument("--fmi", type=int, choices=(2, 3), default=2, help=f"{text} (default 2)")
+
+
 def add_fmu_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     """Add the ``fmu`` command with ``build``, ``validate`` and ``info`` to an argparse subparsers object."""
-    fmu = subparsers.add_parser("fmu", help="build and check the controller FMU (FMI 2.0 Co-Simulation)")
+    fmu = subparsers.add_parser("fmu", help="build and check the controller FMU (FMI 2.0 or 3.0 Co-Simulation)")
     sub = fmu.add_subparsers(dest="fmu_command", required=True)
     b = sub.add_parser("build", help="build quadturn_ctrl.fmu; prints its path as the last line")
     b.add_argument("--out", type=Path, default=None, metavar="PATH",
                    help="also copy the FMU to PATH (a folder, or a file name ending in .fmu); by default it stays "
                         "in the per-user cache, keyed by the sources that made it")
     b.add_argument("--stop-time", type=float, default=10.0, help="DefaultExperiment stopTime (s)")
+    _fmi_option(b, "the FMI version to build (--out DIR names the FMI 3.0 one quadturn_ctrl-fmi3.fmu)")
     b.set_defaults(func=_build)
     for name, func, text in (("validate", _validate, "check an FMU with fmpy and archive checks"),
                              ("info", _info, "describe an FMU")):
         p = sub.add_parser(name, help=text)
         p.add_argument("path", nargs="?", type=Path, default=None, help="FMU (default: the built controller FMU)")
+        _fmi_option(p, "the FMI version of the default controller FMU (a given FMU says its own)")
         p.set_defaults(func=func)
     return fmu
 

@@ -1,8 +1,9 @@
 """The quadturn controller as an FMU: ``ctrl_init``/``ctrl_step`` with the controller's variables table.
 
-The default FMU lives in the per-user cache (:func:`quadturn.resources.cache_dir`) under ``fmu/<key>/``, where the
-key hashes everything that makes its bytes: the controller, FMU packaging and robot description sources, the C
-wrapper, the FMI headers, the CasADi version, the C compiler and the stop time. A changed source gives a new key,
+The FMU (FMI 2.0 by default, or FMI 3.0) lives in the per-user cache (:func:`quadturn.resources.cache_dir`) under
+``fmu/quadturn_ctrl-<key>/``, where the key hashes everything that makes its bytes: the FMI version, the
+controller, FMU packaging and robot description sources, the C wrapper, the FMI headers, the CasADi version, the
+C compiler and the stop time. A changed source gives a new key,
 so a cached FMU is never stale, and parallel processes (Dask workers, ``compare --workers``) build into a
 temporary folder renamed into place.
 """
@@ -17,19 +18,21 @@ import subprocess
 import tempfile
 from pathlib import Path
 
-from quadturn.fmu.build import FMI_HEADERS, build_fmu, fmi_headers_dir
+from quadturn.fmu.build import HEADERS, build_fmu, fmi_headers_dir
 from quadturn.resources import PACKAGE, cache_dir, wrapper_dir
 
 CONTROLLER_ID = "quadturn_ctrl"
 DEFAULT_STOP_TIME = 10.0
 
 
-def build_controller_fmu(out_dir: str | os.PathLike, stop_time: float = DEFAULT_STOP_TIME) -> Path:
-    """Build ``<out_dir>/quadturn_ctrl.fmu`` deterministically; returns its path."""
+def build_controller_fmu(out_dir: str | os.PathLike, stop_time: float = DEFAULT_STOP_TIME,
+                         fmi_version: int = 2) -> Path:
+    """Build ``<out_dir>/quadturn_ctrl.fmu`` (FMI ``fmi_version`` 2 or 3) deterministically; returns its path."""
     from quadturn.controller.step import TABLE, ctrl_init, ctrl_step
     from quadturn.controller.variables import DT
 
     return build_fmu(ctrl_init(), ctrl_step(), TABLE, CONTROLLER_ID, out_dir, dt=DT, stop_time=stop_time,
+                     fmi_version=fmi_version,
                      description="Turning controller for a trotting quadruped (Lee & Park): trajectory, 4WS "
                                  "steering, banked roll, variable impedance, geometric roll compensation, IK, PD")
 
@@ -38,7 +41,7 @@ def _sources() -> list[Path]:
     files = [*PACKAGE.glob("controller/*.py"), *PACKAGE.glob("fmu/*.py"), PACKAGE / "robot.py",
              PACKAGE / "varspec.py", PACKAGE / "resources.py", *PACKAGE.glob("data/*.urdf"),
              *(p for p in wrapper_dir().iterdir() if p.suffix in (".c", ".h")),
-             *(fmi_headers_dir() / name for name in FMI_HEADERS)]
+             *(fmi_headers_dir() / name for names in HEADERS.values() for name in names)]
     return sorted(files, key=lambda p: (p.name, str(p)))
 
 
@@ -51,26 +54,30 @@ def _compiler() -> str:
         return "no gcc"
 
 
-def source_key(stop_time: float = DEFAULT_STOP_TIME) -> str:
+def source_key(stop_time: float = DEFAULT_STOP_TIME, fmi_version: int = 2) -> str:
     """16 hex digits of the SHA-256 of what makes the controller FMU's bytes."""
     import casadi
 
-    h = hashlib.sha256(f"casadi {casadi.__version__}\0{_compiler()}\0stop_time {stop_time!r}\0".encode())
+    h = hashlib.sha256(f"fmi {fmi_version}\0casadi {casadi.__version__}\0{_compiler()}\0stop_time {stop_time!r}\0"
+                       .encode())
     for path in _sources():
         h.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
     return h.hexdigest()[:16]
 
 
-def controller_fmu(stop_time: float = DEFAULT_STOP_TIME) -> Path:
-    """Path of the up-to-date controller FMU in the cache, built first if this source key has none."""
-    folder = cache_dir() / "fmu" / f"{CONTROLLER_ID}-{source_key(stop_time)}"
+def controller_fmu(stop_time: float = DEFAULT_STOP_TIME, fmi_version: int = 2) -> Path:
+    """Path of the up-to-date controller FMU (FMI ``fmi_version`` 2 or 3) in the cache, built first if this
+    source key has none."""
+    if fmi_version not in HEADERS:
+        raise ValueError(f"FMI version {fmi_version!r}: 2 or 3")
+    folder = cache_dir() / "fmu" / f"{CONTROLLER_ID}-{source_key(stop_time, fmi_version)}"
     path = folder / f"{CONTROLLER_ID}.fmu"
     if path.is_file():
         return path
     folder.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", dir=folder.parent))
     try:
-        build_controller_fmu(tmp, stop_time)
+        build_controller_fmu(tmp, stop_time, fmi_version)
         try:
             tmp.rename(folder)
         except OSError:

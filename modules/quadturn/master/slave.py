@@ -1,14 +1,20 @@
-"""One FMI 2.0 Co-Simulation FMU instance, driven through its raw C functions.
+"""One FMI 2.0 or 3.0 Co-Simulation FMU instance, driven through its raw C functions.
 
-fmpy's ``FMU2Slave`` loads the library and does the life-cycle calls (instantiate, setup, initialisation); the hot
-loop calls ``fmi2SetReal``/``fmi2DoStep``/``fmi2GetReal`` through ctypes prototypes bound to the same library,
-with preallocated value-reference and value arrays, and checks the returned status itself (no per-call Python
-wrapper, list or array is built).
+fmpy's ``FMU2Slave`` (``FMU3Slave``) loads the library and does the life-cycle calls (instantiate, setup,
+initialisation); the hot loop calls ``fmi2SetReal``/``fmi2DoStep``/``fmi2GetReal`` through ctypes prototypes bound
+to the same library, with preallocated value-reference and value arrays, and checks the returned status itself
+(no per-call Python wrapper, list or array is built).
+
+An FMI 3.0 FMU looks the same to the master: :class:`Model` flattens its arrays into scalars ``q[1]`` … in
+modelDescription order (their value references are those positions, as an FMI 2.0 FMU of the same table numbers
+them), and :class:`Slave` binds the fmi2-shaped calls to ``fmi3_adapter.c``, which turns each into one fmi3 call
+on the arrays it touches. The version is read from modelDescription.xml.
 """
 
 from __future__ import annotations
 
 import ctypes
+import functools
 import re
 import shutil
 import tempfile
@@ -29,8 +35,12 @@ _DO_STEP = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctyp
 _ELEMENT = re.compile(r"^(.*)\[(\d+)\]$")
 
 
+_FMI3_TYPES = {"Float64": "Real", "Int32": "Integer", "Boolean": "Boolean"}
+ADAPTER = Path(__file__).with_name("fmi3_adapter.c")
+
+
 class FmuError(RuntimeError):
-    """An FMU call failed with fmi2Error or fmi2Fatal (an internal failure, not a result of the run)."""
+    """An FMU call failed with Error or Fatal (an internal failure, not a result of the run)."""
 
 
 @dataclass(frozen=True)
@@ -102,25 +112,30 @@ class Model:
 
         self.path = Path(path)
         md = read_model_description(str(self.path), validate=False)
-        if not str(md.fmiVersion).startswith("2."):
-            raise ValueError(f"FMI version {md.fmiVersion}: only FMI 2.0 is supported")
+        version = str(md.fmiVersion)
+        if not (version.startswith("2.") or version.startswith("3.")):
+            raise ValueError(f"FMI version {md.fmiVersion}: only FMI 2.0 and 3.0 are supported")
         if md.coSimulation is None:
             raise ValueError("not a Co-Simulation FMU (no <CoSimulation> element)")
         self.md = md
+        self.fmi_version = int(version[0])
         self.guid = md.guid
         self.model_identifier = md.coSimulation.modelIdentifier
         step = md.defaultExperiment.stepSize if md.defaultExperiment is not None else None
         self.step_size = float(step) if step not in (None, "") else None
         self.scalars: dict[str, Scalar] = {}
+        self.arrays: list[tuple[int, int, int]] = []
+        """FMI 3.0: per scalar (value reference of its variable, index of its first scalar, its size)."""
         groups: dict[str, list[tuple[int, Scalar]]] = {}
         for v in md.modelVariables:
             unit = v.unit or (v.declaredType.unit if v.declaredType is not None else None) or ""
-            s = Scalar(v.name, int(v.valueReference), v.type, v.causality, v.variability, unit or "",
-                       _float(v.start), _float(v.min), _float(v.max), v.description or "")
-            self.scalars[v.name] = s
-            m = _ELEMENT.match(v.name)
-            if m:
-                groups.setdefault(m.group(1), []).append((int(m.group(2)), s))
+            for name, vr, typ, start in self._flatten(v):
+                s = Scalar(name, vr, typ, v.causality, v.variability, unit or "", start, _float(v.min),
+                           _float(v.max), v.description or "")
+                self.scalars[name] = s
+                m = _ELEMENT.match(name)
+                if m:
+                    groups.setdefault(m.group(1), []).append((int(m.group(2)), s))
         self.vectors: dict[str, Vector] = {}
         for base, items in groups.items():
             items.sort(key=lambda it: it[0])
@@ -129,6 +144,28 @@ class Model:
         for name, s in self.scalars.items():
             if not _ELEMENT.match(name) or _ELEMENT.match(name).group(1) not in self.vectors:
                 self.vectors[name] = Vector(name, (s,))
+
+    def _flatten(self, v) -> list[tuple[str, int, str, float | None]]:
+        """(name, value reference, type, start) of each scalar of a modelDescription variable."""
+        if self.fmi_version == 2:
+            return [(v.name, int(v.valueReference), v.type, _float(v.start))]
+        if v.causality == "independent":
+            return []
+        if v.type not in _FMI3_TYPES:
+            raise ValueError(f"variable {v.name}: type {v.type} is not supported (Float64, Int32, Boolean)")
+        size = 1
+        for d in v.dimensions:
+            if d.start is None:
+                raise ValueError(f"variable {v.name}: only arrays of fixed size are supported")
+            size *= int(d.start)
+        starts = str(v.start).split() if v.start not in (None, "") else [None] * size
+        if len(starts) != size:
+            raise ValueError(f"variable {v.name}: {len(starts)} start values for {size} elements")
+        first = len(self.arrays)
+        self.arrays.extend((int(v.valueReference), first, size) for _ in range(size))
+        names = [f"{v.name}[{i + 1}]" for i in range(size)] if v.dimensions else [v.name]
+        return [(name, first + i, _FMI3_TYPES[v.type], _float(start))
+                for i, (name, start) in enumerate(zip(names, starts, strict=True))]
 
     def lookup(self, name: str) -> Vector | None:
         """``q`` (whole vector), ``q[3]`` (one element) or a scalar name; None if unknown."""
@@ -149,6 +186,22 @@ class Slave:
 
     def __init__(self, model: Model, instance_name: str):
         from fmpy import extract
+
+        self.model = model
+        self.name = instance_name
+        self.log: deque[str] = deque(maxlen=50)
+        self._dir = tempfile.mkdtemp(prefix=f"quadturn_{instance_name}_")
+        extract(str(model.path), unzipdir=self._dir)
+        if model.fmi_version == 2:
+            self._instantiate2()
+        else:
+            self._instantiate3()
+
+    def _logged(self, status: int, message: bytes | None) -> None:
+        text = message.decode(errors="replace") if message else ""
+        self.log.append(f"[{STATUS[status] if 0 <= status < 6 else status}] {text}")
+
+    def _instantiate2(self) -> None:
         from fmpy.fmi2 import (
             FMU2Slave,
             fmi2CallbackAllocateMemoryTYPE,
@@ -157,13 +210,9 @@ class Slave:
             fmi2CallbackLoggerTYPE,
         )
 
-        self.model = model
-        self.name = instance_name
-        self.log: deque[str] = deque(maxlen=50)
-        self._dir = tempfile.mkdtemp(prefix=f"quadturn_{instance_name}_")
-        extract(str(model.path), unzipdir=self._dir)
+        model = self.model
         self.fmu = FMU2Slave(guid=model.guid, unzipDirectory=self._dir, modelIdentifier=model.model_identifier,
-                             instanceName=instance_name)
+                             instanceName=self.name)
         libc = ctypes.CDLL(None)
         calloc = libc.calloc
         calloc.restype, calloc.argtypes = ctypes.c_void_p, [ctypes.c_size_t, ctypes.c_size_t]
@@ -171,8 +220,7 @@ class Slave:
         free.argtypes = [ctypes.c_void_p]
 
         def logger(env, name, status, category, message):
-            text = message.decode(errors="replace") if message else ""
-            self.log.append(f"[{STATUS[status] if 0 <= status < 6 else status}] {text}")
+            self._logged(status, message)
 
         cb = fmi2CallbackFunctions()
         cb.logger = fmi2CallbackLoggerTYPE(logger)
@@ -183,13 +231,56 @@ class Slave:
         self._instantiated = True
         dll = self.fmu.dll
         self.c = self.fmu.component
-        self.set_real = _SET_REAL(("fmi2SetReal", dll))
-        self.get_real = _SET_REAL(("fmi2GetReal", dll))
-        self.set_integer = _SET_INT(("fmi2SetInteger", dll))
-        self.get_integer = _SET_INT(("fmi2GetInteger", dll))
-        self.set_boolean = _SET_INT(("fmi2SetBoolean", dll))
-        self.get_boolean = _SET_INT(("fmi2GetBoolean", dll))
-        self.do_step = _DO_STEP(("fmi2DoStep", dll))
+        self._bind(dll, "fmi2SetReal", "fmi2GetReal", "fmi2SetInteger", "fmi2GetInteger", "fmi2SetBoolean",
+                   "fmi2GetBoolean", "fmi2DoStep")
+
+    def _instantiate3(self) -> None:
+        from fmpy.fmi3 import FMU3Slave
+
+        from quadturn import native
+
+        model = self.model
+        try:
+            lib = _adapter()
+        except native.NativeUnavailable as e:
+            raise FmuError(f"{self.name}: FMI 3.0 FMUs need the C adapter fmi3_adapter.c: {e}") from None
+        self.fmu = FMU3Slave(guid=model.guid, unzipDirectory=self._dir, modelIdentifier=model.model_identifier,
+                             instanceName=self.name)
+        self.fmu.instantiate(logMessage=lambda env, status, category, message: self._logged(status, message))
+        self._instantiated = True
+        dll = self.fmu.dll
+        n = len(model.arrays)
+        keep = self._adapter_data = {
+            "vr3": (ctypes.c_uint * max(1, n))(*[a[0] for a in model.arrays]),
+            "first": (ctypes.c_uint * max(1, n))(*[a[1] for a in model.arrays]),
+            "size": (ctypes.c_uint * max(1, n))(*[a[2] for a in model.arrays]),
+            "mirror": (ctypes.c_double * max(1, n))(*[_start_value(s) for s in model.scalars.values()]),
+            "vrs": (ctypes.c_uint * max(1, n))(), "offset": (ctypes.c_uint * max(1, n))(),
+            "touched": (ctypes.c_uint * max(1, n))(), "vals": (ctypes.c_double * max(1, n))(),
+            "ivals": (ctypes.c_int * max(1, n))(), "bvals": (ctypes.c_bool * max(1, n))(),
+        }
+        a = self._adapter_struct = Qt3()
+        a.inst = self.fmu.component
+        for field, fname in (("set_f64", "fmi3SetFloat64"), ("get_f64", "fmi3GetFloat64"),
+                             ("set_i32", "fmi3SetInt32"), ("get_i32", "fmi3GetInt32"),
+                             ("set_bool", "fmi3SetBoolean"), ("get_bool", "fmi3GetBoolean"),
+                             ("do_step", "fmi3DoStep")):
+            setattr(a, field, ctypes.cast(getattr(dll, fname), ctypes.c_void_p).value)
+        a.n = n
+        for field, arr in keep.items():
+            setattr(a, field, ctypes.addressof(arr))
+        self.c = ctypes.addressof(a)
+        self._bind(lib, "qt3_set_real", "qt3_get_real", "qt3_set_integer", "qt3_get_integer", "qt3_set_boolean",
+                   "qt3_get_boolean", "qt3_do_step")
+
+    def _bind(self, lib, set_real, get_real, set_integer, get_integer, set_boolean, get_boolean, do_step) -> None:
+        self.set_real = _SET_REAL((set_real, lib))
+        self.get_real = _SET_REAL((get_real, lib))
+        self.set_integer = _SET_INT((set_integer, lib))
+        self.get_integer = _SET_INT((get_integer, lib))
+        self.set_boolean = _SET_INT((set_boolean, lib))
+        self.get_boolean = _SET_INT((get_boolean, lib))
+        self.do_step = _DO_STEP((do_step, lib))
 
     def last_log(self) -> str:
         return self.log[-1] if self.log else "(the FMU logged nothing)"
@@ -230,8 +321,11 @@ class Slave:
 
     def initialize(self, t0: float, stop_time: float) -> None:
         try:
-            self.fmu.setupExperiment(startTime=t0, stopTime=stop_time)
-            self.fmu.enterInitializationMode()
+            if self.model.fmi_version == 2:
+                self.fmu.setupExperiment(startTime=t0, stopTime=stop_time)
+                self.fmu.enterInitializationMode()
+            else:
+                self.fmu.enterInitializationMode(startTime=t0, stopTime=stop_time)
             self.fmu.exitInitializationMode()
         except Exception as e:
             raise FmuError(f"{self.name}: initialisation failed ({e}): {self.last_log()}") from None
@@ -248,6 +342,31 @@ class Slave:
             finally:
                 self.fmu.freeLibrary()
         shutil.rmtree(self._dir, ignore_errors=True)
+
+
+class Qt3(ctypes.Structure):
+    """The ``qt3`` struct of ``fmi3_adapter.c``."""
+
+    _fields_ = [("inst", ctypes.c_void_p), *((f, ctypes.c_void_p) for f in (
+        "set_f64", "get_f64", "set_i32", "get_i32", "set_bool", "get_bool", "do_step")),
+        ("n", ctypes.c_size_t), *((f, ctypes.c_void_p) for f in (
+            "vr3", "first", "size", "mirror", "vrs", "offset", "touched", "vals", "ivals", "bvals"))]
+
+
+@functools.cache
+def _adapter() -> ctypes.PyDLL:
+    """The loaded fmi3 adapter library (raises :class:`~quadturn.native.NativeUnavailable`)."""
+    from quadturn import native
+
+    lib = native.load(ADAPTER)
+    lib.qt3_sizeof.restype = ctypes.c_size_t
+    if lib.qt3_sizeof() != ctypes.sizeof(Qt3):
+        raise native.NativeUnavailable("qt3_sizeof: the C struct and its ctypes mirror differ in size")
+    return lib
+
+
+def _start_value(s: Scalar) -> float:
+    return s.start if s.start is not None else 0.0
 
 
 class RealBuffer:
