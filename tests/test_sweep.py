@@ -194,3 +194,18 @@ seeds: [0, 1, 2]
     assert f"ran {9 - len(done)} run" in res.stdout and f"skipped {len(done)} already done" in res.stdout
     ids = [json.loads(line)["id"] for line in runs.read_text().splitlines()]
     assert ids[: len(done)] == done and len(ids) == len(set(ids)) == 9
+
+
+def test_sweep_out_must_be_new_empty_or_a_sweeps_own_folder(tmp_path, capsys):
+    user = tmp_path / "user"
+    user.mkdir()
+    (user / "results.csv").write_text("my data\n")
+    run = tmp_path / "run"
+    assert cli.main(["run", str(FLAT), "--set", "duration=0.2", "--out", str(run), "--no-report", "-q"]) == 0
+    before = {p: p.read_bytes() for p in [*user.rglob("*"), *run.rglob("*")] if p.is_file()}
+    for folder in (user, run):
+        capsys.readouterr()
+        assert cli.main(["sweep", str(SMOKE), "--out", str(folder), "-q", "--limit", "1"]) == 2
+        err = capsys.readouterr().err
+        assert "--out" in err and str(folder) in err and len(err.strip().splitlines()) == 1
+    assert {p: p.read_bytes() for p in [*user.rglob("*"), *run.rglob("*")] if p.is_file()} == before

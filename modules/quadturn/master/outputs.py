@@ -137,6 +137,12 @@ def _written(folder: Path, files: set[str]) -> tuple[str | None, set[str]]:
     return "run", {f for f in files if f.count("/") <= 1 and f.rsplit("/", 1)[-1] in _LEGACY_FILES}
 
 
+def folder_kind(folder: Path) -> str | None:
+    """The kind of quadturn folder ``folder`` is by its marker (run, compare, sweep...), None when it has none."""
+    kind, _ = _written(Path(folder), set())
+    return kind
+
+
 def _refusal(folder: Path, replaces: Iterable[str]) -> str | None:
     """Why the existing ``folder`` may not be replaced (None: it may)."""
     if folder.is_symlink():

@@ -2,7 +2,8 @@
 
 The client alone writes into ``--out`` (default ``reports/sweeps/<sweep name>/``): ``runs.jsonl`` (appended as
 runs finish), ``sweep.json`` (the plan: ids, overrides, commands), ``results.csv``, ``summary.md`` and
-``report.html``, and with ``--timeseries`` one ``runs/<id>/`` folder per run (sent back by the workers). Rerunning into the same folder skips the runs done.
+``report.html``, and with ``--timeseries`` one ``runs/<id>/`` folder per run (sent back by the workers). A
+non-empty ``--out`` must be a sweep's own folder; rerunning into it skips the runs done.
 Exit 0 when the sweep ran (whatever the runs did), 2 for a bad sweep file or option, 130 when interrupted.
 """
 
@@ -54,7 +55,29 @@ def add_sweep_parser(sub, common: argparse.ArgumentParser | None = None) -> argp
     return p
 
 
+SWEEP_KIND = "sweep"
+
+
+def _check_out(out: Path, file: Path) -> None:
+    """A sweep writes into a new or empty folder, or resumes in one of its own (marked, or from before markers:
+    holding ``sweep.json``); anything else is refused before anything runs."""
+    from quadturn.master.outputs import MARKER, folder_kind
+    from quadturn.scenario import ScenarioError
+
+    if out.is_symlink() or (out.exists() and not out.is_dir()):
+        raise ScenarioError(file, "--out", f"{out} exists and is not a folder")
+    if not out.is_dir() or not any(out.iterdir()):
+        return
+    kind = folder_kind(out)
+    if kind == SWEEP_KIND or (kind is None and (out / "sweep.json").is_file() and not (out / MARKER).exists()):
+        return
+    what = f"a quadturn {kind} folder" if kind else "files quadturn's sweeps did not write"
+    raise ScenarioError(file, "--out", f"{out} holds {what}; give a new folder or a sweep's own folder to resume "
+                        "(nothing was written)")
+
+
 def cmd_sweep(args: argparse.Namespace) -> int:
+    from quadturn.master.outputs import mark
     from quadturn.scenario import ScenarioError
     from quadturn.sweep.results import RUNS_FILE, write_outputs
     from quadturn.sweep.runner import run_sweep
@@ -72,9 +95,9 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             print(f"{run.id}  {run.command}")
         return 0
     out = args.out if args.out is not None else Path("reports") / "sweeps" / sweep.name
-    if out.exists() and not out.is_dir():
-        raise ScenarioError(args.file, "--out", f"{out} exists and is not a folder")
+    _check_out(out, args.file)
     out.mkdir(parents=True, exist_ok=True)
+    mark(out, SWEEP_KIND)
     plan = {"file": str(sweep.file.resolve()), "scenario": str(sweep.scenario), "fixed": sweep.fixed,
             "planned": len(sweep.runs), "total": sweep.total,
             "runs": [{"index": r.index, "id": r.id, "values": r.values, "seed": r.seed,
@@ -93,6 +116,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
                         progress=not args.quiet, retry_errors=args.retry_errors)
     skipped = f"; {outcome.skipped} skipped (already in {RUNS_FILE})" if outcome.skipped else ""
     res = write_outputs(sweep, out, summary_md=args.summary_md, group_by=args.group_by, skipped_text=skipped)
+    mark(out, SWEEP_KIND)
     df = res["table"]
     counts = df["status"].value_counts().to_dict() if not df.empty else {}
     status = ", ".join(f"{n} {s}" for s, n in counts.items()) or "none"
