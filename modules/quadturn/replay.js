@@ -85,7 +85,8 @@
       trunk.add(nose);
       g.add(trunk);
       const linkMat = new THREE.MeshLambertMaterial({color: LINK});
-      const links = [], joints = [], feet = [];
+      const padMat = new THREE.MeshBasicMaterial({color: CONTACT, transparent: true, opacity: 0.8});
+      const links = [], joints = [], feet = [], pads = [];
       for (let l = 0; l < 4; l++) {
         for (let m = 0; m < 3; m++) {
           const c = new THREE.Mesh(new THREE.CylinderGeometry(LINK_RADIUS[m], LINK_RADIUS[m], 1, 12), linkMat);
@@ -100,7 +101,9 @@
         const f = new THREE.Mesh(new THREE.SphereGeometry(cfg.foot_radius, 16, 12),
                                  new THREE.MeshLambertMaterial({color: SWING}));
         feet.push(f);
-        g.add(f);
+        const pad = new THREE.Mesh(new THREE.RingGeometry(cfg.foot_radius * 1.3, cfg.foot_radius * 2.2, 24), padMat);
+        pads.push(pad);
+        g.add(f, pad);
       }
       const path = new Float32Array(3 * n);
       for (let i = 0; i < n; i++) {
@@ -126,7 +129,7 @@
       setLayer(g, k + 1);
       scene.add(g);
       const end = n ? times[n - 1] : 0;
-      return {cfg: r, a, n, times, trunk, links, joints, feet, trail, index: 0, end,
+      return {cfg: r, a, n, times, trunk, links, joints, feet, pads, trail, index: 0, end,
               endRun: typeof r.end_s === 'number' ? r.end_s : end, target: new THREE.Vector3()};
     });
     lights.forEach(l => runs.forEach((r, k) => l.layers.enable(k + 1)));
@@ -183,6 +186,8 @@
         run.feet[l].position.set(pts[12 * l + 9], pts[12 * l + 10], pts[12 * l + 11]);
         const c = a[(u < 0.5 ? o : p) + CON + l] > 0.5;
         run.feet[l].material.color.setHex(c ? CONTACT : SWING);
+        run.pads[l].visible = c;
+        run.pads[l].position.set(pts[12 * l + 9], pts[12 * l + 10], pts[12 * l + 11] - cfg.foot_radius + 0.002);
       }
       run.trail.geometry.setDrawRange(0, i + 1);
       run.target.set(run.trunk.position.x, run.trunk.position.y, ground0 + 0.25);

@@ -173,9 +173,9 @@ def panel(runs: list[tuple[str, str, dict[str, Any], dict[str, Any]]], plots: li
         "<div class='qt-view'></div>"
         f"<div class='qt-legend'>{legend}</div>"
         "<p class='note'>Drag to orbit, scroll to zoom, right-drag to pan. Trunk and legs from the recorded trunk pose "
-        "and joint angles; feet orange in contact, grey in swing; dashed: the desired circle, line on the ground: the "
-        "trunk's path so far" + ("; click a time plot below to jump there, the plots show the replay's time" if plots
-                                  else "") + ".</p>"
+        "and joint angles; a foot in contact is orange and ringed on the ground, in swing grey; dashed: the desired "
+        "circle; the line on the ground: the trunk's path so far"
+        + ("; click a time plot below to jump there, the plots show the replay's time" if plots else "") + ".</p>"
         f"<script type='application/json' class='qt-replay-data'>{data}</script></section>"
     )
 
