@@ -77,24 +77,25 @@ def python_reference(u_seq: np.ndarray, params: np.ndarray | None = None) -> np.
 def start_params() -> np.ndarray:
     return np.array([s for v in TOY_TABLE.of("parameter") for s in v.starts])
 
-def build_toy_fmu(out_dir: str | Path) -> Path:
+def build_toy_fmu(out_dir: str | Path, fmi_version: int = 2) -> Path:
     from quadturn.fmu import build_fmu
 
     return build_fmu(toy_init(), toy_step(), TOY_TABLE, TOY_ID, out_dir, dt=TOY_DT,
-                     description="Toy discrete filter for FMU tests", stop_time=10.0)
+                     description="Toy discrete filter for FMU tests", stop_time=10.0, fmi_version=fmi_version)
 
 
 
 _BUILT: dict[str, Path] = {}
 
 
-def built_toy_fmu() -> Path:
-    """The toy FMU, built once per process into a temporary folder."""
-    if "toy" not in _BUILT:
+def built_toy_fmu(fmi_version: int = 2) -> Path:
+    """The toy FMU (FMI 2.0 or 3.0), built once per process into a temporary folder."""
+    key = f"toy{fmi_version}"
+    if key not in _BUILT:
         import tempfile
 
-        _BUILT["toy"] = build_toy_fmu(tempfile.mkdtemp(prefix="toy_fmu_"))
-    return _BUILT["toy"]
+        _BUILT[key] = build_toy_fmu(tempfile.mkdtemp(prefix="toy_fmu_"), fmi_version)
+    return _BUILT[key]
 
 
 class Slave:
