@@ -2,7 +2,7 @@
 # Fetch the vendored three.js files again from npm (three@0.147.0) and check them against the pinned hashes.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-dest=modules/quadturn/vendor
+dest=modules/quadturn/data
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 (cd "$tmp" && npm pack --silent three@0.147.0 >/dev/null && tar xzf three-0.147.0.tgz)

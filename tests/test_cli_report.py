@@ -52,3 +52,21 @@ def test_report_refuses_bad_folders(args, fragment):
 def test_report_needs_out_for_several(run_folder):
     res = _q("report", str(run_folder), str(run_folder))
     assert res.returncode == 2 and "--out" in res.stderr
+
+
+def test_replay_only_and_runs_without_frames(run_folder, tmp_path):
+    res = _q("report", str(run_folder), "--replay-only")
+    assert res.returncode == 0, res.stderr
+    html = (run_folder / "replay.html").read_text()
+    assert "qt-replay-data" in html and "plotly.js" not in html and "Plotly.newPlot" not in html
+    bare = tmp_path / "bare"
+    res = _q("run", "scenarios/flat_turn.yaml", "--set", "duration=1", "--set", "outputs.replay_rate=0", "-q",
+             "--out", str(bare))
+    assert res.returncode == 0 and not (bare / "replay.npz").exists(), res.stderr
+    res = _q("report", str(bare), "--replay-only")
+    assert res.returncode == 2 and "no replay.npz" in res.stderr and len(res.stderr.strip().splitlines()) == 1
+    assert "No 3D replay" in (bare / "report.html").read_text()
+    (bare / "replay.npz").write_bytes(b"not a zip")  # unreadable: the report still builds, saying so
+    res = _q("report", str(bare), "--out", str(tmp_path / "r.html"))
+    assert res.returncode == 0, res.stderr
+    assert "no 3D replay" in (tmp_path / "r.html").read_text()

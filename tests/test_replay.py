@@ -107,11 +107,11 @@ def test_the_fall_ends_low_and_tilted(folders):
 
 
 def test_vendored_three_js_is_the_pinned_npm_file():
-    table = (ROOT / "modules" / "quadturn" / "vendor" / "README.md").read_text()
+    table = (ROOT / "modules" / "quadturn" / "data" / "three.md").read_text()
     pins = dict(re.findall(r"\| `([^`]+)` \| npm `three@0\.147\.0`[^|]*\| `([0-9a-f]{64})` \|", table))
     assert set(pins) == {"three.min.js", "OrbitControls.js", "three-LICENSE"}
     for name, digest in pins.items():
-        assert hashlib.sha256((ROOT / "modules" / "quadturn" / "vendor" / name).read_bytes()).hexdigest() == digest
+        assert hashlib.sha256((ROOT / "modules" / "quadturn" / "data" / name).read_bytes()).hexdigest() == digest
 
 
 chromium = pytest.mark.skipif(not browser.available(), reason="chromium/chromium-driver not installed")

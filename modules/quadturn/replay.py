@@ -9,8 +9,8 @@ leg kinematics (:func:`quadturn.controller.kinematics.leg_fk`) with the URDF's g
 checks it against DART's body positions. The browser only draws what Python computed: per frame the trunk pose
 and 16 link end points, float32, base64 (:data:`FLOATS_PER_FRAME`).
 
-The viewer is three.js 0.147.0 from npm, vendored in ``vendor/`` (see its README) and inlined with a small player
-(``replay.js``), so a report stays one file that opens offline.
+The viewer is three.js 0.147.0 from npm, vendored in ``data/`` (see ``data/three.md``) and inlined with a small
+player (``data/replay.js``), so a report stays one file that opens offline.
 """
 
 from __future__ import annotations
@@ -135,9 +135,7 @@ def config(runs: list[tuple[str, str, dict[str, Any], dict[str, Any]]], plots: l
 
 @cache
 def _asset(name: str) -> str:
-    base = resources.files("quadturn")
-    path = base / "vendor" / name if name in VENDOR else base / name
-    return path.read_text(encoding="utf-8")
+    return (resources.files("quadturn") / "data" / name).read_text(encoding="utf-8")
 
 
 def scripts() -> str:
