@@ -122,9 +122,11 @@ def _bluish(rgb) -> bool:
     return b - r > 60 and b > g
 
 
-def _show(s: browser.Session, t: float) -> tuple[dict, np.ndarray]:
-    """Set the replay to ``t``; the trunk's projected point and the screenshot."""
-    p = s.js("const r = window.quadturnReplay; r.setTime(arguments[0]); return r.project(0);", t)
+def _show(s: browser.Session, f: dict, i: int) -> tuple[dict, np.ndarray]:
+    """Set the replay to frame ``i`` of ``f``; where the panel's camera puts the recorded trunk position, and the
+    screenshot."""
+    p = s.js("const r = window.quadturnReplay; r.setTime(arguments[0]); return r.project(0, arguments[1]);",
+             float(f["time"][i]), [float(v) for v in f["pos"][i]])
     time.sleep(0.2)
     return p, browser.png_rgb(s.screenshot())
 
@@ -135,7 +137,8 @@ def test_replay_draws_the_robot_where_the_frames_say(folders, tmp_path):
         s.open(folders["on"] / "report.html")
         s.wait("return window.quadturnReplay && window.quadturnReplay.ready")
         s.js("document.getElementById('replay').scrollIntoView(); window.quadturnReplay.setCamera('fixed');")
-        (p1, a1), (p2, a2) = _show(s, 0.4), _show(s, 2.4)
+        f = read_frames(folders["on"] / FRAMES_FILE)
+        (p1, a1), (p2, a2) = _show(s, f, 10), _show(s, f, 60)
         assert not s.errors(), s.errors()
         view = (slice(int(p1["top"]), int(p1["top"] + p1["height"])), slice(int(p1["left"]),
                                                                             int(p1["left"] + p1["width"])))
@@ -150,7 +153,6 @@ def test_replay_draws_the_robot_where_the_frames_say(folders, tmp_path):
         assert (a1[view] != a2[view]).any(axis=2).mean() < 0.2  # a fixed camera: the rest stays
 
         state = s.js("const r = window.quadturnReplay; r.setTime(1.0); return [r.trunk(0), r.time()];")
-        f = read_frames(folders["on"] / FRAMES_FILE)
         i = int(np.argmin(np.abs(f["time"] - 1.0)))
         np.testing.assert_allclose(state[0]["pos"], f["pos"][i], atol=1e-6)
         s.js("const r = window.quadturnReplay; r.setTime(0); r.setSpeed(0.25); r.play();"

@@ -384,8 +384,10 @@
         return {pos: [p.x, p.y, p.z], quat: [q.x, q.y, q.z, q.w], tilt: Math.acos(Math.max(-1, Math.min(1, up.z))),
                 index: r.index};
       },
-      project(k) {
-        const v = runs[k].trunk.position.clone().project(camera), rect = renderer.domElement.getBoundingClientRect();
+      project(k, point) {
+        // Page pixel of ``point`` (world, default run k's trunk) through the camera of the overlaid view.
+        const v = (point ? new THREE.Vector3(...point) : runs[k].trunk.position.clone()).project(camera);
+        const rect = renderer.domElement.getBoundingClientRect();
         return {x: rect.left + (v.x + 1) / 2 * rect.width, y: rect.top + (1 - v.y) / 2 * rect.height, z: v.z,
                 left: rect.left, top: rect.top, width: rect.width, height: rect.height};
       },
