@@ -208,8 +208,13 @@ def test_compare_overlays_runs_on_one_clock_and_replay_only(folders, tmp_path):
                    "r.trunk(1).index, r.frameTime(0, r.trunk(0).index), r.frameTime(1, r.trunk(1).index)];")
         assert got[0] == 2 and got[1] > 3 and got[4] == pytest.approx(2.0, abs=0.04) and got[5] == pytest.approx(2.0,
                                                                                                                 abs=0.04)
+        keys = s.js("const r = window.quadturnReplay; r.setTime(1.0); const key = k => r.canvas.dispatchEvent("
+                    "new KeyboardEvent('keydown', {key: k})); key('ArrowRight'); const t = r.time(); key(' ');"
+                    "const p = r.playing(); key(' '); return [t, p, r.playing()];")
+        rate = read_frames(folders["on"] / FRAMES_FILE)["meta"]["rate_hz"]
+        assert keys[0] == pytest.approx(1.0 + 1 / rate, abs=1e-6) and keys[1] and not keys[2], keys  # one frame on
         s.js("document.getElementById('replay').scrollIntoView(); window.quadturnReplay.setSideBySide(true);"
-             "window.quadturnReplay.setTime(2.2);")
+             "window.quadturnReplay.setCamera('overview'); window.quadturnReplay.setTime(2.2);")
         img = browser.png_rgb(s.screenshot())
         assert img.std() > 10
         assert not s.errors(), s.errors()

@@ -333,7 +333,44 @@
     playBtn.addEventListener('click', () => (st.playing ? pause() : play()));
     speedSel.addEventListener('change', () => { st.speed = Number(speedSel.value) || 1; });
     slider.addEventListener('input', () => { pause(); setTime(slider.value); });
-    camSel.addEventListener('change', () => { st.follow = Number(camSel.value); st.dirty = true; });
+    function overview() {
+      // Fixed, from above and behind the start, framing every run's path and desired circle.
+      const box = new THREE.Box3();
+      for (const r of runs) {
+        r.trail.geometry.computeBoundingBox();
+        box.union(r.trail.geometry.boundingBox);
+        if (r.cfg.circle) {
+          const [cx, cy, rad] = r.cfg.circle;
+          box.expandByPoint(new THREE.Vector3(cx - rad, cy - rad, ground0));
+          box.expandByPoint(new THREE.Vector3(cx + rad, cy + rad, ground0));
+        }
+      }
+      if (box.isEmpty()) return;
+      const c = box.getCenter(new THREE.Vector3()), size = box.getSize(new THREE.Vector3());
+      const d = 0.5 * Math.max(size.x, size.y, 1) / Math.tan(THREE.MathUtils.degToRad(camera.fov / 2));
+      controls.target.set(c.x, c.y, ground0);
+      camera.position.set(c.x, c.y - 0.75 * d, ground0 + 0.9 * d);
+      controls.update();
+    }
+
+    function setCamera(value) {
+      st.follow = Number(value);
+      if (st.follow === -2) overview();
+      camSel.value = String(st.follow);
+      st.dirty = true;
+    }
+
+    camSel.addEventListener('change', () => setCamera(camSel.value));
+    renderer.domElement.tabIndex = 0;
+    renderer.domElement.addEventListener('keydown', ev => {
+      const step = runs.length && runs[0].cfg.rate ? 1 / runs[0].cfg.rate : 0.033;
+      if (ev.key === ' ') st.playing ? pause() : play();
+      else if (ev.key === 'ArrowRight' || ev.key === 'ArrowLeft') {
+        pause();
+        setTime(st.t + (ev.key === 'ArrowRight' ? step : -step));
+      } else return;
+      ev.preventDefault();
+    });
     if (sideBox) sideBox.addEventListener('change', () => { st.side = sideBox.checked; st.dirty = true; });
     controls.addEventListener('change', () => { st.dirty = true; });
     window.addEventListener('resize', resize);
@@ -374,7 +411,7 @@
       play, pause,
       playing: () => st.playing,
       setSpeed(s) { st.speed = Number(s) || 1; speedSel.value = String(st.speed); },
-      setCamera(mode) { st.follow = mode === 'fixed' ? -1 : Number(mode) || 0; camSel.value = String(st.follow); },
+      setCamera(mode) { setCamera({fixed: -1, overview: -2}[mode] ?? (Number(mode) || 0)); },
       setSideBySide(on) { st.side = !!on; if (sideBox) sideBox.checked = st.side; st.dirty = true; },
       frames: k => runs[k].n,
       frameTime: (k, i) => runs[k].times[i],
