@@ -320,7 +320,7 @@ def test_fmu_commands_on_a_file_that_is_not_an_fmu(capsys, tmp_path, command):
     junk.write_bytes(b"not a zip")
     cases = [(junk, "not a zip file"), (tmp_path / "missing.fmu", "file not found"), (tmp_path, "not a file"),
              (_zip(tmp_path / "nomd.fmu", {"a.txt": b"x"}), "modelDescription.xml"),
-             (_zip(tmp_path / "badxml.fmu", {"modelDescription.xml": b"<x"}), "FMI 2.0 Co-Simulation")]
+             (_zip(tmp_path / "badxml.fmu", {"modelDescription.xml": b"<x"}), "Co-Simulation FMU")]
     before = {p.name for p in tmp_path.iterdir()}
     for path, words in cases:
         _refused(capsys, tmp_path, ["fmu", command, str(path)], str(path), words, before=before)

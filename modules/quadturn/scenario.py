@@ -544,10 +544,13 @@ def _controller_starts(path: str, stamp: tuple[int, int]) -> dict[str, Any] | No
     if md.modelName != CONTROLLER_ID:
         return None
     starts: dict[str, list[float]] = {}
-    for v in md.modelVariables:
-        if v.causality == "parameter":
-            starts.setdefault(v.name.partition("[")[0], []).extend(  # FMI 3.0: an array's starts in one string
-                [float(x) for x in str(v.start).split()] if v.start is not None else [0.0])
+    try:
+        for v in md.modelVariables:
+            if v.causality == "parameter":
+                starts.setdefault(v.name.partition("[")[0], []).extend(  # FMI 3.0: an array's starts in one string
+                    [float(x) for x in str(v.start).split()] if v.start is not None else [0.0])
+    except ValueError:  # a start that is not a number: not the controller's table
+        return None
     table = params.defaults()
     sizes = {k: len(v) if isinstance(v, tuple) else 1 for k, v in table.items()}
     if {k: len(v) for k, v in starts.items()} != sizes:
