@@ -114,15 +114,17 @@ def _run_view(result, summary):
     return Run(result.scenario.name, summary, df, result.frames.frames() if result.frames is not None else None)
 
 
-def _execute(ex, folder: Path, progress: _Progress, report: bool = True, stop=None):
+def _execute(ex, folder: Path, progress: _Progress, report: bool = True, stop=None, on_checkpoint=None):
     """Run one execution (until ``stop()``, see :meth:`Execution.run`) and write its folder; returns (result,
     summary), or None when it was stopped before its first step (nothing to keep)."""
     from quadturn import report as _report
     from quadturn.master.outputs import mark, write_run
 
     sc = ex.scenario
-    result = ex.run(progress.callback(sc.name, sc.n_steps * sc.steps.communication), stop=stop)
-    if result.status == "interrupted" and result.steps == 0:
+    result = ex.run(progress.callback(sc.name, sc.n_steps * sc.steps.communication), stop=stop,
+                    on_checkpoint=on_checkpoint)
+    first = ex.resume.step if ex.resume is not None else 0
+    if result.status == "interrupted" and result.steps == first:
         return None
     holder = {}
 
@@ -149,24 +151,52 @@ def _line(s: dict) -> str:
             f"{s['wall_time_s']:.1f} s (RTF {s['real_time_factor']:.1f}){rad}")
 
 
-def cmd_run(args: argparse.Namespace) -> int:
+def _run_scenario(args: argparse.Namespace):
+    """(scenario, checkpoint or None) of ``quadturn run``: the scenario file, or the checkpoint of ``--from``
+    with the overrides (``--duration`` is ``--set duration=...``)."""
     from quadturn import scenario
+    from quadturn.master.checkpoint import Checkpoint
+
+    sets = [*args.sets, *([f"duration={args.duration!r}"] if args.duration is not None else [])]
+    if (args.scenario is None) == (args.from_ is None):
+        raise InputError("give a scenario or --from CHECKPOINT (one of them)")
+    if args.from_ is None:
+        return scenario.load(args.scenario, sets), None
+    ck = Checkpoint.read(args.from_)
+    return ck.scenario(sets), ck
+
+
+def _write_checkpoint(folder: Path):
+    """``on_checkpoint`` of a run writing into ``folder``: each checkpoint as its own file; returns its name."""
+    from quadturn.master.checkpoint import file_name
+
+    def write(ck) -> str:
+        name = file_name(ck.time)
+        ck.write(folder / name)
+        return name
+
+    return write
+
+
+def cmd_run(args: argparse.Namespace) -> int:
     from quadturn.master import Execution
     from quadturn.master.interrupts import Interrupts
 
-    sc = scenario.load(args.scenario, args.sets)
+    sc, ck = _run_scenario(args)
     out = Path(args.out) if args.out else _default_out(sc.name)
     with Interrupts() as stop, _staging(out, [sc], "run") as tmp:
-        ex = Execution(sc)
+        ex = Execution(sc, resume=ck, checkpoint_at=args.checkpoint_at)
         stop.keeping = True
         with _Progress(not args.quiet) as progress:
-            got = _execute(ex, tmp, progress, not args.no_report, stop)
+            got = _execute(ex, tmp, progress, not args.no_report, stop, _write_checkpoint(tmp))
         if got is None:
             raise KeyboardInterrupt
-    s = got[1]
+    result, s = got
     _warn(s)
     print(_line(s))
-    print(f"wrote {out}/ (timeseries.csv, columns.json, summary.json{', report.html' if not args.no_report else ''})")
+    names = [c["file"] for c in result.checkpoints]
+    print(f"wrote {out}/ (timeseries.csv, columns.json, summary.json{', report.html' if not args.no_report else ''}"
+          f"{''.join(', ' + n for n in names)})")
     return _interrupted(stop, f"kept the run up to t = {s['sim_time_s']:.3f} s in {out}/")
 
 
@@ -393,8 +423,15 @@ def add_report_parser(sub, common) -> None:
 
 def add_run_parser(sub, common) -> None:
     p = sub.add_parser("run", parents=[common], help="run one scenario and write its outputs")
-    p.add_argument("scenario", type=_scenario_arg,
-                   help="scenario YAML file, or the name of a shipped scenario (see 'quadturn list')")
+    p.add_argument("scenario", type=_scenario_arg, nargs="?", default=None,
+                   help="scenario YAML file, or the name of a shipped scenario (see 'quadturn list'); not with --from")
+    p.add_argument("--from", dest="from_", type=Path, default=None, metavar="CHECKPOINT",
+                   help="resume the run a .ckpt file was taken from (byte-identical continuation); with --set or "
+                        "--duration a fork: tunable parameters, later events and pushes, the duration may change")
+    p.add_argument("--checkpoint-at", dest="checkpoint_at", type=float, action="append", default=[],
+                   metavar="SECONDS", help="write checkpoint-<t>s.ckpt into the run folder at this time (repeatable)")
+    p.add_argument("--duration", type=float, default=None, metavar="SECONDS",
+                   help="the run's duration (the same as --set duration=SECONDS)")
     p.add_argument("--out", type=Path, default=None,
                    help="output folder (default reports/<scenario>-<UTC timestamp>/); an existing one is replaced only "
                         "if quadturn wrote it")

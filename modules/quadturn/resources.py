@@ -8,6 +8,8 @@ builds (controller FMUs, the native libraries) go to the per-user cache :func:`c
 
 from __future__ import annotations
 
+import functools
+import hashlib
 import os
 from pathlib import Path
 
@@ -46,3 +48,16 @@ def cache_dir() -> Path:
     if env:
         return Path(env)
     return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "quadturn"
+
+
+@functools.cache
+def package_fingerprint() -> str:
+    """Hash of this installation's plant, master, metrics and robot description sources: what decides a run's
+    numbers besides the scenario and the FMUs (sweep workers and checkpoints are checked against it)."""
+    files = [*sorted(PACKAGE.glob("plant/*.[pc]*")), *sorted(PACKAGE.glob("master/*.[pc]*")),
+             PACKAGE / "metrics.py", *sorted(PACKAGE.glob("data/*"))]
+    h = hashlib.sha1()
+    for f in files:
+        if f.is_file():
+            h.update(f.name.encode() + b"\0" + f.read_bytes())
+    return h.hexdigest()[:12]

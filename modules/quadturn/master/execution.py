@@ -36,6 +36,7 @@ import numpy as np
 
 from quadturn.fmu.controller_fmu import controller_fmu
 from quadturn.master import algorithm as _algorithm
+from quadturn.master import checkpoint as _checkpoint
 from quadturn.master import events as _events
 from quadturn.master.connections import Connection, ConnectionError_, Resolver, resolve
 from quadturn.master.observer import FrameRecorder, Recorder, expand
@@ -70,6 +71,10 @@ class RunResult:
     """Where the steps ran: ``native`` (C) or ``python`` (see :class:`Execution`)."""
     frames: FrameRecorder | None = None
     """The 3D replay's frames (None when ``outputs.replay_rate`` is 0)."""
+    resumed_from: dict[str, Any] | None = None
+    """The checkpoint the run started from (:meth:`~quadturn.master.checkpoint.Checkpoint.summary`)."""
+    checkpoints: list[dict[str, Any]] = field(default_factory=list)
+    """The checkpoints written: time, file (what ``on_checkpoint`` returned) and seconds to capture and write."""
 
 
 class _Stop(Exception):
@@ -128,11 +133,14 @@ def _plant_error(sc: Scenario, e: Exception) -> ScenarioError:
 class Execution:
     """A checked, ready-to-run co-simulation of one scenario. ``run()`` once, then it is closed."""
 
-    def __init__(self, scenario: Scenario, native: bool | None = None, fmu_files: dict[str, Path] | None = None):
+    def __init__(self, scenario: Scenario, native: bool | None = None, fmu_files: dict[str, Path] | None = None,
+                 resume: _checkpoint.Checkpoint | None = None, checkpoint_at: tuple[float, ...] | list[float] = ()):
         """``native``: run the hot loop in C (plant step and algorithm, bit-identical to Python): None = when
         available (the environment variable ``QUADTURN_NATIVE=0`` turns it off, ``=1`` requires it), True =
         required, False = the Python loop. ``fmu_files``: where the FMU of a name really is, in place of its
-        ``path`` (a sweep worker's local copy of the bytes the client sent)."""
+        ``path`` (a sweep worker's local copy of the bytes the client sent). ``resume``: start from this
+        checkpoint (``scenario`` its own or a fork of it, :func:`~quadturn.master.checkpoint.check_fork`);
+        ``checkpoint_at``: times (s) at which :meth:`run` hands a checkpoint to its ``on_checkpoint``."""
         from quadturn.plant import Plant, TerrainSpec
 
         sc = self.scenario = scenario
@@ -215,7 +223,45 @@ class Execution:
         rate = sc.outputs.replay_rate
         self.frames = (FrameRecorder(self.plant, round(1 / (rate * self.h)), self.h, self.n_steps) if rate > 0
                        else None)
+        self.resume = resume
+        self._forked: dict[str, list[str]] = {}
+        self.checkpoint_steps = self._checkpoint_steps(checkpoint_at)
+        if resume is not None or self.checkpoint_steps:
+            _checkpoint.check_capable(sc, self.models)
+            self._digests = {name: _checkpoint.sha256_file(m.path) for name, m in self.models.items()}
+        if resume is not None:
+            self._forked = _checkpoint.check_fork(resume, sc, self.models)
+            self._check_resume_layout(resume)
         self._closed = False
+
+    def _checkpoint_steps(self, times) -> list[int]:
+        sc, h = self.scenario, self.h
+        start = self.resume.step if self.resume is not None else 0
+        steps = set()
+        for t in times:
+            if not (isinstance(t, int | float) and math.isfinite(t) and t >= 0):
+                raise ScenarioError(sc.file, "--checkpoint-at", f"expected a time >= 0 s, got {t!r}")
+            k = max(0, math.ceil(t / h - 1e-9))
+            if k >= self.n_steps:
+                raise ScenarioError(sc.file, "--checkpoint-at", f"{t:g} s is at or after the end of the run "
+                                    f"({self.n_steps * h:g} s)")
+            if k <= start and self.resume is not None:
+                raise ScenarioError(sc.file, "--checkpoint-at", f"{t:g} s is not after the checkpoint the run "
+                                    f"starts from (t = {self.resume.time:g} s)")
+            steps.add(k)
+        return sorted(steps)
+
+    def _check_resume_layout(self, ck: _checkpoint.Checkpoint) -> None:
+        """The checkpoint's recorded rows and frames fit this run's recorder (same columns, same frame rate)."""
+        rows = ck.sections["recorder/rows"]
+        shape = self.recorder.data.shape
+        if rows.ndim != 2 or rows.shape[1] != shape[1] or rows.shape[0] > shape[0]:
+            raise _checkpoint.CheckpointError(ck.where, f"its {rows.shape} recorded rows do not fit this run's "
+                                              f"recorder {shape}")
+        every = ck.meta["master"]["frame_every"]
+        if (self.frames.every if self.frames is not None else None) != every:
+            raise ScenarioError(self.scenario.file, "duration", "changes the replay's frame interval from the "
+                                "checkpoint's: keep the duration or set outputs.replay_rate as it was")
 
     # ------------------------------------------------------------------------------------------- checking
     def _start_values(self, name: str, model: Model) -> list[tuple[Scalar, float]]:
@@ -286,14 +332,19 @@ class Execution:
 
     # ------------------------------------------------------------------------------------------- running
     def run(self, progress: Callable[[float], None] | None = None, progress_every: float = 0.25,
-            stop: Callable[[], bool] | None = None) -> RunResult:
+            stop: Callable[[], bool] | None = None,
+            on_checkpoint: Callable[[_checkpoint.Checkpoint], Any] | None = None) -> RunResult:
         """Run to the end (or the fall); ``progress(t)`` is called every ``progress_every`` s of simulated time,
-        ``stop()`` about every :data:`STRETCH_WALL_S` s of wall time (True: end here, status ``interrupted``)."""
+        ``stop()`` about every :data:`STRETCH_WALL_S` s of wall time (True: end here, status ``interrupted``),
+        ``on_checkpoint(checkpoint)`` at each ``checkpoint_at`` step reached (what it returns, e.g. the file it
+        wrote, is listed in the result's ``checkpoints``)."""
         if self._closed:
             raise RuntimeError("an Execution runs once")
         self._closed = True
         sc = self.scenario
         slaves: dict[str, Slave] = {}
+        self._on_checkpoint = on_checkpoint
+        self._written: list[dict[str, Any]] = []
         t_wall = time.perf_counter()
         try:
             for name, plan in self.plans.items():
@@ -305,10 +356,18 @@ class Execution:
                                        f"{slave.last_log()}")
             for slave in slaves.values():
                 slave.initialize(0.0, self.n_steps * self.h)
+            if self.resume is not None:
+                self._restore(slaves)
             fmu_info = {name: {"path": str(p.model.path), "guid": p.model.guid,
                                "model_identifier": p.model.model_identifier,
                                "parameters": self._parameters(slaves[name], p.model)}
                         for name, p in self.plans.items()}
+            if self.resume is not None:  # the parameters as the run started, with those the fork changed
+                for name, info in fmu_info.items():
+                    start = dict(self.resume.meta["parameters"][name])
+                    info["parameters"] = {**start, **{k: v for k, v in info["parameters"].items()
+                                                      if k in self._forked.get(name, ())}}
+            self._fmu_info = fmu_info
             self.recorder.bind(slaves)
             status, reason, k = self._loop(slaves, progress, max(1, round(progress_every / self.h)), stop)
             if self.frames is not None:
@@ -324,7 +383,66 @@ class Execution:
         return RunResult(sc, status, reason, k * self.h, wall, k, self.recorder, self.warnings, fmu_info, terrain,
                          float(self.plant.mass), [f"{c.source.text} -> {c.target.text}" if c.field != "auto_connect"
                                                   else f"{c.source.text} -> {c.target.text} (auto)"
-                                                  for c in self.connections], self.backend, self.frames)
+                                                  for c in self.connections], self.backend, self.frames,
+                         self.resume.summary() if self.resume is not None else None, self._written)
+
+    def _restore(self, slaves: dict[str, Slave]) -> None:
+        """Put FMUs, plant, recorder and frames where the checkpoint was; then write the fork's changed tunable
+        parameters (the master's event state is restored by :meth:`_loop`)."""
+        ck = self.resume
+        for slave in slaves.values():
+            _checkpoint.restore_fmu(ck, slave)
+        for name, keys in self._forked.items():
+            plan = self.plans[name]
+            scalars = {s for key in keys for s in plan.model.lookup(key).scalars}
+            pick = [(s, v) for s, v in plan.start if s in scalars]
+            st = slaves[name].write([s for s, _ in pick], [v for _, v in pick])
+            if st >= DISCARD:
+                raise FmuError(f"{name}: setting the changed parameters returned fmi2{STATUS[st]}: "
+                               f"{slaves[name].last_log()}")
+        self.plant.restore_state(_checkpoint.plant_state(ck))
+        rows = ck.sections["recorder/rows"]
+        self.recorder.data[: rows.shape[0]] = rows
+        self.recorder.rows = rows.shape[0]
+        if self.frames is not None:
+            frames = ck.sections["frames/rows"]
+            self.frames.data[: frames.shape[0]] = frames
+            self.frames.rows = frames.shape[0]
+
+    def _capture(self, k: int, slaves: dict[str, Slave], adjust: dict[str, _Adjust],
+                 arrays: dict[str, np.ndarray]) -> None:
+        """Hand a checkpoint of the top of step ``k`` to ``on_checkpoint``."""
+        from quadturn import __version__
+        from quadturn.resources import package_fingerprint
+
+        t0 = time.perf_counter()
+        sc = self.scenario
+        data = _checkpoint.resolved(sc)
+        sections: dict[str, np.ndarray] = {}
+        for name, slave in slaves.items():
+            sections.update(_checkpoint.fmu_sections(slave))
+            adj = adjust[name]
+            sections.update({f"master/{name}/mask": adj.mask.copy(), f"master/{name}/override": adj.override.copy(),
+                             f"master/{name}/bias": adj.bias.copy(), f"fmu/{name}/outputs": arrays[name].copy()})
+        plant_arrays, plant_meta = _checkpoint.plant_sections(self.plant.save_state())
+        sections.update(plant_arrays)
+        sections["recorder/rows"] = self.recorder.table().copy()
+        if self.frames is not None:
+            sections["frames/rows"] = self.frames.data[: self.frames.rows].copy()
+        meta = {"format_version": _checkpoint.FORMAT_VERSION, "time_s": k * self.h, "step": k, "name": sc.name,
+                "scenario": data, "scenario_hash": _checkpoint.scenario_hash(data), "code": package_fingerprint(),
+                "quadturn": __version__, "backend": self.backend,
+                "fmus": {name: {"guid": m.guid, "sha256": self._digests[name], "fmi_version": m.fmi_version,
+                                "model_identifier": m.model_identifier} for name, m in self.models.items()},
+                "parameters": {name: info["parameters"] for name, info in self._fmu_info.items()},
+                "plant": plant_meta,
+                "master": {"adjust_active": {name: adj.active for name, adj in adjust.items()},
+                           "frame_every": self.frames.every if self.frames is not None else None},
+                "resumed_from": self.resume.summary() if self.resume is not None else None}
+        ck = _checkpoint.Checkpoint(meta, sections)
+        got = self._on_checkpoint(ck) if self._on_checkpoint is not None else None
+        self._written.append({"time_s": k * self.h, "file": str(got) if got is not None else None,
+                              "seconds": round(time.perf_counter() - t0, 4)})
 
     @staticmethod
     def _parameters(slave: Slave, model: Model) -> dict[str, Any]:
@@ -363,20 +481,29 @@ class Execution:
         else:
             fmus_phase, plant_phase, steps = self._python_backend(slaves, fmus, arrays, tau_groups, n_tau)
             next_rec = 0
+        k = self.resume.step if self.resume is not None else 0
+        if self.resume is not None:
+            self._restore_master(adjust, arrays)
+        if next_rec == 0:
+            next_rec = self.recorder.rows * decim
         record = self.recorder.record
         frames = self.frames
-        next_frame = 0 if frames is not None else -1
+        next_frame = frames.rows * frames.every if frames is not None else -1
         events = self.events
-        ev_i = 0
-        next_ev = events[0].step if events else -1
-        next_prog = 0 if progress is not None else -1
+        ev_i = next((i for i, e in enumerate(events) if e.step >= k), len(events))
+        next_ev = events[ev_i].step if ev_i < len(events) else -1
+        next_prog = -(-k // progress_steps) * progress_steps if progress is not None else -1
+        ck_steps = [*self.checkpoint_steps, -1]
+        next_ck = ck_steps.pop(0)
         stretch = 64 if stop is not None else n  # steps per stretch at most, adapted to STRETCH_WALL_S
         clock = time.perf_counter
-        k = 0
         try:
             while k < n:
                 if stop is not None and stop():
                     return "interrupted", f"stopped at t = {k * h:.3f} s", k
+                if k == next_ck:
+                    self._capture(k, slaves, adjust, arrays)
+                    next_ck = ck_steps.pop(0)
                 if k == next_frame:
                     frames.record(k * h)
                     next_frame += frames.every
@@ -397,7 +524,7 @@ class Execution:
                     k += 1
                 else:
                     k0, t0 = k, clock()
-                    due = (n, next_ev, next_rec, next_prog, next_frame)
+                    due = (n, next_ev, next_rec, next_prog, next_frame, next_ck)
                     k, ps = steps(k, min(k + stretch, *(x for x in due if x > k)))
                     if stop is not None:
                         rate = (k - k0) / max(clock() - t0, 1e-6)
@@ -413,6 +540,15 @@ class Execution:
         if progress is not None:
             progress(n * h)
         return "completed", f"ran the full {n * h:g} s", k
+
+    def _restore_master(self, adjust: dict[str, _Adjust], arrays: dict[str, np.ndarray]) -> None:
+        ck = self.resume
+        for name, adj in adjust.items():
+            adj.mask[:] = ck.sections[f"master/{name}/mask"]
+            adj.override[:] = ck.sections[f"master/{name}/override"]
+            adj.bias[:] = ck.sections[f"master/{name}/bias"]
+            adj.active = ck.meta["master"]["adjust_active"][name]
+            arrays[name][:] = ck.sections[f"fmu/{name}/outputs"]
 
     def _python_backend(self, slaves, fmus, arrays, tau_groups, n_tau):
         """(fmus_phase(k), plant_phase() -> status, steps(k0, k1) -> (k, status)) in Python: the reference."""

@@ -79,6 +79,8 @@ def summary(result: RunResult) -> dict[str, Any]:
         "connections": result.connections,
         "events": [e.model_dump(exclude_none=True) for e in sc.events],
         "warnings": result.warnings,
+        **({"resumed_from": result.resumed_from} if result.resumed_from is not None else {}),
+        **({"checkpoints": result.checkpoints} if result.checkpoints else {}),
         "files": {"timeseries": "timeseries.csv", "columns": "columns.json", "report": "report.html",
                   **({"replay": FRAMES_FILE} if result.frames is not None else {})},
     }

@@ -20,7 +20,6 @@ flight; rerunning it into the same folder skips the ids already there.
 from __future__ import annotations
 
 import copy
-import functools
 import hashlib
 import logging
 import os
@@ -37,6 +36,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
+from quadturn.resources import package_fingerprint
 from quadturn.sweep.results import RUNS_FILE, append_row, read_rows
 from quadturn.sweep.spec import Run, Sweep
 
@@ -65,21 +65,6 @@ def _mode_of(data: dict[str, Any]) -> Any:
         return ((data.get("fmus") or {}).get("ctrl") or {}).get("parameters", {}).get("mode", MODE_PROPOSED)
     except AttributeError:
         return None
-
-
-@functools.cache
-def package_fingerprint() -> str:
-    """Hash of this installation's plant, master, metrics and robot description sources: what decides a run's
-    numbers besides the scenario and the FMUs."""
-    from quadturn.resources import PACKAGE
-
-    files = [*sorted(PACKAGE.glob("plant/*.[pc]*")), *sorted(PACKAGE.glob("master/*.[pc]*")),
-             PACKAGE / "metrics.py", *sorted(PACKAGE.glob("data/*"))]
-    h = hashlib.sha1()
-    for f in files:
-        if f.is_file():
-            h.update(f.name.encode() + b"\0" + f.read_bytes())
-    return h.hexdigest()[:12]
 
 
 def _local_fmu(digest: str, blob: bytes) -> Path:

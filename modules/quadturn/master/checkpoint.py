@@ -1,0 +1,352 @@
+"""Checkpoints of a whole co-simulation: the file format, and what a resumed or forked run may change.
+
+A checkpoint holds everything the rest of a run depends on, at the top of communication step ``k`` (before that
+step's events, FMU steps and record): every FMU's state serialized through its own FMI calls
+(``fmi2SerializeFMUstate``), the plant's :class:`~quadturn.plant.plant.PlantState`, the master's event overrides
+and biases and the FMUs' output buffers, the rows recorded so far (and the replay's frames), and the resolved
+scenario itself, so that ``quadturn run --from FILE`` needs no other file than the FMUs (checked by SHA-256).
+
+File layout (little-endian)::
+
+    MAGIC (8 bytes) | format version u32 | header length H u32 | payload length P u64
+    header: H bytes of JSON (sorted keys): format_version, time_s, step, name, scenario, scenario_hash,
+            code (the package fingerprint), quadturn version, fmus {name: guid, sha256, fmi_version, ...},
+            plant scalars, master scalars, sections [[name, dtype, shape, offset, nbytes], ...]
+    payload: P bytes, the sections' raw bytes back to back
+    SHA-256 (32 bytes) of everything before it
+
+Reading checks magic, version, length, checksum, header and sections in that order, then the code fingerprint;
+each failure is a :class:`CheckpointError` (a :class:`~quadturn.scenario.ScenarioError`: exit 2) of one line.
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import json
+import math
+import os
+import struct
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from quadturn.scenario import ScenarioError, apply_override, from_dict
+
+MAGIC = b"QTCKPT\r\n"
+FORMAT_VERSION = 1
+SUFFIX = ".ckpt"
+_FIXED = struct.Struct("<8sIIQ")
+_SUM = 32
+FORKABLE = ("description", "duration", "events", "fmus.<name>.parameters.<tunable parameter>")
+"""What a run started from a checkpoint may change (see :func:`check_fork`)."""
+
+
+class CheckpointError(ScenarioError):
+    """A checkpoint that cannot be used: not one, damaged, or made by other code or for other FMUs."""
+
+    def __init__(self, file: str | Path | None, message: str, field: str = ""):
+        super().__init__(file, field, message)
+
+
+def file_name(t: float) -> str:
+    """``checkpoint-<t>s.ckpt``: the time in seconds, as short as it is exact to the microsecond."""
+    text = f"{t:.6f}".rstrip("0").rstrip(".")
+    return f"checkpoint-{text}s{SUFFIX}"
+
+
+def sha256_file(path: Path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def scenario_hash(data: dict[str, Any]) -> str:
+    return hashlib.sha256(json.dumps(data, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
+
+
+def resolved(sc) -> dict[str, Any]:
+    """The scenario as a mapping that :func:`~quadturn.scenario.from_dict` turns back into it, FMU files as
+    absolute paths (the default controller stays None)."""
+    data = sc.model_dump(mode="json")
+    for name in sc.fmus:
+        path = sc.fmu_path(name)
+        data["fmus"][name]["path"] = None if path is None else str(path.resolve())
+    return data
+
+
+@dataclass
+class Checkpoint:
+    """A checkpoint in memory: ``meta`` (the JSON header) and ``sections`` (name -> array)."""
+
+    meta: dict[str, Any]
+    sections: dict[str, np.ndarray] = field(default_factory=dict)
+    path: Path | None = None
+    digest: str = ""
+    """SHA-256 of the file's bytes (set by :meth:`to_bytes` and :meth:`from_bytes`)."""
+
+    @property
+    def step(self) -> int:
+        return int(self.meta["step"])
+
+    @property
+    def time(self) -> float:
+        return float(self.meta["time_s"])
+
+    @property
+    def where(self) -> str:
+        return str(self.path) if self.path is not None else "<checkpoint>"
+
+    def to_bytes(self) -> bytes:
+        meta = dict(self.meta)
+        table, chunks, offset = [], [], 0
+        for name, arr in self.sections.items():
+            a = np.ascontiguousarray(arr)
+            raw = a.tobytes()
+            table.append([name, a.dtype.str, list(a.shape), offset, len(raw)])
+            chunks.append(raw)
+            offset += len(raw)
+        meta["sections"] = table
+        head = json.dumps(meta, sort_keys=True, separators=(",", ":"), allow_nan=False).encode()
+        body = b"".join([_FIXED.pack(MAGIC, FORMAT_VERSION, len(head), offset), head, *chunks])
+        blob = body + hashlib.sha256(body).digest()
+        self.digest = hashlib.sha256(blob).hexdigest()
+        return blob
+
+    def write(self, path: Path) -> Path:
+        """Write atomically (a temporary file beside ``path``, flushed to disk, renamed into place)."""
+        path = Path(path)
+        blob = self.to_bytes()
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+        try:
+            umask = os.umask(0)
+            os.umask(umask)
+            os.fchmod(fd, 0o666 & ~umask)
+            with os.fdopen(fd, "wb") as f:
+                f.write(blob)
+                f.flush()
+                os.fsync(f.fileno())
+            os.replace(tmp, path)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+        self.path = path
+        return path
+
+    @classmethod
+    def from_bytes(cls, blob: bytes, where: str | Path | None = None, check_code: bool = True) -> Checkpoint:
+        """Parse and check a checkpoint's bytes (see the module docstring); raises :class:`CheckpointError`."""
+        def bad(msg: str) -> CheckpointError:
+            return CheckpointError(where, msg)
+
+        if len(blob) < _FIXED.size or blob[:8] != MAGIC:
+            raise bad("not a quadturn checkpoint (no checkpoint header)")
+        _, version, n_head, n_payload = _FIXED.unpack_from(blob)
+        if version != FORMAT_VERSION:
+            raise bad(f"checkpoint format version {version}; this quadturn reads version {FORMAT_VERSION}")
+        expected = _FIXED.size + n_head + n_payload + _SUM
+        if len(blob) < expected:
+            raise bad(f"truncated: {len(blob)} of the {expected} bytes its header announces")
+        if len(blob) > expected:
+            raise bad(f"corrupt: {len(blob) - expected} bytes after the end its header announces")
+        if hashlib.sha256(blob[:-_SUM]).digest() != blob[-_SUM:]:
+            raise bad("corrupt: checksum mismatch")
+        try:
+            meta = json.loads(blob[_FIXED.size:_FIXED.size + n_head])
+            base = _FIXED.size + n_head
+            sections = {}
+            for name, dtype, shape, offset, nbytes in meta.pop("sections"):
+                if offset < 0 or offset + nbytes > n_payload:
+                    raise ValueError(f"section {name} outside the payload")
+                arr = np.frombuffer(blob, dtype=np.dtype(dtype), count=nbytes // np.dtype(dtype).itemsize,
+                                    offset=base + offset)
+                sections[name] = arr.reshape(shape).copy()
+            for key in ("step", "time_s", "scenario", "name", "code", "fmus", "plant", "master"):
+                if key not in meta:
+                    raise ValueError(f"no {key!r}")
+        except (ValueError, TypeError, KeyError, AttributeError) as e:
+            raise bad(f"corrupt header ({e})") from None
+        ck = cls(meta, sections, Path(where) if where is not None else None, hashlib.sha256(blob).hexdigest())
+        if check_code:
+            from quadturn.resources import package_fingerprint
+
+            if meta["code"] != package_fingerprint():
+                raise bad(f"made by other quadturn code (code fingerprint {meta['code']}; this installation's is "
+                          f"{package_fingerprint()}): rerun the scenario to make a new checkpoint")
+        return ck
+
+    @classmethod
+    def read(cls, path: str | Path) -> Checkpoint:
+        path = Path(path)
+        try:
+            blob = path.read_bytes()
+        except FileNotFoundError:
+            raise CheckpointError(path, "checkpoint file not found") from None
+        except (OSError, ValueError) as e:
+            raise CheckpointError(path, f"cannot read the file: {getattr(e, 'strerror', None) or e}") from None
+        return cls.from_bytes(blob, path)
+
+    def scenario(self, overrides: list[str] | tuple[str, ...] = ()):
+        """The checkpoint's scenario with ``--set`` overrides applied (checked as a fork by the execution)."""
+        data = copy.deepcopy(self.meta["scenario"])
+        for assignment in overrides:
+            try:
+                apply_override(data, assignment)
+            except ValueError as e:
+                raise ScenarioError(self.where, assignment.partition("=")[0].strip(), str(e)) from None
+        return from_dict(data, self.where, self.meta["name"])
+
+    def summary(self) -> dict[str, Any]:
+        """What a resumed run's summary says about where it started."""
+        where = str(self.path.resolve()) if self.path is not None else self.where
+        return {"checkpoint": where, "time_s": self.time, "step": self.step, "sha256": self.digest,
+                "scenario_hash": self.meta["scenario_hash"]}
+
+
+def _first_difference(a: Any, b: Any, path: str) -> str | None:
+    if isinstance(a, dict) and isinstance(b, dict):
+        for key in [*a, *(k for k in b if k not in a)]:
+            sub = f"{path}.{key}" if path else str(key)
+            if key not in a or key not in b:
+                return sub
+            d = _first_difference(a[key], b[key], sub)
+            if d is not None:
+                return d
+        return None
+    if isinstance(a, list) and isinstance(b, list) and len(a) == len(b):
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
+            d = _first_difference(x, y, f"{path}[{i}]")
+            if d is not None:
+                return d
+        return None
+    return None if a == b else path
+
+
+def _event_step(ev: dict[str, Any], h: float) -> int:
+    return max(0, math.ceil(ev["time"] / h - 1e-9))
+
+
+def check_fork(ck: Checkpoint, sc, models: dict) -> dict[str, list[str]]:
+    """Check that scenario ``sc`` continues ``ck``: same everything but what :data:`FORKABLE` lists, the events
+    before the checkpoint as they were, the duration past it, the FMUs the same bytes (wherever they are now).
+    Returns the tunable parameters that changed ({FMU name: parameter keys}, written into the FMUs after their
+    states are restored). Raises :class:`~quadturn.scenario.ScenarioError` naming the field."""
+    old, new = ck.meta["scenario"], resolved(sc)
+    at = f"(the checkpoint at t = {ck.time:g} s fixes it)"
+    h = new["steps"]["communication"]
+    if sc.n_steps <= ck.step:
+        raise ScenarioError(sc.file, "duration", f"{sc.duration:g} s ends before the checkpoint at t = {ck.time:g} s")
+    for name, info in ck.meta["fmus"].items():
+        if name not in models:
+            raise ScenarioError(sc.file, f"fmus.{name}", f"the checkpoint has this FMU; the run has not {at}")
+        model = models[name]
+        digest = sha256_file(model.path)
+        if digest != info["sha256"] or model.guid != info["guid"]:
+            raise CheckpointError(ck.where, f"made with another FMU {name}: GUID {info['guid']}, SHA-256 "
+                                  f"{info['sha256'][:12]} in the checkpoint; {model.path} has GUID {model.guid}, "
+                                  f"SHA-256 {digest[:12]}", f"fmus.{name}")
+    changed: dict[str, list[str]] = {}
+    for name, cfg in new["fmus"].items():
+        if name not in old["fmus"]:
+            raise ScenarioError(sc.file, f"fmus.{name}", f"an FMU cannot be added {at}")
+        before = old["fmus"][name]["parameters"]
+        for key, value in cfg["parameters"].items():
+            if key in before and before[key] == value:
+                continue
+            vec = models[name].lookup(key)
+            if vec is not None and not vec.tunable:
+                raise ScenarioError(sc.file, f"fmus.{name}.parameters.{key}", f"a fixed parameter cannot change "
+                                    f"{at}; tunable ones can")
+            changed.setdefault(name, []).append(key)
+        gone = [k for k in before if k not in cfg["parameters"]]
+        if gone:
+            raise ScenarioError(sc.file, f"fmus.{name}.parameters.{gone[0]}", f"cannot be removed {at}")
+    past_old = [e for e in old["events"] if _event_step(e, h) < ck.step]
+    past_new = [e for e in new["events"] if _event_step(e, h) < ck.step]
+    if past_old != past_new:
+        i = next((j for j, e in enumerate(new["events"]) if _event_step(e, h) < ck.step and e not in past_old),
+                 None)
+        raise ScenarioError(sc.file, f"events[{i}]" if i is not None else "events",
+                            f"the events before t = {ck.time:g} s cannot change (the checkpoint has applied them); "
+                            "add or change only later ones")
+    strip = {"description", "duration", "events"}
+    a = {k: v for k, v in old.items() if k not in strip}
+    b = {k: v for k, v in new.items() if k not in strip}
+    for d in (a, b):
+        d["fmus"] = {n: {k: v for k, v in c.items() if k not in ("parameters", "path")} for n, c in d["fmus"].items()}
+    diff = _first_difference(a, b, "")
+    if diff is not None:
+        raise ScenarioError(sc.file, diff, f"cannot change {at}; a run from a checkpoint can change tunable "
+                            "parameters, later events and pushes, and the duration")
+    return changed
+
+
+def check_capable(sc, models: dict) -> None:
+    """Refuse FMUs that cannot serialize their state (``canGetAndSetFMUstate`` and ``canSerializeFMUstate``)."""
+    for name, model in models.items():
+        cs = model.md.coSimulation
+        if not (cs.canGetAndSetFMUstate and cs.canSerializeFMUstate):
+            raise ScenarioError(sc.file, f"fmus.{name}", "this FMU cannot serialize its state "
+                                "(canGetAndSetFMUstate / canSerializeFMUstate): no checkpoint of this run")
+
+
+def _mirror(slave) -> np.ndarray | None:
+    """An FMI 3.0 slave's adapter mirror (the last values set, part of its state as the master sees it)."""
+    if slave.model.fmi_version != 3:
+        return None
+    return np.ctypeslib.as_array(slave._adapter_data["mirror"])[: len(slave.model.arrays)]
+
+
+def fmu_sections(slave) -> dict[str, np.ndarray]:
+    """The FMU's state through its FMI calls (get, serialize, free) and, for FMI 3.0, the adapter's mirror."""
+    from quadturn.master.slave import FmuError
+
+    fmu = slave.fmu
+    try:
+        state = fmu.getFMUState()
+        try:
+            blob = fmu.serializeFMUState(state)
+        finally:
+            fmu.freeFMUState(state)
+    except Exception as e:
+        raise FmuError(f"{slave.name}: serializing its state failed ({e}): {slave.last_log()}") from None
+    out = {f"fmu/{slave.name}/state": np.frombuffer(bytes(blob), dtype=np.uint8)}
+    mirror = _mirror(slave)
+    if mirror is not None:
+        out[f"fmu/{slave.name}/mirror"] = mirror.copy()
+    return out
+
+
+def restore_fmu(ck: Checkpoint, slave) -> None:
+    """Set the slave's state from the checkpoint (deserialize, set, free); a refusal is a CheckpointError."""
+    fmu = slave.fmu
+    try:
+        state = fmu.deserializeFMUState(ck.sections[f"fmu/{slave.name}/state"].tobytes())
+        try:
+            fmu.setFMUState(state)
+        finally:
+            fmu.freeFMUState(state)
+    except Exception as e:
+        raise CheckpointError(ck.where, f"{slave.name} refused the state in the checkpoint ({e}): "
+                              f"{slave.last_log()}", f"fmus.{slave.name}") from None
+    mirror = _mirror(slave)
+    if mirror is not None:
+        mirror[:] = ck.sections[f"fmu/{slave.name}/mirror"]
+
+
+_PLANT_ARRAYS = ("positions", "velocities", "forces", "push_force", "outputs")
+
+
+def plant_sections(state) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    """A :class:`~quadturn.plant.plant.PlantState` as sections and header scalars."""
+    arrays = {f"plant/{k}": np.asarray(getattr(state, k), dtype=np.float64) for k in _PLANT_ARRAYS}
+    return arrays, {"time": float(state.time), "push_steps": int(state.push_steps), "diverged": bool(state.diverged)}
+
+
+def plant_state(ck: Checkpoint):
+    from quadturn.plant.plant import PlantState
+
+    p = ck.meta["plant"]
+    return PlantState(**{k: ck.sections[f"plant/{k}"].copy() for k in _PLANT_ARRAYS}, time=float(p["time"]),
+                      push_steps=int(p["push_steps"]), diverged=bool(p["diverged"]))
