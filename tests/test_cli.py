@@ -163,3 +163,21 @@ def test_internal_failure_is_exit_1_short_message(tmp_path):
     res = _run("run", str(tmp_path / "s.yaml"), "--out", str(tmp_path / "o"))
     assert res.returncode == 2 and "fmus.x.path" in res.stderr and "Traceback" not in res.stderr
     assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("command", ["run", "sweep"])
+def test_a_name_no_file_system_can_hold_is_one_line_exit_2(command, tmp_path):
+    res = _run(command, "x" * 300, cwd=tmp_path)
+    assert res.returncode == 2 and "Traceback" not in res.stderr and len(res.stderr.strip().splitlines()) == 1
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_shipped_names_resolve_and_a_local_path_wins(tmp_path):
+    from quadturn.scenario import find, shipped_dir
+
+    assert find("paper_proposed") == shipped_dir() / "paper_proposed.yaml"
+    assert find("smoke", kind="sweep") == shipped_dir() / "sweeps" / "smoke.yaml"
+    assert find("_base") == Path("_base")  # bases are not runnable names
+    local = tmp_path / "flat_turn.yaml"
+    local.write_text("duration: 1\n")
+    assert find(local) == local

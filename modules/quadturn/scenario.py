@@ -606,12 +606,15 @@ def find(arg: str | Path, kind: str = "scenario") -> Path:
     ``kind="sweep"``, a shipped sweep) of that name, with or without ``.yaml``. Anything else is returned as given,
     so loading it reports the missing file."""
     path = Path(arg)
-    if path.exists() or len(path.parts) != 1:
-        return path
-    folder = shipped_dir() / ("sweeps" if kind == "sweep" else "")
-    for candidate in (folder / path.name, folder / f"{path.name}.yaml"):
-        if candidate.is_file() and not candidate.name.startswith("_"):
-            return candidate
+    try:
+        if path.exists() or len(path.parts) != 1:
+            return path
+        folder = shipped_dir() / ("sweeps" if kind == "sweep" else "")
+        for candidate in (folder / path.name, folder / f"{path.name}.yaml"):
+            if candidate.is_file() and not candidate.name.startswith("_"):
+                return candidate
+    except (OSError, ValueError):
+        pass  # a name no file system can hold (too long, NUL byte): loading reports it
     return path
 
 
