@@ -159,3 +159,20 @@ def test_cli_build_prints_the_path_last_and_validates(tmp_path):
     assert res.returncode == 0 and "quadturn_ctrl" in res.stdout
     res = subprocess.run([*cmd, "fmu", "info", str(tmp_path / "missing.fmu")], capture_output=True, text=True)
     assert res.returncode == 2
+
+
+def test_cli_validate_of_an_fmu_with_problems_is_exit_2(fmu, tmp_path):
+    import zipfile
+
+    bad = tmp_path / "bad.fmu"
+    with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(bad, "w") as dst:
+        for item in src.infolist():
+            data = src.read(item)
+            if item.filename == "modelDescription.xml":
+                data = data.replace(b'variability="continuous"', b'variability="constant"', 1)
+            dst.writestr(item, data)
+    assert validate(bad)
+    exe = Path(sys.executable).parent / "quadturn"
+    res = subprocess.run([str(exe), "fmu", "validate", str(bad)], capture_output=True, text=True, timeout=120)
+    assert res.returncode == 2 and "Traceback" not in res.stderr + res.stdout
+    assert "illegal combination" in res.stdout + res.stderr

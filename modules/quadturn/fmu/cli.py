@@ -86,7 +86,7 @@ def _validate(args: argparse.Namespace) -> int:
     for p in problems:
         print(p)
     print(f"{path}: {len(problems)} problem(s)")
-    return 1 if problems else 0
+    return 2 if problems else 0  # an FMU with problems is bad input, not an internal failure
 
 
 def _info(args: argparse.Namespace) -> int:
