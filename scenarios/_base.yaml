@@ -26,10 +26,11 @@ fmus:
       imp_vsz: 72053.8   # v_sz of eq. (13), N/(m.rad)
       geo_gain: 3.3524   # gain on O_i (eq. 12, Fig. 14)
       pitch_gain: 0.5511  # pitch leg-height term, added to the paper (see README)
-      comp_enable: 1     # stepwise turning-error compensation (Figs. 15-16)
-      comp_threshold: 0.4314  # m, stage 1 below, stage 2 above
-      comp_gain: 0.2119  # stage-1 correction per period
-      shift_gain: 0.0063  # stage-2 lateral shift per metre of radius error
+      comp_enable: 1     # stepwise turning-error compensation (Figs. 15-16); its three values below were tuned
+      # in issue 13 on radii 0.9, 2.5, 6.5 m and terrain seeds 1000-1002, not the envelope's evaluation set
+      comp_threshold: 0.3  # 1/m, bound of the stage-1 curvature correction (Fig. 15)
+      comp_gain: 0.2     # poles of the circle following per step period (g = comp_gain / (2 l_f))
+      shift_gain: 0.02   # m^2, stage-2 lateral shift per 1/m of correction beyond the stage-1 bound
       shift_max: 0.03    # m, lateral shift bound (leg workspace)
 outputs:
   interval: 0.01

@@ -6,7 +6,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from quadturn.controller import impedance, posture, trajectory, turning
+from quadturn.controller import compensation, impedance, posture, trajectory, turning
 
 H, B, R = 0.6, 0.35, 1.5
 
@@ -63,6 +63,34 @@ def test_arc_radius_from_path_length_and_heading_change():
     assert float(turning.arc_radius(1.0, -0.5, -1.0)) == pytest.approx(2.0)  # right turn
     assert float(turning.arc_radius(1.0, -0.5, 1.0)) == 1e4  # curving the wrong way
     assert float(turning.wrap_angle(3 * math.pi / 2)) == pytest.approx(-math.pi / 2)
+
+
+def test_circle_following_of_the_stepwise_compensation_figs15_16():
+    cx, cy = compensation.circle_centre(1.0, 2.0, math.pi / 2, 1.5, 1.0)  # heading +y, left turn: centre at -x
+    assert (float(cx), float(cy)) == pytest.approx((-0.5, 2.0), abs=1e-15)
+    cx, cy = compensation.circle_centre(1.0, 2.0, 0.0, 1.5, -1.0)  # heading +x, right turn: centre at -y
+    assert (float(cx), float(cy)) == pytest.approx((1.0, 0.5), abs=1e-15)
+    a0, a1 = 0.1, 0.3  # a chord of the unit circle about the origin, counter-clockwise: no error
+    d, e = compensation.circle_errors(math.cos(a0), math.sin(a0), math.cos(a1), math.sin(a1), 0.0, 0.0, 1.0, 1.0)
+    assert (float(d), float(e)) == pytest.approx((0.0, 0.0), abs=1e-15)
+    d, e = compensation.circle_errors(1.0, 0.0, 1.1, 0.1, 0.0, 0.0, 1.0, 1.0)  # heading 45 deg: outward
+    assert float(d) == pytest.approx(math.hypot(1.1, 0.1) - 1.0, abs=1e-15)
+    assert float(e) == pytest.approx(math.pi / 4 - (math.atan2(0.05, 1.05) + math.pi / 2), abs=1e-14)
+    d, e = compensation.circle_errors(1.0, 0.0, 1.0, -0.2, 0.0, 0.0, 1.0, -1.0)  # clockwise along x = 1: outward
+    assert float(d) == pytest.approx(math.hypot(1.0, 0.2) - 1.0, abs=1e-15)
+    assert float(e) == pytest.approx(-(-math.pi / 2 - (math.atan2(-0.1, 1.0) - math.pi / 2)), abs=1e-14)
+    assert float(compensation.correction(0.1, 0.05, 0.2, 0.5)) == pytest.approx(0.075 - 0.075 + 0.025, abs=1e-15)
+    g = 0.7  # the gains put the three poles of the linearised loop (d3 + 3g d2 + 3g^2 d1 + g^3 d = 0) at -g
+    np.testing.assert_allclose(np.roots([1.0, 3 * g, 3 * g * g, g**3]).real, -g, atol=1e-4)
+    u1, u2 = compensation.stage_split(0.5, 0.4)
+    assert (float(u1), float(u2)) == pytest.approx((0.4, 0.1), abs=1e-15)
+    u1, u2 = compensation.stage_split(-0.5, 0.4)
+    assert (float(u1), float(u2)) == pytest.approx((-0.4, -0.1), abs=1e-15)
+    u1, u2 = compensation.stage_split(-0.1, 0.4)
+    assert (float(u1), float(u2)) == (-0.1, 0.0)
+    assert float(compensation.lateral_shift(0.1, 1.0, 0.05, 0.03)) == pytest.approx(-0.005, abs=1e-16)
+    assert float(compensation.lateral_shift(0.1, -1.0, 0.05, 0.03)) == pytest.approx(0.005, abs=1e-16)
+    assert float(compensation.lateral_shift(10.0, 1.0, 0.05, 0.03)) == -0.03
 
 
 def _tustin_numpy(f, m, k, dt, n):

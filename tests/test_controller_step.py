@@ -1,5 +1,6 @@
 """ctrl_step run in Python (CasADi evaluation) in open loop with synthetic sensor inputs."""
 
+import functools
 import math
 
 import numpy as np
@@ -122,22 +123,59 @@ def test_modes_change_stiffness_and_geometric_term():
             assert np.all(o == 0.0) if mode == MODE_VARIABLE else np.ptp(o) > 1e-4
 
 
+def _circle_following_numpy(inputs, seconds, radius, direction, g, thr, shift_gain, shift_max):
+    """Independent per-period reference of the stepwise compensation: anchor at the end of period 2, then the PID
+    on the radial and chord-heading errors. Returns {wrap step: (u, stage-2 shift target, radial error)}."""
+    n = int(round(1.0 / DT))
+    p_prev, yaw_prev, centre, integral, out = np.zeros(2), 0.0, None, 0.0, {}
+    for j, k in enumerate(range(n - 1, int(round(seconds / DT)), n), start=1):
+        u_in = inputs(k * DT)
+        p, yaw = u_in[_slice("input", "pos")][:2], u_in[_slice("input", "rpy")][2]
+        dyaw = math.atan2(math.sin(yaw - yaw_prev), math.cos(yaw - yaw_prev))
+        half = abs(dyaw) / 2
+        arc = np.linalg.norm(p - p_prev) * (half / math.sin(half) if half > 1e-6 else 1.0)
+        if j == 2:
+            centre = p + direction * radius * np.array([-math.sin(yaw), math.cos(yaw)])
+            out[k] = (0.0, 0.0, 0.0)
+        elif j > 2:
+            d = np.linalg.norm(p - centre) - radius
+            mid = 0.5 * (p + p_prev) - centre
+            e = math.atan2(p[1] - p_prev[1], p[0] - p_prev[0]) - (math.atan2(mid[1], mid[0]) + direction * math.pi / 2)
+            e = direction * math.atan2(math.sin(e), math.cos(e))
+            i_max = 0.5 * thr / g**3
+            integral = min(max(integral + d * arc, -i_max), i_max)
+            u = 3 * g * g * d - 3 * g * e + g**3 * integral
+            u2 = u - min(max(u, -thr), thr)
+            out[k] = (u, min(max(-direction * shift_gain * u2, -shift_max), shift_max), d)
+        p_prev, yaw_prev = p, yaw
+    return out
+
+
 def test_stepwise_compensation_stages():
-    ys = run(9.0)  # synthetic trunk on the desired circle: small error -> stage 1
-    assert col(ys, "r_est")[-1, 0] == pytest.approx(1.5, rel=1e-9)
-    assert col(ys, "comp_stage")[-1, 0] == 1.0
-    wide = run(9.0, inputs=lambda t: synthetic_inputs(t, radius=2.0))  # 0.5 m too wide: above the 0.3 m threshold
-    assert col(wide, "r_est")[-1, 0] == pytest.approx(2.0, rel=1e-9)
-    assert col(wide, "comp_stage")[-1, 0] == 2.0
-    m = col(wide, "m_shift")[:, 0]
-    # first estimate at the end of period 6: m moves by shift_gain * error (0.5 m), feet to the right (-) for a
-    # left turn that is too wide, then holds while the estimate waits for fresh poses
     d = params.defaults()
-    assert d["comp_threshold"] < 0.5
-    assert m[-1] == pytest.approx(-d["shift_gain"] * 0.5, abs=1e-12) and np.all(np.abs(m) <= d["shift_max"])
-    assert np.max(np.abs(np.diff(m))) < 1e-4  # cubic ramp, no jump
-    off = run(9.0, {"comp_enable": 0}, inputs=lambda t: synthetic_inputs(t, radius=2.0))
+    gains = (d["comp_gain"] / (2 * d["stride"]), d["comp_threshold"], d["shift_gain"], d["shift_max"])
+    ys = run(9.0)  # synthetic trunk on the desired circle: no error, stage 1
+    assert col(ys, "r_est")[-1, 0] == pytest.approx(1.5, rel=1e-9)
+    assert col(ys, "comp_stage")[-1, 0] == 1.0 and np.all(col(ys, "comp_stage")[:1999] == 0.0)
+    assert np.max(np.abs(col(ys, "radial_error"))) < 1e-12 and np.all(col(ys, "m_shift") == 0.0)
+    np.testing.assert_allclose(col(ys, "kappa")[3000:, 0], 1 / 1.5, rtol=1e-9)
+    for direction in (1, -1):  # the trunk runs a 3 m circle for a desired 1.5 m: too wide, stage 1 then stage 2
+        inputs = functools.partial(synthetic_inputs, radius=3.0, direction=direction)
+        wide = run(9.0, {"turn_dir": direction}, inputs=inputs)
+        ref = _circle_following_numpy(inputs, 9.0, 1.5, direction, *gains)
+        kappa, m, stage = col(wide, "kappa")[:, 0], col(wide, "m_shift")[:, 0], col(wide, "comp_stage")[:, 0]
+        for k, (u, shift, radial) in ref.items():
+            u1 = min(max(u, -gains[1]), gains[1])
+            if k + 1000 < len(kappa):  # after the 1 s ramps (the curvature's starts one step later)
+                assert kappa[k + 1000] == pytest.approx(direction * (1 / 1.5 + u1), rel=1e-9)
+                assert m[k + 999] == pytest.approx(shift, abs=1e-12)
+            assert col(wide, "radial_error")[k, 0] == pytest.approx(radial, abs=1e-12)
+            assert stage[k] == (2.0 if abs(u) > gains[1] else 1.0)
+        assert 2.0 in stage and m[-1] * direction < 0  # too wide: the feet move away from the turn centre
+        assert np.all(np.abs(m) <= d["shift_max"]) and np.max(np.abs(np.diff(m))) < 1e-4  # bounded, cubic ramp
+    off = run(9.0, {"comp_enable": 0}, inputs=lambda t: synthetic_inputs(t, radius=3.0))
     assert np.all(col(off, "comp_stage") == 0.0) and np.all(col(off, "m_shift") == 0.0)
+    np.testing.assert_allclose(col(off, "kappa")[2000:, 0], 1 / 1.5, rtol=1e-12)
 
 
 @pytest.mark.parametrize(

@@ -6,22 +6,23 @@ turning-error compensation (Figs. 15-16) and the leg inverse kinematics, then a 
 the controller mode included, is a ``casadi.if_else`` so the generated C holds the whole controller.
 
 Choices the paper leaves open, each documented where it is made:
-- a start-up ramp: stride and foot height rise from 0 by a cubic over the first step period;
+- a start-up ramp: stride and foot height rise from 0 by a cubic over the first step period (its argument is the
+  period count plus the phase, so no clock is kept);
 - turning is a curvature kappa = dir / r, changed by a cubic ramp over ``ramp_time`` (eq. 7's l̄_f(t)); steering,
   stride change and bank all follow kappa, so a change of r or direction during a run is continuous;
 - a mode change fades the geometric term in or out linearly over ``ramp_time``;
-- the turning radius is estimated once per step period from the ``pos`` and ``rpy`` inputs, as the trunk's path
-  length over its heading change across the last four periods, both sampled at the same gait phase
-  (:func:`quadturn.controller.turning.arc_radius`); the first estimate comes at the end of period 6 (period 1 is
-  the start-up ramp). A circle through sampled positions was tried first: the trunk's sway made it 5x noisier;
-- stage 1 integrates the radius error into the radius used by eqs. (4)-(7): r_eff = r + dr,
-  dr <- dr - comp_gain (r_a - r_d) once per period;
-- stage 2 moves m̄ (eq. 14) by shift_gain (r_a - r_d): the feet away from the turn centre (the trunk toward it)
-  when the turn is too wide, with a cubic over one period, bounded by shift_max (the leg workspace). m̄ is then
-  held, and the radius estimate pauses until the pose history holds only poses taken after the shift. The paper
-  sizes m̄ as r_a - r_d itself; in DART a held lateral shift acts on the path's curvature (a 3 cm shift took
-  r = 1.5 m to about 1.1 m or 2.3 m by its sign), so a shift of the full error (tens of cm) would leave the
-  workspace and overshoot: shift_gain scales it;
+- the turning error is measured against the desired circle (:mod:`quadturn.controller.compensation`), anchored
+  on the trunk's pose at the end of period 2 (period 1 is the start-up ramp) and again whenever r or the direction
+  changes; it is updated once per step period from the ``pos`` and ``rpy`` inputs sampled at the same gait phase,
+  so the in-step sway cancels;
+- stage 1 adds the correction, up to comp_threshold (1/m), to the curvature of eqs. (4)-(7); stage 2 turns the
+  excess into the lateral shift m̄ of eq. (14), reached by a cubic over one period and bounded by shift_max (the
+  leg workspace); the integral term is clipped to half the stage-1 bound (anti-windup). The paper sizes m̄ as
+  r_a - r_d; in DART a held lateral shift acts on the path's curvature, strongly and one-sidedly (with a 3 cm shift
+  at r = 3 m the trunk ran straight when the feet moved toward the turn centre), so m̄ is sized from the excess
+  curvature correction by a small shift_gain;
+- ``r_est`` reports the path length over the heading change of the last four periods (display only, Fig. 15's
+  r_a; :func:`quadturn.controller.turning.arc_radius`);
 - the PD's velocity target is the backward difference of q_ref.
 """
 
@@ -32,7 +33,7 @@ from functools import cache
 
 import casadi as ca
 
-from quadturn.controller import impedance, kinematics, posture, trajectory, turning
+from quadturn.controller import compensation, impedance, kinematics, posture, trajectory, turning
 from quadturn.controller.variables import (
     DT,
     INPUTS,
@@ -47,11 +48,12 @@ from quadturn.varspec import VariableTable
 
 ROLL_TICKS = round(ROLL_SAMPLE / DT)
 POSE_HISTORY = 4
-"""Step periods in the window of the radius estimate (per-period chord and heading change kept, newest first)."""
+"""Step periods in the window of the displayed radius estimate r_est (per-period arc and heading change kept)."""
+COMP_START = 1
+"""Completed step periods before the first heading-error update (period 1 is the start-up ramp)."""
 
 STATE = (
     ("tick", 1, 0.0),
-    ("clock", 1, 0.0),
     ("k_from", 1, 0.0),
     ("k_to", 1, 0.0),
     ("k_s", 1, 1.0),
@@ -65,16 +67,15 @@ STATE = (
     ("yaw_prev", 1, 0.0),
     ("arc_hist", POSE_HISTORY, 0.0),
     ("dyaw_hist", POSE_HISTORY, 0.0),
-    ("r_est", 1, 0.0),
-    ("dr", 1, 0.0),
-    ("stage", 1, 0.0),
+    ("centre", 2, 0.0),
+    ("k_anchor", 1, 0.0),
+    ("integral", 1, 0.0),
+    ("u_corr", 1, 0.0),
     ("m_from", 1, 0.0),
     ("m_to", 1, 0.0),
     ("m_s", 1, 1.0),
     ("periods", 1, 0.0),
-    ("holdoff", 1, 0.0),
     ("qref_prev", 12, 0.0),
-    ("started", 1, 0.0),
 )
 """Internal state x: (name, size, initial value); geo_w starts at 1 in the proposed mode and 0 otherwise."""
 
@@ -129,9 +130,14 @@ def ctrl_step() -> ca.Function:
     enable = ca.if_else(P["comp_enable"] > 0.5, 1.0, 0.0)
     direction = ca.if_else(P["turn_dir"] > 0.5, 1.0, ca.if_else(P["turn_dir"] < -0.5, -1.0, 0.0))
 
+    # Stepwise compensation (Figs. 15-16): the curvature correction, updated once per period below, split into the
+    # stage-1 part u1 (stride and steering) and the stage-2 excess u2 (lateral shift).
+    kappa_d = 1.0 / P["radius"]
+    comp_on = ca.logic_and(enable > 0.5, ca.fabs(direction) > 0.5)
+    u1, _ = compensation.stage_split(s["u_corr"], P["comp_threshold"])
+
     # Curvature with its cubic ramp (eq. 7's l̄_f(t) and eq. 4's rotation follow it).
-    r_eff = ca.fmax(P["radius"] + enable * s["dr"], 0.55 * b)
-    kappa_cmd = direction / r_eff
+    kappa_cmd = direction * ca.fmin(kappa_d + enable * u1, 1.0 / (0.55 * b))
     k_now = _ramp(s["k_from"], s["k_to"], s["k_s"])
     restart = ca.fabs(kappa_cmd - s["k_to"]) > 1e-12
     nx["k_from"] = ca.if_else(restart, k_now, s["k_from"])
@@ -141,10 +147,9 @@ def ctrl_step() -> ca.Function:
 
     # Gait clock, phase and start-up amplitude. The phase counts whole samples (N = round(T / DT) per period), so
     # the gait is exactly periodic in floating point.
-    amp = trajectory.smoothstep(s["clock"] / period)
-    nx["clock"] = s["clock"] + DT
     n_period = ca.fmax(ca.floor(period / DT + 0.5), 1.0)
     phase = s["tick"] / n_period
+    amp = trajectory.smoothstep(s["periods"] + phase)
     wrap = s["tick"] + 1.0 >= n_period
     nx["tick"] = ca.if_else(wrap, 0.0, s["tick"] + 1.0)
 
@@ -163,36 +168,46 @@ def ctrl_step() -> ca.Function:
     nx["geo_w"] = ca.fmin(ca.fmax(w_target, s["geo_w"] - rate), s["geo_w"] + rate)
     o_geo = P["geo_gain"] * nx["geo_w"] * o_interp
 
-    # Stepwise turning-error compensation (Figs. 15-16), evaluated once per step period from the path length and
-    # heading change of the trunk over the last POSE_HISTORY periods.
+    # Stepwise turning-error compensation (Figs. 15-16): once per period, the trunk's radial and heading errors
+    # against the desired circle (anchored after the start-up and whenever r or the direction changes) update the
+    # correction; the shift of eq. (14) takes its stage-2 excess, by a cubic over one period.
     dyaw = turning.wrap_angle(yaw - s["yaw_prev"])
     chord = ca.sqrt((i["pos"][0] - s["p_prev"][0]) ** 2 + (i["pos"][1] - s["p_prev"][1]) ** 2)
-    chords = ca.vertcat(turning.arc_length(chord, dyaw), s["arc_hist"][: POSE_HISTORY - 1])
-    dyaws = ca.vertcat(dyaw, s["dyaw_hist"][: POSE_HISTORY - 1])
-    r_a = turning.arc_radius(ca.sum1(chords), ca.sum1(dyaws), direction)
+    arc = turning.arc_length(chord, dyaw)
     nx["p_prev"] = ca.if_else(wrap, i["pos"][:2], s["p_prev"])
     nx["yaw_prev"] = ca.if_else(wrap, yaw, s["yaw_prev"])
-    nx["arc_hist"] = ca.if_else(wrap, chords, s["arc_hist"])
-    nx["dyaw_hist"] = ca.if_else(wrap, dyaws, s["dyaw_hist"])
-    measured = ca.logic_and(wrap, ca.logic_and(s["periods"] >= POSE_HISTORY + 1, s["holdoff"] < 0.5))
-    active = ca.logic_and(measured, ca.logic_and(enable > 0.5, ca.fabs(direction) > 0.5))
-    err = r_a - P["radius"]
-    small = ca.fabs(err) < P["comp_threshold"]
+    nx["arc_hist"] = ca.if_else(wrap, ca.vertcat(arc, s["arc_hist"][: POSE_HISTORY - 1]), s["arc_hist"])
+    nx["dyaw_hist"] = ca.if_else(wrap, ca.vertcat(dyaw, s["dyaw_hist"][: POSE_HISTORY - 1]), s["dyaw_hist"])
     nx["periods"] = s["periods"] + ca.if_else(wrap, 1.0, 0.0)
-    nx["r_est"] = ca.if_else(measured, r_a, s["r_est"])
-    dr_new = ca.fmin(ca.fmax(s["dr"] - P["comp_gain"] * err, 0.55 * b - P["radius"]), P["radius"])
-    nx["dr"] = ca.if_else(ca.logic_and(active, small), dr_new, s["dr"])
-    nx["stage"] = ca.if_else(active, ca.if_else(small, 1.0, 2.0), ca.if_else(enable > 0.5, s["stage"], 0.0))
+    update = ca.logic_and(wrap, ca.logic_and(comp_on, s["periods"] >= COMP_START))
+    k_signed = direction * kappa_d
+    anchor = ca.logic_and(update, ca.fabs(s["k_anchor"] - k_signed) > 1e-12)
+    follow = ca.logic_and(update, ca.logic_not(anchor))
+    gain, thr = P["comp_gain"] / ca.fmax(2.0 * P["stride"], 0.02), P["comp_threshold"]
+    px, py = i["pos"][0], i["pos"][1]
+    cx, cy = compensation.circle_centre(px, py, yaw, P["radius"], direction)
+    nx["centre"] = ca.if_else(anchor, ca.vertcat(cx, cy), s["centre"])
+    nx["k_anchor"] = ca.if_else(comp_on, ca.if_else(anchor, k_signed, s["k_anchor"]), 0.0)
+    d_r, e_psi = compensation.circle_errors(s["p_prev"][0], s["p_prev"][1], px, py, s["centre"][0], s["centre"][1],
+                                            P["radius"], direction)
+    i_max = 0.5 * thr / ca.fmax(gain ** 3, 1e-12)
+    integral = ca.fmin(ca.fmax(s["integral"] + ca.if_else(follow, d_r * arc, 0.0), -i_max), i_max)
+    nx["integral"] = ca.if_else(comp_on, integral, 0.0)
+    u_new = ca.if_else(follow, compensation.correction(d_r, e_psi, integral, gain), gain ** 3 * integral)
+    nx["u_corr"] = ca.if_else(comp_on, ca.if_else(update, u_new, s["u_corr"]), 0.0)
+    _, u2_next = compensation.stage_split(nx["u_corr"], thr)
+    anchored = ca.logic_and(comp_on, ca.fabs(nx["k_anchor"]) > 0.0)
+    stage = ca.if_else(anchored, ca.if_else(ca.fabs(u2_next) > 0.0, 2.0, 1.0), 0.0)
+    radial = ca.if_else(anchored, ca.norm_2(nx["p_prev"] - nx["centre"]) - P["radius"], 0.0)
+    r_est = ca.if_else(nx["periods"] >= POSE_HISTORY + 1,
+                       turning.arc_radius(ca.sum1(nx["arc_hist"]), ca.sum1(nx["dyaw_hist"]), direction), 0.0)
     m_now = _ramp(s["m_from"], s["m_to"], s["m_s"])
-    shift_to = ca.fmin(ca.fmax(m_now - direction * P["shift_gain"] * err, -P["shift_max"]), P["shift_max"])
-    go2 = ca.logic_and(active, ca.logic_not(small))
-    # A lateral shift moves the trunk sideways within one period, which the position history would read as
-    # curvature: skip the estimates until the history holds only poses after the shift.
-    nx["holdoff"] = ca.if_else(go2, POSE_HISTORY + 1.0, ca.if_else(wrap, ca.fmax(s["holdoff"] - 1.0, 0.0),
-                                                                    s["holdoff"]))
-    nx["m_from"] = ca.if_else(go2, m_now, s["m_from"])
-    nx["m_to"] = ca.if_else(go2, shift_to, s["m_to"])
-    nx["m_s"] = ca.fmin(ca.if_else(go2, 0.0, s["m_s"]) + DT / period, 1.0)
+    shift_to = ca.if_else(comp_on, compensation.lateral_shift(u2_next, direction, P["shift_gain"], P["shift_max"]),
+                          0.0)
+    go = ca.logic_and(ca.logic_or(wrap, ca.logic_not(comp_on)), ca.fabs(shift_to - s["m_to"]) > 1e-12)
+    nx["m_from"] = ca.if_else(go, m_now, s["m_from"])
+    nx["m_to"] = ca.if_else(go, shift_to, s["m_to"])
+    nx["m_s"] = ca.fmin(ca.if_else(go, 0.0, s["m_s"]) + DT / period, 1.0)
     m_shift = enable * _ramp(nx["m_from"], nx["m_to"], nx["m_s"])
 
     # Per leg: impedance, trajectory, steering, posture offsets, inverse kinematics.
@@ -225,17 +240,17 @@ def ctrl_step() -> ca.Function:
 
     q_ref = ca.vertcat(*q_ref)
     nx["delta"], nx["ddelta"] = ca.vertcat(*delta_n), ca.vertcat(*ddelta_n)
-    dq_ref = ca.if_else(s["started"] > 0.5, (q_ref - s["qref_prev"]) / DT, ca.DM.zeros(12))
+    started = ca.logic_or(s["periods"] > 0.5, s["tick"] > 0.5)
+    dq_ref = ca.if_else(started, (q_ref - s["qref_prev"]) / DT, ca.DM.zeros(12))
     nx["qref_prev"] = q_ref
-    nx["started"] = 1.0
     kp, kd, tmax = (ca.repmat(P[k], 4, 1) for k in ("kp", "kd", "tau_max"))
     tau = ca.fmin(ca.fmax(kp * (q_ref - i["q"]) + kd * (dq_ref - i["dq"]), -tmax), tmax)
 
     x_next = ca.vertcat(*[nx[name] for name, _, _ in STATE])
     y = {
         "tau": tau, "q_ref": q_ref, "foot_ref": ca.vertcat(*foot_ref), "delta": nx["delta"],
-        "K_imp": ca.vertcat(*k_imp), "theta_b": theta_b, "O_geo": o_geo, "r_est": nx["r_est"],
-        "comp_stage": nx["stage"], "m_shift": m_shift, "phase": phase, "kappa": kappa,
+        "K_imp": ca.vertcat(*k_imp), "theta_b": theta_b, "O_geo": o_geo, "r_est": r_est,
+        "comp_stage": stage, "radial_error": radial, "m_shift": m_shift, "phase": phase, "kappa": kappa,
         "stride_delta": turning.stride_change(amp * P["stride"], kappa, b), "steer": ca.vertcat(*steer),
         "ik_clamped": ca.vertcat(*clamped),
     }

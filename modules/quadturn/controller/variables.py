@@ -77,14 +77,14 @@ PARAMETERS = (
     _par("imp_K_max", "N/m", 40000.0, "Upper bound of K_i", 1e-3, 1e9),
     _par("geo_gain", "1", 3.3524, "Gain on O_i of the geometric roll compensation (eq. 12, Fig. 14)", 0.0, 10.0,
          variability="tunable"),
-    _par("comp_threshold", "m", 0.4314, "Turning-error threshold between compensation stages 1 and 2 (Fig. 15)",
-         0.0, 100.0, variability="tunable"),
-    _par("comp_gain", "1", 0.2119, "Stage-1 correction gain on the radius error, applied once per step period",
-         0.0, 2.0, variability="tunable"),
+    _par("comp_threshold", "1/m", 0.3, "Bound of the stage-1 curvature correction; the correction beyond it is "
+         "stage 2 (Fig. 15)", 0.0, 5.0, variability="tunable"),
+    _par("comp_gain", "1", 0.2, "Pole of the circle following per step period (Figs. 15-16): g = comp_gain / "
+         "(2 l_f), curvature correction 3g^2 d - 3g e_psi + g^3 (sum d ds)", 0.0, 2.0, variability="tunable"),
     _par("comp_enable", "1", 1, "Stepwise turning-error compensation on (1) or off (0)", 0, 1, type="Integer",
          variability="tunable"),
-    _par("shift_gain", "1", 0.0063, "Stage-2 lateral foot shift per metre of radius error (eq. 14)", 0.0, 1.0,
-         variability="tunable"),
+    _par("shift_gain", "m2", 0.02, "Stage-2 lateral foot shift per 1/m of curvature correction beyond the stage-1 "
+         "bound (eq. 14)", 0.0, 1.0, variability="tunable"),
     _par("shift_max", "m", 0.03, "Bound of the lateral foot shift m (eq. 14), inside the leg workspace", 0.0, 0.2),
     _par("kp", "N.m/rad", (300.0, 300.0, 300.0), "Joint PD stiffness (abd, hip_pitch, knee)", 0.0, 1e5, size=3),
     _par("kd", "N.m.s/rad", (6.0, 6.0, 6.0), "Joint PD damping (abd, hip_pitch, knee)", 0.0, 1e4, size=3),
@@ -104,8 +104,11 @@ OUTPUTS = (
     _out("K_imp", "N/m", 4, "Stiffness K_i per leg (eq. 13)"),
     _out("theta_b", "rad", 1, "Banked roll angle (eq. 10), signed into the turn", "deg"),
     _out("O_geo", "m", 1, "Geometric roll compensation gain*O_i, + on left legs, - on right (eq. 12)"),
-    _out("r_est", "m", 1, "Estimated actual turning radius (0 until the first estimate, end of step period 6)"),
+    _out("r_est", "m", 1, "Estimated actual turning radius over the last 4 step periods (0 until the end of "
+         "period 5; display only)"),
     _out("comp_stage", "1", 1, "Stepwise compensation stage: 0 off/settling, 1 stride+steering, 2 lateral shift"),
+    _out("radial_error", "m", 1, "Distance of the trunk outside the desired circle at the last update of the "
+         "compensation (r_a - r_d of Fig. 16; 0 while it is off)"),
     _out("m_shift", "m", 1, "Lateral foot shift m (eq. 14), + to the left"),
     _out("phase", "1", 1, "Gait phase in [0, 1): fraction of the step period T"),
     _out("kappa", "1/m", 1, "Curvature in use (dir/r after the cubic ramp and the stage-1 correction)"),

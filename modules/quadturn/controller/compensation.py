@@ -1,0 +1,60 @@
+"""The stepwise turning-error compensation (Figs. 15-16, eq. 14), as the following of the desired circle.
+
+Fig. 16 measures the turning error as r_a - r_d, the radial distance between the circle the robot runs and the
+desired one. Here the desired circle is anchored once: radius r_d, tangent to the trunk's heading at its position
+after the start-up (re-anchored when r or the direction changes). Once per step period, at the same gait phase,
+the trunk's radial error d = |p - c| - r_d (+ outside) and the heading error e_psi of its path over the period
+(+ pointing into the circle) give a
+curvature correction, a PID in path length s (:func:`correction`), whose gains put the three poles of
+d''' + k_psi d'' + k_d d' + k_i d = 0 at -g: k_psi = 3 g, k_d = 3 g^2, k_i = g^3, with
+g = comp_gain / (2 l_f) (1/m), comp_gain per step period over the trunk's travel of about 2 l_f per period (two
+steps of l_f), so the loop's gain per period, which its once-per-period sampling bounds, is the same at any
+stride.
+Its integral removes the plant's curvature bias; its noise does not grow with r, unlike a radius estimate's.
+
+Fig. 15's stages split the correction u (1/m, + means "turn more"): up to comp_threshold (1/m) it goes to the
+stride and the steering (stage 1: eqs. (4)-(7) use kappa_d + u1); the excess moves the feet laterally (stage 2,
+eq. 14, m = -dir shift_gain u2, bounded by the leg workspace). The threshold is a curvature, not a fraction of
+1/r: the disturbances it must absorb (a bump's heading kick, the gait's path wander) do not shrink with 1/r.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+
+from quadturn.controller.turning import wrap_angle
+
+
+def circle_centre(x, y, yaw, radius, direction):
+    """Centre of the desired circle through (x, y), tangent to the heading yaw: r dir (-sin yaw, cos yaw) away."""
+    return x - direction * radius * ca.sin(yaw), y + direction * radius * ca.cos(yaw)
+
+
+def circle_errors(x0, y0, x1, y1, cx, cy, radius, direction):
+    """(d, e_psi) over one period's chord from (x0, y0) to (x1, y1): radial error |p1 - c| - r (m, + outside the
+    circle) and heading error (rad, + pointing into it), dir wrap(chord direction - tangent at the chord's midpoint),
+    the tangent at a point p being atan2(p - c) + dir pi/2. The chord's direction is the path's, free of the
+    trunk's crab angle (its yaw is not), and exact for an arc of the circle."""
+    mx, my = 0.5 * (x0 + x1) - cx, 0.5 * (y0 + y1) - cy
+    tangent = ca.atan2(my, mx) + direction * 0.5 * ca.pi
+    heading = ca.atan2(y1 - y0, x1 - x0)
+    dx, dy = x1 - cx, y1 - cy
+    return ca.sqrt(dx * dx + dy * dy) - radius, direction * wrap_angle(heading - tangent)
+
+
+def correction(d, e_psi, integral, gain):
+    """Curvature correction u = 3 g^2 d - 3 g e_psi + g^3 integral (1/m; + turns more), integral = sum d ds."""
+    return 3.0 * gain * gain * d - 3.0 * gain * e_psi + gain ** 3 * integral
+
+
+def stage_split(u, threshold):
+    """Fig. 15's two stages of a correction u (1/m): stage 1 gets u1 = clip(u, +-threshold), stage 2 the excess
+    u2 = u - u1 (0 while |u| is below the threshold)."""
+    u1 = ca.fmin(ca.fmax(u, -threshold), threshold)
+    return u1, u - u1
+
+
+def lateral_shift(u2, direction, shift_gain, shift_max):
+    """Eq. (14)'s m̄ for the stage-2 excess u2: -dir shift_gain u2, clipped to +-shift_max. A turn too wide
+    (u2 > 0: turn more) moves the feet away from the turn centre, the trunk toward it."""
+    return ca.fmin(ca.fmax(-direction * shift_gain * u2, -shift_max), shift_max)
