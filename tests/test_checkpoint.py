@@ -201,3 +201,48 @@ def test_shipped_scenario_round_trips_through_the_checkpoint(cli_run):
     sc = ck.scenario()
     assert sc.name == "flat_turn" and sc.duration == 30.0
     assert sc.model_dump() == scenario.load(ROOT / "scenarios" / "flat_turn.yaml", ["duration=30.0"]).model_dump()
+
+
+# ------------------------------------------------------------------------------------------- sweeps from a checkpoint
+def test_sweep_from_a_checkpoint(cli_run, tmp_path):
+    from quadturn.sweep.results import read_rows
+    from quadturn.sweep.runner import run_sweep
+    from quadturn.sweep.spec import load_sweep
+
+    ck = cli_run / "full" / "checkpoint-12s.ckpt"
+    f = tmp_path / "fork.yaml"
+    f.write_text(f"from: {ck}\ngrid: {{fmus.ctrl.parameters.radius: [1.5, 2.0]}}\n")
+    sweep = load_sweep(f)
+    assert sweep.runs[0].command.startswith(f"quadturn run --from {ck}")
+    outcome = run_sweep(sweep, tmp_path / "out", workers=1, timeseries=True, progress=False)
+    assert outcome.counts["completed"] == 2
+    rows = {r["values"]["fmus.ctrl.parameters.radius"]: r for r in read_rows(tmp_path / "out" / "runs.jsonl")}
+    same = (tmp_path / "out" / "runs" / rows[1.5]["id"] / "timeseries.csv").read_bytes()
+    other = (tmp_path / "out" / "runs" / rows[2.0]["id"] / "timeseries.csv").read_bytes()
+    full = (cli_run / "full" / "timeseries.csv").read_bytes()
+    assert same == full and other != full
+    head = full.index(b"\n12.000000,")  # the rows before the checkpoint are the checkpoint's
+    assert other[:head] == full[:head]
+    for grid, field in (("terrain.max_height: [0.02]", "grid.terrain.max_height"),
+                        ("steps.plant: [0.0005]", "grid.steps.plant"),
+                        ("fmus.ctrl.parameters.kd: [[1, 1, 1]]", "grid.fmus.ctrl.parameters.kd")):
+        f.write_text(f"from: {ck}\ngrid: {{{grid}}}\n")
+        with pytest.raises(ScenarioError) as e:
+            load_sweep(f)
+        assert e.value.field == field and "checkpoint" in e.value.message
+    f.write_text(f"from: {ck}\nscenario: {ROOT / 'scenarios' / 'flat_turn.yaml'}\n")
+    with pytest.raises(ScenarioError, match="not both"):
+        load_sweep(f)
+    (tmp_path / "bad.ckpt").write_bytes(b"nope")
+    f.write_text("from: bad.ckpt\n")
+    with pytest.raises(ScenarioError, match="not a quadturn checkpoint") as e:
+        load_sweep(f)
+    assert e.value.field == "from"
+
+
+def test_shipped_push_recovery_sweep_plans_from_its_checkpoint():
+    from quadturn.sweep.spec import load_sweep
+
+    sweep = load_sweep(ROOT / "scenarios" / "sweeps" / "push_recovery.yaml")
+    assert len(sweep.runs) == 32 and sweep.checkpoint.time == 20.0
+    assert sweep.runs[0].command.startswith("quadturn run --from ")

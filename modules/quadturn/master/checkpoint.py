@@ -22,6 +22,7 @@ each failure is a :class:`CheckpointError` (a :class:`~quadturn.scenario.Scenari
 from __future__ import annotations
 
 import copy
+import functools
 import hashlib
 import json
 import math
@@ -59,7 +60,14 @@ def file_name(t: float) -> str:
 
 
 def sha256_file(path: Path) -> str:
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    path = Path(path).resolve()
+    st = path.stat()
+    return _sha256(path, st.st_mtime_ns, st.st_size)
+
+
+@functools.lru_cache(maxsize=64)
+def _sha256(path: Path, mtime_ns: int, size: int) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
 def scenario_hash(data: dict[str, Any]) -> str:
@@ -280,6 +288,55 @@ def check_fork(ck: Checkpoint, sc, models: dict) -> dict[str, list[str]]:
         raise ScenarioError(sc.file, diff, f"cannot change {at}; a run from a checkpoint can change tunable "
                             "parameters, later events and pushes, and the duration")
     return changed
+
+
+def check_fork_files(ck: Checkpoint, sc) -> dict[str, list[str]]:
+    """:func:`check_fork` with the scenario's own FMU files (the built controller FMU for the default one)."""
+    from quadturn.master.slave import Model
+    from quadturn.scenario import CTRL
+
+    models = {}
+    for name in sc.fmus:
+        path = sc.fmu_path(name)
+        if path is None and name == CTRL:
+            from quadturn.fmu.controller_fmu import controller_fmu
+
+            path = controller_fmu()
+        if path is None or not path.is_file():
+            raise ScenarioError(sc.file, f"fmus.{name}.path", f"FMU file not found: {path}")
+        models[name] = _model(Model, path.resolve(), path.stat().st_mtime_ns)
+    return check_fork(ck, sc, models)
+
+
+@functools.lru_cache(maxsize=16)
+def _model(cls, path: Path, mtime_ns: int):
+    return cls(path)
+
+
+def cached(scenario_path: Path, at: float, sets: list[str] | tuple[str, ...] = ()) -> Path:
+    """A checkpoint at ``at`` of the scenario file with ``sets``, made by running it up to there once and kept in
+    the per-user cache under a key of everything that decides its bytes (scenario, step, code, FMUs)."""
+    import sys
+
+    from quadturn.master.execution import Execution
+    from quadturn.resources import cache_dir, package_fingerprint
+    from quadturn.scenario import load
+
+    sc = load(scenario_path, sets)
+    ex = Execution(sc, checkpoint_at=[at])
+    k = ex.checkpoint_steps[0]
+    key = scenario_hash({"scenario": resolved(sc), "step": k, "code": package_fingerprint(), "fmus": ex._digests})
+    path = cache_dir() / "checkpoints" / f"{sc.name}-{key[:16]}-{file_name(k * ex.h)}"
+    if path.is_file():
+        return path
+    print(f"quadturn: making the checkpoint at t = {k * ex.h:g} s of {sc.name} (once; cached as {path})",
+          file=sys.stderr)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    done: list[Path] = []
+    res = ex.run(stop=lambda: bool(done), on_checkpoint=lambda ck: done.append(ck.write(path)))
+    if not done:
+        raise ScenarioError(sc.file, "", f"the run ended before t = {k * ex.h:g} s ({res.reason}): no checkpoint")
+    return path
 
 
 def check_capable(sc, models: dict) -> None:

@@ -370,6 +370,8 @@ class Execution:
             self._fmu_info = fmu_info
             self.recorder.bind(slaves)
             status, reason, k = self._loop(slaves, progress, max(1, round(progress_every / self.h)), stop)
+            for m in self.checkpoint_steps[len(self._written):]:
+                self.warnings.append(f"no checkpoint at t = {m * self.h:g} s: the run ended at t = {k * self.h:g} s")
             if self.frames is not None:
                 self.frames.finish(k * self.h)
                 if status == "fell":

@@ -92,8 +92,9 @@ def run_task(task: dict[str, Any], blobs: dict[str, bytes]) -> dict[str, Any]:
 
     ``task``: ``id``, ``name`` and ``file`` (the base scenario's name and file name, for messages),
     ``scenario`` (the resolved raw scenario mapping), ``fmus`` ({FMU name: SHA-256 of its bytes}),
-    ``package`` (the client's :func:`package_fingerprint`) and ``timeseries`` (send the run's files back).
-    ``blobs``: {SHA-256: FMU bytes} (scattered futures, resolved by dask)."""
+    ``package`` (the client's :func:`package_fingerprint`), ``timeseries`` (send the run's files back) and
+    ``checkpoint`` (SHA-256 of the checkpoint the run starts from, or None).
+    ``blobs``: {SHA-256: FMU or checkpoint bytes} (scattered futures, resolved by dask)."""
     t0 = time.perf_counter()
     row: dict[str, Any] = {"id": task["id"], "started_at": _now(),
                            "worker": f"{socket.gethostname()}:{os.getpid()}"}
@@ -103,11 +104,14 @@ def run_task(task: dict[str, Any], blobs: dict[str, bytes]) -> dict[str, Any]:
                                f"({task['package']}): install the same quadturn on the client and the workers")
         from quadturn import scenario
         from quadturn.master import Execution
+        from quadturn.master.checkpoint import Checkpoint
         from quadturn.master.outputs import summary, write_run
 
         sc = scenario.from_dict(copy.deepcopy(task["scenario"]), task["file"], task["name"])
         files = {name: _local_fmu(digest, blobs[digest]) for name, digest in task["fmus"].items()}
-        result = Execution(sc, fmu_files=files).run()
+        ck = task.get("checkpoint")
+        ck = Checkpoint.from_bytes(blobs[ck], task["file"]) if ck else None
+        result = Execution(sc, fmu_files=files, resume=ck).run()
         if task.get("timeseries"):
             with tempfile.TemporaryDirectory(prefix="quadturn-run-") as tmp:
                 s = write_run(result, Path(tmp), None)
@@ -156,12 +160,15 @@ def _fmu_digest(path: Path, blobs: dict[str, bytes], digests: dict[Path, str]) -
 def prepare(sweep: Sweep, runs: list[Run], timeseries: bool) -> _Prepared:
     """Resolve each run's scenario and FMU files here, on the client, into self-contained tasks."""
     from quadturn.fmu.controller_fmu import controller_fmu
-    from quadturn.scenario import CTRL, ScenarioError, apply_override, from_dict, read_yaml
+    from quadturn.scenario import CTRL, ScenarioError, apply_override
 
-    raw = read_yaml(sweep.scenario)
+    raw = sweep.raw()
     default_fmu: list[Path] = []
     blobs: dict[str, bytes] = {}
     digests: dict[Path, str] = {}
+    ck = _fmu_digest(sweep.scenario, blobs, digests) if sweep.checkpoint is not None else None
+    if ck is not None and ck != sweep.checkpoint.digest:
+        raise ScenarioError(sweep.file, "from", f"{sweep.scenario} changed after the sweep was planned")
     tasks: dict[str, dict[str, Any]] = {}
     errors: dict[str, dict[str, Any]] = {}
     for run in runs:
@@ -169,7 +176,7 @@ def prepare(sweep: Sweep, runs: list[Run], timeseries: bool) -> _Prepared:
         try:
             for o in run.overrides:
                 apply_override(data, o)
-            sc = from_dict(copy.deepcopy(data), sweep.scenario, sweep.scenario.stem)
+            sc = sweep.validate(copy.deepcopy(data))
             fmus = {}
             for name in sc.fmus:
                 path = sc.fmu_path(name)
@@ -185,8 +192,9 @@ def prepare(sweep: Sweep, runs: list[Run], timeseries: bool) -> _Prepared:
         except (ScenarioError, ValueError, OSError) as e:
             errors[run.id] = _error_row(run, data, e, "raised")
             continue
-        tasks[run.id] = {"id": run.id, "name": sweep.scenario.stem, "file": sweep.scenario.name, "scenario": data,
-                         "fmus": fmus, "package": package_fingerprint(), "timeseries": timeseries}
+        tasks[run.id] = {"id": run.id, "name": sweep.base_name, "file": sweep.scenario.name, "scenario": data,
+                         "fmus": fmus, "package": package_fingerprint(), "timeseries": timeseries,
+                         "checkpoint": ck}
     return _Prepared(tasks, errors, blobs)
 
 
@@ -216,16 +224,18 @@ def stale(sweep: Sweep, rows: list[dict[str, Any]], code_hash: str | None = None
 
 def code_fingerprint(sweep: Sweep) -> str:
     """Hash of what decides a run's numbers besides the scenario: the controller FMU the base scenario uses
-    (built first if it is the default one; its archive is deterministic) and :func:`package_fingerprint`."""
+    (built first if it is the default one; its archive is deterministic), :func:`package_fingerprint` and the
+    checkpoint the runs start from."""
     from quadturn.scenario import load
 
-    sc = load(sweep.scenario, sweep.fixed)
+    ck = sweep.checkpoint
+    sc = ck.scenario(sweep.fixed) if ck is not None else load(sweep.scenario, sweep.fixed)
     fmu = sc.fmu_path("ctrl")
     if fmu is None:
         from quadturn.fmu.controller_fmu import controller_fmu
 
         fmu = controller_fmu()
-    h = hashlib.sha1(package_fingerprint().encode())
+    h = hashlib.sha1(package_fingerprint().encode() + (ck.digest.encode() if ck is not None else b""))
     if fmu.is_file():
         h.update(b"\0" + fmu.read_bytes())
     return h.hexdigest()[:12]
@@ -399,7 +409,7 @@ def _submit(client, prepared: _Prepared, by_id: dict[str, Run]) -> list:
     futures = []
     for rid, task in prepared.tasks.items():
         run = by_id[rid]
-        needed = {d: blobs[d] for d in set(task["fmus"].values())}
+        needed = {d: blobs[d] for d in {*task["fmus"].values(), *([task["checkpoint"]] if task["checkpoint"] else [])}}
         fut = client.submit(run_task, task, needed, key=f"quadturn-run-{rid}-{os.getpid()}", pure=False,
                             priority=-run.index)
         futures.append(fut)

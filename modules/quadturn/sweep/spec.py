@@ -21,6 +21,12 @@ A sweep file is one mapping::
     seed_path: terrain.seed              # default
     limit: null                          # keep only the first N runs
 
+``from: CHECKPOINT`` (a ``.ckpt`` file, relative to this file) instead of ``scenario`` starts every run from that
+checkpoint: the overrides are then those ``quadturn run --from`` takes (tunable parameters, events after the
+checkpoint, the duration), refused up front otherwise, and each run's command is ``quadturn run --from ...``.
+``from: {scenario: ../flat_turn.yaml, at: 20, set: {duration: 21}}`` makes that checkpoint first (a run of the
+scenario up to ``at``, once: cached per user by everything that decides its bytes).
+
 Runs are ordered seed-major (for each seed, for each draw, for each grid point, the last grid path varying
 fastest), so a ``limit`` keeps whole grid blocks of the first seeds. Uniform draws are rounded to 6 significant
 digits so that the rerun command states them exactly. Every run is the base scenario with its overrides, in the
@@ -66,6 +72,14 @@ MAX_RUNS = 100_000
 
 class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
+
+
+class FromScenario(_Strict):
+    """``from:`` a checkpoint made from ``scenario`` (relative to the sweep file) with ``set`` at time ``at``."""
+
+    scenario: str
+    at: float = Field(ge=0)
+    set: dict[str, Any] = Field(default_factory=dict)
 
 
 class Distribution(_Strict):
@@ -130,7 +144,8 @@ class SweepFile(_Strict):
     """The sweep file's fields (see the module docstring)."""
 
     description: str = ""
-    scenario: str
+    scenario: str | None = None
+    from_: str | FromScenario | None = Field(default=None, alias="from")
     set: dict[str, Any] = Field(default_factory=dict)
     grid: dict[str, list[Any]] = Field(default_factory=dict)
     random: Random | None = None
@@ -221,10 +236,32 @@ class Sweep:
     """Runs before ``limit``."""
     base_hash: str = ""
     """Hash of the base scenario's merged content: a resumed sweep warns when it changed."""
+    checkpoint: Any = None
+    """The :class:`~quadturn.master.checkpoint.Checkpoint` every run starts from (``from:``; then ``scenario`` is
+    its file), else None."""
 
     @property
     def name(self) -> str:
         return self.file.stem
+
+    @property
+    def base_name(self) -> str:
+        """The name of the runs' scenario (the checkpoint's scenario for ``from:``)."""
+        return self.checkpoint.meta["name"] if self.checkpoint is not None else self.scenario.stem
+
+    def raw(self) -> dict[str, Any]:
+        """The base scenario's raw mapping (base chain merged; the checkpoint's resolved scenario for ``from:``)."""
+        return copy.deepcopy(self.checkpoint.meta["scenario"]) if self.checkpoint is not None else \
+            read_yaml(self.scenario)
+
+    def validate(self, data: dict[str, Any]):
+        """``data`` as the run's checked scenario (a fork of the checkpoint for ``from:``); ScenarioError."""
+        sc = from_dict(data, self.scenario, self.base_name)
+        if self.checkpoint is not None:
+            from quadturn.master.checkpoint import check_fork_files
+
+            check_fork_files(self.checkpoint, sc)
+        return sc
 
     @property
     def axes(self) -> list[str]:
@@ -243,9 +280,9 @@ def _display_path(p: Path) -> str:
     return rel if not rel.startswith("..") else str(p)
 
 
-def command(scenario: Path, overrides: list[str] | tuple[str, ...]) -> str:
-    """The shell command that reruns one run alone."""
-    parts = ["quadturn", "run", _display_path(scenario)]
+def command(scenario: Path, overrides: list[str] | tuple[str, ...], checkpoint: bool = False) -> str:
+    """The shell command that reruns one run alone (``checkpoint``: ``scenario`` is a checkpoint to start from)."""
+    parts = ["quadturn", "run", *(["--from"] if checkpoint else []), _display_path(scenario)]
     for o in overrides:
         parts += ["--set", o]
     return shlex.join(parts)
@@ -263,9 +300,10 @@ def _assign(key: str, value: Any, file: Path, fld: str) -> str:
         raise ScenarioError(file, fld, str(e)) from None
 
 
-def _check_values(raw: dict[str, Any], base: Path, key: str, values: list[Any], file: Path, fld: str) -> None:
+def _check_values(raw: dict[str, Any], sweep: Sweep, key: str, values: list[Any], file: Path, fld: str) -> None:
     """Reject a path that cannot be applied, or a value the base scenario (with the fixed overrides, ``raw``)
     refuses; the error names the sweep field, the value and what the scenario said."""
+    base = sweep.scenario
     for value in values:
         data = copy.deepcopy(raw)
         assignment = _assign(key, value, file, fld)
@@ -274,7 +312,7 @@ def _check_values(raw: dict[str, Any], base: Path, key: str, values: list[Any], 
         except ValueError as e:
             raise ScenarioError(file, fld, str(e).removeprefix("--set ")) from None
         try:
-            from_dict(data, base, base.stem)
+            sweep.validate(data)
         except ScenarioError as e:
             under = key == e.field or key.startswith((e.field + ".", e.field + "["))
             what = e.message if under else f"{e.field}: {e.message}" if e.field else e.message
@@ -312,11 +350,35 @@ def load_sweep(path: str | Path, extra_sets: list[str] | tuple[str, ...] = (), l
     except ValidationError as e:
         raise _pydantic_error(path, e) from None
     limit = limit if limit is not None else spec.limit
+    if (spec.scenario is None) == (spec.from_ is None):
+        raise ScenarioError(path, "scenario" if spec.scenario is None else "from",
+                            "required field is missing (or from: CHECKPOINT)" if spec.scenario is None else
+                            "give scenario or from (a checkpoint), not both")
     total = _count(spec, limit, path)
 
-    base = (path.parent / spec.scenario).resolve()
-    if not base.is_file():
-        raise ScenarioError(path, "scenario", f"base scenario {spec.scenario} not found next to the sweep file")
+    ck = None
+    if spec.from_ is not None:
+        from quadturn.master.checkpoint import Checkpoint, cached
+
+        try:
+            if isinstance(spec.from_, FromScenario):
+                src = (path.parent / spec.from_.scenario).resolve()
+                if not src.is_file():
+                    raise ScenarioError(path, "from.scenario", f"scenario {spec.from_.scenario} not found next to "
+                                        "the sweep file")
+                sets = [_assign(k, v, path, f"from.set.{k}") for k, v in spec.from_.set.items()]
+                base = cached(src, spec.from_.at, sets)
+            else:
+                base = (path.parent / spec.from_).resolve()
+            ck = Checkpoint.read(base)
+        except ScenarioError as e:
+            fld = e.field if e.field.startswith("from") else "from"
+            raise ScenarioError(path, fld, e.message) from None
+    else:
+        base = (path.parent / spec.scenario).resolve()
+        if not base.is_file():
+            raise ScenarioError(path, "scenario", f"base scenario {spec.scenario} not found next to the sweep file")
+    sweep = Sweep(path, spec, base, [], checkpoint=ck)
     fixed = [_assign(k, v, path, f"set.{k}") for k, v in spec.set.items()]
     for i, s in enumerate(extra_sets):
         key, sep, _ = s.partition("=")
@@ -333,27 +395,34 @@ def load_sweep(path: str | Path, extra_sets: list[str] | tuple[str, ...] = (), l
     for key in varied:
         if key in fixed_keys:
             raise ScenarioError(path, key, "both fixed (set / --set) and varied")
+    key0 = "from" if ck is not None else "scenario"
     try:
-        load(base, fixed)
+        if ck is not None:
+            from quadturn.master.checkpoint import check_fork_files
+
+            check_fork_files(ck, ck.scenario(fixed))
+        else:
+            load(base, fixed)
     except ScenarioError as e:
-        raise ScenarioError(path, f"scenario ({base.name}: {e.field})" if e.field else "scenario",
+        raise ScenarioError(path, f"{key0} ({base.name}: {e.field})" if e.field else key0,
                             f"the base scenario with the fixed overrides is invalid: {e.message}") from None
 
-    raw = read_yaml(base)
-    base_hash = hashlib.sha1(json.dumps(raw, sort_keys=True, default=str).encode()).hexdigest()[:12]
+    raw = sweep.raw()
+    base_hash = (ck.digest[:12] if ck is not None else
+                 hashlib.sha1(json.dumps(raw, sort_keys=True, default=str).encode()).hexdigest()[:12])
     for s in fixed:
         apply_override(raw, s)
     for key, values in spec.grid.items():
-        _check_values(raw, base, key, values, path, f"grid.{key}")
+        _check_values(raw, sweep, key, values, path, f"grid.{key}")
     draws: list[dict[str, Any]] = [{}]
     if spec.random is not None:
         for key, dist in spec.random.parameters.items():
-            _check_values(raw, base, key, dist.extremes(), path, f"random.parameters.{key}")
+            _check_values(raw, sweep, key, dist.extremes(), path, f"random.parameters.{key}")
         rng = np.random.default_rng(spec.random.seed)
         draws = [{k: d.draw(rng) for k, d in spec.random.parameters.items()} for _ in range(spec.random.n)]
     seeds: list[int | None] = spec.seed_values() or [None]
     if spec.seeds is not None:
-        _check_values(raw, base, spec.seed_path, sorted({min(seeds), max(seeds)}), path, "seed_path")
+        _check_values(raw, sweep, spec.seed_path, sorted({min(seeds), max(seeds)}), path, "seed_path")
 
     runs: list[Run] = []
     seen: dict[str, int] = {}
@@ -371,5 +440,6 @@ def load_sweep(path: str | Path, extra_sets: list[str] | tuple[str, ...] = (), l
             raise ScenarioError(path, "random" if draw else "grid",
                                 f"runs {seen[rid]} and {len(runs)} are identical ({', '.join(ov) or 'no overrides'})")
         seen[rid] = len(runs)
-        runs.append(Run(len(runs), rid, values, seed, tuple(ov), command(base, ov)))
-    return Sweep(path, spec, base, fixed, runs, total, base_hash)
+        runs.append(Run(len(runs), rid, values, seed, tuple(ov), command(base, ov, ck is not None)))
+    sweep.fixed, sweep.runs, sweep.total, sweep.base_hash = fixed, runs, total, base_hash
+    return sweep
