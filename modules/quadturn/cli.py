@@ -147,7 +147,8 @@ def _warn(s: dict) -> None:
 def _line(s: dict) -> str:
     rad = s.get("turn_radius_m")
     rad = f", r = {rad:.3f} m" if isinstance(rad, float) else ""
-    return (f"{s['scenario']}: {s['status']} ({s['end_reason']}), {s['sim_time_s']:.2f} s simulated in "
+    start = f" from the checkpoint at t = {s['resumed_from']['time_s']:g} s" if "resumed_from" in s else ""
+    return (f"{s['scenario']}: {s['status']} ({s['end_reason']}), {s['sim_time_s']:.2f} s simulated{start} in "
             f"{s['wall_time_s']:.1f} s (RTF {s['real_time_factor']:.1f}){rad}")
 
 

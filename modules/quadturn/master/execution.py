@@ -727,6 +727,8 @@ def native_choice(native: bool | None = None) -> bool | None:
 
 
 def summary_time_info(result: RunResult) -> dict[str, float]:
-    rt = result.sim_time / result.wall_time if result.wall_time > 0 else math.inf
+    """Simulated and wall time; the real-time factor of the part this run simulated (from its checkpoint on)."""
+    start = result.resumed_from["time_s"] if result.resumed_from is not None else 0.0
+    rt = (result.sim_time - start) / result.wall_time if result.wall_time > 0 else math.inf
     return {"sim_time_s": round(result.sim_time, 9), "wall_time_s": round(result.wall_time, 3),
             "real_time_factor": round(rt, 3)}
