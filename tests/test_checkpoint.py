@@ -246,3 +246,19 @@ def test_shipped_push_recovery_sweep_plans_from_its_checkpoint():
     sweep = load_sweep(ROOT / "scenarios" / "sweeps" / "push_recovery.yaml")
     assert len(sweep.runs) == 32 and sweep.checkpoint.time == 20.0
     assert sweep.runs[0].command.startswith("quadturn run --from ")
+
+
+def test_fmi3_controller_resumes_byte_for_byte():
+    from quadturn.fmu.controller_fmu import controller_fmu
+
+    events = ("events=[{time: 1.0, target: 'ctrl.rpy[1]', action: bias, value: 0.01}, "
+              "{time: 4.0, target: 'ctrl.rpy[2]', action: set, value: 0.0}]")
+    sc = scenario.load(ROOT / "scenarios" / "flat_turn.yaml",
+                       ["duration=6", f"fmus.ctrl.path={controller_fmu(fmi_version=3)}", events])
+    got = []
+    full = Execution(sc, checkpoint_at=[2.5]).run(on_checkpoint=got.append)
+    ck = Checkpoint.from_bytes(got[0].to_bytes(), "m.ckpt")
+    assert ck.meta["fmus"]["ctrl"]["fmi_version"] == 3 and "fmu/ctrl/mirror" in ck.sections
+    for native in (True, False):
+        res = Execution(ck.scenario(), native=native, resume=ck).run()
+        assert res.recorder.table().tobytes() == full.recorder.table().tobytes()
