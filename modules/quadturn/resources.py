@@ -27,7 +27,7 @@ def _find(installed: str, checkout: str, probe: str) -> Path:
 
 
 def wrapper_dir() -> Path:
-    """The generic FMI 2.0 wrapper's C sources (``fmi2Functions.c``, ``model.h``)."""
+    """The generic FMI wrappers' C sources (``cs_core.c``, ``fmi2Functions.c``, ``fmi3Functions.c``, headers)."""
     return _find("_wrapper", "fmus/casadi_cs", "fmi2Functions.c")
 
 

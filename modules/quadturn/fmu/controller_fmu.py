@@ -39,7 +39,7 @@ def build_controller_fmu(out_dir: str | os.PathLike, stop_time: float = DEFAULT_
 
 def _sources() -> list[Path]:
     files = [*PACKAGE.glob("controller/*.py"), *PACKAGE.glob("fmu/*.py"), PACKAGE / "robot.py",
-             PACKAGE / "varspec.py", PACKAGE / "resources.py", *PACKAGE.glob("data/*.urdf"),
+             PACKAGE / "varspec.py", *PACKAGE.glob("data/*.urdf"),
              *(p for p in wrapper_dir().iterdir() if p.suffix in (".c", ".h")),
              *(fmi_headers_dir() / name for names in HEADERS.values() for name in names)]
     return sorted(files, key=lambda p: (p.name, str(p)))
