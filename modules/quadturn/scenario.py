@@ -22,6 +22,9 @@ A scenario is one mapping. Every field but ``duration`` has a default::
       - {time: 20.0, target: ctrl.radius, action: set, value: 2.0}
       - {time: 30.0, target: ctrl.rpy[1], action: bias, value: 0.02}
       - {time: 40.0, target: plant, action: push, force: [0, 30, 0], duration: 0.2}
+    sensors:                      # sensor models on connections into FMU inputs (default: exact signals)
+      - {connection: ctrl.rpy, kind: noise, value: 0.001}   # also bias, random_walk, quantization, delay
+    # robot.actuator: {no_load_speed: 21.0, lag: 0.002, delay: 0}   # motor model (default: ideal)
 
 Relative FMU paths are resolved against the scenario file's folder, then the working directory. Errors are
 :class:`ScenarioError` with the file, the dotted field path and what is expected; ``str()`` is one line.
@@ -61,6 +64,8 @@ MAX_RECORDING_BYTES = 2 * 2**30
 """Largest recording a run may allocate (its rows x columns float64 array)."""
 MAX_DEPTH = 20
 """Deepest nesting of mappings and lists accepted in a YAML file or ``--set`` value."""
+MAX_SENSOR_DELAY = 1000
+"""Longest sensor delay (communication steps)."""
 MAX_MESSAGE = 400
 """Characters of an error message kept (a huge value in the input is cut)."""
 
@@ -95,6 +100,55 @@ def _file_name(text: str) -> str:
     return text
 
 
+MAX_ACTUATOR_DELAY = 50
+"""Longest actuator delay (plant steps)."""
+
+
+class Actuator(_Strict):
+    """Motor model between the commanded and the applied joint torque (see :class:`quadturn.plant.Plant`); every
+    field's default is the ideal motor of today's plant (torque = command, saturated at the URDF effort limit)."""
+
+    no_load_speed: float | list[float] | None = None
+    """Torque-speed line (back-EMF), rad/s: one value, three (abd, hip_pitch, knee of every leg) or twelve. While
+    the torque drives the joint (tau dq > 0) it is bounded by tau_max (1 - |dq| / no_load_speed)."""
+    lag: float = Field(default=0.0, ge=0, le=1.0)
+    """Time constant of a first-order lag on the commanded torque (s); 0: none."""
+    delay: int = Field(default=0, ge=0, le=MAX_ACTUATOR_DELAY)
+    """Dead time on the commanded torque (whole plant steps); 0: none."""
+
+    @field_validator("no_load_speed")
+    @classmethod
+    def _speeds(cls, v: float | list[float] | None) -> float | list[float] | None:
+        vals = v if isinstance(v, list) else [] if v is None else [v]
+        if isinstance(v, list) and len(v) not in (3, 12):
+            raise ValueError(f"expected one value, 3 (abd, hip_pitch, knee) or 12, got {len(v)}")
+        if any(not (isinstance(x, int | float) and math.isfinite(x) and x > 0) for x in vals):
+            raise ValueError(f"no-load speeds must be > 0 rad/s, got {v!r}")
+        return v
+
+    @property
+    def active(self) -> bool:
+        return self.no_load_speed is not None or self.lag > 0 or self.delay > 0
+
+
+SENSOR_KINDS = ("noise", "bias", "random_walk", "quantization", "delay")
+
+
+class SensorModel(_Strict):
+    """A sensor model on a connection into an FMU input, named by its target (``ctrl.rpy``, ``ctrl.q[3]``).
+
+    ``value`` is one number for every element or a list, per ``kind``: ``noise`` white Gaussian noise of standard
+    deviation value (unit of the signal); ``bias`` a constant offset; ``random_walk`` a drifting offset whose
+    standard deviation grows as value·sqrt(t) (unit/sqrt(s)); ``quantization`` rounding to multiples of value;
+    ``delay`` the source's value from value whole communication steps before. Seeded by the scenario's ``seed``."""
+
+    connection: str
+    kind: Literal["noise", "bias", "random_walk", "quantization", "delay"]
+    value: float | list[float]
+    note: str = ""
+    """Where the figure comes from (a datasheet, a paper)."""
+
+
 class Robot(_Strict):
     """Plant options (see :class:`quadturn.plant.Plant`)."""
 
@@ -106,6 +160,7 @@ class Robot(_Strict):
     """Foot depth of the initial crouch (m); default the controller's ``stance_height`` parameter."""
     fall_height: float = Field(default=0.15, ge=0)
     fall_angle: float = Field(default=0.8, gt=0, le=math.pi)
+    actuator: Actuator = Field(default_factory=Actuator)
 
 
 class Steps(_Strict):
@@ -191,6 +246,7 @@ class Scenario(_Strict):
     connections: list[str] = Field(default_factory=list)
     outputs: Outputs = Field(default_factory=Outputs)
     events: list[Event] = Field(default_factory=list)
+    sensors: list[SensorModel] = Field(default_factory=list)
     name: str = Field(default="scenario", exclude=True)
     file: str | None = Field(default=None, exclude=True)
 
@@ -472,12 +528,25 @@ def _check_values(sc: Scenario) -> None:
     for i, ev in enumerate(sc.events):
         if ev.value is not None:
             _check_value(sc.file, f"events[{i}].value", ev.value)
+    for i, m in enumerate(sc.sensors):
+        _check_sensor(sc.file, f"sensors[{i}].value", m)
     ratio = sc.outputs.interval / sc.steps.communication
     if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-9 * ratio:
         raise ScenarioError(sc.file, "outputs.interval", f"{sc.outputs.interval} s must be a whole multiple of "
                             f"steps.communication ({sc.steps.communication} s)")
     if sc.steps.communication > sc.duration:
         raise ScenarioError(sc.file, "duration", f"{sc.duration} s is shorter than one communication step")
+
+
+def _check_sensor(file: str | None, field: str, m: SensorModel) -> None:
+    vals = m.value if isinstance(m.value, list) else [m.value]
+    if not vals or not all(_is_number(v) for v in vals):
+        raise ScenarioError(file, field, f"expected a finite number or a list of them, got {m.value!r}")
+    if m.kind == "delay" and not all(v == round(v) and 0 <= v <= MAX_SENSOR_DELAY for v in vals):
+        raise ScenarioError(file, field, f"a delay is a whole number of communication steps in "
+                            f"0..{MAX_SENSOR_DELAY}, got {m.value!r}")
+    if m.kind in ("noise", "random_walk", "quantization") and any(v < 0 for v in vals):
+        raise ScenarioError(file, field, f"a {m.kind} figure must be >= 0, got {m.value!r}")
 
 
 def check_recording(sc: Scenario, columns: int | None = None) -> None:

@@ -7,11 +7,25 @@
  * recorder buffer), so a connection costs one load. The Python master applies events and reports progress
  * between calls; qt_steps runs the stretches in between. Bit-identical to the Python loop in execution.py and
  * Recorder.record in observer.py (tests/test_native.py). */
+#include <math.h>
 #include <stddef.h>
 
 typedef int (*fmi2_real_fn)(void *c, const unsigned *vr, size_t n, double *v);
 typedef int (*fmi2_int_fn)(void *c, const unsigned *vr, size_t n, int *v);
 typedef int (*fmi2_do_step_fn)(void *c, double t, double h, int no_set_fmu_state_prior);
+
+/* Sensor models on an FMU's inputs (sensing.py, the reference): per sensed input index[j], a delay of delay[j]
+ * steps through the ring at roff[j], the additive term add[(k - *k0) n + j] of the current block, quantisation
+ * to quant[j] when > 0. */
+typedef struct {
+    size_t n;
+    const long *index, *delay, *roff;
+    double *ring;
+    const double *quant, *add;
+    const long *k0;
+    long rows;
+    int *primed;
+} qt_sense;
 
 typedef struct {
     void *c;
@@ -27,6 +41,7 @@ typedef struct {
     const unsigned *ovr;
     size_t no;
     double *oval;
+    qt_sense *sense;            /* NULL: exact signals */
 } qt_fmu;
 
 /* What the recorder reads from one FMU on a record step (observer.Recorder.reads): its Real, Integer and Boolean
@@ -75,7 +90,31 @@ typedef struct {
     int plant_code;
 } qt_algorithm;
 
-enum { RUN_DONE = 0, RUN_PLANT = 1, RUN_INPUT = 2, RUN_FMU = 3, RUN_RECORD = 4 };
+enum { RUN_DONE = 0, RUN_PLANT = 1, RUN_INPUT = 2, RUN_FMU = 3, RUN_RECORD = 4, RUN_SENSE = 5 };
+
+/* FmuSensing.apply on the gathered inputs of step k. */
+static void sense(qt_sense *s, double *ival, long k)
+{
+    const double *add = s->add + (size_t)(k - *s->k0) * s->n;
+    if (!*s->primed) {
+        for (size_t j = 0; j < s->n; ++j)
+            for (long m = 0; s->delay[j] && m <= s->delay[j]; ++m) s->ring[s->roff[j] + m] = ival[s->index[j]];
+        *s->primed = 1;
+    }
+    for (size_t j = 0; j < s->n; ++j) {
+        double v = ival[s->index[j]];
+        long d = s->delay[j];
+        if (d) {
+            double *r = s->ring + s->roff[j];
+            r[k % (d + 1)] = v;
+            v = r[(k + 1) % (d + 1)];
+        }
+        v = v + add[j];
+        double q = s->quant[j];
+        if (q > 0.0) v = floor(v / q + 0.5) * q;
+        ival[s->index[j]] = v;
+    }
+}
 
 static int fmu_fail(qt_algorithm *a, long i, long call, int status)
 {
@@ -90,10 +129,18 @@ int qt_fmus(qt_algorithm *a, long k)
 {
     double t = (double)k * a->h;
     for (long i = 0; i < a->n_fmus; ++i) {
+        const qt_sense *s = a->fmus[i].sense;
+        if (s && (k < *s->k0 || k >= *s->k0 + s->rows)) {
+            a->fmu_index = i; /* its next block of noise, from Python */
+            return RUN_SENSE;
+        }
+    }
+    for (long i = 0; i < a->n_fmus; ++i) {
         qt_fmu *f = a->fmus + i;
         int st;
         if (f->ni) {
             for (size_t j = 0; j < f->ni; ++j) f->ival[j] = *f->isrc[j];
+            if (f->sense) sense(f->sense, f->ival, k);
             if (*f->adj_active)
                 for (size_t j = 0; j < f->ni; ++j) {
                     if (f->adj_mask[j]) f->ival[j] = f->adj_override[j];
@@ -172,7 +219,7 @@ int qt_fmus_record(qt_algorithm *a, long k)
 }
 
 /* Whole steps k0 .. k1-1. a->k is the next step to run: k1, or where it stopped (after the step when the plant
- * stopped, at the step when an FMU or the plant input refused). */
+ * stopped, at the step when an FMU or the plant input refused or a sensor block ran out). */
 int qt_steps(qt_algorithm *a, long k0, long k1)
 {
     for (long k = k0; k < k1; ++k) {

@@ -17,7 +17,7 @@ import numpy as np
 from quadturn import native
 
 SOURCE = Path(__file__).with_name("algorithm.c")
-RUN_DONE, RUN_PLANT, RUN_INPUT, RUN_FMU, RUN_RECORD = range(5)
+RUN_DONE, RUN_PLANT, RUN_INPUT, RUN_FMU, RUN_RECORD, RUN_SENSE = range(6)
 FMU_CALLS = ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal")
 READ_CALLS = ("fmi2GetReal", "fmi2GetInteger", "fmi2GetBoolean")
 
@@ -28,7 +28,8 @@ _dp = ctypes.POINTER(ctypes.c_double)
 class QtFmu(ctypes.Structure):
     _fields_ = [("c", _vp), ("set_real", _vp), ("get_real", _vp), ("do_step", _vp), ("ivr", _vp),
                 ("ni", ctypes.c_size_t), ("ival", _vp), ("isrc", _vp), ("adj_active", _vp), ("adj_mask", _vp),
-                ("adj_override", _vp), ("adj_bias", _vp), ("ovr", _vp), ("no", ctypes.c_size_t), ("oval", _vp)]
+                ("adj_override", _vp), ("adj_bias", _vp), ("ovr", _vp), ("no", ctypes.c_size_t), ("oval", _vp),
+                ("sense", _vp)]
 
 
 class QtRead(ctypes.Structure):
@@ -81,10 +82,11 @@ class NativeAlgorithm:
     lists, per input value, the (array, index) it is read from; ``plant_sources`` the same for the plant input
     (None: an undriven element, held at 0), or an empty list when the plant input is never set. The recorder
     (a bound :class:`~quadturn.master.observer.Recorder`) takes a row every ``every`` steps from step 0; its
-    ``rows`` is kept up to date by :meth:`sync`."""
+    ``rows`` is kept up to date by :meth:`sync`. ``sensing``: the sensor models of an FMU by its position in
+    ``fmus`` (:class:`~quadturn.master.sensing.FmuSensing`)."""
 
     def __init__(self, plant, fmus: list[tuple], plant_sources: list[tuple[np.ndarray, int] | None],
-                 substeps: int, h: float, recorder, every: int):
+                 substeps: int, h: float, recorder, every: int, sensing: dict | None = None):
         self.lib = lib = library()
         plib, pptr = plant.c_plant()
         self._keep: list[object] = []
@@ -106,6 +108,9 @@ class NativeAlgorithm:
             f.adj_active, f.adj_mask = adj.flag.ctypes.data, adj.mask.ctypes.data
             f.adj_override, f.adj_bias = adj.override.ctypes.data, adj.bias.ctypes.data
             f.ovr, f.no, f.oval = ctypes.addressof(obuf.vr), obuf.n, ctypes.addressof(obuf.values)
+        for i, sens in (sensing or {}).items():
+            arr[i].sense = ctypes.addressof(sens.struct)
+            self._keep.append(sens)
         a.n_fmus, a.fmus = len(fmus), ctypes.addressof(arr)
         self._keep.append(arr)
         self._bind_recorder(recorder, every)

@@ -38,6 +38,7 @@ from quadturn.fmu.controller_fmu import controller_fmu
 from quadturn.master import algorithm as _algorithm
 from quadturn.master import checkpoint as _checkpoint
 from quadturn.master import events as _events
+from quadturn.master import sensing as _sensing
 from quadturn.master.connections import Connection, ConnectionError_, Resolver, resolve
 from quadturn.master.observer import FrameRecorder, Recorder, expand
 from quadturn.master.slave import DISCARD, STATUS, FmuError, Model, RealBuffer, Scalar, Slave
@@ -186,7 +187,7 @@ class Execution:
                 self.plant = Plant(terrain=self.terrain_spec, time_step=sc.steps.plant, detector=robot.detector,
                                    q0=robot.q0, base_xyz=robot.base_xyz, yaw0=robot.yaw0,
                                    fall_height=robot.fall_height, fall_angle=robot.fall_angle,
-                                   native=choice, **kw)
+                                   native=choice, actuator=robot.actuator.model_dump(), **kw)
         except ValueError as e:
             raise _plant_error(sc, e) from None
 
@@ -203,6 +204,7 @@ class Execution:
             raise ScenarioError(sc.file, e.field, e.message) from None
         self.warnings += warns
         self._plan_wiring(self.connections)
+        self.sensing = _sensing.plan(sc, self.resolver, self.plans)
         decim = round(sc.outputs.interval / self.h)
         self.decimation = decim
         n_rows = sc.n_rows
@@ -227,6 +229,9 @@ class Execution:
         self._forked: dict[str, list[str]] = {}
         self.checkpoint_steps = self._checkpoint_steps(checkpoint_at)
         if resume is not None or self.checkpoint_steps:
+            if sc.sensors or sc.robot.actuator.active:
+                raise ScenarioError(sc.file, "sensors" if sc.sensors else "robot.actuator", "sensor and actuator "
+                                    "models are not part of a checkpoint yet: no checkpoint of this run")
             _checkpoint.check_capable(sc, self.models)
             self._digests = {name: _checkpoint.sha256_file(m.path) for name, m in self.models.items()}
         if resume is not None:
@@ -560,8 +565,10 @@ class Execution:
         hot = []
         for slave, ibuf, obuf, gathers, adj in fmus:
             g = [(arrays[src], idx, ibuf.array[a:b]) for src, idx, a, b in gathers]
+            sense = self.sensing.get(slave.name)
             hot.append((slave.name, slave.c, slave.set_real, slave.do_step, slave.get_real, ibuf.vr, ibuf.n,
-                        ibuf.values, ibuf.array, obuf.vr, obuf.n, obuf.values, g, adj))
+                        ibuf.values, ibuf.array, obuf.vr, obuf.n, obuf.values, g, adj,
+                        None if sense is None else sense.apply))
         tau = np.zeros(n_tau)
         direct = None
         if len(tau_groups) == 1 and np.array_equal(tau_groups[0][2], np.arange(n_tau)):
@@ -578,10 +585,12 @@ class Execution:
         def fmus_phase(k: int) -> None:
             t = k * h
             k_now[0] = k
-            for name, c, set_real, do_step, get_real, ivr, ni, ival, iarr, ovr, no, oval, g, adj in hot:
+            for name, c, set_real, do_step, get_real, ivr, ni, ival, iarr, ovr, no, oval, g, adj, sense in hot:
                 if ni:
                     for src, idx, dst in g:
                         take(src, idx, out=dst)
+                    if sense is not None:
+                        sense(k, iarr)
                     if adj.active:
                         copyto(iarr, adj.override, where=adj.mask)
                         add(iarr, adj.bias, out=iarr)
@@ -641,8 +650,9 @@ class Execution:
             for src, idx, dst in tau_groups:
                 for i, j in zip(idx.tolist(), dst.tolist(), strict=True):
                     plant_sources[j] = (src, i)
+        sensing = {i: self.sensing[slave.name] for i, (slave, *_) in enumerate(fmus) if slave.name in self.sensing}
         alg = self._algorithm = _algorithm.NativeAlgorithm(plant, items, plant_sources, self.scenario.steps.substeps,
-                                                           h, self.recorder, self.decimation)
+                                                           h, self.recorder, self.decimation, sensing)
         st = alg.struct
         names = [slave.name for slave, *_ in fmus]
         readers = [slave for slave, *_ in self.recorder._reads]
@@ -666,9 +676,18 @@ class Execution:
                     raise _InputRefused(st.k, e) from None
             return 0
 
+        sense_run = _algorithm.RUN_SENSE
+
+        def refill() -> None:
+            sensing[st.fmu_index].refill(st.k)
+
         def fmus_phase(k: int) -> None:
             st.k = k
-            check(alg.fmus_record(k))
+            r = alg.fmus_record(k)
+            if r == sense_run:
+                refill()
+                r = alg.fmus_record(k)
+            check(r)
 
         def plant_phase() -> int:
             activate()
@@ -676,7 +695,11 @@ class Execution:
 
         def steps(k0: int, k1: int) -> tuple[int, int]:
             activate()
-            ps = check(alg.steps(k0, k1))
+            r = alg.steps(k0, k1)
+            while r == sense_run:
+                refill()
+                r = alg.steps(st.k, k1)
+            ps = check(r)
             return st.k, ps
 
         return fmus_phase, plant_phase, steps

@@ -17,6 +17,7 @@
 #define NJ 12
 #define NFEET 4
 #define NCACHE 64
+#define ACT_MAX_DELAY 50
 
 /* Status codes, as quadturn.plant.PlantStatus. */
 enum { OK = 0, FELL = 1, DIVERGED = 2 };
@@ -63,6 +64,13 @@ typedef struct {
     int cache_code[NCACHE];
     int n_cache;
     double *outputs; /* Plant.outputs: pos, rpy, rpy_rate, vel, omega, q, dq, f_n, f_t, contact, foot_pos, tau */
+    /* actuator model (Plant._actuate), off unless act_on */
+    int act_on;
+    long act_delay, act_pos;           /* dead time (plant steps), the ring slot written next */
+    double act_alpha;                  /* first-order lag factor per step (1: none) */
+    double act_speed[NJ];              /* no-load speed of the torque-speed line (0: none) */
+    double act_cmd[NJ], act_state[NJ]; /* the held, saturated command; the lag's output */
+    double act_ring[(ACT_MAX_DELAY + 1) * NJ];
 } qt_plant;
 
 enum { O_POS = 0, O_RPY = 3, O_RATE = 6, O_VEL = 9, O_OMEGA = 12, O_Q = 15, O_DQ = 27, O_FN = 39, O_FT = 43,
@@ -76,6 +84,13 @@ int qt_plant_set_tau(qt_plant *p, const double *tau)
     if (!isfinite(s))
         for (int i = 0; i < NJ; ++i)
             if (!isfinite(tau[i])) return -(1 + i);
+    if (p->act_on) {
+        for (int i = 0; i < NJ; ++i) {
+            double v = tau[i] < p->tau_max[i] ? tau[i] : p->tau_max[i];
+            p->act_cmd[i] = v > p->tau_min[i] ? v : p->tau_min[i];
+        }
+        return 0;
+    }
     double *view = p->outputs + O_TAU;
     for (int i = 0; i < NJ; ++i) {
         double v = tau[i] < p->tau_max[i] ? tau[i] : p->tau_max[i];
@@ -83,6 +98,32 @@ int qt_plant_set_tau(qt_plant *p, const double *tau)
         p->forces[p->dof_of_joint[i]] = view[i];
     }
     return 0;
+}
+
+/* Plant._actuate: the applied torques from the held command: dead time, lag, torque-speed line. */
+static void actuate(qt_plant *p)
+{
+    const double *cmd = p->act_cmd;
+    if (p->act_delay) {
+        double *slot = p->act_ring + p->act_pos * NJ;
+        for (int i = 0; i < NJ; ++i) slot[i] = p->act_cmd[i];
+        p->act_pos = (p->act_pos + 1) % (p->act_delay + 1);
+        cmd = p->act_ring + p->act_pos * NJ;
+    }
+    double *view = p->outputs + O_TAU;
+    for (int i = 0; i < NJ; ++i) {
+        double x = p->act_state[i], s = p->act_alpha < 1.0 ? x + p->act_alpha * (cmd[i] - x) : cmd[i];
+        p->act_state[i] = s;
+        double w0 = p->act_speed[i], w = p->outputs[O_DQ + i];
+        if (w0 > 0.0 && s * w > 0.0) {
+            double lim = p->tau_max[i] * (1.0 - fabs(w) / w0);
+            if (lim < 0.0) lim = 0.0;
+            if (s > lim) s = lim;
+            else if (s < -lim) s = -lim;
+        }
+        view[i] = s;
+        p->forces[p->dof_of_joint[i]] = s;
+    }
 }
 
 static int code_of(qt_plant *p, const void *obj)
@@ -216,6 +257,7 @@ int qt_plant_step(qt_plant *p)
 {
     static const double zero[3] = {0.0, 0.0, 0.0};
     if (p->diverged) return DIVERGED;
+    if (p->act_on) actuate(p);
     for (int i = 0; i < NDOF; ++i) p->api.dof_set_force(p->dofs[i], p->forces[i]);
     if (p->push_steps) {
         p->api.set_ext_force(p->trunk, p->push_force, zero, false, true);

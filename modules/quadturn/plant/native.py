@@ -24,6 +24,8 @@ from quadturn import native
 
 SOURCE = Path(__file__).with_name("native.c")
 N_DOF, N_J, N_FEET, N_SHAPES, N_CACHE = 18, 12, 4, 16, 64
+ACT_MAX_DELAY = 50
+"""Longest actuator dead time native.c holds (plant steps)."""
 
 _SYMBOLS = {
     "world_step": "_ZN4dart10simulation5World4stepEb",
@@ -71,6 +73,9 @@ class QtPlant(ctypes.Structure):
         ("push_force", ctypes.c_double * 3), ("push_steps", ctypes.c_long), ("diverged", ctypes.c_int),
         ("cache_obj", _vp * N_CACHE), ("cache_code", ctypes.c_int * N_CACHE), ("n_cache", ctypes.c_int),
         ("outputs", ctypes.POINTER(ctypes.c_double)),
+        ("act_on", ctypes.c_int), ("act_delay", ctypes.c_long), ("act_pos", ctypes.c_long),
+        ("act_alpha", ctypes.c_double), ("act_speed", ctypes.c_double * N_J), ("act_cmd", ctypes.c_double * N_J),
+        ("act_state", ctypes.c_double * N_J), ("act_ring", ctypes.c_double * ((ACT_MAX_DELAY + 1) * N_J)),
     ]
 
 

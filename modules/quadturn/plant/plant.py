@@ -93,6 +93,8 @@ class PlantState:
     push_steps: int
     outputs: np.ndarray
     diverged: bool
+    actuator: tuple | None = None
+    """The actuator model's held command, lag state, dead-time ring and its slot (None: no model)."""
 
 
 def _slices() -> dict[str, slice]:
@@ -124,6 +126,11 @@ class Plant:
         native: step in C (``plant/native.c``, bit-identical to the Python step): None = when available (else
             the Python step, with a warning saying why), True = required (raises
             :class:`~quadturn.native.NativeUnavailable`), False = never.
+        actuator: motor model between the commanded and the applied torque, a mapping (None or empty: ideal):
+            ``delay`` (whole plant steps, <= 50), ``lag`` (s, first-order time constant T: per step
+            x += (1 - exp(-h/T)) (command - x)), ``no_load_speed`` (rad/s, one, three per leg or 12: while the
+            torque drives the joint, |tau| <= tau_max (1 - |dq| / no_load_speed), dq of the last step), applied in
+            that order every plant step to the saturated command.
 
     Attributes:
         outputs: flat float64 array of all :data:`SIGNALS`, refreshed in place by :meth:`step`.
@@ -141,7 +148,7 @@ class Plant:
                  detector: str = DEFAULT_DETECTOR, q0=None, base_xyz=None, yaw0: float = 0.0,
                  fall_height: float = 0.15, fall_angle: float = 0.8, fall_on_trunk_contact: bool = True,
                  contact: _contact.ContactParameters | None = None, stance_height: float = DEFAULT_STANCE_HEIGHT,
-                 native: bool | None = None):
+                 native: bool | None = None, actuator: dict[str, Any] | None = None):
         if terrain is None:
             terrain = TerrainSpec.flat()
         elif isinstance(terrain, dict):
@@ -187,6 +194,7 @@ class Plant:
         st.tau_max[:] = self._tau_max.tolist()
         st.tau_min[:] = self._tau_min.tolist()
         st.dof_of_joint[:] = self._idx.tolist()
+        self._setup_actuator(actuator or {})
         self._joint_names = names
         self._shape_codes = self._collision_shape_codes()
         self._obj_codes: dict[Any, int] = {}
@@ -226,6 +234,33 @@ class Plant:
     _push_steps = property(lambda self: self._st.push_steps, lambda self, v: setattr(self._st, "push_steps", v))
     _diverged = property(lambda self: bool(self._st.diverged),
                          lambda self, v: setattr(self._st, "diverged", int(bool(v))))
+
+    def _setup_actuator(self, a: dict[str, Any]) -> None:
+        st = self._st
+        unknown = set(a) - {"delay", "lag", "no_load_speed"}
+        if unknown:
+            raise ValueError(f"actuator: unknown field {sorted(unknown)[0]!r} (delay, lag, no_load_speed)")
+        delay, lag, w0 = int(a.get("delay") or 0), float(a.get("lag") or 0.0), a.get("no_load_speed")
+        if not 0 <= delay <= _cplant.ACT_MAX_DELAY:
+            raise ValueError(f"actuator: delay must be 0..{_cplant.ACT_MAX_DELAY} plant steps, got {delay}")
+        if not (math.isfinite(lag) and lag >= 0):
+            raise ValueError(f"actuator: lag must be >= 0 s, got {lag}")
+        speed = np.zeros(12) if w0 is None else np.resize(np.asarray(w0, dtype=float).reshape(-1), 12)
+        if w0 is not None and (np.size(w0) not in (1, 3, 12) or not (np.isfinite(speed).all() and (speed > 0).all())):
+            raise ValueError(f"actuator: no_load_speed must be 1, 3 or 12 values > 0 rad/s, got {w0!r}")
+        st.act_on = int(delay > 0 or lag > 0 or w0 is not None)
+        st.act_delay = delay
+        st.act_alpha = 1.0 - math.exp(-self.time_step / lag) if lag > 0 else 1.0
+        st.act_speed[:] = speed.tolist()
+        self._act_cmd = np.ctypeslib.as_array(st.act_cmd)
+        self._act_state = np.ctypeslib.as_array(st.act_state)
+        self._act_ring = np.ctypeslib.as_array(st.act_ring).reshape(-1, 12)
+        self._act_speed = speed.tolist()
+
+    @property
+    def actuated(self) -> bool:
+        """Whether an actuator model sits between the command and the applied torque."""
+        return bool(self._st.act_on)
 
     def _use_native(self, required: bool | None) -> None:
         try:
@@ -336,6 +371,10 @@ class Plant:
             return
         if not math.isfinite(sum(tau.tolist())) and not np.isfinite(tau).all():  # the sum is the cheap test
             raise self._refused(tau, int(np.flatnonzero(~np.isfinite(tau))[0]))
+        if self._st.act_on:
+            np.minimum(tau, self._tau_max, out=self._act_cmd)
+            np.maximum(self._act_cmd, self._tau_min, out=self._act_cmd)
+            return
         view = self._tau_view
         np.minimum(tau, self._tau_max, out=view)
         np.maximum(view, self._tau_min, out=view)
@@ -372,12 +411,40 @@ class Plant:
         if self._diverged:
             return PlantStatus.DIVERGED
         self.activate_contact_parameters()
+        if self._st.act_on:
+            self._actuate()
         self._set_forces(self._forces)
         if self._push_steps:
             self._trunk.setExtForce(self._push_force)
             self._push_steps -= 1
         self._world_step()
         return self._refresh()
+
+    def _actuate(self) -> None:
+        """The applied torques from the held command (native.c's ``actuate``): dead time, lag, speed line."""
+        st = self._st
+        cmd = self._act_cmd
+        if st.act_delay:
+            self._act_ring[st.act_pos] = cmd
+            st.act_pos = (st.act_pos + 1) % (st.act_delay + 1)
+            cmd = self._act_ring[st.act_pos]
+        alpha, state, tau_max = st.act_alpha, self._act_state, self._tau_max
+        dq = self._views["dq"].tolist()
+        out = []
+        for i, (c, x, w0, w) in enumerate(zip(cmd.tolist(), state.tolist(), self._act_speed, dq, strict=True)):
+            s = x + alpha * (c - x) if alpha < 1.0 else c
+            state[i] = s
+            if w0 > 0.0 and s * w > 0.0:
+                lim = float(tau_max[i]) * (1.0 - abs(w) / w0)
+                if lim < 0.0:
+                    lim = 0.0
+                if s > lim:
+                    s = lim
+                elif s < -lim:
+                    s = -lim
+            out.append(s)
+        self._tau_view[:] = out
+        self._forces[self._idx] = out
 
     def _refresh(self, contacts: bool = True) -> PlantStatus:
         pl = self._get_positions().tolist()
@@ -460,7 +527,9 @@ class Plant:
         outputs and the divergence latch."""
         return PlantState(self.skeleton.getPositions().copy(), self.skeleton.getVelocities().copy(),
                           self.world.getTime(), self._forces.copy(), self._push_force.copy(), self._push_steps,
-                          self.outputs.copy(), self._diverged)
+                          self.outputs.copy(), self._diverged,
+                          (self._act_cmd.copy(), self._act_state.copy(), self._act_ring.copy(), self._st.act_pos)
+                          if self._st.act_on else None)
 
     def restore_state(self, s: PlantState) -> None:
         """Return exactly to a :meth:`save_state` snapshot of this plant."""
@@ -474,6 +543,9 @@ class Plant:
         self._push_steps = s.push_steps
         self.outputs[:] = s.outputs
         self._diverged = s.diverged
+        if s.actuator is not None:
+            self._act_cmd[:], self._act_state[:], self._act_ring[:] = s.actuator[:3]
+            self._st.act_pos = s.actuator[3]
 
 
 @functools.cache
