@@ -262,3 +262,19 @@ def test_fmi3_controller_resumes_byte_for_byte():
     for native in (True, False):
         res = Execution(ck.scenario(), native=native, resume=ck).run()
         assert res.recorder.table().tobytes() == full.recorder.table().tobytes()
+
+
+def test_sensor_and_actuator_models_resume_byte_for_byte():
+    sensors = ("sensors=[{connection: ctrl.rpy, kind: noise, value: 0.002}, {connection: ctrl.rpy, kind: "
+               "random_walk, value: 0.001}, {connection: ctrl.rpy, kind: delay, value: 3}, {connection: ctrl.q, "
+               "kind: quantization, value: 0.0005}, {connection: 'ctrl.rpy[1]', kind: bias, value: 0.01}]")
+    actuator = "robot.actuator={no_load_speed: [20, 20, 15], lag: 0.004, delay: 2}"
+    sc = scenario.load(ROOT / "scenarios" / "flat_turn.yaml", ["duration=4", sensors, actuator])
+    for made in (True, False):
+        got = []
+        full = Execution(sc, native=made, checkpoint_at=[2.5005]).run(on_checkpoint=got.append)
+        ck = Checkpoint.from_bytes(got[0].to_bytes(), "m.ckpt")
+        assert "plant/act_ring" in ck.sections and "sense/ctrl/ring" in ck.sections
+        for resumed in (True, False):
+            res = Execution(ck.scenario(), native=resumed, resume=ck).run()
+            assert res.recorder.table().tobytes() == full.recorder.table().tobytes(), (made, resumed)

@@ -170,9 +170,9 @@ def test_bad_models_exit_2_naming_the_field(capsys, tmp_path, text, field, words
     assert not (tmp_path / "out").exists()
 
 
-def test_models_refuse_a_checkpoint(capsys, tmp_path):
+def test_models_are_part_of_a_checkpoint(tmp_path):
+    """Their state is in the checkpoint (byte-identical resume: tests/test_checkpoint.py)."""
     code = main(["run", str(FLAT), "--set", "duration=0.5", "--set",
                  "sensors=[{connection: ctrl.rpy, kind: noise, value: 0.01}]", "--checkpoint-at", "0.2",
                  "--out", str(tmp_path / "out"), "--no-report", "-q"])
-    err = capsys.readouterr().err
-    assert code == 2 and ": sensors: " in err and "checkpoint" in err, err
+    assert code == 0 and (tmp_path / "out" / "checkpoint-0.2s.ckpt").is_file()

@@ -395,15 +395,48 @@ def restore_fmu(ck: Checkpoint, slave) -> None:
 _PLANT_ARRAYS = ("positions", "velocities", "forces", "push_force", "outputs")
 
 
+_ACTUATOR = ("act_cmd", "act_state", "act_ring")
+
+
 def plant_sections(state) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
-    """A :class:`~quadturn.plant.plant.PlantState` as sections and header scalars."""
+    """A :class:`~quadturn.plant.plant.PlantState` as sections and header scalars (with the actuator model's
+    command, lag state and dead-time ring when it has one)."""
     arrays = {f"plant/{k}": np.asarray(getattr(state, k), dtype=np.float64) for k in _PLANT_ARRAYS}
-    return arrays, {"time": float(state.time), "push_steps": int(state.push_steps), "diverged": bool(state.diverged)}
+    meta = {"time": float(state.time), "push_steps": int(state.push_steps), "diverged": bool(state.diverged),
+            "act_pos": None}
+    if state.actuator is not None:
+        for k, a in zip(_ACTUATOR, state.actuator[:3], strict=True):
+            arrays[f"plant/{k}"] = np.asarray(a, dtype=np.float64)
+        meta["act_pos"] = int(state.actuator[3])
+    return arrays, meta
 
 
 def plant_state(ck: Checkpoint):
     from quadturn.plant.plant import PlantState
 
     p = ck.meta["plant"]
+    act = None if p.get("act_pos") is None else (*(ck.sections[f"plant/{k}"].copy() for k in _ACTUATOR),
+                                                  int(p["act_pos"]))
     return PlantState(**{k: ck.sections[f"plant/{k}"].copy() for k in _PLANT_ARRAYS}, time=float(p["time"]),
-                      push_steps=int(p["push_steps"]), diverged=bool(p["diverged"]))
+                      push_steps=int(p["push_steps"]), diverged=bool(p["diverged"]), actuator=act)
+
+
+def sensing_sections(name: str, sense) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    """A :class:`~quadturn.master.sensing.FmuSensing`'s state: delay ring, the noise block drawn, the random
+    walk, and each generator's state (the header's part)."""
+    arrays = {f"sense/{name}/{k}": getattr(sense, a).copy() for k, a in (("ring", "ring"), ("add", "add"),
+                                                                         ("walk", "_walk"))}
+    meta = {"k0": int(sense.k0[0]), "primed": int(sense.primed[0]),
+            "rng": [[j, kind, g.bit_generator.state] for (j, kind), g in sense._rng.items()]}
+    return arrays, meta
+
+
+def restore_sensing(ck: Checkpoint, name: str, sense) -> None:
+    """Put the sensing state back, in place (``algorithm.c`` reads these arrays)."""
+    sense.ring[:] = ck.sections[f"sense/{name}/ring"]
+    sense.add[:] = ck.sections[f"sense/{name}/add"]
+    sense._walk[:] = ck.sections[f"sense/{name}/walk"]
+    meta = ck.meta["sensing"][name]
+    sense.k0[0], sense.primed[0] = meta["k0"], meta["primed"]
+    for j, kind, state in meta["rng"]:
+        sense._rng[j, kind].bit_generator.state = state

@@ -229,9 +229,6 @@ class Execution:
         self._forked: dict[str, list[str]] = {}
         self.checkpoint_steps = self._checkpoint_steps(checkpoint_at)
         if resume is not None or self.checkpoint_steps:
-            if sc.sensors or sc.robot.actuator.active:
-                raise ScenarioError(sc.file, "sensors" if sc.sensors else "robot.actuator", "sensor and actuator "
-                                    "models are not part of a checkpoint yet: no checkpoint of this run")
             _checkpoint.check_capable(sc, self.models)
             self._digests = {name: _checkpoint.sha256_file(m.path) for name, m in self.models.items()}
         if resume is not None:
@@ -408,6 +405,8 @@ class Execution:
                 raise FmuError(f"{name}: setting the changed parameters returned fmi2{STATUS[st]}: "
                                f"{slaves[name].last_log()}")
         self.plant.restore_state(_checkpoint.plant_state(ck))
+        for name, sense in self.sensing.items():
+            _checkpoint.restore_sensing(ck, name, sense)
         rows = ck.sections["recorder/rows"]
         self.recorder.data[: rows.shape[0]] = rows
         self.recorder.rows = rows.shape[0]
@@ -433,6 +432,10 @@ class Execution:
                              f"master/{name}/bias": adj.bias.copy(), f"fmu/{name}/outputs": arrays[name].copy()})
         plant_arrays, plant_meta = _checkpoint.plant_sections(self.plant.save_state())
         sections.update(plant_arrays)
+        sensing = {}
+        for name, sense in self.sensing.items():
+            arrays, sensing[name] = _checkpoint.sensing_sections(name, sense)
+            sections.update(arrays)
         sections["recorder/rows"] = self.recorder.table().copy()
         if self.frames is not None:
             sections["frames/rows"] = self.frames.data[: self.frames.rows].copy()
@@ -442,7 +445,7 @@ class Execution:
                 "fmus": {name: {"guid": m.guid, "sha256": self._digests[name], "fmi_version": m.fmi_version,
                                 "model_identifier": m.model_identifier} for name, m in self.models.items()},
                 "parameters": {name: info["parameters"] for name, info in self._fmu_info.items()},
-                "plant": plant_meta,
+                "plant": plant_meta, "sensing": sensing,
                 "master": {"adjust_active": {name: adj.active for name, adj in adjust.items()},
                            "frame_every": self.frames.every if self.frames is not None else None},
                 "resumed_from": self.resume.summary() if self.resume is not None else None}
