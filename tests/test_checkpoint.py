@@ -278,3 +278,15 @@ def test_sensor_and_actuator_models_resume_byte_for_byte():
         for resumed in (True, False):
             res = Execution(ck.scenario(), native=resumed, resume=ck).run()
             assert res.recorder.table().tobytes() == full.recorder.table().tobytes(), (made, resumed)
+
+
+def test_an_fmu_that_cannot_serialize_its_state_is_refused():
+    from types import SimpleNamespace
+
+    from quadturn.master.checkpoint import check_capable
+
+    fmu = SimpleNamespace(md=SimpleNamespace(coSimulation=SimpleNamespace(canGetAndSetFMUstate=True,
+                                                                          canSerializeFMUstate=False)))
+    with pytest.raises(ScenarioError, match="cannot serialize its state") as e:
+        check_capable(scenario.from_dict({"duration": 1.0}, "x.yaml"), {"other": fmu})
+    assert e.value.field == "fmus.other"

@@ -2,8 +2,9 @@
 
 A checkpoint holds everything the rest of a run depends on, at the top of communication step ``k`` (before that
 step's events, FMU steps and record): every FMU's state serialized through its own FMI calls
-(``fmi2SerializeFMUstate``), the plant's :class:`~quadturn.plant.plant.PlantState`, the master's event overrides
-and biases and the FMUs' output buffers, the rows recorded so far (and the replay's frames), and the resolved
+(``fmi2SerializeFMUstate``), the plant's :class:`~quadturn.plant.plant.PlantState` (actuator model included),
+the master's event overrides and biases, the sensor models' state and the FMUs' output buffers, the rows
+recorded so far (and the replay's frames), and the resolved
 scenario itself, so that ``quadturn run --from FILE`` needs no other file than the FMUs (checked by SHA-256).
 
 File layout (little-endian)::
@@ -11,7 +12,7 @@ File layout (little-endian)::
     MAGIC (8 bytes) | format version u32 | header length H u32 | payload length P u64
     header: H bytes of JSON (sorted keys): format_version, time_s, step, name, scenario, scenario_hash,
             code (the package fingerprint), quadturn version, fmus {name: guid, sha256, fmi_version, ...},
-            plant scalars, master scalars, sections [[name, dtype, shape, offset, nbytes], ...]
+            plant, master and sensing scalars, sections [[name, dtype, shape, offset, nbytes], ...]
     payload: P bytes, the sections' raw bytes back to back
     SHA-256 (32 bytes) of everything before it
 
