@@ -93,7 +93,7 @@ class Checkpoint:
     sections: dict[str, np.ndarray] = field(default_factory=dict)
     path: Path | None = None
     digest: str = ""
-    """SHA-256 of the file's bytes (set by :meth:`to_bytes` and :meth:`from_bytes`)."""
+    """SHA-256 of the file's bytes (set by :meth:`from_bytes`)."""
 
     @property
     def step(self) -> int:
@@ -107,33 +107,41 @@ class Checkpoint:
     def where(self) -> str:
         return str(self.path) if self.path is not None else "<checkpoint>"
 
-    def to_bytes(self) -> bytes:
+    def _parts(self) -> list:
+        """The file's bytes before the checksum: the fixed header and JSON, then a view of each section."""
         meta = dict(self.meta)
-        table, chunks, offset = [], [], 0
+        table, views, offset = [], [], 0
         for name, arr in self.sections.items():
             a = np.ascontiguousarray(arr)
-            raw = a.tobytes()
-            table.append([name, a.dtype.str, list(a.shape), offset, len(raw)])
-            chunks.append(raw)
-            offset += len(raw)
+            view = memoryview(a.reshape(-1)).cast("B")
+            table.append([name, a.dtype.str, list(a.shape), offset, view.nbytes])
+            views.append(view)
+            offset += view.nbytes
         meta["sections"] = table
         head = json.dumps(meta, sort_keys=True, separators=(",", ":"), allow_nan=False).encode()
-        body = b"".join([_FIXED.pack(MAGIC, FORMAT_VERSION, len(head), offset), head, *chunks])
-        blob = body + hashlib.sha256(body).digest()
-        self.digest = hashlib.sha256(blob).hexdigest()
-        return blob
+        return [_FIXED.pack(MAGIC, FORMAT_VERSION, len(head), offset) + head, *views]
+
+    def to_bytes(self) -> bytes:
+        parts = self._parts()
+        h = hashlib.sha256()
+        for part in parts:
+            h.update(part)
+        return b"".join([*parts, h.digest()])
 
     def write(self, path: Path) -> Path:
         """Write atomically (a temporary file beside ``path``, flushed to disk, renamed into place)."""
         path = Path(path)
-        blob = self.to_bytes()
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
         try:
             umask = os.umask(0)
             os.umask(umask)
             os.fchmod(fd, 0o666 & ~umask)
+            h = hashlib.sha256()
             with os.fdopen(fd, "wb") as f:
-                f.write(blob)
+                for part in self._parts():
+                    f.write(part)
+                    h.update(part)
+                f.write(h.digest())
                 f.flush()
                 os.fsync(f.fileno())
             os.replace(tmp, path)
