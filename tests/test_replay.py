@@ -101,9 +101,9 @@ def test_the_fall_ends_low_and_tilted(folders):
     s = json.loads((folders["fall"] / "summary.json").read_text())
     f = read_frames(folders["fall"] / FRAMES_FILE)
     assert s["status"] == "fell" and f["meta"]["end_s"] == pytest.approx(s["sim_time_s"])
-    assert f["time"][-1] == pytest.approx(s["sim_time_s"] + 1.0, abs=0.05)  # then a second with the motors off
+    assert s["sim_time_s"] < f["time"][-1] <= s["sim_time_s"] + 1.0  # then the plant alone, motors off, to the impact
     up_z = replay.rotation(f["rpy"][-1:])[0, 2, 2]
-    assert f["pos"][-1, 2] < 0.2 and up_z < np.cos(0.8), (f["pos"][-1], f["rpy"][-1])
+    assert f["pos"][-1, 2] < 0.25 and up_z < np.cos(0.5), (f["pos"][-1], f["rpy"][-1])  # standing: 0.38 m, level
 
 
 def test_vendored_three_js_is_the_pinned_npm_file():
@@ -221,5 +221,5 @@ def test_compare_overlays_runs_on_one_clock_and_replay_only(folders, tmp_path):
         s.open(only)
         s.wait("return window.quadturnReplay && window.quadturnReplay.ready")
         end = s.js("const r = window.quadturnReplay; r.setTime(r.duration); return r.trunk(0);")
-        assert end["pos"][2] < 0.2 and end["tilt"] > 0.8, end  # the fall, visible in the panel
+        assert end["pos"][2] < 0.25 and end["tilt"] > 0.5, end  # the fall, visible in the panel
         assert not s.errors(), s.errors()

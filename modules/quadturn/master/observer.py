@@ -170,7 +170,7 @@ FRAME_SIGNALS = ("pos", "rpy", "q", "contact")
 MAX_FRAMES = 500_000
 """Frames a run records at most: a longer run records at a lower rate than asked."""
 AFTER_FALL_S = 1.0
-"""Seconds of the plant alone, motors off, that the replay adds after a fall (:meth:`FrameRecorder.after_fall`)."""
+"""Seconds of the plant alone, motors off, the replay adds after a fall at most (:meth:`FrameRecorder.after_fall`)."""
 
 
 class FrameRecorder:
@@ -206,16 +206,25 @@ class FrameRecorder:
         self.meta["end_s"] = t
 
     def after_fall(self, plant, t: float) -> None:
-        """Record :data:`AFTER_FALL_S` more seconds from ``t``, when the run ended with a fall, of ``plant`` alone
-        with zero joint torques (motors off, as a robot's fall detection would switch them), so the replay shows
-        where the robot comes to lie. Nothing of the run's results depends on it; call it after the run."""
-        plant.set_tau(np.zeros(plant.INPUTS["tau"][0]))
-        substeps = max(1, round(self.h / plant.time_step))
-        for j in range(1, math.ceil(AFTER_FALL_S / (self.every * self.h)) + 1):
-            for _ in range(self.every * substeps):
-                if plant.step() == 2:  # PlantStatus.DIVERGED
+        """After a run that ended with a fall at ``t``: step ``plant`` alone with zero joint torques (motors off, as
+        a robot's fall detection would switch them) until its trunk hits the terrain, at most :data:`AFTER_FALL_S`,
+        recording frames on the grid and the impact, so the replay shows the fall's end. Nothing of the run's
+        results depends on it; call it after the run."""
+        saved = plant.fall_height, plant.fall_angle, plant.fall_on_trunk_contact
+        plant.fall_height, plant.fall_angle, plant.fall_on_trunk_contact = -math.inf, 4.0, True  # FELL: trunk hit
+        try:
+            plant.set_tau(np.zeros(plant.INPUTS["tau"][0]))
+            per_frame = self.every * max(1, round(self.h / plant.time_step))
+            for j in range(1, math.ceil(AFTER_FALL_S / (self.every * self.h)) * per_frame + 1):
+                status = plant.step()
+                if status == 2:  # PlantStatus.DIVERGED
                     return
-            self.record(t + j * self.every * self.h)
+                if status == 1 or j % per_frame == 0:
+                    self.record(t + j * plant.time_step)
+                if status == 1:  # PlantStatus.FELL: the trunk on the terrain
+                    return
+        finally:
+            plant.fall_height, plant.fall_angle, plant.fall_on_trunk_contact = saved
 
     def frames(self) -> dict:
         """``{"time": (n,), "pos": (n, 3), "rpy": (n, 3), "q": (n, 12), "contact": (n, 4), "meta": {...}}``, the
