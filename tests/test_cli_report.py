@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -59,6 +60,7 @@ def test_replay_only_and_runs_without_frames(run_folder, tmp_path):
     assert res.returncode == 0, res.stderr
     html = (run_folder / "replay.html").read_text()
     assert "qt-replay-data" in html and "plotly.js" not in html and "Plotly.newPlot" not in html
+    assert "replay.html" in json.loads((run_folder / ".quadturn").read_text())["files"]  # still quadturn's folder
     bare = tmp_path / "bare"
     res = _q("run", "scenarios/flat_turn.yaml", "--set", "duration=1", "--set", "outputs.replay_rate=0", "-q",
              "--out", str(bare))
@@ -66,6 +68,9 @@ def test_replay_only_and_runs_without_frames(run_folder, tmp_path):
     res = _q("report", str(bare), "--replay-only")
     assert res.returncode == 2 and "no replay.npz" in res.stderr and len(res.stderr.strip().splitlines()) == 1
     assert "No 3D replay" in (bare / "report.html").read_text()
+    res = _q("run", "scenarios/flat_turn.yaml", "--set", "duration=1", "--set", "outputs.replay_rate=0", "-q",
+             "--out", str(bare))
+    assert res.returncode == 0, res.stderr  # a folder quadturn wrote is replaced
     (bare / "replay.npz").write_bytes(b"not a zip")  # unreadable: the report still builds, saying so
     res = _q("report", str(bare), "--out", str(tmp_path / "r.html"))
     assert res.returncode == 0, res.stderr

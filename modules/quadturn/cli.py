@@ -401,8 +401,28 @@ def cmd_report(args: argparse.Namespace) -> int:
         raise InputError(f"--out {out}: cannot write it: {e.strerror or e}") from None
     finally:
         tmp.unlink(missing_ok=True)
+    _list_in_marks(out)
     print(f"wrote {out}")
     return EXIT_OK
+
+
+def _list_in_marks(path: Path) -> None:
+    """List ``path``, just written, in the marker of its folder and of a compare folder above it when quadturn
+    wrote them, so that a later ``--out`` there may still replace them."""
+    from quadturn.master.outputs import MARKER
+
+    for folder in (path.parent, path.parent.parent):
+        rel = path.relative_to(folder).as_posix()
+        try:
+            m = json.loads((folder / MARKER).read_text())
+        except (OSError, ValueError):
+            continue
+        if not (isinstance(m, dict) and m.get("written_by") == "quadturn" and isinstance(m.get("files"), list)):
+            continue
+        files = {str(f) for f in m["files"]}
+        if folder == path.parent or f"{path.parent.name}/{MARKER}" in files:
+            m["files"] = sorted(files | {rel})
+            (folder / MARKER).write_text(json.dumps(m) + "\n")
 
 
 def _scenario_arg(text: str) -> Path:
