@@ -44,8 +44,34 @@ def test_flat_turn_radius_within_one_percent_with_compensation(direction):
 def test_paper_terrain_proposed_completes_accurately_and_level():
     _, s = run("paper_proposed")
     assert s["status"] == "completed"
-    assert abs(s["turn_radius_error_pct"]) < 3.0
+    assert abs(s["turn_radius_error_pct"]) < 2.0
     assert s["roll_rms_deg"] < 1.5
+
+
+def test_paper_terrain_proposed_mirror_image_within_two_percent():
+    _, s = run("paper_proposed", "fmus.ctrl.parameters.turn_dir=-1")
+    assert s["status"] == "completed"
+    assert abs(s["turn_radius_error_pct"]) < 2.0
+
+
+def test_flat_turn_wide_radius_within_three_percent():
+    _, s = run("flat_turn", "fmus.ctrl.parameters.radius=5.0")
+    assert s["status"] == "completed"
+    assert abs(s["turn_radius_error_pct"]) < 3.0
+
+
+def test_right_turn_on_random_three_centimetre_terrain_within_three_percent():
+    _, s = run("flat_turn", "fmus.ctrl.parameters.radius=3.0", "fmus.ctrl.parameters.turn_dir=-1",
+               "terrain={kind: random, extent: 6, density: 1.0, max_height: 0.03, seed: 0}")
+    assert s["status"] == "completed"
+    assert abs(s["turn_radius_error_pct"]) < 3.0
+
+
+def test_compensation_on_not_worse_than_off_at_three_metres():
+    _, on = run("flat_turn", "fmus.ctrl.parameters.radius=3.0")
+    _, off = run("flat_turn", "fmus.ctrl.parameters.radius=3.0", "fmus.ctrl.parameters.comp_enable=0")
+    assert on["status"] == off["status"] == "completed"
+    assert abs(on["turn_radius_error_pct"]) <= abs(off["turn_radius_error_pct"]) + 0.5  # 0.5 %: run-to-run noise
 
 
 def test_paper_variants_rank_as_in_the_paper():
@@ -59,19 +85,19 @@ def test_paper_variants_rank_as_in_the_paper():
     assert abs(variable["turn_radius_error_pct"]) > 3 * abs(proposed["turn_radius_error_pct"])
 
 
-def test_injected_radius_error_switches_compensation_stage_and_shift_stays_in_workspace():
-    # at t = 12 s the desired radius jumps from 1.5 m to 2.5 m while the robot still turns at about 1.5 m:
-    # |r_a - r_d| = 1 m > comp_threshold, so the next estimate must switch to stage 2 and shift the feet
-    result, s = run("flat_turn", "duration=25", "outputs.signals=[ctrl.comp_stage, ctrl.m_shift, ctrl.ik_clamped]",
+def test_radius_change_reanchors_the_circle_and_stage_2_stays_in_workspace():
+    # a low stage-1 bound (10 % of 1/r) sends part of the correction to the lateral shift (stage 2); at t = 12 s the
+    # desired radius jumps from 1.5 m to 2.5 m: the next update anchors the new circle, which the trunk then follows
+    result, s = run("flat_turn", "duration=30", "fmus.ctrl.parameters.comp_threshold=0.1",
+                    "outputs.signals=[ctrl.comp_stage, ctrl.m_shift, ctrl.ik_clamped, ctrl.radial_error]",
                     "events=[{time: 12.0, target: ctrl.radius, action: set, value: 2.5}]")
     assert s["status"] == "completed"
     rec = result.recorder
     cols = {c.name: rec.table()[:, j] for j, c in enumerate(rec.columns)}
-    t, stage, m = cols["time"], cols["ctrl.comp_stage"], cols["ctrl.m_shift"]
-    before, after = t < 12.0, t > 13.5
-    assert set(np.unique(stage[(t > 8) & before])) == {1.0}
-    assert 2.0 in stage[after]
-    d = params.defaults()
-    assert np.all(m[before] == 0.0) and np.max(np.abs(m[after])) > 0.0
-    assert np.all(np.abs(m) <= d["shift_max"] + 1e-12)
+    t, stage, m, radial = cols["time"], cols["ctrl.comp_stage"], cols["ctrl.m_shift"], cols["ctrl.radial_error"]
+    assert np.all(stage[t < 1.9] == 0.0) and 2.0 in stage[t < 12.0] and 2.0 in stage[t > 13.0]
+    assert np.max(np.abs(m)) > 0.0 and np.all(np.abs(m) <= params.defaults()["shift_max"] + 1e-12)
     assert np.all(np.stack([cols[f"ctrl.ik_clamped[{i}]"] for i in range(1, 5)]) == 0.0)  # targets reachable
+    assert abs(radial[np.searchsorted(t, 12.5)]) < 0.1  # still on the 1.5 m circle until the next update
+    assert abs(radial[np.searchsorted(t, 13.5)]) < 1e-9  # then anchored on the 2.5 m one
+    assert np.max(np.abs(radial[t > 20.0])) < 0.1  # and following it

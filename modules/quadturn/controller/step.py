@@ -198,7 +198,8 @@ def ctrl_step() -> ca.Function:
     _, u2_next = compensation.stage_split(nx["u_corr"], thr)
     anchored = ca.logic_and(comp_on, ca.fabs(nx["k_anchor"]) > 0.0)
     stage = ca.if_else(anchored, ca.if_else(ca.fabs(u2_next) > 0.0, 2.0, 1.0), 0.0)
-    radial = ca.if_else(anchored, ca.norm_2(nx["p_prev"] - nx["centre"]) - P["radius"], 0.0)
+    r_anchor = 1.0 / ca.fmax(ca.fabs(nx["k_anchor"]), 1e-12)
+    radial = ca.if_else(anchored, ca.norm_2(nx["p_prev"] - nx["centre"]) - r_anchor, 0.0)
     r_est = ca.if_else(nx["periods"] >= POSE_HISTORY + 1,
                        turning.arc_radius(ca.sum1(nx["arc_hist"]), ca.sum1(nx["dyaw_hist"]), direction), 0.0)
     m_now = _ramp(s["m_from"], s["m_to"], s["m_s"])

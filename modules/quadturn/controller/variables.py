@@ -107,8 +107,8 @@ OUTPUTS = (
     _out("r_est", "m", 1, "Estimated actual turning radius over the last 4 step periods (0 until the end of "
          "period 5; display only)"),
     _out("comp_stage", "1", 1, "Stepwise compensation stage: 0 off/settling, 1 stride+steering, 2 lateral shift"),
-    _out("radial_error", "m", 1, "Distance of the trunk outside the desired circle at the last update of the "
-         "compensation (r_a - r_d of Fig. 16; 0 while it is off)"),
+    _out("radial_error", "m", 1, "Distance of the trunk outside the anchored desired circle at the last update of "
+         "the compensation (r_a - r_d of Fig. 16; 0 while it is off)"),
     _out("m_shift", "m", 1, "Lateral foot shift m (eq. 14), + to the left"),
     _out("phase", "1", 1, "Gait phase in [0, 1): fraction of the step period T"),
     _out("kappa", "1/m", 1, "Curvature in use (dir/r after the cubic ramp and the stage-1 correction)"),

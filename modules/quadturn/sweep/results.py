@@ -183,6 +183,60 @@ def markdown(summary_df, by: list[str]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _bumps(terrain: Any) -> str:
+    """Terrain class of a run's ``terrain`` value: ``flat`` or the random bumps' height (``2 cm``)."""
+    t = json.loads(terrain) if isinstance(terrain, str) else (terrain or {})
+    if t.get("kind", "flat") == "flat":
+        return "flat"
+    return f"{100 * float(t.get('max_height', 0.02)):g} cm"
+
+
+ENVELOPE_CELL = ("radius", "turn_dir", "bumps", "stride")
+
+
+def envelope(df, by: tuple[str, ...] = ENVELOPE_CELL, *, comp: str = "fmus.ctrl.parameters.comp_enable"):
+    """The turning envelope per cell (``by``: any of radius, turn_dir, stride and bumps, the terrain class): runs and
+    completed runs with the compensation on, |radius error| p50/p90 (%) with it on and off, and the median of
+    |error on| - |error off| (percentage points) over the cell, each run against the same run with ``comp`` = 0.
+    A run that did not complete counts as a 100 % error."""
+    import pandas as pd
+
+    par = "fmus.ctrl.parameters."
+    d = df.assign(bumps=df["terrain"].map(_bumps), err=df["turn_radius_error_pct"].abs())
+    d.loc[d["status"] != "completed", "err"] = 100.0
+    d = d.rename(columns={f"{par}{k}": k for k in ("radius", "turn_dir", "stride")})
+    pair = ["radius", "turn_dir", "stride", "terrain"]
+    on, off = d[d[comp] == 1], d[d[comp] == 0]
+    both = on.merge(off[[*pair, "err"]], on=pair, suffixes=("", "_off"), how="left")
+    out = []
+    for k, g in both.groupby(list(by), sort=False):
+        k = k if isinstance(k, tuple) else (k,)
+        out.append(dict(zip(by, k, strict=True), runs=len(g), completed=int((g["status"] == "completed").sum()),
+                        p50=_pct(g["err"], 50), p90=_pct(g["err"], 90), off_p50=_pct(g["err_off"].dropna(), 50),
+                        off_p90=_pct(g["err_off"].dropna(), 90), vs_off=_pct((g["err"] - g["err_off"]).dropna(), 50)))
+    res = pd.DataFrame(out)
+    order = {"turn_dir": lambda c: -c, "bumps": lambda c: c.map(lambda b: 0.0 if b == "flat" else float(b[:-3]))}
+    return res.sort_values(list(by), key=lambda c: order.get(c.name, lambda x: x)(c)).reset_index(drop=True)
+
+
+def envelope_markdown(env) -> str:
+    """:func:`envelope` as a markdown table."""
+    names = {"radius": "r (m)", "turn_dir": "turn_dir", "bumps": "terrain", "stride": "stride (m)"}
+    by = [c for c in names if c in env.columns]
+    head = [*(names[c] for c in by), "runs", "completed", "abs. radius error p50 / p90 (%)",
+            "comp. off p50 / p90 (%)", "on - off, median (pp)"]
+    fmt = {"radius": "{:g}", "turn_dir": "{:+d}", "bumps": "{}", "stride": "{:g}"}
+    lines = ["| " + " | ".join(head) + " |",
+             "|" + "|".join("---" if i < len(by) else "---:" for i in range(len(head))) + "|"]
+    for _, r in env.iterrows():
+        cells = [fmt[c].format(int(r[c]) if c == "turn_dir" else r[c]) for c in by]
+        cells += [str(int(r["runs"])), str(int(r["completed"])), f"{_f(r['p50'])} / {_f(r['p90'])}",
+                  f"{_f(r['off_p50'])} / {_f(r['off_p90'])}", "—" if not math.isfinite(r["vs_off"]) else
+                  f"{r['vs_off']:+.2f}"]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def write_outputs(sweep, out: Path, *, summary_md: Path | None = None, group_by: list[str] | None = None,
                   report: bool = True, skipped_text: str = "") -> dict[str, Any]:
     """From ``out/runs.jsonl``: write ``results.csv``, ``summary.md`` (and ``summary_md`` if given) and
