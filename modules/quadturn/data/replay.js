@@ -13,8 +13,8 @@
   }
 
   function grid(size, z) {
-    // Lines every 0.5 m cut into 0.5 m pieces: software GL (headless Chromium) drops a line that reaches behind
-    // the camera, so no piece may be long.
+    // Lines every 0.5 m, cut into 0.5 m pieces: headless Chromium's software GL left out whole 30 m lines that
+    // passed near or behind the camera.
     const h = Math.floor(size / 2), xs = [];
     for (let a = -h; a <= h + 1e-9; a += 0.5) {
       for (let b = -h; b < h - 1e-9; b += 0.5) xs.push(a, b, z, a, b + 0.5, z, b, a, z, b + 0.5, a, z);
@@ -422,7 +422,7 @@
                 index: r.index};
       },
       project(k, point) {
-        // Page pixel of ``point`` (world, default run k's trunk) through the camera of the overlaid view.
+        // Page pixel of a world point (default: run k's trunk) through the camera of the overlaid view.
         const v = (point ? new THREE.Vector3(...point) : runs[k].trunk.position.clone()).project(camera);
         const rect = renderer.domElement.getBoundingClientRect();
         return {x: rect.left + (v.x + 1) / 2 * rect.width, y: rect.top + (1 - v.y) / 2 * rect.height, z: v.z,
