@@ -100,7 +100,7 @@ grid:
     assert all(m == 2 for m in bad["mode"])  # the mode asked for, even when the run raised
     # --timeseries: each completed run has its folder, sent back by the worker and written by the client
     for rid in ok["id"]:
-        assert (out / "runs" / rid / "timeseries.csv").is_file()
+        assert (out / "runs" / rid / "timeseries.csv").is_file() and (out / "runs" / rid / "replay.npz").is_file()
         assert json.loads((out / "runs" / rid / "summary.json").read_text())["status"] == "completed"
     assert not any((out / "runs" / i).exists() for i in bad["id"])
     html = (out / "report.html").read_text()

@@ -7,8 +7,8 @@ filesystem with the client and have only the installed package):
 - every FMU the runs use (the controller FMU built once here, or the scenario's own files) is read by the
   client and scattered to every worker once, keyed by its SHA-256; a worker writes it into its local folder
   on first use and runs from that copy (:class:`~quadturn.master.Execution`'s ``fmu_files``);
-- rows and, with ``timeseries``, each run's files come back as the task's result; only the client writes the
-  output folder.
+- rows and, with ``timeseries``, each run's files (``timeseries.csv``, ``columns.json``, ``summary.json``,
+  ``replay.npz``) come back zlib-compressed as the task's result; only the client writes the output folder.
 
 A worker whose quadturn code differs from the client's (another version installed) answers with an error row
 instead of numbers from other code. A run that falls or diverges is a row with that status; a run that raises
@@ -49,8 +49,6 @@ SUMMARY_KEYS = (
 )
 """Copied from the master's run summary into each row."""
 
-RUN_FILES = ("timeseries.csv", "columns.json", "summary.json")
-"""What a run sends back with ``timeseries`` (zlib-compressed) and the client writes under ``runs/<id>/``."""
 
 
 def _now() -> str:
@@ -115,7 +113,7 @@ def run_task(task: dict[str, Any], blobs: dict[str, bytes]) -> dict[str, Any]:
         if task.get("timeseries"):
             with tempfile.TemporaryDirectory(prefix="quadturn-run-") as tmp:
                 s = write_run(result, Path(tmp), None)
-                row["files"] = {n: zlib.compress((Path(tmp) / n).read_bytes(), 6) for n in RUN_FILES}
+                row["files"] = {p.name: zlib.compress(p.read_bytes(), 6) for p in sorted(Path(tmp).iterdir())}
         else:
             s = summary(result)
         row.update(status=s["status"], reason=s["end_reason"], error="", mode=s.get("mode"),
