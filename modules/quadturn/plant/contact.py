@@ -36,6 +36,9 @@ GROUND_DAMPING = 1.0e3
 """Paper §V: ground damping coefficient (N·s/m)."""
 FRICTION_DYNAMIC = 0.6
 FRICTION_STATIC = 0.9
+STICK_SPEED = 1.0e-3
+"""Opt-in static/dynamic friction (``terrain.friction_static``): a foot whose contact point slid slower than this
+(m/s, tangential) at the end of a step sticks, and its next step's contacts use the static coefficient."""
 ROBOT_FRICTION = 1.0
 """Coefficient on the robot's collision shapes (>= the terrain's, so the terrain's value governs)."""
 

@@ -35,6 +35,10 @@ typedef struct {
     void (*com)(double out[3], const void *body, const void *frame);
     void (*set_ext_force)(void *body, const double force[3], const double offset[3], bool force_local,
                           bool offset_local);
+    void (*set_friction)(void *body, double mu);
+    void (*com_velocity)(double out[3], const void *body, const void *relative_to, const void *in_coordinates_of);
+    void (*angular_velocity)(double out[3], const void *frame, const void *relative_to,
+                             const void *in_coordinates_of);
 } qt_dart_api;
 
 /* The plant as C sees it; the Python Plant owns this struct (ctypes) and is the only writer outside a step. */
@@ -71,6 +75,14 @@ typedef struct {
     double act_speed[NJ];              /* no-load speed of the torque-speed line (0: none) */
     double act_cmd[NJ], act_state[NJ]; /* the held, saturated command; the lag's output */
     double act_ring[(ACT_MAX_DELAY + 1) * NJ];
+    /* static/dynamic friction (Plant._slip, Plant._apply_friction), off unless fric_on */
+    int fric_on;
+    double mu_static, mu_dynamic, stick_speed2; /* stick while the slip speed squared is below stick_speed2 */
+    double fric_mu[NFEET];                      /* the coefficient of each foot's next step */
+    double fric_applied[NFEET];                 /* the coefficient each foot's shapes hold */
+    double slip[NFEET];                         /* contact point's tangential speed after the last step (-1: none) */
+    const void *foot_frames[NFEET];             /* the feet as dart::dynamics::Frame */
+    size_t contact_point;
 } qt_plant;
 
 enum { O_POS = 0, O_RPY = 3, O_RATE = 6, O_VEL = 9, O_OMEGA = 12, O_Q = 15, O_DQ = 27, O_FN = 39, O_FT = 43,
@@ -170,6 +182,52 @@ static bool contacts(qt_plant *p, double acc[16])
     return trunk;
 }
 
+/* Plant._slip: per foot, the tangential speed of its first contact's point, and the coefficient of its next step
+ * (static below the stick speed, dynamic above it or without a contact). Needs the outputs' foot_pos. */
+static void slip(qt_plant *p)
+{
+    const void *first[NFEET] = {NULL, NULL, NULL, NULL};
+    const void *res = p->api.last_collision(p->world);
+    size_t n = p->api.num_contacts(res);
+    for (size_t i = 0; i < n; ++i) {
+        const char *c = (const char *)p->api.contact(res, i);
+        int b = code_of(p, *(const void *const *)(c + p->contact_obj2));
+        if (b == 5) b = code_of(p, *(const void *const *)(c + p->contact_obj1));
+        if (b < 4 && first[b] == NULL) first[b] = c;
+    }
+    for (int b = 0; b < NFEET; ++b) {
+        if (first[b] == NULL) {
+            p->slip[b] = -1.0;
+            p->fric_mu[b] = p->mu_dynamic;
+            continue;
+        }
+        const char *c = (const char *)first[b];
+        const double *pt = (const double *)(c + p->contact_point), *nrm = (const double *)(c + p->contact_normal);
+        const double *com = p->outputs + O_FOOT + 3 * b;
+        double v[3], w[3];
+        p->api.com_velocity(v, p->feet[b], p->world_frame, p->world_frame);
+        p->api.angular_velocity(w, p->foot_frames[b], p->world_frame, p->world_frame);
+        double rx = pt[0] - com[0], ry = pt[1] - com[1], rz = pt[2] - com[2];
+        double ux = v[0] + (w[1] * rz - w[2] * ry), uy = v[1] + (w[2] * rx - w[0] * rz),
+               uz = v[2] + (w[0] * ry - w[1] * rx);
+        double un = ux * nrm[0] + uy * nrm[1] + uz * nrm[2];
+        double tx = ux - un * nrm[0], ty = uy - un * nrm[1], tz = uz - un * nrm[2];
+        double s2 = tx * tx + ty * ty + tz * tz;
+        p->slip[b] = sqrt(s2);
+        p->fric_mu[b] = s2 < p->stick_speed2 ? p->mu_static : p->mu_dynamic;
+    }
+}
+
+/* Plant._apply_friction: give each foot's shapes the coefficient of its next step (when it changed). */
+static void apply_friction(qt_plant *p)
+{
+    for (int b = 0; b < NFEET; ++b)
+        if (p->fric_mu[b] != p->fric_applied[b]) {
+            p->api.set_friction((void *)p->feet[b], p->fric_mu[b]);
+            p->fric_applied[b] = p->fric_mu[b];
+        }
+}
+
 /* sensors.rpy_from_rotvec */
 static void rpy_from_rotvec(double rx, double ry, double rz, double out[3])
 {
@@ -246,6 +304,7 @@ int qt_plant_refresh(qt_plant *p, int with_contacts)
         o[O_CONTACT + b] = nf > 0.0 ? 1.0 : 0.0;
         p->api.com(o + O_FOOT + 3 * b, p->feet[b], p->world_frame);
     }
+    if (with_contacts && p->fric_on) slip(p);
     if (pl[5] < p->fall_height || fabs(rpy[0]) > p->fall_angle || fabs(rpy[1]) > p->fall_angle
         || (trunk && p->fall_on_trunk_contact))
         return FELL;
@@ -258,6 +317,7 @@ int qt_plant_step(qt_plant *p)
     static const double zero[3] = {0.0, 0.0, 0.0};
     if (p->diverged) return DIVERGED;
     if (p->act_on) actuate(p);
+    if (p->fric_on) apply_friction(p);
     for (int i = 0; i < NDOF; ++i) p->api.dof_set_force(p->dofs[i], p->forces[i]);
     if (p->push_steps) {
         p->api.set_ext_force(p->trunk, p->push_force, zero, false, true);

@@ -1,11 +1,12 @@
 """The plant's step in C (``native.c``), bound to a :class:`~quadturn.plant.Plant`'s DART objects.
 
 dartpy exports DART's C++ symbols; ``native.c`` calls the handful it needs (World::step, DegreeOfFreedom
-get/set, the last CollisionResult, BodyNode::getCOM / setExtForce) with the Itanium C++ ABI. The object pointers
-come from pybind11's cpp-conduit (``_pybind11_conduit_v1_``, the supported way for foreign code to get the C++
-pointer behind a pybind11 object), and the Contact layout native.c assumes is checked against dartpy's own view of
-a live contact before any native step runs. :func:`available` then runs a self-test once per process: a robot
-dropped on flat ground under zero torque and pushed, stepped natively and through the Python reference
+get/set, the last CollisionResult, BodyNode::getCOM / setExtForce, and for the opt-in static/dynamic friction
+BodyNode::setFrictionCoeff / getCOMLinearVelocity and Frame::getAngularVelocity) with the Itanium C++ ABI. The
+object pointers come from pybind11's cpp-conduit (``_pybind11_conduit_v1_``, the supported way for foreign code to
+get the C++ pointer behind a pybind11 object), and the Contact layout native.c assumes is checked against dartpy's
+own view of a live contact before any native step runs. :func:`available` then runs a self-test once per process: a
+robot dropped on flat ground under zero torque and pushed, stepped natively and through the Python reference
 (:meth:`Plant._refresh`), must give bit-identical outputs at every step; otherwise the plant keeps its Python step
 and says why.
 """
@@ -39,6 +40,9 @@ _SYMBOLS = {
     "shape_frame": "_ZNK4dart9collision15CollisionObject13getShapeFrameEv",
     "com": "_ZNK4dart8dynamics8BodyNode6getCOMEPKNS0_5FrameE",
     "set_ext_force": "_ZN4dart8dynamics8BodyNode11setExtForceERKN5Eigen6MatrixIdLi3ELi1ELi0ELi3ELi1EEES6_bb",
+    "set_friction": "_ZN4dart8dynamics8BodyNode16setFrictionCoeffEd",
+    "com_velocity": "_ZNK4dart8dynamics8BodyNode20getCOMLinearVelocityEPKNS0_5FrameES4_",
+    "angular_velocity": "_ZNK4dart8dynamics5Frame18getAngularVelocityEPKS1_S3_",
 }
 """qt_dart_api's members, in order, and the dartpy symbols behind them."""
 _WORLD_FRAME = "_ZN4dart8dynamics5Frame5WorldEv"
@@ -47,6 +51,7 @@ _TYPEINFO = {
     "Skeleton": "_ZTIN4dart8dynamics8SkeletonE",
     "BodyNode": "_ZTIN4dart8dynamics8BodyNodeE",
     "ShapeFrame": "_ZTIN4dart8dynamics10ShapeFrameE",
+    "Frame": "_ZTIN4dart8dynamics5FrameE",
 }
 CONTACT_LAYOUT = {"point": 0, "normal": 24, "force": 48, "collisionObject1": 72, "collisionObject2": 80}
 """Byte offsets of dart::collision::Contact's members (three Eigen::Vector3d, then two CollisionObject pointers):
@@ -76,6 +81,10 @@ class QtPlant(ctypes.Structure):
         ("act_on", ctypes.c_int), ("act_delay", ctypes.c_long), ("act_pos", ctypes.c_long),
         ("act_alpha", ctypes.c_double), ("act_speed", ctypes.c_double * N_J), ("act_cmd", ctypes.c_double * N_J),
         ("act_state", ctypes.c_double * N_J), ("act_ring", ctypes.c_double * ((ACT_MAX_DELAY + 1) * N_J)),
+        ("fric_on", ctypes.c_int), ("mu_static", ctypes.c_double), ("mu_dynamic", ctypes.c_double),
+        ("stick_speed2", ctypes.c_double), ("fric_mu", ctypes.c_double * N_FEET),
+        ("fric_applied", ctypes.c_double * N_FEET), ("slip", ctypes.c_double * N_FEET),
+        ("foot_frames", _vp * N_FEET), ("contact_point", ctypes.c_size_t),
     ]
 
 
@@ -163,6 +172,7 @@ def bind(plant, st: QtPlant) -> None:
             raise native.NativeUnavailable(f"Skeleton::getDof({i}) returned null")
     for i, bn in enumerate(plant._feet):
         st.feet[i] = dart.pointer(bn, "BodyNode")
+        st.foot_frames[i] = dart.pointer(bn, "Frame")
     st.trunk = dart.pointer(plant._trunk, "BodyNode")
     st.world_frame = dart.world_frame
     n = 0
@@ -177,7 +187,7 @@ def bind(plant, st: QtPlant) -> None:
     st.n_shapes = n
     st.n_cache = 0
     lay = CONTACT_LAYOUT
-    st.contact_normal, st.contact_force = lay["normal"], lay["force"]
+    st.contact_point, st.contact_normal, st.contact_force = lay["point"], lay["normal"], lay["force"]
     st.contact_obj1, st.contact_obj2 = lay["collisionObject1"], lay["collisionObject2"]
 
 

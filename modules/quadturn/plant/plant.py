@@ -95,6 +95,8 @@ class PlantState:
     diverged: bool
     actuator: tuple | None = None
     """The actuator model's held command, lag state, dead-time ring and its slot (None: no model)."""
+    friction: tuple | None = None
+    """Static/dynamic friction: each foot's next coefficient and its slip speed (None: one coefficient)."""
 
 
 def _slices() -> dict[str, slice]:
@@ -198,6 +200,7 @@ class Plant:
         self._joint_names = names
         self._shape_codes = self._collision_shape_codes()
         self._obj_codes: dict[Any, int] = {}
+        self._setup_friction(terrain)
 
         self.slices = _slices()
         self.outputs = np.zeros(sum(n for n, _, _ in SIGNALS.values()))
@@ -257,6 +260,51 @@ class Plant:
         self._act_ring = np.ctypeslib.as_array(st.act_ring).reshape(-1, 12)
         self._act_speed = speed.tolist()
 
+    def _setup_friction(self, spec: TerrainSpec) -> None:
+        """The opt-in static/dynamic friction (``spec.friction_static``): the terrain's shapes hold the static
+        coefficient (:class:`~quadturn.plant.terrain.Terrain`), the trunk's the dynamic one, and each foot's the one
+        :meth:`_slip` chose for its next step, so that DART's ``min`` of the pair gives every foot contact its own."""
+        st = self._st
+        self._fric_mu = np.ctypeslib.as_array(st.fric_mu)
+        self._fric_applied = np.ctypeslib.as_array(st.fric_applied)
+        self._slip_speed = np.ctypeslib.as_array(st.slip)
+        self._foot_dynamics = [[sn.getDynamicsAspect() for sn in bn.getShapeNodes() if sn.hasDynamicsAspect()]
+                               for bn in self._feet]
+        self._slip_speed[:] = -1.0
+        if spec.friction_static is None:
+            return
+        mu_d = spec.friction
+        st.fric_on = 1
+        st.mu_static, st.mu_dynamic = spec.friction_static, mu_d
+        st.stick_speed2 = _contact.STICK_SPEED * _contact.STICK_SPEED
+        for sn in self._trunk.getShapeNodes():
+            if sn.hasCollisionAspect():
+                sn.getDynamicsAspect().setFrictionCoeff(mu_d)
+        for aspects in self._foot_dynamics:
+            for a in aspects:
+                a.setFrictionCoeff(mu_d)
+        self._fric_mu[:] = mu_d
+        self._fric_applied[:] = mu_d
+        self._world_frame = dart.dynamics.Frame.World()
+        self._com_velocities = tuple(bn.getCOMLinearVelocity for bn in self._feet)
+        self._angular_velocities = tuple(bn.getAngularVelocity for bn in self._feet)
+
+    @property
+    def static_friction(self) -> bool:
+        """Whether the opt-in static/dynamic friction is on (``terrain.friction_static``)."""
+        return bool(self._st.fric_on)
+
+    @property
+    def foot_friction(self) -> np.ndarray:
+        """Static/dynamic friction: the coefficient each foot's next step uses (a view, LF, RF, LH, RH)."""
+        return self._fric_mu
+
+    @property
+    def foot_slip(self) -> np.ndarray:
+        """Static/dynamic friction: each foot's contact point tangential speed after the last step (m/s; -1: no
+        contact)."""
+        return self._slip_speed
+
     @property
     def actuated(self) -> bool:
         """Whether an actuator model sits between the command and the applied torque."""
@@ -265,6 +313,8 @@ class Plant:
     def _use_native(self, required: bool | None) -> None:
         try:
             reason = native_self_test()
+            if reason is None and self._st.fric_on:
+                reason = native_friction_self_test()
             if reason is not None:
                 raise _native.NativeUnavailable(reason)
             _cplant.bind(self, self._st)
@@ -413,6 +463,8 @@ class Plant:
         self.activate_contact_parameters()
         if self._st.act_on:
             self._actuate()
+        if self._st.fric_on:
+            self._apply_friction()
         self._set_forces(self._forces)
         if self._push_steps:
             self._trunk.setExtForce(self._push_force)
@@ -446,6 +498,53 @@ class Plant:
         self._tau_view[:] = out
         self._forces[self._idx] = out
 
+    def _apply_friction(self) -> None:
+        """Give each foot's shapes the coefficient of its next step when it changed (native.c's
+        ``apply_friction``; it calls BodyNode::setFrictionCoeff, which sets the same aspects)."""
+        mu, applied = self._fric_mu, self._fric_applied
+        for b, aspects in enumerate(self._foot_dynamics):
+            m = float(mu[b])
+            if m != applied[b]:
+                for a in aspects:
+                    a.setFrictionCoeff(m)
+                applied[b] = m
+
+    def _slip(self) -> None:
+        """Per foot, the tangential speed of its first contact's point (the foot body's COM velocity plus
+        omega x (point - COM), less its part along the contact normal) and the coefficient of its next step:
+        static below :data:`~quadturn.plant.contact.STICK_SPEED`, dynamic above it or without a contact
+        (native.c's ``slip``; needs the refreshed foot_pos)."""
+        codes = self._obj_codes
+        first: list[Any] = [None] * 4
+        for c in self._last_collision().getContacts():
+            b = codes.get(c.collisionObject2)
+            if b is None:
+                b = codes[c.collisionObject2] = self._code_of(c.collisionObject2)
+            if b == 5:
+                b = codes.get(c.collisionObject1)
+                if b is None:
+                    b = codes[c.collisionObject1] = self._code_of(c.collisionObject1)
+            if b < 4 and first[b] is None:
+                first[b] = c
+        st, wf = self._st, self._world_frame
+        com = self._views["foot_pos"].tolist()
+        for b, c in enumerate(first):
+            if c is None:
+                st.slip[b] = -1.0
+                st.fric_mu[b] = st.mu_dynamic
+                continue
+            px, py, pz = c.point.tolist()
+            nx, ny, nz = c.normal.tolist()
+            vx, vy, vz = self._com_velocities[b](wf, wf).tolist()
+            wx, wy, wz = self._angular_velocities[b](wf, wf).tolist()
+            rx, ry, rz = px - com[3 * b], py - com[3 * b + 1], pz - com[3 * b + 2]
+            ux, uy, uz = vx + (wy * rz - wz * ry), vy + (wz * rx - wx * rz), vz + (wx * ry - wy * rx)
+            un = ux * nx + uy * ny + uz * nz
+            tx, ty, tz = ux - un * nx, uy - un * ny, uz - un * nz
+            s2 = tx * tx + ty * ty + tz * tz
+            st.slip[b] = math.sqrt(s2)
+            st.fric_mu[b] = st.mu_static if s2 < st.stick_speed2 else st.mu_dynamic
+
     def _refresh(self, contacts: bool = True) -> PlantStatus:
         pl = self._get_positions().tolist()
         vl = self._get_velocities().tolist()
@@ -465,6 +564,8 @@ class Plant:
         self._head[:] = ((pl[3], pl[4], pl[5], roll, pitch, yaw, dr, dp, dy, vl[3], vl[4], vl[5], vl[0], vl[1], vl[2])
                          + pick(pl) + pick(vl) + forces
                          + tuple(c0().tolist() + c1().tolist() + c2().tolist() + c3().tolist()))
+        if contacts and self._st.fric_on:
+            self._slip()
         if (pl[5] < self.fall_height or abs(roll) > self.fall_angle or abs(pitch) > self.fall_angle
                 or (trunk_hit and self.fall_on_trunk_contact)):
             return PlantStatus.FELL
@@ -529,7 +630,8 @@ class Plant:
                           self.world.getTime(), self._forces.copy(), self._push_force.copy(), self._push_steps,
                           self.outputs.copy(), self._diverged,
                           (self._act_cmd.copy(), self._act_state.copy(), self._act_ring.copy(), self._st.act_pos)
-                          if self._st.act_on else None)
+                          if self._st.act_on else None,
+                          (self._fric_mu.copy(), self._slip_speed.copy()) if self._st.fric_on else None)
 
     def restore_state(self, s: PlantState) -> None:
         """Return exactly to a :meth:`save_state` snapshot of this plant."""
@@ -546,6 +648,8 @@ class Plant:
         if s.actuator is not None:
             self._act_cmd[:], self._act_state[:], self._act_ring[:] = s.actuator[:3]
             self._st.act_pos = s.actuator[3]
+        if s.friction is not None:
+            self._fric_mu[:], self._slip_speed[:] = s.friction
 
 
 @functools.cache
@@ -554,6 +658,17 @@ def native_self_test() -> str | None:
     process). Its output layout must be that of :data:`SIGNALS`; then a robot is dropped from 12 cm onto flat
     ground under sinusoidal torques, pushed sideways from step 300 to 350, until it has collapsed onto its trunk
     (:data:`_SELF_TEST_STEPS` = 600 steps), every output and status compared."""
+    return _self_test(TerrainSpec.flat())
+
+
+@functools.cache
+def native_friction_self_test() -> str | None:
+    """:func:`native_self_test` with the static/dynamic friction on (0.9 / 0.6): the feet stick and slide, and
+    each foot's coefficient and slip speed must match too."""
+    return _self_test(TerrainSpec.flat(friction_static=_contact.FRICTION_STATIC))
+
+
+def _self_test(terrain: TerrainSpec) -> str | None:
     try:
         lib = _cplant.library()
         starts = (ctypes.c_long * 13)()
@@ -561,8 +676,8 @@ def native_self_test() -> str | None:
         expected = [sl.start for sl in _slices().values()] + [sum(n for n, _, _ in SIGNALS.values())]
         if list(starts) != expected:
             return f"native.c lays out the outputs at {list(starts)}, SIGNALS at {expected}"
-        ref = Plant(native=False, base_xyz=(0.0, 0.0, 0.5))
-        nat = Plant(native=False, base_xyz=(0.0, 0.0, 0.5))
+        ref = Plant(terrain, native=False, base_xyz=(0.0, 0.0, 0.5))
+        nat = Plant(terrain, native=False, base_xyz=(0.0, 0.0, 0.5))
         st = nat._st
         _cplant.bind(nat, st)
         amp = 0.25 * ref._tau_max
@@ -583,8 +698,12 @@ def native_self_test() -> str | None:
                     checked = True
             else:
                 b = lib.qt_plant_step(ctypes.byref(st))
-            if code or a != b or not np.array_equal(ref.outputs, nat.outputs):
+            if (code or a != b or not np.array_equal(ref.outputs, nat.outputs)
+                    or not np.array_equal(ref.foot_friction, nat.foot_friction)
+                    or not np.array_equal(ref.foot_slip, nat.foot_slip)):
                 bad = [n for n, sl in ref.slices.items() if not np.array_equal(ref.outputs[sl], nat.outputs[sl])]
+                bad += [n for n in ("foot_friction", "foot_slip")
+                        if not np.array_equal(getattr(ref, n), getattr(nat, n))]
                 return f"native self-test: step {k} differs from the Python step (status {a} vs {b}; {bad})"
         if not checked:
             return "native self-test: the robot never touched the ground"

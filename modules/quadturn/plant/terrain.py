@@ -36,6 +36,8 @@ MAX_LENGTH = 1000.0
 """Largest length (m) any terrain field may have."""
 MAX_FRICTION = 10.0
 """Largest Coulomb coefficient accepted."""
+OPTIONAL = ("friction_static",)
+"""Fields whose default None means off; :meth:`TerrainSpec.to_dict` leaves them out while off."""
 
 
 class TerrainError(ValueError):
@@ -57,6 +59,9 @@ class TerrainSpec:
     square centred at the origin), min_size/max_size (box footprint side range), clear_radius (disc around the
     origin kept flat for the start).
     ``ground_size`` is the side of the square ground box, ``friction`` the terrain's Coulomb coefficient.
+    ``friction_static`` (opt-in, default None: off) turns ``friction`` into the dynamic coefficient of a
+    static/dynamic pair: each foot contact then uses ``friction_static`` while the foot sticks
+    (:class:`~quadturn.plant.Plant`, :data:`~quadturn.plant.contact.STICK_SPEED`).
     """
 
     kind: str = "flat"
@@ -76,6 +81,7 @@ class TerrainSpec:
     clear_radius: float = 0.6
     ground_size: float = 40.0
     friction: float = FRICTION
+    friction_static: float | None = None
     _boxes: tuple[Box, ...] = field(default=(), init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -112,6 +118,9 @@ class TerrainSpec:
             if key not in names:
                 raise TerrainError(str(key), f"unknown field {key!r} (known: {', '.join(sorted(names))})")
             default = names[key].default
+            if value is None and key in OPTIONAL:
+                kw[key] = None
+                continue
             if isinstance(default, str):
                 if not isinstance(value, str):
                     raise TerrainError(key, f"expected a string, got {value!r}")
@@ -132,7 +141,8 @@ class TerrainSpec:
 
     def to_dict(self) -> dict[str, Any]:
         """The fields as a plain mapping (round-trips through :meth:`from_dict`)."""
-        return {f.name: getattr(self, f.name) for f in fields(self) if f.init}
+        return {f.name: getattr(self, f.name) for f in fields(self)
+                if f.init and not (f.name in OPTIONAL and getattr(self, f.name) is None)}
 
     def boxes(self) -> list[Box]:
         """The irregularities this description asks for (the ground plane excluded)."""
@@ -155,6 +165,10 @@ def _check(s: TerrainSpec) -> None:
     length("ground_size")
     if not (math.isfinite(s.friction) and 0 < s.friction <= MAX_FRICTION):
         raise TerrainError("friction", f"must be a Coulomb coefficient in (0, {MAX_FRICTION:g}], got {s.friction!r}")
+    mu_s = s.friction_static
+    if mu_s is not None and not (math.isfinite(mu_s) and s.friction <= mu_s <= MAX_FRICTION):
+        raise TerrainError("friction_static", f"must be a Coulomb coefficient in [friction = {s.friction:g}, "
+                                              f"{MAX_FRICTION:g}] (static >= dynamic), got {mu_s!r}")
     if s.kind == "paper":
         for name in ("radius", "bump_length", "bump_width", "bump_run"):
             length(name)
@@ -259,7 +273,9 @@ class Terrain:
         _, body = self.skeleton.createWeldJointAndBodyNodePair()
         body.setName("terrain")
         self.body = body
-        mu = spec.friction if friction_shapes is None else friction_shapes
+        if friction_shapes is None:  # with a static coefficient the feet's shapes choose per step (Plant)
+            friction_shapes = spec.friction if spec.friction_static is None else spec.friction_static
+        mu = friction_shapes
         g = spec.ground_size
         self.ground = self._add(dart, "ground", ((0.0, 0.0, -0.05), (g, g, 0.1), 0.0), mu, (0.55, 0.6, 0.55))
         self.bump_nodes = [self._add(dart, f"bump_{i}", b, mu, (0.75, 0.55, 0.35)) for i, b in enumerate(spec.boxes())]
