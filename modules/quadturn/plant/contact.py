@@ -7,7 +7,9 @@ bodies. What it offers, and what we set:
   |f_t| <= mu f_n and slides at mu f_n, so there is no separate static coefficient. We give the terrain
   mu = 0.6 (the paper's dynamic value) and the robot's shapes 1.0, so every foot contact uses 0.6. Using the dynamic
   value for sticking too is the conservative choice: a foot that the paper would hold with 0.9 may slip here between
-  0.6 and 0.9 f_n, never the reverse.
+  0.6 and 0.9 f_n, never the reverse. Opt-in, ``terrain.friction_static`` switches each foot between the static
+  and the dynamic coefficient every step by its slip speed (:data:`STICK_SPEED`; README, "Static and dynamic
+  friction").
 * **Stiffness and damping.** DART corrects penetration with an error-reduction velocity
   ``ERP * depth / h`` (capped at a maximum velocity) and regularises the LCP diagonal with a *relative* CFM
   (A_ii (1 + cfm)), not ODE's absolute compliance, so a spring constant cannot be reproduced exactly. We use ODE's
