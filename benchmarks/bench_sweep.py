@@ -7,7 +7,10 @@ run) before the clock starts; the clock covers submitting the runs to the last r
 Configurations alternate ``--repeat`` times; the best throughput of each is reported (other load on the machine
 only slows runs down). Goal: ratio >= 1.8 on 2 cores.
 
-    .venv/bin/python benchmarks/bench_sweep.py [--runs 24] [--duration 4] [--repeat 2]
+    .venv/bin/python benchmarks/bench_sweep.py [--runs 16] [--duration 20] [--repeat 2]
+
+Runs of 20 s (about 0.6 s of work each) stand for a real study's 30-60 s runs; with very short runs the client and
+the scheduler, which share the 2 cores with the workers, weigh on the 2-worker figure.
 """
 
 from __future__ import annotations
@@ -98,8 +101,8 @@ def measure(sweep_path: Path, workers: int, work: Path, cluster) -> tuple[float,
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--runs", type=int, default=24)
-    ap.add_argument("--duration", type=float, default=4.0, help="simulated seconds per run")
+    ap.add_argument("--runs", type=int, default=16)
+    ap.add_argument("--duration", type=float, default=20.0, help="simulated seconds per run")
     ap.add_argument("--repeat", type=int, default=2)
     args = ap.parse_args()
     from quadturn.master import controller_fmu
