@@ -1,4 +1,4 @@
-"""quadturn: run quadruped turning co-simulations (DART plant + FMI 2.0 CS controller FMU) from YAML scenarios.
+"""quadturn: run quadruped turning co-simulations (DART plant + FMI 2.0 or 3.0 CS controller FMU) from YAML scenarios.
 
 Exit codes: 0 the command ran (whatever the robot did: a fall is a result), 2 bad input (scenario, option, file,
 an --out quadturn did not write), 1 internal failure (a short message; the traceback with --debug), 130
@@ -475,7 +475,7 @@ def add_compare_parser(sub, common) -> None:
 
 
 def add_list_parser(sub, common) -> None:
-    p = sub.add_parser("list", parents=[common], help="list the shipped scenarios with their descriptions")
+    p = sub.add_parser("list", parents=[common], help="list the shipped scenarios and sweeps with their descriptions")
     p.set_defaults(func=cmd_list)
 
 
