@@ -8,42 +8,18 @@ import math
 import dartpy as dart
 import numpy as np
 import pytest
+from dart_blocks import push_block
 
 from quadturn.plant import Plant, TerrainSpec
-from quadturn.plant.contact import ContactParameters, set_contact_parameters
-from quadturn.plant.terrain import Terrain
 
 MU = 0.6
 
 
 def _rigid_four_feet(mu: float = MU) -> float:
     """F_t / F_n of one rigid body on four 2 cm sphere feet (the robot's footprint) pushed at 0.9 m g along x."""
-    set_contact_parameters(ContactParameters.from_spring_damper())
-    w = dart.simulation.World()
-    w.setTimeStep(1e-3)
-    opts = w.getDeactivationOptions()
-    opts.mEnabled = False
-    w.setDeactivationOptions(opts)
-    w.addSkeleton(Terrain(TerrainSpec.flat(friction=mu)).skeleton)
-    s = dart.dynamics.Skeleton("block")
-    _, b = s.createFreeJointAndBodyNodePair()
-    for x, y in ((0.3, 0.175), (0.3, -0.175), (-0.3, 0.175), (-0.3, -0.175)):
-        sn = b.createShapeNode(dart.dynamics.SphereShape(0.02))
-        T = dart.math.Isometry3()
-        T.set_translation(np.array([x, y, -0.3]))
-        sn.setRelativeTransform(T)
-        sn.createCollisionAspect()
-        sn.createDynamicsAspect().setFrictionCoeff(1.0)
-    b.setMass(24.0)
-    w.addSkeleton(s)
-    w.getConstraintSolver().setCollisionDetector(dart.collision.DARTCollisionDetector())
-    q = s.getPositions()
-    q[5] = 0.32
-    s.setPositions(q)
-    for _ in range(600):
-        b.setExtForce(np.array([0.9 * 24.0 * 9.81, 0.0, 0.0]))
-        w.step()
-    f = sum(c.force for c in w.getLastCollisionResult().getContacts())
+    feet = [(dart.dynamics.SphereShape(0.02), (x, y, -0.3)) for x, y in ((0.3, 0.175), (0.3, -0.175),
+                                                                          (-0.3, 0.175), (-0.3, -0.175))]
+    _, f = push_block(feet, 24.0, 0.32, 0.9, 600, TerrainSpec.flat(friction=mu))
     return float(math.hypot(f[0], f[1]) / abs(f[2]))
 
 

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from dart_blocks import push_block
 
 from quadturn.plant import Plant, Terrain, TerrainSpec
 
@@ -97,33 +98,11 @@ def test_box_on_terrain_sticks_below_and_slides_at_mu():
     f_t = 0.6 f_n. (DART's friction is a pyramid in the contact's tangent basis: diagonally it holds up to 0.85.)"""
     import dartpy as dart
 
-    from quadturn.plant.contact import ContactParameters, set_contact_parameters
-
-    set_contact_parameters(ContactParameters.from_spring_damper())
     out = {}
     for push in (0.5, 0.7):
-        w = dart.simulation.World()
-        w.setTimeStep(1e-3)
-        opts = w.getDeactivationOptions()
-        opts.mEnabled = False
-        w.setDeactivationOptions(opts)
-        w.addSkeleton(Terrain(TerrainSpec.flat()).skeleton)
-        s = dart.dynamics.Skeleton("block")
-        _, b = s.createFreeJointAndBodyNodePair()
-        sn = b.createShapeNode(dart.dynamics.BoxShape(np.array([0.1, 0.1, 0.04])))
-        sn.createCollisionAspect()
-        sn.createDynamicsAspect().setFrictionCoeff(1.0)
-        b.setMass(10.0)
-        w.addSkeleton(s)
-        w.getConstraintSolver().setCollisionDetector(dart.collision.DARTCollisionDetector())
-        q = s.getPositions()
-        q[5] = 0.02
-        s.setPositions(q)
-        for _ in range(300):
-            b.setExtForce(np.array([push * 10 * 9.81, 0.0, 0.0]))
-            w.step()
-        f = sum(c.force for c in w.getLastCollisionResult().getContacts())
-        out[push] = (s.getVelocities()[3], abs(f[0]) / abs(f[2]))
+        v, f = push_block([(dart.dynamics.BoxShape(np.array([0.1, 0.1, 0.04])), (0.0, 0.0, 0.0))], 10.0, 0.02, push,
+                          300)
+        out[push] = (v[3], abs(f[0]) / abs(f[2]))
     assert abs(out[0.5][0]) < 1e-6 and out[0.5][1] == pytest.approx(0.5, abs=1e-4)
     assert out[0.7][0] == pytest.approx(0.1 * 9.81 * 0.3, rel=1e-3) and out[0.7][1] == pytest.approx(0.6, abs=1e-4)
 
