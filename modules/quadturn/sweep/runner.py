@@ -50,7 +50,6 @@ SUMMARY_KEYS = (
 """Copied from the master's run summary into each row."""
 
 
-
 def _now() -> str:
     return datetime.now(UTC).isoformat(timespec="milliseconds")
 
@@ -146,7 +145,8 @@ class _Prepared:
     blobs: dict[str, bytes]
 
 
-def _fmu_digest(path: Path, blobs: dict[str, bytes], digests: dict[Path, str]) -> str:
+def _blob_digest(path: Path, blobs: dict[str, bytes], digests: dict[Path, str]) -> str:
+    """SHA-256 of a file the workers need (an FMU, a checkpoint), its bytes put in ``blobs`` once."""
     key = path.resolve()
     if key not in digests:
         data = key.read_bytes()
@@ -164,7 +164,7 @@ def prepare(sweep: Sweep, runs: list[Run], timeseries: bool) -> _Prepared:
     default_fmu: list[Path] = []
     blobs: dict[str, bytes] = {}
     digests: dict[Path, str] = {}
-    ck = _fmu_digest(sweep.scenario, blobs, digests) if sweep.checkpoint is not None else None
+    ck = _blob_digest(sweep.scenario, blobs, digests) if sweep.checkpoint is not None else None
     if ck is not None and ck != sweep.checkpoint.digest:
         raise ScenarioError(sweep.file, "from", f"{sweep.scenario} changed after the sweep was planned")
     tasks: dict[str, dict[str, Any]] = {}
@@ -186,7 +186,7 @@ def prepare(sweep: Sweep, runs: list[Run], timeseries: bool) -> _Prepared:
                     continue  # an extra FMU without a file: the worker's Execution reports it
                 if not path.is_file():
                     raise ScenarioError(sc.file, f"fmus.{name}.path", f"FMU file not found: {path}")
-                fmus[name] = _fmu_digest(path, blobs, digests)
+                fmus[name] = _blob_digest(path, blobs, digests)
         except (ScenarioError, ValueError, OSError) as e:
             errors[run.id] = _error_row(run, data, e, "raised")
             continue
