@@ -36,11 +36,6 @@ def scenarios_dir() -> Path:
     return _find("_scenarios", "scenarios", "_base.yaml")
 
 
-def in_checkout() -> bool:
-    """True when quadturn runs from a source checkout (editable install or ``modules/`` on the path)."""
-    return (CHECKOUT / "pyproject.toml").is_file() and (CHECKOUT / "fmus" / "casadi_cs").is_dir()
-
-
 def cache_dir() -> Path:
     """Per-user cache for built files: ``$QUADTURN_CACHE_DIR``, else ``$XDG_CACHE_HOME/quadturn``, else
     ``~/.cache/quadturn``."""
@@ -55,7 +50,7 @@ def package_fingerprint() -> str:
     """Hash of this installation's plant, master, metrics and robot description sources: what decides a run's
     numbers besides the scenario and the FMUs (sweep workers and checkpoints are checked against it)."""
     files = [*sorted(PACKAGE.glob("plant/*.[pc]*")), *sorted(PACKAGE.glob("master/*.[pc]*")),
-             PACKAGE / "metrics.py", *sorted(PACKAGE.glob("data/*"))]
+             PACKAGE / "metrics.py", *sorted(PACKAGE.glob("data/*.urdf"))]
     h = hashlib.sha1()
     for f in files:
         if f.is_file():
