@@ -21,9 +21,7 @@ def _is_controller_fmu(path: Path) -> bool:
 
 def _build(args: argparse.Namespace) -> int:
     """Build (or reuse) the cached FMU; with ``--out`` copy it there. The path used is printed last."""
-    import os
-    import shutil
-    import tempfile
+    from quadturn.resources import write_atomic
 
     path = controller_fmu(stop_time=args.stop_time, fmi_version=args.fmi)
     if args.out is not None:
@@ -34,15 +32,7 @@ def _build(args: argparse.Namespace) -> int:
                   file=sys.stderr)
             return 2
         try:
-            out.parent.mkdir(parents=True, exist_ok=True)
-            fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", dir=out.parent)
-            os.close(fd)
-            try:
-                shutil.copyfile(path, tmp)
-                os.replace(tmp, out)
-            finally:
-                if os.path.exists(tmp):
-                    os.unlink(tmp)
+            write_atomic(out, path.read_bytes())
         except OSError as e:
             print(f"quadturn: error: --out: cannot write {out} ({e.strerror})", file=sys.stderr)
             return 2

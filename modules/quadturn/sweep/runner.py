@@ -36,7 +36,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
-from quadturn.resources import package_fingerprint
+from quadturn.resources import package_fingerprint, write_atomic
 from quadturn.sweep.results import RUNS_FILE, append_row, read_rows
 from quadturn.sweep.spec import Run, Sweep
 
@@ -76,11 +76,7 @@ def _local_fmu(digest: str, blob: bytes) -> Path:
     if not path.is_file():
         if hashlib.sha256(blob).hexdigest() != digest:
             raise RuntimeError(f"the FMU bytes received do not match their hash {digest[:12]}")
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{digest}.", dir=path.parent)
-        with os.fdopen(fd, "wb") as f:
-            f.write(blob)
-        os.replace(tmp, path)
+        write_atomic(path, blob)
     return path
 
 
