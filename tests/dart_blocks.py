@@ -40,3 +40,17 @@ def push_block(shapes: list[tuple[object, tuple[float, float, float]]], mass: fl
         b.setExtForce(np.array([push * mass * 9.81, 0.0, 0.0]))
         w.step()
     return s.getVelocities(), sum(c.force for c in w.getLastCollisionResult().getContacts())
+
+
+def use_iterative_lcp(world, kind: str) -> None:
+    """Solve ``world``'s contacts with one of DART's iterative boxed-LCP solvers, which bound each friction row by
+    its normal's current value on every sweep (Dantzig, the default, takes the bound once, from the frictionless
+    normals): ``pgs`` (projected Gauss-Seidel, the world's own fallback) or ``nsgs`` (non-smooth Gauss-Seidel,
+    Coulomb cone), with Dantzig as the fallback. For measurements only: these solvers are not reproducible here."""
+    cs = world.getConstraintSolver()
+    dantzig, pgs = cs.getBoxedLcpSolver(), cs.getSecondaryBoxedLcpSolver()
+    assert dantzig.getType() == "DantzigBoxedLcpSolver" and pgs.getType() == "PgsBoxedLcpSolver"
+    cs.setSecondaryBoxedLcpSolver(None)  # DART ignores a primary that is also the secondary
+    cs.setBoxedLcpSolver({"pgs": pgs, "nsgs": dart.constraint.NsgsFrictionSolver()}[kind])
+    cs.setSecondaryBoxedLcpSolver(dantzig)
+    assert cs.getBoxedLcpSolver().getType() == {"pgs": "PgsBoxedLcpSolver", "nsgs": "NsgsFrictionSolver"}[kind]

@@ -1,5 +1,6 @@
 """Ground friction measured against its setting (issue 17): single bodies, the robot with rigid legs, a slope,
-and the robot on its PD legs (the known shortfall, see the README's "Friction")."""
+and the robot on its PD legs, whose shortfall (0.42 for 0.6) is DART's Dantzig friction bound, taken from the
+frictionless normal forces (the README's "Friction"); the opt-in static/dynamic pair."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ import math
 import dartpy as dart
 import numpy as np
 import pytest
-from dart_blocks import push_block
+from dart_blocks import push_block, use_iterative_lcp
 
 from quadturn.plant import Plant, TerrainSpec
 
@@ -30,9 +31,14 @@ def _lock_legs(p: Plant) -> None:
             joint.setActuatorType(dart.dynamics.ActuatorType.LOCKED)
 
 
-def _robot_slide(locked: bool, mu: float = MU) -> float:
-    """Median whole-robot F_t / F_n while pushed to sliding (0.9 m g along x), legs locked or on joint PD."""
+def _pushed_robot(locked: bool, mu: float = MU, lcp: str | None = None):
+    """The robot on flat ground (legs locked or on joint PD 400/8 N·m/rad), settled for 300 steps and then pushed at
+    the trunk with 0.9 m g along x for 700: (plant, hold, the per-step medians over the last 400 steps of
+    sum f_t / sum f_n and of the horizontal ground force from the momentum change / m g). ``lcp``: an iterative
+    solver (dart_blocks.use_iterative_lcp) instead of DART's Dantzig."""
     p = Plant(terrain=TerrainSpec.flat(friction=mu), native=False)
+    if lcp:
+        use_iterative_lcp(p.world, lcp)
     q0 = p.read("q").copy()
     if locked:
         _lock_legs(p)
@@ -44,15 +50,58 @@ def _robot_slide(locked: bool, mu: float = MU) -> float:
     for _ in range(300):
         hold()
         p.step()
-    p.push([0.9 * p.mass * 9.81, 0.0, 0.0], 1.0)
-    ratio = []
+    push = 0.9 * p.mass * 9.81
+    p.push([push, 0.0, 0.0], 1.0)
+    ratio, ground = [], []
     for k in range(700):
+        v0 = p.skeleton.getCOMLinearVelocity()[0]
         hold()
         p.step()
         if k > 300:
             ratio.append(p.read("f_t").sum() / p.read("f_n").sum())
+            ground.append((push - p.mass * (p.skeleton.getCOMLinearVelocity()[0] - v0) / p.time_step) / (p.mass * 9.81))
     assert p.read("contact").sum() == 4 and p.read("vel")[0] > 0.5  # sliding on four feet
-    return float(np.median(ratio))
+    return p, hold, float(np.median(ratio)), float(np.median(ground))
+
+
+def _robot_slide(locked: bool, mu: float = MU) -> float:
+    """Median whole-robot F_t / F_n while pushed to sliding (0.9 m g along x), legs locked or on joint PD."""
+    return _pushed_robot(locked, mu)[2]
+
+
+def _terrain_friction(p: Plant, mu: float) -> None:
+    for b in range(p.terrain.skeleton.getNumBodyNodes()):
+        for sn in p.terrain.skeleton.getBodyNode(b).getShapeNodes():
+            if sn.getDynamicsAspect() is not None:
+                sn.getDynamicsAspect().setFrictionCoeff(mu)
+
+
+def _foot_forces(p: Plant) -> np.ndarray:
+    """Per foot, the world-frame force the terrain puts on it in the last step (4 x 3), from DART's contacts."""
+    out = np.zeros((4, 3))
+    for c in p.world.getLastCollisionResult().getContacts():
+        for sign, obj in ((1.0, c.collisionObject1), (-1.0, c.collisionObject2)):
+            name = obj.getShapeFrame().getName()
+            for b, foot in enumerate(p._feet):
+                if name.startswith(foot.getName() + "_"):
+                    out[b] += sign * c.force
+    return out
+
+
+def _with_and_without_friction(p: Plant, before_step, mu: float = MU) -> tuple[np.ndarray, np.ndarray]:
+    """From the plant's current state, one step with the terrain frictionless and (restored) the real one:
+    (per-foot normal force of the frictionless step, per-foot force of the real step). ``before_step`` sets the
+    step's inputs (a DART step clears external forces, which save_state does not hold)."""
+    s = p.save_state()
+    _terrain_friction(p, 0.0)
+    before_step()
+    p.step()
+    normal0 = _foot_forces(p)[:, 2]
+    p.restore_state(s)
+    _terrain_friction(p, mu)
+    before_step()
+    p.step()
+    return normal0, _foot_forces(p)
 
 
 def test_rigid_bodies_slide_at_the_set_coefficient():
@@ -64,9 +113,107 @@ def test_robot_with_rigid_legs_slides_at_the_set_coefficient():
     assert _robot_slide(locked=True) == pytest.approx(MU, rel=0.03)
 
 
-@pytest.mark.xfail(strict=True, reason="on its PD legs the robot slides at F_t/F_n = 0.42 (README, Friction)")
+@pytest.mark.xfail(strict=True, reason="DART's Dantzig LCP bounds each foot's friction by mu times its frictionless "
+                   "normal force, which the PD legs make 0.70 of the final one: the robot slides at 0.42 "
+                   "(README, Friction; the tests below)")
 def test_robot_on_pd_legs_slides_at_the_set_coefficient():
     assert _robot_slide(locked=False) == pytest.approx(MU, rel=0.03)
+
+
+def test_the_short_friction_on_pd_legs_is_real_not_a_reporting_artefact():
+    """The ground force from the robot's momentum change equals the contacts' reported forces (the only other
+    horizontal force is the push): the robot really slides at 0.42, and carries its weight."""
+    p, hold, ratio, ground = _pushed_robot(locked=False)
+    assert ground == pytest.approx(0.422, abs=0.005) and ratio == pytest.approx(0.431, abs=0.005)
+    v0 = p.skeleton.getCOMLinearVelocity().copy()
+    hold()
+    p.step()
+    momentum = p.mass * (p.skeleton.getCOMLinearVelocity() - v0) / p.time_step
+    reported = _foot_forces(p).sum(axis=0)
+    push, weight = 0.9 * p.mass * 9.81, p.mass * 9.81
+    assert momentum[0] - push == pytest.approx(reported[0], rel=1e-3)
+    assert momentum[2] + weight == pytest.approx(reported[2], rel=1e-3)
+    assert reported[2] == pytest.approx(weight, rel=1e-3)
+    assert reported[2] == pytest.approx(p.read("f_n").sum(), rel=1e-12)
+
+
+def test_dantzig_bounds_each_foots_friction_by_its_frictionless_normal_force():
+    """The cause: a sliding foot's friction is mu times the normal force the same step gives without friction (DART's
+    Dantzig solver, ODE's dSolveLCP, sets the friction bounds once, from the normals it solved first), and on the PD
+    legs the friction presses the feet into the ground, so the final normals are larger by about 1 / 0.70."""
+    p, hold, _, _ = _pushed_robot(locked=False)
+    normal0, f = _with_and_without_friction(p, hold)
+    np.testing.assert_allclose(-f[:, 0], MU * normal0, rtol=1e-9)
+    assert normal0.sum() / f[:, 2].sum() == pytest.approx(0.703, abs=0.005)
+    assert (np.abs(f[:, 1]) < MU * normal0).all()  # sideways the feet stick (the box's other row)
+
+
+def test_on_the_rigid_robot_pushed_at_its_feet_the_same_bound_gives_more_than_mu():
+    """Pushed at its feet, the locked robot's frictionless normals load two feet only: those two carry friction
+    mu times that load, the other two none, so sum f_t / sum f_n exceeds mu (README, Static and dynamic friction)."""
+    p = Plant(terrain=TerrainSpec.flat(friction=MU), native=False)
+    _lock_legs(p)
+    for _ in range(300):
+        p.step()
+    f = np.array([1.2 * p.mass * 9.81 / 4, 0.0, 0.0])
+
+    def push():
+        for bn in p._feet:
+            bn.setExtForce(f)
+
+    for _ in range(300):
+        push()
+        p.step()
+    normal0, forces = _with_and_without_friction(p, push)
+    loaded = normal0 > 0
+    assert loaded.sum() == 2 and (forces[:, 2] > 10.0).all()
+    np.testing.assert_allclose(-forces[:, 0], MU * normal0, rtol=1e-9, atol=1e-9)
+    ratio = -forces[:, 0].sum() / forces[:, 2].sum()
+    assert ratio == pytest.approx(MU * normal0.sum() / forces[:, 2].sum(), rel=1e-9)
+    assert ratio == pytest.approx(0.7365, abs=0.002)
+
+
+@pytest.mark.parametrize("lcp", ["pgs", "nsgs"])
+def test_solvers_that_bound_by_the_current_normal_slide_at_mu(lcp):
+    """DART's iterative solvers (PGS; NSGS with a Coulomb cone) bound each foot's friction by its final normal: the
+    robot on its PD legs then slides at the set coefficient."""
+    p, hold, ratio, ground = _pushed_robot(locked=False, lcp=lcp)
+    assert ground == pytest.approx(MU, rel=0.01)
+    assert ratio == pytest.approx(MU, rel=0.015)  # the box's sideways row adds to f_t with PGS (0.606)
+    hold()
+    p.step()
+    f = _foot_forces(p)
+    np.testing.assert_allclose(np.hypot(f[:, 0], f[:, 1]) if lcp == "nsgs" else -f[:, 0], MU * f[:, 2], rtol=2e-3)
+
+
+def _replays(lcp: str | None) -> bool:
+    """Whether 100 steps of the robot on PD legs (a varying torque) replay bit for bit after restore_state."""
+    p = Plant(native=False)
+    if lcp:
+        use_iterative_lcp(p.world, lcp)
+    q0 = p.read("q").copy()
+
+    def run(k0: int) -> list[bytes]:
+        out = []
+        for k in range(k0, k0 + 100):
+            p.set_tau(400.0 * (q0 - p.read("q")) - 8.0 * p.read("dq") + 3.0 * np.sin(0.01 * k))
+            p.step()
+            out.append(p.outputs.tobytes())
+        return out
+
+    run(0)
+    s = p.save_state()
+    first = run(100)
+    p.restore_state(s)
+    return run(100) == first
+
+
+def test_the_iterative_solvers_do_not_replay_so_the_plant_keeps_dantzig():
+    """Why the default stays Dantzig: with PGS or NSGS a step depends on state that earlier steps leave in DART's
+    constraint solver, which save_state cannot hold, so a checkpoint would not replay; Dantzig replays bit for bit.
+    (Should a DART update make them replay, this fails: then they are candidates for the default.)"""
+    assert _replays(None)
+    assert not _replays("pgs") and not _replays("nsgs")
 
 
 def _on_a_slope(degrees: float, terrain: TerrainSpec) -> float:
