@@ -1,6 +1,7 @@
 """Ground friction measured against its setting (issue 17): single bodies, the robot with rigid legs, a slope,
 and the robot on its PD legs, whose shortfall (0.42 for 0.6) is DART's Dantzig friction bound, taken from the
-frictionless normal forces (the README's "Friction"); the opt-in static/dynamic pair."""
+frictionless normal forces (the README's "Friction"); the opt-in NSGS contact solver (terrain.contact_solver),
+which slides at the set coefficient and replays; the opt-in static/dynamic pair."""
 
 from __future__ import annotations
 
@@ -31,12 +32,14 @@ def _lock_legs(p: Plant) -> None:
             joint.setActuatorType(dart.dynamics.ActuatorType.LOCKED)
 
 
-def _pushed_robot(locked: bool, mu: float = MU, lcp: str | None = None):
+def _pushed_robot(locked: bool, mu: float = MU, lcp: str | None = None, solver: str = "dantzig",
+                  native: bool = False):
     """The robot on flat ground (legs locked or on joint PD 400/8 N·m/rad), settled for 300 steps and then pushed at
     the trunk with 0.9 m g along x for 700: (plant, hold, the per-step medians over the last 400 steps of
     sum f_t / sum f_n and of the horizontal ground force from the momentum change / m g). ``lcp``: an iterative
-    solver (dart_blocks.use_iterative_lcp) instead of DART's Dantzig."""
-    p = Plant(terrain=TerrainSpec.flat(friction=mu), native=False)
+    solver (dart_blocks.use_iterative_lcp) instead of DART's Dantzig; ``solver``: the plant's
+    terrain.contact_solver."""
+    p = Plant(terrain=TerrainSpec.flat(friction=mu, contact_solver=solver), native=native)
     if lcp:
         use_iterative_lcp(p.world, lcp)
     q0 = p.read("q").copy()
@@ -113,11 +116,30 @@ def test_robot_with_rigid_legs_slides_at_the_set_coefficient():
     assert _robot_slide(locked=True) == pytest.approx(MU, rel=0.03)
 
 
-@pytest.mark.xfail(strict=True, reason="DART's Dantzig LCP bounds each foot's friction by mu times its frictionless "
-                   "normal force, which the PD legs make 0.70 of the final one: the robot slides at 0.42 "
-                   "(README, Friction; the tests below)")
+@pytest.mark.xfail(strict=True, reason="the default, DART's Dantzig LCP, bounds each foot's friction by mu times its "
+                   "frictionless normal force, which the PD legs make 0.70 of the final one: the robot slides at "
+                   "0.42 (README, Friction; the tests below); terrain.contact_solver: nsgs gives 0.6 (next test)")
 def test_robot_on_pd_legs_slides_at_the_set_coefficient():
     assert _robot_slide(locked=False) == pytest.approx(MU, rel=0.03)
+
+
+@pytest.mark.parametrize("native", [False, True], ids=["python", "native"])
+def test_robot_on_pd_legs_slides_at_the_set_coefficient_with_nsgs(native):
+    """The opt-in terrain.contact_solver: nsgs (DART's NSGS, Coulomb cone, cold-started every step): the ground
+    force from the momentum change and the contacts' sum f_t / sum f_n are the set 0.6 within 3 % (measured:
+    0.600 and 0.600), and each sliding foot's force lies on its cone."""
+    from quadturn.plant import plant as plant_module
+
+    if native and plant_module.native_nsgs_self_test():
+        pytest.skip("no native plant here")
+    p, hold, ratio, ground = _pushed_robot(locked=False, solver="nsgs", native=native)
+    assert p.contact_solver == "nsgs" and p.native is native
+    assert ground == pytest.approx(MU, rel=0.03) and ratio == pytest.approx(MU, rel=0.03)
+    assert ground == pytest.approx(MU, abs=0.002) and ratio == pytest.approx(MU, abs=0.002)
+    hold()
+    p.step()
+    f = _foot_forces(p)
+    np.testing.assert_allclose(np.hypot(f[:, 0], f[:, 1]), MU * f[:, 2], rtol=2e-3)
 
 
 def test_the_short_friction_on_pd_legs_is_real_not_a_reporting_artefact():
@@ -186,9 +208,9 @@ def test_solvers_that_bound_by_the_current_normal_slide_at_mu(lcp):
     np.testing.assert_allclose(np.hypot(f[:, 0], f[:, 1]) if lcp == "nsgs" else -f[:, 0], MU * f[:, 2], rtol=2e-3)
 
 
-def _replays(lcp: str | None) -> bool:
+def _replays(lcp: str | None, solver: str = "dantzig") -> bool:
     """Whether 100 steps of the robot on PD legs (a varying torque) replay bit for bit after restore_state."""
-    p = Plant(native=False)
+    p = Plant(TerrainSpec.flat(contact_solver=solver), native=False)
     if lcp:
         use_iterative_lcp(p.world, lcp)
     q0 = p.read("q").copy()
@@ -208,12 +230,45 @@ def _replays(lcp: str | None) -> bool:
     return run(100) == first
 
 
-def test_the_iterative_solvers_do_not_replay_so_the_plant_keeps_dantzig():
-    """Why the default stays Dantzig: with PGS or NSGS a step depends on state that earlier steps leave in DART's
-    constraint solver, which save_state cannot hold, so a checkpoint would not replay; Dantzig replays bit for bit.
-    (Should a DART update make them replay, this fails: then they are candidates for the default.)"""
+def test_the_iterative_solvers_do_not_replay_unless_cold_started():
+    """As DART sets them up, PGS and NSGS start from the contact impulses of the previous step (DART's contact
+    warm start, kept per constraint solver), which save_state cannot hold, so a checkpoint would not replay; Dantzig
+    replays bit for bit, and so does the plant's terrain.contact_solver: nsgs, which drops the warm start before
+    every step. (Should a DART update make the raw solvers replay, this fails: the cold start is then not needed.)"""
     assert _replays(None)
     assert not _replays("pgs") and not _replays("nsgs")
+    assert _replays(None, solver="nsgs")
+
+
+def test_with_nsgs_a_step_depends_on_the_state_alone():
+    """Another plant with another history, restored to the same state, continues bit for bit (both backends):
+    what a checkpoint resumed in a new process does."""
+    from quadturn.plant import plant as plant_module
+
+    natives = (False,) if plant_module.native_nsgs_self_test() else (False, True)
+    terrain = TerrainSpec.flat(contact_solver="nsgs")
+
+    def run(p: Plant, k0: int) -> bytes:
+        out = []
+        for k in range(k0, k0 + 300):
+            if k == 350:
+                p.push([0.4 * p.mass * 9.81, 0.0, 0.0], 0.2)
+            p.set_tau(6.0 * np.sin(0.01 * k + np.arange(12.0)) - 8.0 * p.read("dq"))
+            p.step()
+            out.append(p.outputs.tobytes())
+        return b"".join(out)
+
+    for native in natives:
+        a = Plant(terrain, native=native)
+        run(a, 0)
+        s = a.save_state()
+        first = run(a, 300)
+        b = Plant(terrain, native=native)
+        for _ in range(40):
+            b.set_tau(np.full(12, 2.0))
+            b.step()
+        b.restore_state(s)
+        assert run(b, 300) == first, native
 
 
 def _on_a_slope(degrees: float, terrain: TerrainSpec) -> float:
@@ -230,11 +285,13 @@ def _on_a_slope(degrees: float, terrain: TerrainSpec) -> float:
     return float(p.read("pos")[0] - x0)
 
 
+@pytest.mark.parametrize("solver", ["dantzig", "nsgs"])
 @pytest.mark.parametrize("degrees,slides", [(math.degrees(math.atan(MU)) - 1.5, False),
                                             (math.degrees(math.atan(MU)) + 1.5, True)])
-def test_robot_on_a_slope_slides_at_atan_mu(degrees, slides):
-    """Gravity tilted by the slope angle: the rigid-legged robot holds below atan(0.6) = 31.0 deg, slides above."""
-    moved = _on_a_slope(degrees, TerrainSpec.flat())
+def test_robot_on_a_slope_slides_at_atan_mu(degrees, slides, solver):
+    """Gravity tilted by the slope angle: the rigid-legged robot holds below atan(0.6) = 31.0 deg, slides above,
+    with either contact solver."""
+    moved = _on_a_slope(degrees, TerrainSpec.flat(contact_solver=solver))
     assert (moved > 0.05) if slides else (abs(moved) < 1e-3), moved
 
 
@@ -314,3 +371,48 @@ def test_friction_static_is_checked():
             TerrainSpec.from_dict({"kind": "flat", "friction": 0.6, "friction_static": bad})
     assert "friction_static" not in TerrainSpec.flat().to_dict()
     assert TerrainSpec.from_dict({"friction_static": 0.9}).to_dict()["friction_static"] == 0.9
+
+
+# The opt-in NSGS contact solver through scenarios: checked, same bytes for the same seed, checkpoints resume.
+def test_contact_solver_is_checked():
+    from quadturn.plant.terrain import TerrainError
+
+    for bad in ("pgs", "NSGS", "", 1, None, True):
+        with pytest.raises(TerrainError, match="terrain.contact_solver"):
+            TerrainSpec.from_dict({"kind": "flat", "contact_solver": bad})
+    with pytest.raises(TerrainError, match="terrain.contact_solver: 'nsgs' does not combine with friction_static"):
+        TerrainSpec.from_dict({"friction_static": 0.9, "contact_solver": "nsgs"})
+    assert "contact_solver" not in TerrainSpec.flat().to_dict()  # the default leaves every record as it was
+    assert TerrainSpec.from_dict({"contact_solver": "nsgs"}).to_dict()["contact_solver"] == "nsgs"
+    assert Plant(native=False).contact_solver == "dantzig"
+
+
+@pytest.mark.parametrize("text,words", [("terrain: {kind: flat, contact_solver: pgs}\n", ("'dantzig'", "'nsgs'")),
+                                        ("terrain: {kind: flat, contact_solver: 1}\n", ("a string",)),
+                                        ("terrain: {kind: flat, contact_solver: null}\n", ("a string",))])
+def test_bad_contact_solver_exits_2_naming_the_field(capsys, tmp_path, text, words):
+    from test_bad_input import _run
+
+    _run(capsys, tmp_path, text, "terrain.contact_solver", *words)
+
+
+def test_nsgs_runs_are_reproducible_and_resume_byte_for_byte():
+    """A random terrain (seeded) with terrain.contact_solver=nsgs: the same scenario gives the same bytes, on
+    both backends, and a run resumed from its checkpoint continues byte for byte."""
+    from test_cli import ROOT
+
+    from quadturn import scenario
+    from quadturn.master import Execution
+    from quadturn.master.checkpoint import Checkpoint
+
+    sc = scenario.load(ROOT / "scenarios" / "flat_turn.yaml",
+                       ["duration=3", "seed=7", "terrain={kind: random, max_height: 0.01, contact_solver: nsgs}"])
+    got = []
+    full = Execution(sc, native=True, checkpoint_at=[1.5]).run(on_checkpoint=got.append)
+    assert full.status == "completed"
+    table = full.recorder.table().tobytes()
+    assert Execution(sc, native=False).run().recorder.table().tobytes() == table
+    ck = Checkpoint.from_bytes(got[0].to_bytes(), "m.ckpt")
+    assert ck.scenario().terrain["contact_solver"] == "nsgs"
+    for resumed in (True, False):
+        assert Execution(ck.scenario(), native=resumed, resume=ck).run().recorder.table().tobytes() == table

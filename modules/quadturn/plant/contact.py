@@ -41,6 +41,10 @@ FRICTION_STATIC = 0.9
 STICK_SPEED = 1.0e-3
 """Opt-in static/dynamic friction (``terrain.friction_static``): a foot whose contact point slid slower than this
 (m/s, tangential) at the end of a step sticks, and its next step's contacts use the static coefficient."""
+NSGS_TOLERANCE = 1.0e-6
+"""Opt-in NSGS contact solver (``terrain.contact_solver``): its stopping tolerance, a tenth of DART's 1e-5, at which
+the rigid-legged robot on a 29.5° slope (below atan 0.6) creeps 4 mm/s; at 1e-6 it holds (1 µm/s), 37 sweeps a step
+(DART's cap: 100)."""
 ROBOT_FRICTION = 1.0
 """Coefficient on the robot's collision shapes (>= the terrain's, so the terrain's value governs)."""
 

@@ -39,6 +39,8 @@ typedef struct {
     void (*com_velocity)(double out[3], const void *body, const void *relative_to, const void *in_coordinates_of);
     void (*angular_velocity)(double out[3], const void *frame, const void *relative_to,
                              const void *in_coordinates_of);
+    void (*group_remove_frame)(void *group, const void *shape_frame);
+    void (*group_add_frame)(void *group, const void *shape_frame);
 } qt_dart_api;
 
 /* The plant as C sees it; the Python Plant owns this struct (ctypes) and is the only writer outside a step. */
@@ -83,6 +85,10 @@ typedef struct {
     double slip[NFEET];                         /* contact point's tangential speed after the last step (-1: none) */
     const void *foot_frames[NFEET];             /* the feet as dart::dynamics::Frame */
     size_t contact_point;
+    /* NSGS contact solver (Plant._cold_start), off unless lcp_reset */
+    int lcp_reset;
+    void *lcp_group;       /* the constraint solver's collision group */
+    const void *lcp_frame; /* a terrain shape frame in it */
 } qt_plant;
 
 enum { O_POS = 0, O_RPY = 3, O_RATE = 6, O_VEL = 9, O_OMEGA = 12, O_Q = 15, O_DQ = 27, O_FN = 39, O_FT = 43,
@@ -322,6 +328,10 @@ int qt_plant_step(qt_plant *p)
     if (p->push_steps) {
         p->api.set_ext_force(p->trunk, p->push_force, zero, false, true);
         p->push_steps -= 1;
+    }
+    if (p->lcp_reset) { /* Plant._cold_start: a new group content drops DART's contact warm start */
+        p->api.group_remove_frame(p->lcp_group, p->lcp_frame);
+        p->api.group_add_frame(p->lcp_group, p->lcp_frame);
     }
     p->api.world_step(p->world, true);
     return qt_plant_refresh(p, 1);

@@ -2,7 +2,8 @@
 
 dartpy exports DART's C++ symbols; ``native.c`` calls the handful it needs (World::step, DegreeOfFreedom
 get/set, the last CollisionResult, BodyNode::getCOM / setExtForce, and for the opt-in static/dynamic friction
-BodyNode::setFrictionCoeff / getCOMLinearVelocity and Frame::getAngularVelocity) with the Itanium C++ ABI. The
+BodyNode::setFrictionCoeff / getCOMLinearVelocity and Frame::getAngularVelocity, for the opt-in NSGS contact solver
+CollisionGroup::removeShapeFrame / addShapeFrame) with the Itanium C++ ABI. The
 object pointers come from pybind11's cpp-conduit (``_pybind11_conduit_v1_``, the supported way for foreign code to
 get the C++ pointer behind a pybind11 object), and the Contact layout native.c assumes is checked against dartpy's
 own view of a live contact before any native step runs. :func:`available` then runs a self-test once per process: a
@@ -43,6 +44,8 @@ _SYMBOLS = {
     "set_friction": "_ZN4dart8dynamics8BodyNode16setFrictionCoeffEd",
     "com_velocity": "_ZNK4dart8dynamics8BodyNode20getCOMLinearVelocityEPKNS0_5FrameES4_",
     "angular_velocity": "_ZNK4dart8dynamics5Frame18getAngularVelocityEPKS1_S3_",
+    "group_remove_frame": "_ZN4dart9collision14CollisionGroup16removeShapeFrameEPKNS_8dynamics10ShapeFrameE",
+    "group_add_frame": "_ZN4dart9collision14CollisionGroup13addShapeFrameEPKNS_8dynamics10ShapeFrameE",
 }
 """qt_dart_api's members, in order, and the dartpy symbols behind them."""
 _WORLD_FRAME = "_ZN4dart8dynamics5Frame5WorldEv"
@@ -53,6 +56,15 @@ _TYPEINFO = {
     "ShapeFrame": "_ZTIN4dart8dynamics10ShapeFrameE",
     "Frame": "_ZTIN4dart8dynamics5FrameE",
 }
+_GROUP_TYPEINFO = {
+    "DARTCollisionGroup": "_ZTIN4dart9collision18DARTCollisionGroupE",
+    "FCLCollisionGroup": "_ZTIN4dart9collision17FCLCollisionGroupE",
+    "BulletCollisionGroup": "_ZTIN4dart9collision20BulletCollisionGroupE",
+    "OdeCollisionGroup": "_ZTIN4dart9collision17OdeCollisionGroupE",
+}
+"""The constraint solver's collision group, per detector (each derives from CollisionGroup alone: the same pointer,
+which :func:`bind` checks through CollisionGroup::getNumShapeFrames)."""
+_GROUP_SIZE = "_ZNK4dart9collision14CollisionGroup17getNumShapeFramesEv"
 CONTACT_LAYOUT = {"point": 0, "normal": 24, "force": 48, "collisionObject1": 72, "collisionObject2": 80}
 """Byte offsets of dart::collision::Contact's members (three Eigen::Vector3d, then two CollisionObject pointers):
 the offsets native.c reads, set into each ``qt_plant``; the vectors are checked against dartpy's own view."""
@@ -85,6 +97,7 @@ class QtPlant(ctypes.Structure):
         ("stick_speed2", ctypes.c_double), ("fric_mu", ctypes.c_double * N_FEET),
         ("fric_applied", ctypes.c_double * N_FEET), ("slip", ctypes.c_double * N_FEET),
         ("foot_frames", _vp * N_FEET), ("contact_point", ctypes.c_size_t),
+        ("lcp_reset", ctypes.c_int), ("lcp_group", _vp), ("lcp_frame", _vp),
     ]
 
 
@@ -186,6 +199,20 @@ def bind(plant, st: QtPlant) -> None:
                 n += 1
     st.n_shapes = n
     st.n_cache = 0
+    if plant._st.lcp_reset:
+        group, frame = plant._lcp_group, plant._lcp_frame
+        cls = type(group).__name__
+        if cls not in _GROUP_TYPEINFO:
+            raise native.NativeUnavailable(f"no typeinfo for the collision group {cls}")
+        try:
+            dart.typeinfo[cls] = ctypes.cast(getattr(dart.lib, _GROUP_TYPEINFO[cls]), _vp).value
+            size = dart.lib[_GROUP_SIZE]
+        except AttributeError as e:
+            raise native.NativeUnavailable(f"dartpy lacks a symbol native.c needs: {e}") from None
+        size.restype, size.argtypes = ctypes.c_size_t, [_vp]
+        st.lcp_group, st.lcp_frame = dart.pointer(group, cls), dart.pointer(frame, "ShapeFrame")
+        if size(st.lcp_group) != group.getNumShapeFrames():
+            raise native.NativeUnavailable(f"{cls} is not a CollisionGroup at the same address")
     lay = CONTACT_LAYOUT
     st.contact_point, st.contact_normal, st.contact_force = lay["point"], lay["normal"], lay["force"]
     st.contact_obj1, st.contact_obj2 = lay["collisionObject1"], lay["collisionObject2"]

@@ -184,6 +184,7 @@ class Plant:
         self.world.addSkeleton(self.terrain.skeleton)
         self.world.addSkeleton(self.skeleton)
         self.world.getConstraintSolver().setCollisionDetector(DETECTORS[detector]())
+        self._setup_contact_solver(terrain)
         self.mass = float(self.skeleton.getMass())
 
         names = joint_names()
@@ -260,6 +261,40 @@ class Plant:
         self._act_ring = np.ctypeslib.as_array(st.act_ring).reshape(-1, 12)
         self._act_speed = speed.tolist()
 
+    def _setup_contact_solver(self, spec: TerrainSpec) -> None:
+        """The opt-in NSGS boxed-LCP solver (``spec.contact_solver``), with DART's Dantzig as its fallback. DART
+        warm-starts it from the previous step's contact impulses, which :meth:`save_state` cannot hold: every step
+        drops them first (:meth:`_cold_start`), so that a step depends on the state alone."""
+        self._st.lcp_reset = 0
+        if spec.contact_solver == "dantzig":
+            return
+        cs = self.world.getConstraintSolver()
+        dantzig = cs.getBoxedLcpSolver()
+        cs.setSecondaryBoxedLcpSolver(None)  # DART ignores a primary that is also the secondary
+        nsgs = dart.constraint.NsgsFrictionSolver()
+        options = nsgs.getOptions()
+        options.tolerance = _contact.NSGS_TOLERANCE
+        nsgs.setOptions(options)
+        cs.setBoxedLcpSolver(nsgs)
+        cs.setSecondaryBoxedLcpSolver(dantzig)
+        self._lcp_group = cs.getCollisionGroup()
+        ground = self.terrain.skeleton
+        self._lcp_frame = next(sn for b in range(ground.getNumBodyNodes())
+                               for sn in ground.getBodyNode(b).getShapeNodes() if sn.hasCollisionAspect())
+        self._st.lcp_reset = 1
+
+    def _cold_start(self) -> None:
+        """Drop DART's contact warm start (native.c's too): it keeps the last step's impulses per constraint solver
+        and forgets them when its collision group's content changes, here one terrain shape frame taken out and put
+        back (the group's order is the same from the first step on)."""
+        self._lcp_group.removeShapeFrame(self._lcp_frame)
+        self._lcp_group.addShapeFrame(self._lcp_frame)
+
+    @property
+    def contact_solver(self) -> str:
+        """The boxed-LCP solver of the contacts: ``"dantzig"`` (DART's default) or ``"nsgs"`` (opt-in)."""
+        return "nsgs" if self._st.lcp_reset else "dantzig"
+
     def _setup_friction(self, spec: TerrainSpec) -> None:
         """The opt-in static/dynamic friction (``spec.friction_static``): the terrain's shapes hold the static
         coefficient (:class:`~quadturn.plant.terrain.Terrain`), the trunk's the dynamic one, and each foot's the one
@@ -315,6 +350,8 @@ class Plant:
             reason = native_self_test()
             if reason is None and self._st.fric_on:
                 reason = native_friction_self_test()
+            if reason is None and self._st.lcp_reset:
+                reason = native_nsgs_self_test()
             if reason is not None:
                 raise _native.NativeUnavailable(reason)
             _cplant.bind(self, self._st)
@@ -469,6 +506,8 @@ class Plant:
         if self._push_steps:
             self._trunk.setExtForce(self._push_force)
             self._push_steps -= 1
+        if self._st.lcp_reset:
+            self._cold_start()
         self._world_step()
         return self._refresh()
 
@@ -666,6 +705,12 @@ def native_friction_self_test() -> str | None:
     """:func:`native_self_test` with the static/dynamic friction on (0.9 / 0.6): the feet stick and slide, and
     each foot's coefficient and slip speed must match too."""
     return _self_test(TerrainSpec.flat(friction_static=_contact.FRICTION_STATIC))
+
+
+@functools.cache
+def native_nsgs_self_test() -> str | None:
+    """:func:`native_self_test` with the opt-in NSGS contact solver (``terrain.contact_solver``)."""
+    return _self_test(TerrainSpec.flat(contact_solver="nsgs"))
 
 
 def _self_test(terrain: TerrainSpec) -> str | None:

@@ -38,6 +38,8 @@ MAX_FRICTION = 10.0
 """Largest Coulomb coefficient accepted."""
 OPTIONAL = ("friction_static",)
 """Fields whose default None means off; :meth:`TerrainSpec.to_dict` leaves them out while off."""
+CONTACT_SOLVERS = ("dantzig", "nsgs")
+"""DART boxed-LCP solvers ``contact_solver`` names: Dantzig (the default) or NSGS (opt-in, see :class:`TerrainSpec`)."""
 
 
 class TerrainError(ValueError):
@@ -62,6 +64,9 @@ class TerrainSpec:
     ``friction_static`` (opt-in, default None: off) turns ``friction`` into the dynamic coefficient of a
     static/dynamic pair: each foot contact then uses ``friction_static`` while the foot sticks
     (:class:`~quadturn.plant.Plant`, :data:`~quadturn.plant.contact.STICK_SPEED`).
+    ``contact_solver`` (default ``"dantzig"``) is the DART boxed-LCP solver of the contacts: ``"nsgs"`` (opt-in)
+    bounds each foot's friction by its final normal force, so the robot on its PD legs slides at ``friction``
+    (Dantzig: 0.70 of it), cold-started every step so that a restored state replays bit for bit (README, Friction).
     """
 
     kind: str = "flat"
@@ -82,6 +87,7 @@ class TerrainSpec:
     ground_size: float = 40.0
     friction: float = FRICTION
     friction_static: float | None = None
+    contact_solver: str = "dantzig"
     _boxes: tuple[Box, ...] = field(default=(), init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -142,7 +148,8 @@ class TerrainSpec:
     def to_dict(self) -> dict[str, Any]:
         """The fields as a plain mapping (round-trips through :meth:`from_dict`)."""
         return {f.name: getattr(self, f.name) for f in fields(self)
-                if f.init and not (f.name in OPTIONAL and getattr(self, f.name) is None)}
+                if f.init and not (f.name in OPTIONAL and getattr(self, f.name) is None)
+                and not (f.name == "contact_solver" and self.contact_solver == CONTACT_SOLVERS[0])}
 
     def boxes(self) -> list[Box]:
         """The irregularities this description asks for (the ground plane excluded)."""
@@ -169,6 +176,11 @@ def _check(s: TerrainSpec) -> None:
     if mu_s is not None and not (math.isfinite(mu_s) and s.friction <= mu_s <= MAX_FRICTION):
         raise TerrainError("friction_static", f"must be a Coulomb coefficient in [friction = {s.friction:g}, "
                                               f"{MAX_FRICTION:g}] (static >= dynamic), got {mu_s!r}")
+    if s.contact_solver not in CONTACT_SOLVERS:
+        raise TerrainError("contact_solver", f"must be 'dantzig' (the default) or 'nsgs', got {s.contact_solver!r}")
+    if s.contact_solver == "nsgs" and mu_s is not None:
+        raise TerrainError("contact_solver", "'nsgs' does not combine with friction_static: at its tolerance a foot "
+                                             "of the standing robot leaves the ground for a step and slips (README)")
     if s.kind == "paper":
         for name in ("radius", "bump_length", "bump_width", "bump_run"):
             length(name)
