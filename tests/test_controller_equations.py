@@ -82,12 +82,14 @@ def test_circle_following_of_the_stepwise_compensation_figs15_16():
     assert float(compensation.correction(0.1, 0.05, 0.2, 0.5)) == pytest.approx(0.075 - 0.075 + 0.025, abs=1e-15)
     g = 0.7  # the gains put the three poles of the linearised loop (d3 + 3g d2 + 3g^2 d1 + g^3 d = 0) at -g
     np.testing.assert_allclose(np.roots([1.0, 3 * g, 3 * g * g, g**3]).real, -g, atol=1e-4)
-    u1, u2 = compensation.stage_split(0.5, 0.4)
+    less, more = compensation.stage_bounds(0.3, 1.0 / 1.5)  # r = 1.5 m: the path curvature within [-0.3, 0.667 + 0.3]
+    assert (float(less), float(more)) == pytest.approx((0.3 + 1.0 / 1.5, 0.3), abs=1e-15)
+    u1, u2 = compensation.stage_split(0.5, 0.9, 0.4)
     assert (float(u1), float(u2)) == pytest.approx((0.4, 0.1), abs=1e-15)
-    u1, u2 = compensation.stage_split(-0.5, 0.4)
-    assert (float(u1), float(u2)) == pytest.approx((-0.4, -0.1), abs=1e-15)
-    u1, u2 = compensation.stage_split(-0.1, 0.4)
-    assert (float(u1), float(u2)) == (-0.1, 0.0)
+    u1, u2 = compensation.stage_split(-1.0, 0.9, 0.4)
+    assert (float(u1), float(u2)) == pytest.approx((-0.9, -0.1), abs=1e-15)
+    u1, u2 = compensation.stage_split(-0.5, 0.9, 0.4)
+    assert (float(u1), float(u2)) == (-0.5, 0.0)
     assert float(compensation.lateral_shift(0.1, 1.0, 0.05, 0.03)) == pytest.approx(-0.005, abs=1e-16)
     assert float(compensation.lateral_shift(0.1, -1.0, 0.05, 0.03)) == pytest.approx(0.005, abs=1e-16)
     assert float(compensation.lateral_shift(10.0, 1.0, 0.05, 0.03)) == -0.03

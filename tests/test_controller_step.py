@@ -20,10 +20,11 @@ def _slice(causality, name):
     return slice(k, k + n)
 
 
-def synthetic_inputs(t, radius=1.5, direction=1.0):
-    """Trunk moving along a circle of ``radius`` at 0.1 m/s with a small roll oscillation; feet loaded in stance."""
+def synthetic_inputs(t, radius=1.5, direction=1.0, speed=0.1):
+    """Trunk moving along a circle of ``radius`` at ``speed`` (m/s) with a small roll oscillation; feet loaded in
+    stance."""
     u = np.zeros(NU)
-    w = 0.1 / radius * direction
+    w = speed / radius * direction
     yaw = w * t
     u[_slice("input", "pos")] = [radius * math.sin(abs(w) * t), direction * radius * (1 - math.cos(w * t)), 0.38]
     u[_slice("input", "rpy")] = [0.01 * math.sin(2 * math.pi * t), 0.0, math.atan2(math.sin(yaw), math.cos(yaw))]
@@ -123,11 +124,13 @@ def test_modes_change_stiffness_and_geometric_term():
             assert np.all(o == 0.0) if mode == MODE_VARIABLE else np.ptp(o) > 1e-4
 
 
-def _circle_following_numpy(inputs, seconds, radius, direction, g, thr, shift_gain, shift_max):
+def _circle_following_numpy(inputs, seconds, radius, direction, g, thr, shift_gain, shift_max, stride):
     """Independent per-period reference of the stepwise compensation: anchor at the end of period 2, then the PID
-    on the radial and chord-heading errors. Returns {wrap step: (u, stage-2 shift target, radial error)}."""
+    on the radial and chord-heading errors, held through a period whose chord is shorter than the stride; stage 1
+    within [-(1/r + thr), thr]. Returns {wrap step: (u, stage-2 shift target, radial error)}."""
     n = int(round(1.0 / DT))
-    p_prev, yaw_prev, centre, integral, out = np.zeros(2), 0.0, None, 0.0, {}
+    less = 1.0 / radius + thr
+    p_prev, yaw_prev, centre, integral, out, u = np.zeros(2), 0.0, None, 0.0, {}, 0.0
     for j, k in enumerate(range(n - 1, int(round(seconds / DT)), n), start=1):
         u_in = inputs(k * DT)
         p, yaw = u_in[_slice("input", "pos")][:2], u_in[_slice("input", "rpy")][2]
@@ -137,6 +140,10 @@ def _circle_following_numpy(inputs, seconds, radius, direction, g, thr, shift_ga
         if j == 2:
             centre = p + direction * radius * np.array([-math.sin(yaw), math.cos(yaw)])
             out[k] = (0.0, 0.0, 0.0)
+        elif j > 2 and np.linalg.norm(p - p_prev) < stride:  # caught: the correction is held
+            d = np.linalg.norm(p - centre) - radius
+            u2 = u - min(max(u, -less), thr)
+            out[k] = (u, min(max(-direction * shift_gain * u2, -shift_max), shift_max), d)
         elif j > 2:
             d = np.linalg.norm(p - centre) - radius
             mid = 0.5 * (p + p_prev) - centre
@@ -145,7 +152,7 @@ def _circle_following_numpy(inputs, seconds, radius, direction, g, thr, shift_ga
             i_max = 0.5 * thr / g**3
             integral = min(max(integral + d * arc, -i_max), i_max)
             u = 3 * g * g * d - 3 * g * e + g**3 * integral
-            u2 = u - min(max(u, -thr), thr)
+            u2 = u - min(max(u, -less), thr)
             out[k] = (u, min(max(-direction * shift_gain * u2, -shift_max), shift_max), d)
         p_prev, yaw_prev = p, yaw
     return out
@@ -153,29 +160,51 @@ def _circle_following_numpy(inputs, seconds, radius, direction, g, thr, shift_ga
 
 def test_stepwise_compensation_stages():
     d = params.defaults()
-    gains = (d["comp_gain"] / (2 * d["stride"]), d["comp_threshold"], d["shift_gain"], d["shift_max"])
-    ys = run(9.0)  # synthetic trunk on the desired circle: no error, stage 1
+    gains = (d["comp_gain"] / (2 * d["stride"]), d["comp_threshold"], d["shift_gain"], d["shift_max"], d["stride"])
+    less = 1 / 1.5 + gains[1]
+    on_circle = functools.partial(synthetic_inputs, speed=0.25)
+    ys = run(9.0, inputs=on_circle)  # synthetic trunk on the desired circle: no error, stage 1
     assert col(ys, "r_est")[-1, 0] == pytest.approx(1.5, rel=1e-9)
     assert col(ys, "comp_stage")[-1, 0] == 1.0 and np.all(col(ys, "comp_stage")[:1999] == 0.0)
     assert np.max(np.abs(col(ys, "radial_error"))) < 1e-12 and np.all(col(ys, "m_shift") == 0.0)
     np.testing.assert_allclose(col(ys, "kappa")[3000:, 0], 1 / 1.5, rtol=1e-9)
     for direction in (1, -1):  # the trunk runs a 3 m circle for a desired 1.5 m: too wide, stage 1 then stage 2
-        inputs = functools.partial(synthetic_inputs, radius=3.0, direction=direction)
+        inputs = functools.partial(synthetic_inputs, radius=3.0, direction=direction, speed=0.25)
         wide = run(9.0, {"turn_dir": direction}, inputs=inputs)
         ref = _circle_following_numpy(inputs, 9.0, 1.5, direction, *gains)
         kappa, m, stage = col(wide, "kappa")[:, 0], col(wide, "m_shift")[:, 0], col(wide, "comp_stage")[:, 0]
         for k, (u, shift, radial) in ref.items():
-            u1 = min(max(u, -gains[1]), gains[1])
+            u1 = min(max(u, -less), gains[1])
             if k + 1000 < len(kappa):  # after the 1 s ramps (the curvature's starts one step later)
                 assert kappa[k + 1000] == pytest.approx(direction * (1 / 1.5 + u1), rel=1e-9)
                 assert m[k + 999] == pytest.approx(shift, abs=1e-12)
             assert col(wide, "radial_error")[k, 0] == pytest.approx(radial, abs=1e-12)
-            assert stage[k] == (2.0 if abs(u) > gains[1] else 1.0)
+            assert stage[k] == (2.0 if u > gains[1] or u < -less else 1.0)
         assert 2.0 in stage and m[-1] * direction < 0  # too wide: the feet move away from the turn centre
         assert np.all(np.abs(m) <= d["shift_max"]) and np.max(np.abs(np.diff(m))) < 1e-4  # bounded, cubic ramp
-    off = run(9.0, {"comp_enable": 0}, inputs=lambda t: synthetic_inputs(t, radius=3.0))
+    off = run(9.0, {"comp_enable": 0}, inputs=lambda t: synthetic_inputs(t, radius=3.0, speed=0.25))
     assert np.all(col(off, "comp_stage") == 0.0) and np.all(col(off, "m_shift") == 0.0)
     np.testing.assert_allclose(col(off, "kappa")[2000:, 0], 1 / 1.5, rtol=1e-12)
+
+
+def test_compensation_holds_through_a_period_without_travel():
+    """The trunk, on a 3 m circle for a desired 1.5 m, is caught from t = 4 s to 6 s (pose frozen): the updates at
+    the ends of periods 5 and 6 see chords shorter than l_f and hold the correction; the one after resumes."""
+    d = params.defaults()
+    gains = (d["comp_gain"] / (2 * d["stride"]), d["comp_threshold"], d["shift_gain"], d["shift_max"], d["stride"])
+
+    def caught(t):
+        return synthetic_inputs(4.0 if 4.0 <= t < 6.0 else t, radius=3.0, speed=0.25)
+
+    ys = run(9.0, inputs=caught)
+    ref = _circle_following_numpy(caught, 9.0, 1.5, 1.0, *gains)
+    kappa = col(ys, "kappa")[:, 0]
+    u = {k // 1000 + 1: v[0] for k, v in ref.items()}  # by period
+    assert u[5] == u[4] and u[6] == u[4] and u[7] != u[4]  # held twice, then updated
+    for k, (uk, _, _) in ref.items():
+        if k + 1000 < len(kappa):
+            assert kappa[k + 1000] == pytest.approx(1 / 1.5 + min(max(uk, -(1 / 1.5 + gains[1])), gains[1]), rel=1e-9)
+    np.testing.assert_allclose(kappa[5000:6999], kappa[4999], rtol=0, atol=1e-15)  # no ramp: nothing changed
 
 
 @pytest.mark.parametrize(

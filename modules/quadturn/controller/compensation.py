@@ -12,7 +12,8 @@ steps of l_f), so the loop's gain per period, which its once-per-period sampling
 stride.
 Its integral removes the plant's curvature bias; its noise does not grow with r, unlike a radius estimate's.
 
-Fig. 15's stages split the correction u (1/m, + means "turn more"): up to comp_threshold (1/m) it goes to the
+Fig. 15's stages split the correction u (1/m, + means "turn more"): within its bounds (:func:`stage_bounds`:
+tighter by up to comp_threshold, or out of the circle down to a path curvature of -comp_threshold) it goes to the
 stride and the steering (stage 1: eqs. (4)-(7) use kappa_d + u1); the excess moves the feet laterally (stage 2,
 eq. 14, m = -dir shift_gain u2, bounded by the leg workspace). The threshold is a curvature, not a fraction of
 1/r: the disturbances it must absorb (a bump's heading kick, the gait's path wander) do not shrink with 1/r.
@@ -47,10 +48,18 @@ def correction(d, e_psi, integral, gain):
     return 3.0 * gain * gain * d - 3.0 * gain * e_psi + gain ** 3 * integral
 
 
-def stage_split(u, threshold):
-    """Fig. 15's two stages of a correction u (1/m): stage 1 gets u1 = clip(u, +-threshold), stage 2 the excess
-    u2 = u - u1 (0 while |u| is below the threshold)."""
-    u1 = ca.fmin(ca.fmax(u, -threshold), threshold)
+def stage_bounds(threshold, kappa_d):
+    """Stage 1's bounds (less, more) in 1/m on the correction u: down to -(kappa_d + comp_threshold), so the path's
+    curvature can reach -comp_threshold and a trunk that a bump has turned into the circle can turn back out of
+    it (with -comp_threshold alone it could at best run straight, crossing the circle on a chord), and up to
+    +comp_threshold."""
+    return kappa_d + threshold, threshold
+
+
+def stage_split(u, less, more):
+    """Fig. 15's two stages of a correction u (1/m): stage 1 gets u1 = clip(u, -less, +more), stage 2 the excess
+    u2 = u - u1 (0 while u is within the bounds)."""
+    u1 = ca.fmin(ca.fmax(u, -less), more)
     return u1, u - u1
 
 

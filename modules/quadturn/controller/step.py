@@ -15,9 +15,11 @@ Choices the paper leaves open, each documented where it is made:
   on the trunk's pose at the end of period 2 (period 1 is the start-up ramp) and again whenever r or the direction
   changes; it is updated once per step period from the ``pos`` and ``rpy`` inputs sampled at the same gait phase,
   so the in-step sway cancels;
-- stage 1 adds the correction, up to comp_threshold (1/m), to the curvature of eqs. (4)-(7); stage 2 turns the
-  excess into the lateral shift m̄ of eq. (14), reached by a cubic over one period and bounded by shift_max (the
-  leg workspace); the integral term is clipped to half the stage-1 bound (anti-windup). The paper sizes m̄ as
+- stage 1 adds the correction to the curvature of eqs. (4)-(7), up to comp_threshold (1/m) tighter and down to
+  a path curvature of -comp_threshold (turning out of the circle); stage 2 turns the excess into the lateral
+  shift m̄ of eq. (14), reached by a cubic over one period and bounded by shift_max (the leg workspace); the
+  integral term is clipped to half the tightening bound (anti-windup); a period whose chord is shorter than l_f
+  (the trunk caught on a bump) holds the correction. The paper sizes m̄ as
   r_a - r_d; in DART a held lateral shift acts on the path's curvature, strongly and one-sidedly (with a 3 cm shift
   at r = 3 m the trunk ran straight when the feet moved toward the turn centre), so m̄ is sized from the excess
   curvature correction by a small shift_gain;
@@ -134,7 +136,8 @@ def ctrl_step() -> ca.Function:
     # stage-1 part u1 (stride and steering) and the stage-2 excess u2 (lateral shift).
     kappa_d = 1.0 / P["radius"]
     comp_on = ca.logic_and(enable > 0.5, ca.fabs(direction) > 0.5)
-    u1, _ = compensation.stage_split(s["u_corr"], P["comp_threshold"])
+    less, more = compensation.stage_bounds(P["comp_threshold"], kappa_d)
+    u1, _ = compensation.stage_split(s["u_corr"], less, more)
 
     # Curvature with its cubic ramp (eq. 7's l̄_f(t) and eq. 4's rotation follow it).
     kappa_cmd = direction * ca.fmin(kappa_d + enable * u1, 1.0 / (0.55 * b))
@@ -182,20 +185,24 @@ def ctrl_step() -> ca.Function:
     update = ca.logic_and(wrap, ca.logic_and(comp_on, s["periods"] >= COMP_START))
     k_signed = direction * kappa_d
     anchor = ca.logic_and(update, ca.fabs(s["k_anchor"] - k_signed) > 1e-12)
-    follow = ca.logic_and(update, ca.logic_not(anchor))
-    gain, thr = P["comp_gain"] / ca.fmax(2.0 * P["stride"], 0.02), P["comp_threshold"]
+    # A period whose chord is shorter than l_f, half the nominal travel (the trunk caught on a bump, pivoting), has
+    # no usable chord direction: the correction is held through it.
+    moved = chord >= P["stride"]
+    follow = ca.logic_and(ca.logic_and(update, ca.logic_not(anchor)), moved)
+    held = ca.logic_and(ca.logic_and(update, ca.logic_not(anchor)), ca.logic_not(moved))
+    gain = P["comp_gain"] / ca.fmax(2.0 * P["stride"], 0.02)
     px, py = i["pos"][0], i["pos"][1]
     cx, cy = compensation.circle_centre(px, py, yaw, P["radius"], direction)
     nx["centre"] = ca.if_else(anchor, ca.vertcat(cx, cy), s["centre"])
     nx["k_anchor"] = ca.if_else(comp_on, ca.if_else(anchor, k_signed, s["k_anchor"]), 0.0)
     d_r, e_psi = compensation.circle_errors(s["p_prev"][0], s["p_prev"][1], px, py, s["centre"][0], s["centre"][1],
                                             P["radius"], direction)
-    i_max = 0.5 * thr / ca.fmax(gain ** 3, 1e-12)
+    i_max = 0.5 * more / ca.fmax(gain ** 3, 1e-12)
     integral = ca.fmin(ca.fmax(s["integral"] + ca.if_else(follow, d_r * arc, 0.0), -i_max), i_max)
     nx["integral"] = ca.if_else(comp_on, integral, 0.0)
     u_new = ca.if_else(follow, compensation.correction(d_r, e_psi, integral, gain), gain ** 3 * integral)
-    nx["u_corr"] = ca.if_else(comp_on, ca.if_else(update, u_new, s["u_corr"]), 0.0)
-    _, u2_next = compensation.stage_split(nx["u_corr"], thr)
+    nx["u_corr"] = ca.if_else(comp_on, ca.if_else(ca.logic_and(update, ca.logic_not(held)), u_new, s["u_corr"]), 0.0)
+    _, u2_next = compensation.stage_split(nx["u_corr"], less, more)
     anchored = ca.logic_and(comp_on, ca.fabs(nx["k_anchor"]) > 0.0)
     stage = ca.if_else(anchored, ca.if_else(ca.fabs(u2_next) > 0.0, 2.0, 1.0), 0.0)
     r_anchor = 1.0 / ca.fmax(ca.fabs(nx["k_anchor"]), 1e-12)
