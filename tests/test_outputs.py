@@ -162,3 +162,28 @@ def test_staging_cleans_up_on_error_and_respects_other_kinds(tmp_path, monkeypat
     with pytest.raises(OutputError, match="symbolic link"):
         check_out(link)
     assert outputs._refusal(tmp_path / "x", outputs.REPLACES).startswith("holds y/, which quadturn did not write")
+
+
+def test_atomic_writes_from_concurrent_writers_leave_one_whole_file(tmp_path):
+    """resources.write_atomic (results.csv, sweep.json, the sweep report, FMU zips): writers racing on one path
+    each go through their own temporary file, so the file is always one writer's whole payload, and nothing else
+    is left beside it, also after a write that fails."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from quadturn.resources import write_atomic
+
+    target = tmp_path / "results.csv"
+    payloads = [bytes([65 + k]) * 200_000 for k in range(8)]
+    seen = set()
+
+    def write(k):
+        for _ in range(20):
+            write_atomic(target, payloads[k])
+            seen.add(target.read_bytes())
+
+    with ThreadPoolExecutor(8) as pool:
+        list(pool.map(write, range(8)))
+    assert seen <= set(payloads) and target.read_bytes() in payloads
+    with pytest.raises(TypeError):
+        write_atomic(target, "not bytes")
+    assert [p.name for p in tmp_path.iterdir()] == ["results.csv"]

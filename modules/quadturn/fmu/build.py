@@ -27,6 +27,7 @@ in ``binaries/x86_64-linux/`` and lists them in ``sources/buildDescription.xml``
 
 from __future__ import annotations
 
+import io
 import os
 import shutil
 import subprocess
@@ -38,7 +39,7 @@ import casadi as ca
 
 from quadturn.fmu.codegen import config_h, model_c, output_dependencies, wrapped_functions, write_casadi_c
 from quadturn.fmu.modeldescription import build_description, interface_guid, model_description, model_description3
-from quadturn.resources import wrapper_dir
+from quadturn.resources import wrapper_dir, write_atomic
 from quadturn.varspec import VariableTable
 
 FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
@@ -119,15 +120,15 @@ def compile_binary(sources: Path, model_identifier: str, out: Path) -> None:
 
 def write_zip(path: Path, files: dict[str, bytes]) -> None:
     """A deterministic zip: sorted entries, fixed timestamps and permissions."""
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as zf:
         for name in sorted(files):
             info = zipfile.ZipInfo(name, date_time=ZIP_DATE)
             info.compress_type = zipfile.ZIP_DEFLATED
             info.external_attr = 0o644 << 16
             info.create_system = 3
             zf.writestr(info, files[name])
-    tmp.replace(path)
+    write_atomic(path, buf.getvalue())
 
 
 def build_fmu(init_fn: ca.Function, step_fn: ca.Function, table: VariableTable, model_identifier: str,

@@ -78,6 +78,7 @@ def _check_out(out: Path, file: Path) -> None:
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     from quadturn.master.outputs import mark
+    from quadturn.resources import write_atomic
     from quadturn.scenario import ScenarioError
     from quadturn.sweep.results import RUNS_FILE, write_outputs
     from quadturn.sweep.runner import run_sweep
@@ -102,9 +103,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             "planned": len(sweep.runs), "total": sweep.total,
             "runs": [{"index": r.index, "id": r.id, "values": r.values, "seed": r.seed,
                       "overrides": list(r.overrides), "command": r.command} for r in sweep.runs]}
-    tmp = out / "sweep.json.tmp"
-    tmp.write_text(json.dumps(plan, indent=1) + "\n")
-    tmp.replace(out / "sweep.json")
+    write_atomic(out / "sweep.json", (json.dumps(plan, indent=1) + "\n").encode("utf-8"))
     if not args.quiet:
         limited = f" (first {len(sweep.runs)} of {sweep.total})" if len(sweep.runs) < sweep.total else ""
         from quadturn.sweep.runner import default_workers

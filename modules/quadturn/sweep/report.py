@@ -9,6 +9,7 @@ import math
 from pathlib import Path
 from typing import Any
 
+from quadturn.resources import write_atomic
 from quadturn.sweep.results import MODE_NAMES, _cell, _f, _label
 
 COLORS = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b")
@@ -186,7 +187,5 @@ def build(sweep, df, summary_df, by: list[str], path: Path, *, skipped_text: str
         f"{_table(df, [c for c in all_cols if c in df.columns])}</details>"
         "</body></html>\n"
     )
-    tmp = path.with_suffix(".html.tmp")
-    tmp.write_text(page, encoding="utf-8")
-    tmp.replace(path)
+    write_atomic(path, page.encode("utf-8"))
     return path

@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from quadturn.master.outputs import jsonable
+from quadturn.resources import write_atomic
 
 RUNS_FILE = "runs.jsonl"
 RESULTS_FILE = "results.csv"
@@ -99,9 +100,7 @@ def table(sweep, rows: Iterable[dict[str, Any]]):
 
 
 def write_csv(df, path: Path) -> Path:
-    tmp = Path(path).with_suffix(".csv.tmp")
-    df.to_csv(tmp, index=False)
-    tmp.replace(path)
+    write_atomic(Path(path), df.to_csv(index=False).encode("utf-8"))
     return Path(path)
 
 
