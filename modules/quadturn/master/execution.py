@@ -41,7 +41,7 @@ from quadturn.master import events as _events
 from quadturn.master import sensing as _sensing
 from quadturn.master.connections import Connection, ConnectionError_, Resolver, resolve
 from quadturn.master.observer import FrameRecorder, Recorder, expand
-from quadturn.master.slave import DISCARD, STATUS, FmuError, Model, RealBuffer, Scalar, Slave
+from quadturn.master.slave import DISCARD, FmuError, Model, RealBuffer, Scalar, Slave
 from quadturn.native import NativeUnavailable
 from quadturn.plant import PlantStatus
 from quadturn.scenario import CTRL, PLANT, Scenario, ScenarioError, check_recording, controller_rule_values
@@ -354,7 +354,7 @@ class Execution:
                 if plan.start:
                     st = slave.write([s for s, _ in plan.start], [v for _, v in plan.start])
                     if st >= DISCARD:
-                        raise FmuError(f"{name}: setting the start parameters returned fmi2{STATUS[st]}: "
+                        raise FmuError(f"{name}: setting the start parameters returned {slave.status_name(st)}: "
                                        f"{slave.last_log()}")
             for slave in slaves.values():
                 slave.initialize(0.0, self.n_steps * self.h)
@@ -402,7 +402,7 @@ class Execution:
             pick = [(s, v) for s, v in plan.start if s in scalars]
             st = slaves[name].write([s for s, _ in pick], [v for _, v in pick])
             if st >= DISCARD:
-                raise FmuError(f"{name}: setting the changed parameters returned fmi2{STATUS[st]}: "
+                raise FmuError(f"{name}: setting the changed parameters returned {slaves[name].status_name(st)}: "
                                f"{slaves[name].last_log()}")
         self.plant.restore_state(_checkpoint.plant_state(ck))
         for name, sense in self.sensing.items():
@@ -711,8 +711,8 @@ class Execution:
     def _fmu_status(slave: Slave, st: int, what: str, k: int, h: float) -> None:
         t = k * h
         if st == DISCARD:
-            raise _Stop("diverged", f"{slave.name} answered {what} at t = {t:.3f} s with fmi2Discard: "
-                                    f"{slave.last_log()}", k)
+            raise _Stop("diverged", f"{slave.name} answered {slave.call(what)} at t = {t:.3f} s with "
+                                    f"{slave.status_name(DISCARD)}: {slave.last_log()}", k)
         slave.check(st, f"{what} at t = {t:.3f} s")
 
     def _apply(self, p: _events.Planned, slaves, adjust, positions, t: float) -> None:

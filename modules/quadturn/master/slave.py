@@ -285,10 +285,23 @@ class Slave:
     def last_log(self) -> str:
         return self.log[-1] if self.log else "(the FMU logged nothing)"
 
+    def call(self, what: str) -> str:
+        """``what`` (an FMI 2.0 call name, e.g. ``fmi2GetReal at t = 1 s``) in this FMU's own API: for FMI 3.0
+        ``fmi3GetFloat64 at t = 1 s`` (the master reaches a 3.0 FMU through fmi3_adapter.c, under 2.0 names)."""
+        if self.model.fmi_version == 2 or not what.startswith("fmi2"):
+            return what
+        head, sep, tail = what.partition(" ")
+        name = head[4:].replace("Real", "Float64").replace("Integer", "Int32")
+        return f"fmi3{name}{sep}{tail}"
+
+    def status_name(self, status: int) -> str:
+        """``fmi2Discard`` or ``fmi3Discard``: a status as this FMU's API spells it."""
+        return f"fmi{self.model.fmi_version}{STATUS[min(status, 5)]}"
+
     def check(self, status: int, what: str) -> int:
         """Raise :class:`FmuError` for Error/Fatal; return the status otherwise."""
         if status >= ERROR:
-            raise FmuError(f"{self.name}: {what} returned fmi2{STATUS[min(status, 5)]}: {self.last_log()}")
+            raise FmuError(f"{self.name}: {self.call(what)} returned {self.status_name(status)}: {self.last_log()}")
         return status
 
     def write(self, scalars: list[Scalar], values: list[float]) -> int:
