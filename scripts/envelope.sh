@@ -1,17 +1,13 @@
 #!/usr/bin/env bash
 # The README's turning envelope: |radius error| p50/p90 of the proposed controller per radius, direction, terrain
 # (flat, random bumps up to 2 and 3 cm) and stride, with the stepwise compensation on and off, over the evaluation
-# seeds of scenarios/sweeps/envelope.yaml (616 runs of 60 s; `--limit 280`: flat and seeds 0-1, the README's).
+# seeds of scenarios/sweeps/envelope.yaml (616 runs of 60 s, the README's; `--limit 280`: flat and seeds 0-1).
 # Extra arguments go to `quadturn sweep`; rerunning resumes. Writes envelope_table.md (every cell),
 # envelope_cells.md (radius x direction x terrain, both strides) and envelope_pooled.md (radius x terrain).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-out=reports/sweeps/envelope
-args=("$@")
-for ((i = 0; i < ${#args[@]}; i++)); do
-  if [[ ${args[i]} == --out ]]; then out=${args[i + 1]}; fi
-  if [[ ${args[i]} == --out=* ]]; then out=${args[i]#--out=}; fi
-done
+source scripts/sweep_out.sh
+out=$(sweep_out reports/sweeps/envelope "$@")
 .venv/bin/quadturn sweep scenarios/sweeps/envelope.yaml --out "$out" "$@"
 .venv/bin/python - "$out" <<'PY'
 import sys

@@ -6,12 +6,8 @@
 # Rerunning the same command resumes an interrupted study (runs already in the folder are skipped).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-out=reports/sweeps/robustness
-args=("$@")
-for ((i = 0; i < ${#args[@]}; i++)); do
-  if [[ ${args[i]} == --out ]]; then out=${args[i + 1]}; fi
-  if [[ ${args[i]} == --out=* ]]; then out=${args[i]#--out=}; fi
-done
+source scripts/sweep_out.sh
+out=$(sweep_out reports/sweeps/robustness "$@")
 .venv/bin/quadturn sweep scenarios/sweeps/robustness.yaml --out "$out" --summary-md "$out/robustness_table.md" "$@"
 echo
 cat "$out/robustness_table.md"
