@@ -3,8 +3,12 @@
 DART solves rigid contacts as an LCP (boxed, Dantzig with PGS fallback); there is no spring-damper ground for rigid
 bodies. What it offers, and what we set:
 
-* **Friction.** One Coulomb coefficient per ShapeNode; a contact uses the smaller of the two. The LCP sticks while
-  |f_t| <= mu f_n and slides at mu f_n, so there is no separate static coefficient. We give the terrain
+* **Friction.** One Coulomb coefficient per ShapeNode; a contact uses the smaller of the two. The LCP bounds each
+  tangent row by mu times a normal force and has no separate static coefficient. DART's default Dantzig solver
+  takes that normal from the step's frictionless solve, so a foot on a compliant leg, which its own friction
+  presses into the ground, slides below mu times its final f_n (the robot on its PD legs at 0.42 for 0.6; the
+  opt-in ``terrain.contact_solver: nsgs`` bounds by the current normal and slides at mu; README, "Friction,
+  measured"). We give the terrain
   mu = 0.6 (the paper's dynamic value) and the robot's shapes 1.0, so every foot contact uses 0.6. Using the dynamic
   value for sticking too is the conservative choice: a foot that the paper would hold with 0.9 may slip here between
   0.6 and 0.9 f_n, never the reverse. Opt-in, ``terrain.friction_static`` switches each foot between the static
