@@ -187,9 +187,7 @@ def ctrl_step() -> ca.Function:
     anchor = ca.logic_and(update, ca.fabs(s["k_anchor"] - k_signed) > 1e-12)
     # A period whose chord is shorter than l_f, half the nominal travel (the trunk caught on a bump, pivoting), has
     # no usable chord direction: the correction is held through it.
-    moved = chord >= P["stride"]
-    follow = ca.logic_and(ca.logic_and(update, ca.logic_not(anchor)), moved)
-    held = ca.logic_and(ca.logic_and(update, ca.logic_not(anchor)), ca.logic_not(moved))
+    follow = ca.logic_and(ca.logic_and(update, ca.logic_not(anchor)), chord >= P["stride"])
     gain = P["comp_gain"] / ca.fmax(2.0 * P["stride"], 0.02)
     px, py = i["pos"][0], i["pos"][1]
     cx, cy = compensation.circle_centre(px, py, yaw, P["radius"], direction)
@@ -201,7 +199,7 @@ def ctrl_step() -> ca.Function:
     integral = ca.fmin(ca.fmax(s["integral"] + ca.if_else(follow, d_r * arc, 0.0), -i_max), i_max)
     nx["integral"] = ca.if_else(comp_on, integral, 0.0)
     u_new = ca.if_else(follow, compensation.correction(d_r, e_psi, integral, gain), gain ** 3 * integral)
-    nx["u_corr"] = ca.if_else(comp_on, ca.if_else(ca.logic_and(update, ca.logic_not(held)), u_new, s["u_corr"]), 0.0)
+    nx["u_corr"] = ca.if_else(comp_on, ca.if_else(ca.logic_or(anchor, follow), u_new, s["u_corr"]), 0.0)
     _, u2_next = compensation.stage_split(nx["u_corr"], less, more)
     anchored = ca.logic_and(comp_on, ca.fabs(nx["k_anchor"]) > 0.0)
     stage = ca.if_else(anchored, ca.if_else(ca.fabs(u2_next) > 0.0, 2.0, 1.0), 0.0)
