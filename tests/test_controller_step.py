@@ -158,9 +158,15 @@ def _circle_following_numpy(inputs, seconds, radius, direction, g, thr, shift_ga
     return out
 
 
+def _reference_gains():
+    """The default (g, comp_threshold, shift_gain, shift_max, stride) for :func:`_circle_following_numpy`."""
+    d = params.defaults()
+    return d["comp_gain"] / (2 * d["stride"]), d["comp_threshold"], d["shift_gain"], d["shift_max"], d["stride"]
+
+
 def test_stepwise_compensation_stages():
     d = params.defaults()
-    gains = (d["comp_gain"] / (2 * d["stride"]), d["comp_threshold"], d["shift_gain"], d["shift_max"], d["stride"])
+    gains = _reference_gains()
     less = 1 / 1.5 + gains[1]
     on_circle = functools.partial(synthetic_inputs, speed=0.25)
     ys = run(9.0, inputs=on_circle)  # synthetic trunk on the desired circle: no error, stage 1
@@ -190,8 +196,7 @@ def test_stepwise_compensation_stages():
 def test_compensation_holds_through_a_period_without_travel():
     """The trunk, on a 3 m circle for a desired 1.5 m, is caught from t = 4 s to 6 s (pose frozen): the updates at
     the ends of periods 5 and 6 see chords shorter than l_f and hold the correction; the one after resumes."""
-    d = params.defaults()
-    gains = (d["comp_gain"] / (2 * d["stride"]), d["comp_threshold"], d["shift_gain"], d["shift_max"], d["stride"])
+    gains = _reference_gains()
 
     def caught(t):
         return synthetic_inputs(4.0 if 4.0 <= t < 6.0 else t, radius=3.0, speed=0.25)

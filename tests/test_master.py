@@ -22,8 +22,8 @@ PROBE_TABLE = VariableTable((
 ), n_state=1)
 
 
-@pytest.fixture(scope="module")
-def probe_fmu(tmp_path_factory):
+def build_probe(out_dir, fmi_version: int = 2):
+    """The probe FMU (:data:`PROBE_TABLE`) built into ``out_dir`` as FMI ``fmi_version``."""
     from quadturn.fmu import build_fmu
 
     x = ca.SX.sym("x", 1)
@@ -31,7 +31,12 @@ def probe_fmu(tmp_path_factory):
     p = ca.SX.sym("p", 2)
     init = ca.Function("probe_init", [p], [ca.SX(1, 1)])
     step = ca.Function("probe_step", [x, u, p], [x + 1, ca.vertcat(p[0] * u[0:3], u[3] + p[1], x)])
-    return build_fmu(init, step, PROBE_TABLE, "probe", tmp_path_factory.mktemp("probe"), dt=0.001)
+    return build_fmu(init, step, PROBE_TABLE, "probe", out_dir, dt=0.001, fmi_version=fmi_version)
+
+
+@pytest.fixture(scope="module")
+def probe_fmu(tmp_path_factory):
+    return build_probe(tmp_path_factory.mktemp("probe"))
 
 
 def _scenario(probe, **extra):

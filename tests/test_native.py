@@ -94,15 +94,11 @@ def test_fmu_discard_stops_the_run_the_same_way(probe_fmu):  # noqa: F811
 def test_an_fmi3_fmu_is_named_in_fmi3_terms(tmp_path):
     """The probe built as FMI 3.0 and refusing the same bias: its diverged reason and its FmuError name the FMI 3.0
     calls and statuses (the master reaches it through fmi3_adapter.c, under FMI 2.0 names), on both backends."""
-    from test_master import PROBE_TABLE
+    from test_master import build_probe
 
-    from quadturn.fmu import build_fmu
     from quadturn.master.slave import FmuError, Model, Slave
 
-    x, u, p = ca.SX.sym("x", 1), ca.SX.sym("u", 4), ca.SX.sym("p", 2)
-    init = ca.Function("probe_init", [p], [ca.SX(1, 1)])
-    step = ca.Function("probe_step", [x, u, p], [x + 1, ca.vertcat(p[0] * u[0:3], u[3] + p[1], x)])
-    probe3 = build_fmu(init, step, PROBE_TABLE, "probe", tmp_path, dt=0.001, fmi_version=3)
+    probe3 = build_probe(tmp_path, fmi_version=3)
     sc = _scenario(probe3, events=[{"time": 0.1, "target": "probe.w", "action": "bias", "value": 500.0}])
     a, b = _both(sc)
     _same(a, b)
