@@ -209,3 +209,23 @@ def test_sweep_out_must_be_new_empty_or_a_sweeps_own_folder(tmp_path, capsys):
         err = capsys.readouterr().err
         assert "--out" in err and str(folder) in err and len(err.strip().splitlines()) == 1
     assert {p: p.read_bytes() for p in [*user.rglob("*"), *run.rglob("*")] if p.is_file()} == before
+
+
+def test_quiet_shutdown_silences_distributed_loggers_with_their_own_level():
+    """After an interrupt no logger of distributed, tornado or asyncio may print an ERROR (a traceback), including
+    those distributed's config gives their own level (tornado.application at ERROR)."""
+    import logging
+
+    import distributed  # noqa: F401  (configures its loggers)
+
+    from quadturn.sweep.runner import _quiet_shutdown
+
+    names = ["distributed", "tornado", "asyncio", "tornado.application", "distributed.client"]
+    saved = {n: logging.getLogger(n).level for n in names}
+    assert logging.getLogger("tornado.application").isEnabledFor(logging.ERROR)
+    try:
+        _quiet_shutdown()
+        assert not any(logging.getLogger(n).isEnabledFor(logging.ERROR) for n in names)
+    finally:
+        for n, level in saved.items():
+            logging.getLogger(n).setLevel(level)

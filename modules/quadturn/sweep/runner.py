@@ -318,8 +318,12 @@ def connect(workers: int | None = None, scheduler: str | None = None):
 
 
 def _quiet_shutdown() -> None:
-    """After an interrupt: no connection-closed noise from distributed's loggers while the client closes."""
-    for name in ("distributed", "tornado", "asyncio"):
+    """After an interrupt: no connection-closed noise from distributed's loggers while the client closes. Their
+    children count too: distributed's logging config gives some their own level (``tornado.application`` at
+    ERROR, which logged a CommClosedError traceback of a cancelled gather while a remote sweep shut down)."""
+    prefixes = ("distributed", "tornado", "asyncio")
+    names = [n for n in logging.root.manager.loggerDict if n.split(".")[0] in prefixes]
+    for name in (*prefixes, *names):
         logging.getLogger(name).setLevel(logging.CRITICAL)
 
 
