@@ -182,3 +182,41 @@ def test_trot_phasing_diagonal_pairs_antiphase():
     th = trajectory.TROT_PHASE
     assert th["LF"] == th["RH"] and th["RF"] == th["LH"]
     assert abs(th["LF"] - th["RF"]) == pytest.approx(math.pi)
+
+
+def test_stumble_reflex_detection_window_by_hand():
+    lift_off = -0.5 * math.pi
+    obstructed = lambda psi, f: bool(trajectory.obstructed(psi, f, 20.0))  # noqa: E731
+    assert not obstructed(lift_off + 0.1, 100.0)  # still unloading after lift-off
+    assert obstructed(lift_off + 0.3, 100.0) and obstructed(-0.1, 21.0)
+    assert not obstructed(lift_off + 0.3, 19.0)  # below the force threshold
+    assert not obstructed(0.1, 100.0)  # past mid-swing: an early touchdown, not an obstruction
+    assert not obstructed(math.pi, 500.0) and not obstructed(-0.75 * math.pi, 500.0)  # stance
+    assert obstructed(2 * math.pi + lift_off + 0.3, 100.0)  # the phase is wrapped
+    fade = lambda psi: float(trajectory.lift_fade(psi))  # noqa: E731
+    assert fade(lift_off + 0.01) == 1.0 and fade(0.0) == 1.0
+    assert fade(0.25 * math.pi) == pytest.approx(0.5, abs=1e-15)  # smoothstep(1/2)
+    assert fade(0.5 * math.pi - 1e-9) == pytest.approx(0.0, abs=1e-8) and fade(math.pi) == 0.0
+
+
+def test_stumble_reflex_holds_rises_and_resets_by_hand():
+    dt, lift_max, psi = 1e-3, 0.04, -0.5 * math.pi + 0.3
+
+    def step(lift, blocked, f, phase=psi, active=True):
+        out = trajectory.reflex_lift(lift, blocked, phase, f, 20.0, lift_max, dt, active)
+        return float(out[0]), float(out[1])
+
+    lift, blocked = 0.0, 0.0
+    for _ in range(49):  # an obstruction shorter than REFLEX_HOLD = 50 ms lifts nothing
+        lift, blocked = step(lift, blocked, 100.0)
+    assert lift == 0.0 and blocked == pytest.approx(0.049, abs=1e-12)
+    assert step(lift, 0.0, 100.0) == (0.0, pytest.approx(0.001))  # an interruption restarted the count
+    lift, blocked = step(lift, blocked, 100.0)  # the 50th sample: rises by lift_max dt / REFLEX_RISE
+    assert lift == pytest.approx(lift_max * dt / trajectory.REFLEX_RISE, abs=1e-15)
+    for _ in range(60):
+        lift, blocked = step(lift, blocked, 100.0)
+    assert lift == lift_max  # capped
+    lift, blocked = step(lift, blocked, 0.0)
+    assert (lift, blocked) == (lift_max, 0.0)  # held through the rest of the swing, count reset
+    assert step(lift, blocked, 0.0, phase=math.pi) == (0.0, 0.0)  # reset in stance
+    assert step(0.0, 0.2, 100.0, active=False) == (0.0, 0.0)  # off during the start-up ramp

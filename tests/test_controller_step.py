@@ -221,3 +221,48 @@ def test_compensation_holds_through_a_period_without_travel():
 def test_bad_parameters_raise_naming_the_parameter(name, value, fragment):
     with pytest.raises(ValueError, match=fragment):
         params.vector({name: value})
+
+
+def _lf_pushed(duration):
+    """synthetic_inputs with a 100 N contact on LF for ``duration`` s from 40 ms after each of its lift-offs (LF
+    lifts off at whole seconds), as a foot that meets the side of a box."""
+
+    def inputs(t):
+        u = synthetic_inputs(t)
+        if 0.04 <= t % 1.0 < 0.04 + duration:
+            u[_slice("input", "f_n")][0] = 100.0
+        return u
+
+    return inputs
+
+
+def _swing_z(ys):
+    """LF's target height without its admittance offset and geometric term."""
+    return col(ys, "foot_ref")[:, 2] - col(ys, "delta")[:, 0] - col(ys, "O_geo")[:, 0]
+
+
+def test_stumble_reflex_lifts_an_obstructed_swing_and_lands_where_eq3_says():
+    free = run(4.0)
+    pinned = run(4.0, inputs=_lf_pushed(0.3))
+    brief = run(4.0, inputs=_lf_pushed(0.03))
+    # a contact shorter than the 50 ms hold (a trot's brief scuff on flat ground) lifts nothing: only the
+    # admittance (eq. 11) answers it
+    np.testing.assert_allclose(_swing_z(brief), _swing_z(free), atol=1e-12)
+    assert np.all(col(brief, "lift") == 0.0)
+    lift = col(pinned, "lift")[:, 0]
+    n = int(round(1.0 / DT))
+    assert np.all(lift[:n] == 0.0)  # the start-up period: no reflex
+    for k in (1, 2, 3):
+        swing = lift[k * n : k * n + n // 2]
+        assert swing.max() == 0.04  # reflex_lift, reached once the contact lasted 50 ms
+        assert np.all(lift[k * n + n // 2 : (k + 1) * n] == 0.0)  # reset in stance
+        assert np.all(col(pinned, "lift")[k * n : (k + 1) * n, 1:] == 0.0)  # the other legs are free
+    # the foot target is eq. (3)'s plus the lift, faded from mid-swing to 0 at touchdown
+    z, z_free = _swing_z(pinned), _swing_z(free)
+    apex = 2 * n + n // 4  # LF's mid-swing
+    assert z[apex] - z_free[apex] == pytest.approx(0.04, abs=1e-9)
+    s = 0.004  # 1 ms before touchdown: (pi/2 - psi) / (pi/2) with pi/2 - psi = 2 pi DT / T
+    assert z[2 * n + n // 2 - 1] - z_free[2 * n + n // 2 - 1] == pytest.approx(0.04 * (3 * s**2 - 2 * s**3), rel=1e-6)
+    assert z[2 * n + n // 2] == pytest.approx(z_free[2 * n + n // 2], abs=1e-15)  # touchdown: eq. (3)'s height
+    off = run(4.0, {"reflex_lift": 0.0}, inputs=_lf_pushed(0.3))
+    np.testing.assert_array_equal(col(off, "lift"), 0.0)

@@ -25,6 +25,10 @@ Choices the paper leaves open, each documented where it is made:
   curvature correction by a small shift_gain;
 - ``r_est`` reports the path length over the heading change of the last four periods (display only, Fig. 15's
   r_a; :func:`quadturn.controller.turning.arc_radius`);
+- a stumble reflex (not in the paper, all modes; reflex_lift = 0 turns it off): a foot that meets a contact force
+  in its early swing for 50 ms (the side of a box) is lifted up to reflex_lift higher for the rest of that swing
+  (:func:`quadturn.controller.trajectory.reflex_lift`), faded out before touchdown. Without it a swinging foot that
+  starts against a box face stays pinned there by the face's friction: the trunk pivots on it or pitches over;
 - the PD's velocity target is the backward difference of q_ref.
 """
 
@@ -77,6 +81,8 @@ STATE = (
     ("m_to", 1, 0.0),
     ("m_s", 1, 1.0),
     ("periods", 1, 0.0),
+    ("lift", 4, 0.0),
+    ("blocked", 4, 0.0),
     ("qref_prev", 12, 0.0),
 )
 """Internal state x: (name, size, initial value); geo_w starts at 1 in the proposed mode and 0 otherwise."""
@@ -217,7 +223,7 @@ def ctrl_step() -> ca.Function:
     m_shift = enable * _ramp(nx["m_from"], nx["m_to"], nx["m_s"])
 
     # Per leg: impedance, trajectory, steering, posture offsets, inverse kinematics.
-    delta_n, ddelta_n, k_imp, q_ref, foot_ref, steer, clamped = [], [], [], [], [], [], []
+    delta_n, ddelta_n, k_imp, q_ref, foot_ref, steer, clamped, lift_n, blocked_n = [], [], [], [], [], [], [], [], []
     for j, leg in enumerate(LEGS):
         side, fore = SIDE[leg], FORE[leg]
         k_var = impedance.variable_stiffness(P["imp_K"], P["imp_vsz"], P["imp_isz"], roll, roll_ref, side,
@@ -231,6 +237,9 @@ def ctrl_step() -> ca.Function:
         c1 = P["foot_x"]
         fx, fy, fz = trajectory.foot_trajectory(psi, stride_i, amp * P["foot_height"], c1, c2,
                                                 -P["stance_height"], m_shift)
+        lift, blocked = trajectory.reflex_lift(s["lift"][j], s["blocked"][j], psi, i["f_n"][j], P["reflex_force"],
+                                               P["reflex_lift"], DT, s["periods"] >= 1.0)
+        fz = fz + lift * trajectory.lift_fade(psi)
         phi = turning.leg_steer(kappa, h, b, fore, side)
         rx, ry, rz = turning.rotate_z(phi, fx - c1, fy - c2 - m_shift, fz)
         rx, ry = rx + c1, ry + c2 + m_shift
@@ -243,9 +252,12 @@ def ctrl_step() -> ca.Function:
         foot_ref += [rx + fore * P["hip_x"], ry + side * P["hip_y"], rz]
         steer.append(phi)
         clamped.append(cl)
+        lift_n.append(lift)
+        blocked_n.append(blocked)
 
     q_ref = ca.vertcat(*q_ref)
     nx["delta"], nx["ddelta"] = ca.vertcat(*delta_n), ca.vertcat(*ddelta_n)
+    nx["lift"], nx["blocked"] = ca.vertcat(*lift_n), ca.vertcat(*blocked_n)
     started = ca.logic_or(s["periods"] > 0.5, s["tick"] > 0.5)
     dq_ref = ca.if_else(started, (q_ref - s["qref_prev"]) / DT, ca.DM.zeros(12))
     nx["qref_prev"] = q_ref
@@ -258,7 +270,7 @@ def ctrl_step() -> ca.Function:
         "K_imp": ca.vertcat(*k_imp), "theta_b": theta_b, "O_geo": o_geo, "r_est": r_est,
         "comp_stage": stage, "radial_error": radial, "m_shift": m_shift, "phase": phase, "kappa": kappa,
         "stride_delta": turning.stride_change(amp * P["stride"], kappa, b), "steer": ca.vertcat(*steer),
-        "ik_clamped": ca.vertcat(*clamped),
+        "ik_clamped": ca.vertcat(*clamped), "lift": nx["lift"],
     }
     y_vec = ca.vertcat(*[y[v.name] for v in OUTPUTS])
     return ca.Function("ctrl_step", [x, u, p], [x_next, y_vec], ["x", "u", "p"], ["x_next", "y"])

@@ -48,6 +48,56 @@ def pbar(psi, foot_height):
     return foot_height * _lift_profile(psi) - 0.5 * foot_height * ca.cos(psi)
 
 
+REFLEX_START = 0.2
+"""Phase (rad of psi) after lift-off from which a contact force on a swinging foot counts as an obstruction (the
+foot has unloaded by then; the blend around lift-off is BLEND wide)."""
+REFLEX_END = 0.0
+"""Phase (rad of psi) up to which an obstruction is detected: mid-swing; later, a contact is an early touchdown."""
+
+
+REFLEX_HOLD = 0.05
+"""Seconds an obstruction must last before the stumble reflex lifts the foot."""
+REFLEX_RISE = 0.04
+"""Seconds in which the stumble reflex's extra swing height rises to its maximum."""
+
+
+def _wrapped(psi):
+    return ca.atan2(ca.sin(psi), ca.cos(psi))
+
+
+def in_swing(psi):
+    """1 while the foot swings (cos psi > 0), 0 in stance."""
+    return ca.fabs(_wrapped(psi)) < 0.5 * math.pi
+
+
+def obstructed(psi, f_n, force):
+    """Stumble detection (added to the paper): a contact force above ``force`` on a foot in its early swing (from
+    REFLEX_START after lift-off to REFLEX_END) means the foot has met the side of an obstacle."""
+    u = _wrapped(psi)
+    early = ca.logic_and(u > -0.5 * math.pi + REFLEX_START, u < REFLEX_END)
+    return ca.logic_and(early, f_n > force)
+
+
+def reflex_lift(lift, blocked, psi, f_n, force, lift_max, dt, active):
+    """Next (extra swing height (m), obstructed time (s)) of the stumble reflex. The obstructed time counts the
+    samples of an uninterrupted obstruction while ``active`` (after the start-up ramp, whose low swings stay on the
+    ground); once it reaches REFLEX_HOLD the height grows to ``lift_max`` in REFLEX_RISE, is held for the rest of
+    that swing and is reset in stance. The hold passes the brief contacts of a trot on flat ground (at most 30 ms
+    of the window in flat_turn and straight_trot) and catches a foot pinned against a box face (100-220 ms)."""
+    hit = ca.logic_and(active, obstructed(psi, f_n, force))
+    blocked_next = ca.if_else(hit, blocked + dt, 0.0)
+    grown = ca.if_else(blocked_next >= REFLEX_HOLD - 0.5 * dt, ca.fmin(lift + lift_max * dt / REFLEX_RISE, lift_max),
+                       lift)
+    return ca.if_else(in_swing(psi), grown, 0.0), blocked_next
+
+
+def lift_fade(psi):
+    """Weight of the extra swing height over the swing: 1 up to mid-swing, then a cubic down to 0 at touchdown, so
+    the foot lands where eq. (3) puts it; 0 in stance."""
+    u = _wrapped(psi)
+    return ca.if_else(in_swing(psi), smoothstep((0.5 * math.pi - u) / (0.5 * math.pi)), 0.0)
+
+
 def foot_trajectory(psi, stride, foot_height, c1, c2, c3, shift=0.0):
     """Eqs. (1)/(7), (2)/(14), (3): foot position (x̄, ȳ, z̄) in the leg frame for phase psi.
 

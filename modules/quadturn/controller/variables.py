@@ -92,6 +92,10 @@ PARAMETERS = (
          size=3),
     _par("pitch_gain", "1", 0.5511, "Gain of the pitch leg-height compensation (added to the paper, all modes)",
          0.0, 10.0, variability="tunable"),
+    _par("reflex_lift", "m", 0.04, "Stumble reflex: extra swing height of a foot obstructed in its early swing "
+         "(added to the paper, all modes; 0 = off)", 0.0, 0.2),
+    _par("reflex_force", "N", 20.0, "Stumble reflex: contact force on a swinging foot that marks an obstruction",
+         0.0, 1e4),
     _par("mode", "1", MODE_PROPOSED, "0 fixed impedance, 1 variable impedance, 2 variable impedance + geometric",
          0, 2, type="Integer", variability="tunable"),
 )
@@ -115,4 +119,5 @@ OUTPUTS = (
     _out("stride_delta", "m", 1, "Differential stride lbar_f (eq. 7), + on outer legs"),
     _out("steer", "rad", 4, "Steering rotation phi_alpha_beta per leg (eq. 4)", "deg"),
     _out("ik_clamped", "1", 4, "1 where the foot target lay outside the leg workspace and was projected"),
+    _out("lift", "m", 4, "Stumble reflex's extra swing height per leg (0 unless a swinging foot was obstructed)"),
 )
