@@ -19,6 +19,7 @@ fmus:
       # flat_turn and straight_trot; the same in all three paper modes so the variants stay comparable. These equal
       # the FMU defaults (tests/test_tuning.py checks it).
       foot_x: -0.0364    # c1 of eq. (1): support under the CoM (the knees-back legs put it behind the hips)
+      foot_x_slope: 0.164  # c1 moves forward by this per metre of stride beyond 0.1 m (issue 13, seeds 2000-2009)
       kp: [300.0, 300.0, 300.0]   # joint PD (abd, hip, knee), N.m/rad
       kd: [6.0, 6.0, 6.0]         # N.m.s/rad
       imp_M: 1.0         # M of eq. (11), kg

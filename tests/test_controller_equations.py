@@ -220,3 +220,9 @@ def test_stumble_reflex_holds_rises_and_resets_by_hand():
     assert (lift, blocked) == (lift_max, 0.0)  # held through the rest of the swing, count reset
     assert step(lift, blocked, 0.0, phase=math.pi) == (0.0, 0.0)  # reset in stance
     assert step(0.0, 0.2, 100.0, active=False) == (0.0, 0.0)  # off during the start-up ramp
+
+
+def test_ellipse_centre_moves_with_the_stride_by_hand():
+    assert trajectory.ellipse_centre(-0.0364, 0.164, 0.1) == -0.0364  # the paper's stride: foot_x as it is
+    assert float(trajectory.ellipse_centre(-0.0364, 0.164, 0.2)) == pytest.approx(-0.0364 + 0.0164, abs=1e-15)
+    assert float(trajectory.ellipse_centre(-0.0364, 0.164, 0.05)) == pytest.approx(-0.0364 - 0.0082, abs=1e-15)

@@ -266,3 +266,13 @@ def test_stumble_reflex_lifts_an_obstructed_swing_and_lands_where_eq3_says():
     assert z[2 * n + n // 2] == pytest.approx(z_free[2 * n + n // 2], abs=1e-15)  # touchdown: eq. (3)'s height
     off = run(4.0, {"reflex_lift": 0.0}, inputs=_lf_pushed(0.3))
     np.testing.assert_array_equal(col(off, "lift"), 0.0)
+
+
+def test_ellipse_centre_shifts_every_foot_target_by_the_scheduled_c1():
+    fixed = run(3.0, {"stride": 0.2, "foot_x_slope": 0.0})
+    moved = run(3.0, {"stride": 0.2, "foot_x_slope": 0.3})
+    shift = col(moved, "foot_ref") - col(fixed, "foot_ref")
+    np.testing.assert_allclose(shift[:, 0::3], 0.3 * (0.2 - 0.1), atol=1e-12)  # x: c1 + R(phi)(x - c1)
+    np.testing.assert_allclose(shift[:, 1::3], 0.0, atol=1e-12)
+    paper = run(1.0, {"foot_x_slope": 0.3})  # at the paper's stride the slope changes nothing
+    np.testing.assert_array_equal(col(paper, "foot_ref"), col(run(1.0), "foot_ref"))

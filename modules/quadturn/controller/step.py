@@ -25,6 +25,8 @@ Choices the paper leaves open, each documented where it is made:
   curvature correction by a small shift_gain;
 - ``r_est`` reports the path length over the heading change of the last four periods (display only, Fig. 15's
   r_a; :func:`quadturn.controller.turning.arc_radius`);
+- c1 of eq. (1) moves forward with the stride from its value at the paper's l_f = 0.1 m
+  (:func:`quadturn.controller.trajectory.ellipse_centre`);
 - a stumble reflex (not in the paper, all modes; reflex_lift = 0 turns it off): a foot that meets a contact force
   in its early swing for 50 ms (the side of a box) is lifted up to reflex_lift higher for the rest of that swing
   (:func:`quadturn.controller.trajectory.reflex_lift`), faded out before touchdown. Without it a swinging foot that
@@ -234,7 +236,7 @@ def ctrl_step() -> ca.Function:
         psi = 2.0 * math.pi * phase + trajectory.TROT_PHASE[leg]
         stride_i = amp * turning.leg_stride(P["stride"], kappa, b, side)
         c2 = side * d
-        c1 = P["foot_x"]
+        c1 = trajectory.ellipse_centre(P["foot_x"], P["foot_x_slope"], P["stride"])
         fx, fy, fz = trajectory.foot_trajectory(psi, stride_i, amp * P["foot_height"], c1, c2,
                                                 -P["stance_height"], m_shift)
         lift, blocked = trajectory.reflex_lift(s["lift"][j], s["blocked"][j], psi, i["f_n"][j], P["reflex_force"],

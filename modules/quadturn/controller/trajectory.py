@@ -55,6 +55,17 @@ REFLEX_END = 0.0
 """Phase (rad of psi) up to which an obstruction is detected: mid-swing; later, a contact is an early touchdown."""
 
 
+FOOT_X_STRIDE = 0.10
+"""The stride l_f (m) at which ``foot_x`` applies as it is: the paper's (section V), where it was tuned."""
+
+
+def ellipse_centre(foot_x, slope, stride):
+    """c1 of eq. (1) for stride l_f: foot_x + slope (l_f - FOOT_X_STRIDE). The paper leaves c1 free; in DART the
+    value that puts the support under the centre of mass at l_f = 0.1 m leaves it behind at 0.2 m, where the trunk
+    then pitches over its front swing foot on bumps (README, "What DART needed beyond the paper")."""
+    return foot_x + slope * (stride - FOOT_X_STRIDE)
+
+
 REFLEX_HOLD = 0.05
 """Seconds an obstruction must last before the stumble reflex lifts the foot."""
 REFLEX_RISE = 0.04

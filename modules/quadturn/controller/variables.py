@@ -58,8 +58,10 @@ PARAMETERS = (
     _par("thigh", "m", _R.thigh, "Thigh length l1", 0.01, 2.0),
     _par("shank", "m", _R.shank, "Shank length l2 (knee to foot centre)", 0.01, 2.0),
     _par("stance_height", "m", 0.36, "Nominal foot depth below the hip (-c3 of eq. 3)", 0.05, 2.0),
-    _par("foot_x", "m", -0.0364, "c1 of eq. (1): ellipse centre along x from the hip (puts the support under the CoM)",
+    _par("foot_x", "m", -0.0364, "c1 of eq. (1) at l_f = 0.1 m: ellipse centre along x from the hip (support under the CoM)",
          -0.2, 0.2),
+    _par("foot_x_slope", "1", 0.164, "Change of c1 per metre of stride away from l_f = 0.1 m, where foot_x applies "
+         "(added to the paper)", -2.0, 2.0),
     _par("stride", "m", 0.10, "l_f: stride (eq. 1)", 0.0, 0.5, variability="tunable"),
     _par("foot_height", "m", 0.08, "h_f: maximum foot height (eq. 3)", 0.0, 0.3),
     _par("period", "s", 1.0, "T: one step period (eqs. 1-3)", 0.05, 10.0),
