@@ -242,9 +242,10 @@ def _swing_z(ys):
 
 
 def test_stumble_reflex_lifts_an_obstructed_swing_and_lands_where_eq3_says():
-    free = run(4.0)
-    pinned = run(4.0, inputs=_lf_pushed(0.3))
-    brief = run(4.0, inputs=_lf_pushed(0.03))
+    on = {"reflex_lift": 0.04}
+    free = run(4.0, on)
+    pinned = run(4.0, on, inputs=_lf_pushed(0.3))
+    brief = run(4.0, on, inputs=_lf_pushed(0.03))
     # a contact shorter than the 50 ms hold (a trot's brief scuff on flat ground) lifts nothing: only the
     # admittance (eq. 11) answers it
     np.testing.assert_allclose(_swing_z(brief), _swing_z(free), atol=1e-12)
@@ -264,7 +265,7 @@ def test_stumble_reflex_lifts_an_obstructed_swing_and_lands_where_eq3_says():
     s = 0.004  # 1 ms before touchdown: (pi/2 - psi) / (pi/2) with pi/2 - psi = 2 pi DT / T
     assert z[2 * n + n // 2 - 1] - z_free[2 * n + n // 2 - 1] == pytest.approx(0.04 * (3 * s**2 - 2 * s**3), rel=1e-6)
     assert z[2 * n + n // 2] == pytest.approx(z_free[2 * n + n // 2], abs=1e-15)  # touchdown: eq. (3)'s height
-    off = run(4.0, {"reflex_lift": 0.0}, inputs=_lf_pushed(0.3))
+    off = run(4.0, inputs=_lf_pushed(0.3))  # the default: off
     np.testing.assert_array_equal(col(off, "lift"), 0.0)
 
 

@@ -27,7 +27,7 @@ Choices the paper leaves open, each documented where it is made:
   r_a; :func:`quadturn.controller.turning.arc_radius`);
 - c1 of eq. (1) moves forward with the stride from its value at the paper's l_f = 0.1 m
   (:func:`quadturn.controller.trajectory.ellipse_centre`);
-- a stumble reflex (not in the paper, all modes; reflex_lift = 0 turns it off): a foot that meets a contact force
+- a stumble reflex (not in the paper, all modes, off unless reflex_lift > 0): a foot that meets a contact force
   in its early swing for 50 ms (the side of a box) is lifted up to reflex_lift higher for the rest of that swing
   (:func:`quadturn.controller.trajectory.reflex_lift`), faded out before touchdown. Without it a swinging foot that
   starts against a box face stays pinned there by the face's friction: the trunk pivots on it or pitches over;

@@ -94,8 +94,8 @@ PARAMETERS = (
          size=3),
     _par("pitch_gain", "1", 0.5511, "Gain of the pitch leg-height compensation (added to the paper, all modes)",
          0.0, 10.0, variability="tunable"),
-    _par("reflex_lift", "m", 0.04, "Stumble reflex: extra swing height of a foot obstructed in its early swing "
-         "(added to the paper, all modes; 0 = off)", 0.0, 0.2),
+    _par("reflex_lift", "m", 0.0, "Stumble reflex: extra swing height of a foot obstructed in its early swing "
+         "(added to the paper, all modes; 0 = off, the default; 0.04 frees a foot pinned against a box face)", 0.0, 0.2),
     _par("reflex_force", "N", 20.0, "Stumble reflex: contact force on a swinging foot that marks an obstruction",
          0.0, 1e4),
     _par("mode", "1", MODE_PROPOSED, "0 fixed impedance, 1 variable impedance, 2 variable impedance + geometric",
