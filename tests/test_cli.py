@@ -181,3 +181,15 @@ def test_shipped_names_resolve_and_a_local_path_wins(tmp_path):
     local = tmp_path / "flat_turn.yaml"
     local.write_text("duration: 1\n")
     assert find(local) == local
+
+
+def test_a_closed_stdout_pipe_is_quiet_exit_141_and_the_run_is_kept(tmp_path):
+    out = tmp_path / "run"
+    proc = subprocess.Popen([QUADTURN, "run", str(SCEN), "--set", "duration=0.5", "--no-report", "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=ROOT)
+    proc.stdout.close()  # like `| head -0`: nobody reads the final lines
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == 141, err
+    assert b"internal failure" not in err and b"Traceback" not in err and b"Exception ignored" not in err
+    assert json.loads((out / "summary.json").read_text())["status"] == "completed"
+    assert (out / "timeseries.csv").stat().st_size > 0

@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import errno
 import json
+import os
 import signal
 import sys
 import traceback
@@ -20,7 +21,7 @@ from pathlib import Path
 from quadturn.fmu.cli import add_fmu_parser
 from quadturn.sweep.cli import add_sweep_parser
 
-EXIT_OK, EXIT_INTERNAL, EXIT_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
+EXIT_OK, EXIT_INTERNAL, EXIT_INPUT, EXIT_INTERRUPTED, EXIT_BROKEN_PIPE = 0, 1, 2, 130, 141
 
 
 class InputError(Exception):
@@ -521,7 +522,12 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     debug = getattr(args, "debug", False)
     try:
-        return _finish(args.func(args), argv)
+        code = _finish(args.func(args), argv)
+        sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's exit
+        return code
+    except BrokenPipeError:  # stdout's reader left (`| head -1`): the output files are already written
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_BROKEN_PIPE
     except (ScenarioError, InputError) as e:
         print(f"quadturn: error: {e}", file=sys.stderr)
         return EXIT_INPUT
