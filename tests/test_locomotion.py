@@ -102,3 +102,27 @@ def test_radius_change_reanchors_the_circle_and_stage_2_stays_in_workspace():
     assert abs(radial[np.searchsorted(t, 12.5)]) < 0.1  # still on the 1.5 m circle until the next update
     assert abs(radial[np.searchsorted(t, 13.5)]) < 1e-9  # then anchored on the 2.5 m one
     assert np.max(np.abs(radial[t > 20.0])) < 0.1  # and following it
+
+
+BOXES_3CM_SEED0 = "terrain={kind: random, extent: 6, density: 1.0, max_height: 0.03, seed: 0}"
+
+
+def test_doubled_stride_on_three_centimetre_bumps_completes_with_c1_following_the_stride():
+    # with c1 fixed at its paper-stride value this run fell at 38 s, pitching over its front swing foot
+    stride = ("fmus.ctrl.parameters.radius=1.0", "fmus.ctrl.parameters.stride=0.2", BOXES_3CM_SEED0)
+    _, s = run("flat_turn", *stride)
+    assert s["status"] == "completed"
+    assert abs(s["turn_radius_error_pct"]) < 3.0
+    _, fixed_c1 = run("flat_turn", *stride, "fmus.ctrl.parameters.foot_x_slope=0")
+    assert fixed_c1["status"] == "fell"
+
+
+def test_stumble_reflex_frees_a_foot_pinned_on_a_box_face():
+    # r = 8 m right, 3 cm seed 0: without the reflex the LF foot stays against a box face from t = 4.5 s and the
+    # trunk turns on the spot (fitted radius 0.59 m)
+    pinned = ("fmus.ctrl.parameters.radius=8.0", "fmus.ctrl.parameters.turn_dir=-1", BOXES_3CM_SEED0)
+    _, off = run("flat_turn", *pinned)
+    _, on = run("flat_turn", *pinned, "fmus.ctrl.parameters.reflex_lift=0.04")
+    assert off["status"] == on["status"] == "completed"
+    assert off["turn_radius_error_pct"] < -50.0
+    assert abs(on["turn_radius_error_pct"]) < 5.0
