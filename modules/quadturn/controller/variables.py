@@ -58,8 +58,8 @@ PARAMETERS = (
     _par("thigh", "m", _R.thigh, "Thigh length l1", 0.01, 2.0),
     _par("shank", "m", _R.shank, "Shank length l2 (knee to foot centre)", 0.01, 2.0),
     _par("stance_height", "m", 0.36, "Nominal foot depth below the hip (-c3 of eq. 3)", 0.05, 2.0),
-    _par("foot_x", "m", -0.0364, "c1 of eq. (1) at l_f = 0.1 m: ellipse centre along x from the hip (support under the CoM)",
-         -0.2, 0.2),
+    _par("foot_x", "m", -0.0364, "c1 of eq. (1) at l_f = 0.1 m: ellipse centre along x from the hip (support under "
+         "the CoM)", -0.2, 0.2),
     _par("foot_x_slope", "1", 0.164, "Change of c1 per metre of stride away from l_f = 0.1 m, where foot_x applies "
          "(added to the paper)", -2.0, 2.0),
     _par("stride", "m", 0.10, "l_f: stride (eq. 1)", 0.0, 0.5, variability="tunable"),
@@ -95,7 +95,8 @@ PARAMETERS = (
     _par("pitch_gain", "1", 0.5511, "Gain of the pitch leg-height compensation (added to the paper, all modes)",
          0.0, 10.0, variability="tunable"),
     _par("reflex_lift", "m", 0.0, "Stumble reflex: extra swing height of a foot obstructed in its early swing "
-         "(added to the paper, all modes; 0 = off, the default; 0.04 frees a foot pinned against a box face)", 0.0, 0.2),
+         "(added to the paper, all modes; 0 = off, the default; 0.04 frees a foot pinned against a box face)",
+         0.0, 0.2),
     _par("reflex_force", "N", 20.0, "Stumble reflex: contact force on a swinging foot that marks an obstruction",
          0.0, 1e4),
     _par("mode", "1", MODE_PROPOSED, "0 fixed impedance, 1 variable impedance, 2 variable impedance + geometric",
