@@ -1,4 +1,5 @@
-"""Half-ellipsoidal foot trajectory and trot phasing, eqs. (1)-(3), (7) and (14).
+"""Half-ellipsoidal foot trajectory and trot phasing, eqs. (1)-(3), (7) and (14); added to the paper: the schedule
+of the centre c1 with the stride and the stumble reflex of a swing foot.
 
 All functions take CasADi expressions or floats. The gait phase ``psi = 2*pi*t/T + theta_i``: the foot swings
 forward while ``cos(psi) > 0`` and is in stance (moving backward relative to the trunk) while ``cos(psi) < 0``.
@@ -9,6 +10,8 @@ from __future__ import annotations
 import math
 
 import casadi as ca
+
+from quadturn.controller.turning import wrap_angle
 
 TROT_PHASE = {"LF": -0.5 * math.pi, "RH": -0.5 * math.pi, "RF": 0.5 * math.pi, "LH": 0.5 * math.pi}
 """theta_i of eqs. (1)-(3): diagonal pairs LF+RH and RF+LH in antiphase. At t = 0 the pair LF+RH lifts off
@@ -30,7 +33,7 @@ def _lift_profile(psi):
     matches value and slope on both sides, so g is C1 everywhere (no non-differentiable point, §II-A)."""
     w = BLEND
     c = ca.cos(psi)
-    u = ca.atan2(ca.sin(psi), ca.cos(psi))  # psi wrapped to (-pi, pi]
+    u = wrap_angle(psi)
     a = ca.fabs(u)  # distance structure is symmetric about psi = 0
     s = (a - (0.5 * math.pi - w)) / (2.0 * w)  # 0 on the swing side of the window, 1 on the stance side
     y0, m0 = math.sin(w), -math.cos(w) * 2.0 * w  # value and slope (per unit s) at s = 0
@@ -48,15 +51,17 @@ def pbar(psi, foot_height):
     return foot_height * _lift_profile(psi) - 0.5 * foot_height * ca.cos(psi)
 
 
+FOOT_X_STRIDE = 0.10
+"""The stride l_f (m) at which ``foot_x`` applies as it is: the paper's (section V), where it was tuned."""
 REFLEX_START = 0.2
 """Phase (rad of psi) after lift-off from which a contact force on a swinging foot counts as an obstruction (the
 foot has unloaded by then; the blend around lift-off is BLEND wide)."""
 REFLEX_END = 0.0
 """Phase (rad of psi) up to which an obstruction is detected: mid-swing; later, a contact is an early touchdown."""
-
-
-FOOT_X_STRIDE = 0.10
-"""The stride l_f (m) at which ``foot_x`` applies as it is: the paper's (section V), where it was tuned."""
+REFLEX_HOLD = 0.05
+"""Seconds an obstruction must last before the stumble reflex lifts the foot."""
+REFLEX_RISE = 0.04
+"""Seconds in which the stumble reflex's extra swing height rises to its maximum."""
 
 
 def ellipse_centre(foot_x, slope, stride):
@@ -66,25 +71,15 @@ def ellipse_centre(foot_x, slope, stride):
     return foot_x + slope * (stride - FOOT_X_STRIDE)
 
 
-REFLEX_HOLD = 0.05
-"""Seconds an obstruction must last before the stumble reflex lifts the foot."""
-REFLEX_RISE = 0.04
-"""Seconds in which the stumble reflex's extra swing height rises to its maximum."""
-
-
-def _wrapped(psi):
-    return ca.atan2(ca.sin(psi), ca.cos(psi))
-
-
 def in_swing(psi):
     """1 while the foot swings (cos psi > 0), 0 in stance."""
-    return ca.fabs(_wrapped(psi)) < 0.5 * math.pi
+    return ca.fabs(wrap_angle(psi)) < 0.5 * math.pi
 
 
 def obstructed(psi, f_n, force):
     """Stumble detection (added to the paper): a contact force above ``force`` on a foot in its early swing (from
     REFLEX_START after lift-off to REFLEX_END) means the foot has met the side of an obstacle."""
-    u = _wrapped(psi)
+    u = wrap_angle(psi)
     early = ca.logic_and(u > -0.5 * math.pi + REFLEX_START, u < REFLEX_END)
     return ca.logic_and(early, f_n > force)
 
@@ -105,7 +100,7 @@ def reflex_lift(lift, blocked, psi, f_n, force, lift_max, dt, active):
 def lift_fade(psi):
     """Weight of the extra swing height over the swing: 1 up to mid-swing, then a cubic down to 0 at touchdown, so
     the foot lands where eq. (3) puts it; 0 in stance."""
-    u = _wrapped(psi)
+    u = wrap_angle(psi)
     return ca.if_else(in_swing(psi), smoothstep((0.5 * math.pi - u) / (0.5 * math.pi)), 0.0)
 
 
