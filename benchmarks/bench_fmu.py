@@ -122,13 +122,13 @@ def main() -> None:
     from fmpy import read_model_description
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--fmu", type=Path, default=None, help="FMU to time (default: build quadturn_ctrl.fmu)")
+    ap.add_argument("--fmu", type=Path, default=None, help="FMU to time (default: the cached quadturn_ctrl.fmu)")
     ap.add_argument("--steps", type=int, default=20000)
     args = ap.parse_args()
     if args.fmu is None:
-        from quadturn.fmu.controller_fmu import build_controller_fmu
+        from quadturn.fmu.controller_fmu import controller_fmu
 
-        args.fmu = build_controller_fmu()
+        args.fmu = controller_fmu()
     md = read_model_description(str(args.fmu))
     n_in = sum(v.causality == "input" for v in md.modelVariables)
     n_out = sum(v.causality == "output" for v in md.modelVariables)
