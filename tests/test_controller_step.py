@@ -56,6 +56,11 @@ def col(ys, name):
     return ys[:, _slice("output", name)]
 
 
+def _swing_z(ys):
+    """LF's target height without its admittance offset and geometric term."""
+    return col(ys, "foot_ref")[:, 2] - col(ys, "delta")[:, 0] - col(ys, "O_geo")[:, 0]
+
+
 @pytest.fixture(scope="module")
 def ten_seconds():
     return run(10.0)
@@ -91,10 +96,7 @@ def test_inner_and_outer_legs_differ_as_the_paper_says(ten_seconds):
 
 
 def test_swing_height_and_stance_depth(ten_seconds):
-    z = col(ten_seconds, "foot_ref")[5000:7000, 2]
-    delta = col(ten_seconds, "delta")[5000:7000, 0]
-    o = col(ten_seconds, "O_geo")[5000:7000, 0]
-    base = z - delta - o  # LF: remove the admittance offset and the geometric offset (+ on left legs)
+    base = _swing_z(ten_seconds)[5000:7000]  # LF: the admittance offset and the geometric one (+ on left legs) removed
     assert base.min() == pytest.approx(-0.36, abs=1e-9)
     assert base.max() == pytest.approx(-0.36 + 0.08, abs=1e-6)
 
@@ -234,11 +236,6 @@ def _lf_pushed(duration):
         return u
 
     return inputs
-
-
-def _swing_z(ys):
-    """LF's target height without its admittance offset and geometric term."""
-    return col(ys, "foot_ref")[:, 2] - col(ys, "delta")[:, 0] - col(ys, "O_geo")[:, 0]
 
 
 def test_stumble_reflex_lifts_an_obstructed_swing_and_lands_where_eq3_says():
