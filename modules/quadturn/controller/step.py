@@ -275,4 +275,6 @@ def ctrl_step() -> ca.Function:
         "ik_clamped": ca.vertcat(*clamped), "lift": nx["lift"],
     }
     y_vec = ca.vertcat(*[y[v.name] for v in OUTPUTS])
-    return ca.Function("ctrl_step", [x, u, p], [x_next, y_vec], ["x", "u", "p"], ["x_next", "y"])
+    # The legs and the terms built per leg repeat subexpressions (the wrapped phase, c1, sin/cos of psi): CasADi's
+    # common-subexpression elimination evaluates each once, with the same bits.
+    return ca.Function("ctrl_step", [x, u, p], [x_next, y_vec], ["x", "u", "p"], ["x_next", "y"], {"cse": True})
