@@ -17,6 +17,7 @@ from quadturn.master import Execution
 from quadturn.master.outputs import summary
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
+BOXES_3CM_SEED0 = "terrain={kind: random, extent: 6, density: 1.0, max_height: 0.03, seed: 0}"
 
 
 @cache
@@ -61,8 +62,7 @@ def test_flat_turn_wide_radius_within_three_percent():
 
 
 def test_right_turn_on_random_three_centimetre_terrain_within_three_percent():
-    _, s = run("flat_turn", "fmus.ctrl.parameters.radius=3.0", "fmus.ctrl.parameters.turn_dir=-1",
-               "terrain={kind: random, extent: 6, density: 1.0, max_height: 0.03, seed: 0}")
+    _, s = run("flat_turn", "fmus.ctrl.parameters.radius=3.0", "fmus.ctrl.parameters.turn_dir=-1", BOXES_3CM_SEED0)
     assert s["status"] == "completed"
     assert abs(s["turn_radius_error_pct"]) < 3.0
 
@@ -102,9 +102,6 @@ def test_radius_change_reanchors_the_circle_and_stage_2_stays_in_workspace():
     assert abs(radial[np.searchsorted(t, 12.5)]) < 0.1  # still on the 1.5 m circle until the next update
     assert abs(radial[np.searchsorted(t, 13.5)]) < 1e-9  # then anchored on the 2.5 m one
     assert np.max(np.abs(radial[t > 20.0])) < 0.1  # and following it
-
-
-BOXES_3CM_SEED0 = "terrain={kind: random, extent: 6, density: 1.0, max_height: 0.03, seed: 0}"
 
 
 def test_doubled_stride_on_three_centimetre_bumps_completes_with_c1_following_the_stride():
