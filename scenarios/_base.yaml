@@ -27,12 +27,13 @@ fmus:
       imp_vsz: 72053.8   # v_sz of eq. (13), N/(m.rad)
       geo_gain: 3.3524   # gain on O_i (eq. 12, Fig. 14)
       pitch_gain: 0.5511  # pitch leg-height term, added to the paper (see README)
-      reflex_lift: 0.0    # m, stumble reflex, added to the paper, opt-in (see README); 0.04 frees a pinned foot
+      reflex_lift: 0.04   # m, stumble reflex, added to the paper (see README); frees a foot pinned on a box face
       reflex_force: 20.0  # N, contact force on a foot in its early swing that marks an obstruction
       comp_enable: 1     # stepwise turning-error compensation (Figs. 15-16); its three values below were tuned
       # in issue 13 on radii 0.9, 2.5, 6.5 m and terrain seeds 1000-1002, not the envelope's evaluation set
       comp_threshold: 0.3  # 1/m, bound of the stage-1 curvature correction (Fig. 15)
-      comp_gain: 0.2     # poles of the circle following per step period (g = comp_gain / (2 l_f))
+      comp_gain: 0.3     # poles of the circle following per step period (g = comp_gain / (2 l_f))
+      comp_updates: 2    # loop updates per step period: at its end and at the pair switch (once per step)
       shift_gain: 0.02   # m^2, stage-2 lateral shift per 1/m of correction beyond the stage-1 bound
       shift_max: 0.03    # m, lateral shift bound (leg workspace)
 outputs:

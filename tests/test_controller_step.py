@@ -126,79 +126,93 @@ def test_modes_change_stiffness_and_geometric_term():
             assert np.all(o == 0.0) if mode == MODE_VARIABLE else np.ptp(o) > 1e-4
 
 
-def _circle_following_numpy(inputs, seconds, radius, direction, g, thr, shift_gain, shift_max, stride):
-    """Independent per-period reference of the stepwise compensation: anchor at the end of period 2, then the PID
-    on the radial and chord-heading errors, held through a period whose chord is shorter than the stride; stage 1
-    within [-(1/r + thr), thr]. Returns {wrap step: (u, stage-2 shift target, radial error)}."""
-    n = int(round(1.0 / DT))
+def _circle_following_numpy(inputs, seconds, radius, direction, g, thr, shift_gain, shift_max, stride, updates):
+    """Independent reference of the stepwise compensation, sampled ``updates`` times per 1 s period (at its end,
+    and with 2 also at mid-period): anchor at the first sample of period 2, then the PID on the radial error and
+    the heading error of the chord over the last whole period, held through a sample whose chord is shorter than
+    the stride; stage 1 within [-(1/r + thr), thr]. Returns {sample step: (u, stage-2 shift target, radial error)}."""
+    n = int(round(1.0 / DT)) // updates
     less = 1.0 / radius + thr
-    p_prev, yaw_prev, centre, integral, out, u = np.zeros(2), 0.0, None, 0.0, {}, 0.0
+    poses, centre, integral, out, u = [], None, 0.0, {}, 0.0
     for j, k in enumerate(range(n - 1, int(round(seconds / DT)), n), start=1):
         u_in = inputs(k * DT)
         p, yaw = u_in[_slice("input", "pos")][:2], u_in[_slice("input", "rpy")][2]
-        dyaw = math.atan2(math.sin(yaw - yaw_prev), math.cos(yaw - yaw_prev))
+        p_ago, yaw_ago = poses[-updates] if len(poses) >= updates else (np.zeros(2), 0.0)
+        poses.append((p, yaw))
+        dyaw = math.atan2(math.sin(yaw - yaw_ago), math.cos(yaw - yaw_ago))
         half = abs(dyaw) / 2
-        arc = np.linalg.norm(p - p_prev) * (half / math.sin(half) if half > 1e-6 else 1.0)
-        if j == 2:
+        arc = np.linalg.norm(p - p_ago) * (half / math.sin(half) if half > 1e-6 else 1.0)
+        first = updates + 1  # the first sample after period 1 (the start-up ramp)
+        if j < first:
+            continue
+        if j == first:
             centre = p + direction * radius * np.array([-math.sin(yaw), math.cos(yaw)])
             out[k] = (0.0, 0.0, 0.0)
-        elif j > 2 and np.linalg.norm(p - p_prev) < stride:  # caught: the correction is held
-            d = np.linalg.norm(p - centre) - radius
-            u2 = u - min(max(u, -less), thr)
-            out[k] = (u, min(max(-direction * shift_gain * u2, -shift_max), shift_max), d)
-        elif j > 2:
-            d = np.linalg.norm(p - centre) - radius
-            mid = 0.5 * (p + p_prev) - centre
-            e = math.atan2(p[1] - p_prev[1], p[0] - p_prev[0]) - (math.atan2(mid[1], mid[0]) + direction * math.pi / 2)
+            continue
+        d = np.linalg.norm(p - centre) - radius
+        if np.linalg.norm(p - p_ago) >= stride:  # else caught: the correction is held
+            mid = 0.5 * (p + p_ago) - centre
+            e = math.atan2(p[1] - p_ago[1], p[0] - p_ago[0]) - (math.atan2(mid[1], mid[0]) + direction * math.pi / 2)
             e = direction * math.atan2(math.sin(e), math.cos(e))
             i_max = 0.5 * thr / g**3
-            integral = min(max(integral + d * arc, -i_max), i_max)
+            integral = min(max(integral + d * arc / updates, -i_max), i_max)
             u = 3 * g * g * d - 3 * g * e + g**3 * integral
-            u2 = u - min(max(u, -less), thr)
-            out[k] = (u, min(max(-direction * shift_gain * u2, -shift_max), shift_max), d)
-        p_prev, yaw_prev = p, yaw
+        u2 = u - min(max(u, -less), thr)
+        out[k] = (u, min(max(-direction * shift_gain * u2, -shift_max), shift_max), d)
     return out
 
 
-def _reference_gains():
-    """The default (g, comp_threshold, shift_gain, shift_max, stride) for :func:`_circle_following_numpy`."""
+def _reference_gains(updates=None):
+    """The default (g, comp_threshold, shift_gain, shift_max, stride, comp_updates) for
+    :func:`_circle_following_numpy`."""
     d = params.defaults()
-    return d["comp_gain"] / (2 * d["stride"]), d["comp_threshold"], d["shift_gain"], d["shift_max"], d["stride"]
+    return (d["comp_gain"] / (2 * d["stride"]), d["comp_threshold"], d["shift_gain"], d["shift_max"], d["stride"],
+            updates or d["comp_updates"])
 
 
-def test_stepwise_compensation_stages():
+def test_loop_samples_once_per_step_by_default():
+    assert params.defaults()["comp_updates"] == 2
+
+
+@pytest.mark.parametrize("updates", [1, 2])
+def test_stepwise_compensation_stages(updates):
     d = params.defaults()
-    gains = _reference_gains()
+    gains = _reference_gains(updates)
+    interval = 1000 // updates  # steps between samples; the correction's cubic spans one of them
     less = 1 / 1.5 + gains[1]
     on_circle = functools.partial(synthetic_inputs, speed=0.25)
-    ys = run(9.0, inputs=on_circle)  # synthetic trunk on the desired circle: no error, stage 1
+    ys = run(9.0, {"comp_updates": updates}, inputs=on_circle)  # synthetic trunk on the desired circle: stage 1
     assert col(ys, "r_est")[-1, 0] == pytest.approx(1.5, rel=1e-9)
-    assert col(ys, "comp_stage")[-1, 0] == 1.0 and np.all(col(ys, "comp_stage")[:1999] == 0.0)
+    anchor = 1000 + interval - 1
+    assert col(ys, "comp_stage")[-1, 0] == 1.0 and np.all(col(ys, "comp_stage")[:anchor] == 0.0)
+    assert col(ys, "comp_stage")[anchor, 0] == 1.0
     assert np.max(np.abs(col(ys, "radial_error"))) < 1e-12 and np.all(col(ys, "m_shift") == 0.0)
     np.testing.assert_allclose(col(ys, "kappa")[3000:, 0], 1 / 1.5, rtol=1e-9)
     for direction in (1, -1):  # the trunk runs a 3 m circle for a desired 1.5 m: too wide, stage 1 then stage 2
         inputs = functools.partial(synthetic_inputs, radius=3.0, direction=direction, speed=0.25)
-        wide = run(9.0, {"turn_dir": direction}, inputs=inputs)
+        wide = run(9.0, {"turn_dir": direction, "comp_updates": updates}, inputs=inputs)
         ref = _circle_following_numpy(inputs, 9.0, 1.5, direction, *gains)
+        assert len(ref) == 8 * updates
         kappa, m, stage = col(wide, "kappa")[:, 0], col(wide, "m_shift")[:, 0], col(wide, "comp_stage")[:, 0]
         for k, (u, shift, radial) in ref.items():
             u1 = min(max(u, -less), gains[1])
-            if k + 1000 < len(kappa):  # after the 1 s ramps (the curvature's starts one step later)
-                assert kappa[k + 1000] == pytest.approx(direction * (1 / 1.5 + u1), rel=1e-9)
-                assert m[k + 999] == pytest.approx(shift, abs=1e-12)
+            if k + interval < len(kappa):  # at the end of its cubic (which starts one step later)
+                assert kappa[k + interval] == pytest.approx(direction * (1 / 1.5 + u1), rel=1e-9)
+                assert m[k + interval - 1] == pytest.approx(shift, abs=1e-12)
             assert col(wide, "radial_error")[k, 0] == pytest.approx(radial, abs=1e-12)
             assert stage[k] == (2.0 if u > gains[1] or u < -less else 1.0)
         assert 2.0 in stage and m[-1] * direction < 0  # too wide: the feet move away from the turn centre
-        assert np.all(np.abs(m) <= d["shift_max"]) and np.max(np.abs(np.diff(m))) < 1e-4  # bounded, cubic ramp
+        assert np.all(np.abs(m) <= d["shift_max"]) and np.max(np.abs(np.diff(m))) < 1e-4 * updates  # cubic ramp
     off = run(9.0, {"comp_enable": 0}, inputs=lambda t: synthetic_inputs(t, radius=3.0, speed=0.25))
     assert np.all(col(off, "comp_stage") == 0.0) and np.all(col(off, "m_shift") == 0.0)
     np.testing.assert_allclose(col(off, "kappa")[2000:, 0], 1 / 1.5, rtol=1e-12)
 
 
-def test_compensation_holds_through_a_period_without_travel():
-    """The trunk, on a 3 m circle for a desired 1.5 m, is caught from t = 4 s to 6 s (pose frozen): the updates at
-    the ends of periods 5 and 6 see chords shorter than l_f and hold the correction; the one after resumes."""
-    gains = _reference_gains()
+def test_compensation_holds_through_samples_without_travel():
+    """The trunk, on a 3 m circle for a desired 1.5 m, is caught from t = 4 s to 6 s (pose frozen): the samples
+    at 5.0, 5.5 and 6.0 s see chords over the last period shorter than l_f and hold the correction; the one at
+    4.5 s (half a period of travel, 0.125 m) and the one at 6.5 s update it."""
+    gains = _reference_gains(2)
 
     def caught(t):
         return synthetic_inputs(4.0 if 4.0 <= t < 6.0 else t, radius=3.0, speed=0.25)
@@ -206,12 +220,12 @@ def test_compensation_holds_through_a_period_without_travel():
     ys = run(9.0, inputs=caught)
     ref = _circle_following_numpy(caught, 9.0, 1.5, 1.0, *gains)
     kappa = col(ys, "kappa")[:, 0]
-    u = {k // 1000 + 1: v[0] for k, v in ref.items()}  # by period
-    assert u[5] == u[4] and u[6] == u[4] and u[7] != u[4]  # held twice, then updated
+    u = {round((k + 1) * DT, 3): v[0] for k, v in ref.items()}  # by sample time
+    assert u[4.5] != u[4.0] and u[5.0] == u[4.5] and u[5.5] == u[4.5] and u[6.0] == u[4.5] and u[6.5] != u[4.5]
     for k, (uk, _, _) in ref.items():
-        if k + 1000 < len(kappa):
-            assert kappa[k + 1000] == pytest.approx(1 / 1.5 + min(max(uk, -(1 / 1.5 + gains[1])), gains[1]), rel=1e-9)
-    np.testing.assert_allclose(kappa[5000:6999], kappa[4999], rtol=0, atol=1e-15)  # no ramp: nothing changed
+        if k + 500 < len(kappa):
+            assert kappa[k + 500] == pytest.approx(1 / 1.5 + min(max(uk, -(1 / 1.5 + gains[1])), gains[1]), rel=1e-9)
+    np.testing.assert_allclose(kappa[5000:6500], kappa[4999], rtol=0, atol=1e-15)  # no ramp: nothing changed
 
 
 @pytest.mark.parametrize(
@@ -262,7 +276,8 @@ def test_stumble_reflex_lifts_an_obstructed_swing_and_lands_where_eq3_says():
     s = 0.004  # 1 ms before touchdown: (pi/2 - psi) / (pi/2) with pi/2 - psi = 2 pi DT / T
     assert z[2 * n + n // 2 - 1] - z_free[2 * n + n // 2 - 1] == pytest.approx(0.04 * (3 * s**2 - 2 * s**3), rel=1e-6)
     assert z[2 * n + n // 2] == pytest.approx(z_free[2 * n + n // 2], abs=1e-15)  # touchdown: eq. (3)'s height
-    off = run(4.0, inputs=_lf_pushed(0.3))  # the default: off
+    assert params.defaults()["reflex_lift"] == 0.04  # on by default
+    off = run(4.0, {"reflex_lift": 0.0}, inputs=_lf_pushed(0.3))
     np.testing.assert_array_equal(col(off, "lift"), 0.0)
 
 

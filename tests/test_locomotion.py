@@ -88,7 +88,7 @@ def test_paper_variants_rank_as_in_the_paper():
 def test_radius_change_reanchors_the_circle_and_stage_2_stays_in_workspace():
     # a low stage-1 bound (0.1 1/m on tightening) sends part of the correction to the lateral shift (stage 2); at
     # t = 12 s the desired radius jumps from 1.5 m to 2.5 m: the next update anchors the new circle, which the trunk
-    # then follows
+    # then follows (the samples are at each step's end: 12.5 s is the first after the jump)
     result, s = run("flat_turn", "duration=30", "fmus.ctrl.parameters.comp_threshold=0.1",
                     "outputs.signals=[ctrl.comp_stage, ctrl.m_shift, ctrl.ik_clamped, ctrl.radial_error]",
                     "events=[{time: 12.0, target: ctrl.radius, action: set, value: 2.5}]")
@@ -96,11 +96,11 @@ def test_radius_change_reanchors_the_circle_and_stage_2_stays_in_workspace():
     rec = result.recorder
     cols = {c.name: rec.table()[:, j] for j, c in enumerate(rec.columns)}
     t, stage, m, radial = cols["time"], cols["ctrl.comp_stage"], cols["ctrl.m_shift"], cols["ctrl.radial_error"]
-    assert np.all(stage[t < 1.9] == 0.0) and 1.0 in stage[t < 12.0] and 2.0 in stage[t > 13.0]
+    assert np.all(stage[t < 1.45] == 0.0) and 1.0 in stage[t < 12.0] and 2.0 in stage[t > 13.0]
     assert np.max(np.abs(m)) > 0.0 and np.all(np.abs(m) <= params.defaults()["shift_max"] + 1e-12)
     assert np.all(np.stack([cols[f"ctrl.ik_clamped[{i}]"] for i in range(1, 5)]) == 0.0)  # targets reachable
-    assert abs(radial[np.searchsorted(t, 12.5)]) < 0.1  # still on the 1.5 m circle until the next update
-    assert abs(radial[np.searchsorted(t, 13.5)]) < 1e-9  # then anchored on the 2.5 m one
+    assert abs(radial[np.searchsorted(t, 12.45)]) < 0.1  # still on the 1.5 m circle until the next sample
+    assert abs(radial[np.searchsorted(t, 12.6)]) < 1e-9  # then anchored on the 2.5 m one
     assert np.max(np.abs(radial[t > 20.0])) < 0.1  # and following it
 
 
@@ -118,8 +118,8 @@ def test_stumble_reflex_frees_a_foot_pinned_on_a_box_face():
     # r = 8 m right, 3 cm seed 0: without the reflex the LF foot stays against a box face from t = 4.5 s and the
     # trunk turns on the spot (fitted radius 0.59 m)
     pinned = ("fmus.ctrl.parameters.radius=8.0", "fmus.ctrl.parameters.turn_dir=-1", BOXES_3CM_SEED0)
-    _, off = run("flat_turn", *pinned)
-    _, on = run("flat_turn", *pinned, "fmus.ctrl.parameters.reflex_lift=0.04")
+    _, off = run("flat_turn", *pinned, "fmus.ctrl.parameters.reflex_lift=0")
+    _, on = run("flat_turn", *pinned)  # the default: reflex_lift = 0.04
     assert off["status"] == on["status"] == "completed"
     assert off["turn_radius_error_pct"] < -50.0
     assert abs(on["turn_radius_error_pct"]) < 5.0

@@ -2,14 +2,16 @@
 
 Fig. 16 measures the turning error as r_a - r_d, the radial distance between the circle the robot runs and the
 desired one. Here the desired circle is anchored once: radius r_d, tangent to the trunk's heading at its position
-after the start-up (re-anchored when r or the direction changes). Once per step period, at the same gait phase,
-the trunk's radial error d = |p - c| - r_d (+ outside) and the heading error e_psi of its path over the period
-(+ pointing into the circle) give a
-curvature correction, a PID in path length s (:func:`correction`), whose gains put the three poles of
+after the start-up (re-anchored when r or the direction changes). Once per step (comp_updates = 2: at the end of
+the period and at the pair switch; 1: at the end only), the trunk's radial error d = |p - c| - r_d (+ outside) and
+the heading error e_psi of its path over the last whole period (+ pointing into the circle) give a curvature
+correction, a PID in path length s (:func:`correction`), whose gains put the three poles of
 d''' + k_psi d'' + k_d d' + k_i d = 0 at -g: k_psi = 3 g, k_d = 3 g^2, k_i = g^3, with
 g = comp_gain / (2 l_f) (1/m), comp_gain per step period over the trunk's travel of about 2 l_f per period (two
-steps of l_f), so the loop's gain per period, which its once-per-period sampling bounds, is the same at any
-stride.
+steps of l_f), so the loop's gain per period, which its sampling bounds, is the same at any stride. Sampling per
+step rather than per period halves the loop's delay (the hold between samples and the correction's cubic, one
+sample interval each), which is what lets it settle at r <= 1 m with a doubled stride, where the trunk turns
+0.5 rad per period.
 Its integral removes the plant's curvature bias; its noise does not grow with r, unlike a radius estimate's.
 
 Fig. 15's stages split the correction u (1/m, + means "turn more"): within its bounds (:func:`stage_bounds`:

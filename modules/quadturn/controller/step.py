@@ -8,17 +8,19 @@ the controller mode included, is a ``casadi.if_else`` so the generated C holds t
 Choices the paper leaves open, each documented where it is made:
 - a start-up ramp: stride and foot height rise from 0 by a cubic over the first step period (its argument is the
   period count plus the phase, so no clock is kept);
-- turning is a curvature kappa = dir / r, changed by a cubic ramp over ``ramp_time`` (eq. 7's l̄_f(t)); steering,
-  stride change and bank all follow kappa, so a change of r or direction during a run is continuous;
+- turning is a curvature kappa = dir / r, changed by a cubic ramp over ``ramp_time`` (eq. 7's l̄_f(t)), plus the
+  stage-1 correction, changed by a cubic over one sample interval of the loop; steering, stride change and bank
+  all follow kappa, so a change of r or direction during a run is continuous;
 - a mode change fades the geometric term in or out linearly over ``ramp_time``;
 - the turning error is measured against the desired circle (:mod:`quadturn.controller.compensation`), anchored
-  on the trunk's pose at the end of period 2 (period 1 is the start-up ramp) and again whenever r or the direction
-  changes; it is updated once per step period from the ``pos`` and ``rpy`` inputs sampled at the same gait phase,
-  so the in-step sway cancels;
+  on the trunk's pose at the first sample of period 2 (period 1 is the start-up ramp) and again whenever r or the
+  direction changes; it is updated at the end of each step (``comp_updates`` = 2: phases 0.5 and 1 of the period;
+  1: once per period) from the ``pos`` and ``rpy`` inputs, each sample's chord spanning the last whole period so
+  the in-step sway cancels;
 - stage 1 adds the correction to the curvature of eqs. (4)-(7), up to comp_threshold (1/m) tighter and down to
   a path curvature of -comp_threshold (turning out of the circle); stage 2 turns the excess into the lateral
-  shift m̄ of eq. (14), reached by a cubic over one period and bounded by shift_max (the leg workspace); the
-  integral term is clipped to half the tightening bound (anti-windup); a period whose chord is shorter than l_f
+  shift m̄ of eq. (14), reached by a cubic over one sample interval and bounded by shift_max (the leg workspace); the
+  integral term is clipped to half the tightening bound (anti-windup); a sample whose chord is shorter than l_f
   (the trunk caught on a bump) holds the correction. The paper sizes m̄ as
   r_a - r_d; in DART a held lateral shift acts on the path's curvature, strongly and one-sidedly (with a 3 cm shift
   at r = 3 m the trunk ran straight when the feet moved toward the turn centre), so m̄ is sized from the excess
@@ -65,6 +67,9 @@ STATE = (
     ("k_from", 1, 0.0),
     ("k_to", 1, 0.0),
     ("k_s", 1, 1.0),
+    ("c_from", 1, 0.0),
+    ("c_to", 1, 0.0),
+    ("c_s", 1, 1.0),
     ("delta", 4, 0.0),
     ("ddelta", 4, 0.0),
     ("o_prev", 1, 0.0),
@@ -73,6 +78,8 @@ STATE = (
     ("geo_w", 1, None),
     ("p_prev", 2, 0.0),
     ("yaw_prev", 1, 0.0),
+    ("p_prev2", 2, 0.0),
+    ("yaw_prev2", 1, 0.0),
     ("arc_hist", POSE_HISTORY, 0.0),
     ("dyaw_hist", POSE_HISTORY, 0.0),
     ("centre", 2, 0.0),
@@ -140,21 +147,32 @@ def ctrl_step() -> ca.Function:
     enable = ca.if_else(P["comp_enable"] > 0.5, 1.0, 0.0)
     direction = ca.if_else(P["turn_dir"] > 0.5, 1.0, ca.if_else(P["turn_dir"] < -0.5, -1.0, 0.0))
 
-    # Stepwise compensation (Figs. 15-16): the curvature correction, updated once per period below, split into the
+    # Stepwise compensation (Figs. 15-16): the curvature correction, updated once per step below, split into the
     # stage-1 part u1 (stride and steering) and the stage-2 excess u2 (lateral shift).
     kappa_d = 1.0 / P["radius"]
     comp_on = ca.logic_and(enable > 0.5, ca.fabs(direction) > 0.5)
     less, more = compensation.stage_bounds(P["comp_threshold"], kappa_d)
     u1, _ = compensation.stage_split(s["u_corr"], less, more)
 
-    # Curvature with its cubic ramp (eq. 7's l̄_f(t) and eq. 4's rotation follow it).
-    kappa_cmd = direction * ca.fmin(kappa_d + enable * u1, 1.0 / (0.55 * b))
+    # Curvature (eq. 7's l̄_f(t) and eq. 4's rotation follow it): the commanded dir / r by a cubic over ramp_time,
+    # plus the stage-1 correction by a cubic over one sample interval of the loop (T / comp_updates).
+    k_max = 1.0 / (0.55 * b)
+    twice = P["comp_updates"] > 1.5
+    updates = ca.if_else(twice, 2.0, 1.0)
+    kappa_cmd = direction * ca.fmin(kappa_d, k_max)
     k_now = _ramp(s["k_from"], s["k_to"], s["k_s"])
     restart = ca.fabs(kappa_cmd - s["k_to"]) > 1e-12
     nx["k_from"] = ca.if_else(restart, k_now, s["k_from"])
     nx["k_to"] = ca.if_else(restart, kappa_cmd, s["k_to"])
     nx["k_s"] = ca.fmin(ca.if_else(restart, 0.0, s["k_s"]) + DT / P["ramp_time"], 1.0)
-    kappa = _ramp(nx["k_from"], nx["k_to"], nx["k_s"])
+    c_cmd = enable * u1
+    c_now = _ramp(s["c_from"], s["c_to"], s["c_s"])
+    c_restart = ca.fabs(c_cmd - s["c_to"]) > 1e-12
+    nx["c_from"] = ca.if_else(c_restart, c_now, s["c_from"])
+    nx["c_to"] = ca.if_else(c_restart, c_cmd, s["c_to"])
+    nx["c_s"] = ca.fmin(ca.if_else(c_restart, 0.0, s["c_s"]) + DT * updates / period, 1.0)
+    kappa_sum = _ramp(nx["k_from"], nx["k_to"], nx["k_s"]) + direction * _ramp(nx["c_from"], nx["c_to"], nx["c_s"])
+    kappa = ca.fmin(ca.fmax(kappa_sum, -k_max), k_max)
 
     # Gait clock, phase and start-up amplitude. The phase counts whole samples (N = round(T / DT) per period), so
     # the gait is exactly periodic in floating point.
@@ -179,32 +197,41 @@ def ctrl_step() -> ca.Function:
     nx["geo_w"] = ca.fmin(ca.fmax(w_target, s["geo_w"] - rate), s["geo_w"] + rate)
     o_geo = P["geo_gain"] * nx["geo_w"] * o_interp
 
-    # Stepwise turning-error compensation (Figs. 15-16): once per period, the trunk's radial and heading errors
+    # Stepwise turning-error compensation (Figs. 15-16): once per step, the trunk's radial and heading errors
     # against the desired circle (anchored after the start-up and whenever r or the direction changes) update the
-    # correction; the shift of eq. (14) takes its stage-2 excess, by a cubic over one period.
-    dyaw = turning.wrap_angle(yaw - s["yaw_prev"])
-    chord = ca.sqrt((i["pos"][0] - s["p_prev"][0]) ** 2 + (i["pos"][1] - s["p_prev"][1]) ** 2)
+    # correction; the shift of eq. (14) takes its stage-2 excess, by a cubic over one sample interval.
+    # Samples of the loop: at the end of each period, and with comp_updates = 2 also at mid-period (the pair
+    # switch). Each sample's chord spans the last whole period (from the pose one or two samples back), so the
+    # in-step sway cancels in its direction either way.
+    n_half = ca.floor(0.5 * n_period)
+    sampled = ca.logic_or(wrap, ca.logic_and(twice, s["tick"] + 1.0 == n_half))
+    p_ago = ca.if_else(twice, s["p_prev2"], s["p_prev"])
+    yaw_ago = ca.if_else(twice, s["yaw_prev2"], s["yaw_prev"])
+    dyaw = turning.wrap_angle(yaw - yaw_ago)
+    chord = ca.sqrt((i["pos"][0] - p_ago[0]) ** 2 + (i["pos"][1] - p_ago[1]) ** 2)
     arc = turning.arc_length(chord, dyaw)
-    nx["p_prev"] = ca.if_else(wrap, i["pos"][:2], s["p_prev"])
-    nx["yaw_prev"] = ca.if_else(wrap, yaw, s["yaw_prev"])
+    nx["p_prev"] = ca.if_else(sampled, i["pos"][:2], s["p_prev"])
+    nx["yaw_prev"] = ca.if_else(sampled, yaw, s["yaw_prev"])
+    nx["p_prev2"] = ca.if_else(sampled, s["p_prev"], s["p_prev2"])
+    nx["yaw_prev2"] = ca.if_else(sampled, s["yaw_prev"], s["yaw_prev2"])
     nx["arc_hist"] = ca.if_else(wrap, ca.vertcat(arc, s["arc_hist"][: POSE_HISTORY - 1]), s["arc_hist"])
     nx["dyaw_hist"] = ca.if_else(wrap, ca.vertcat(dyaw, s["dyaw_hist"][: POSE_HISTORY - 1]), s["dyaw_hist"])
     nx["periods"] = s["periods"] + ca.if_else(wrap, 1.0, 0.0)
-    update = ca.logic_and(wrap, ca.logic_and(comp_on, s["periods"] >= COMP_START))
+    update = ca.logic_and(sampled, ca.logic_and(comp_on, s["periods"] >= COMP_START))
     k_signed = direction * kappa_d
     anchor = ca.logic_and(update, ca.fabs(s["k_anchor"] - k_signed) > 1e-12)
-    # A period whose chord is shorter than l_f, half the nominal travel (the trunk caught on a bump, pivoting), has
-    # no usable chord direction: the correction is held through it.
+    # A sample whose chord over the last period is shorter than l_f, half the nominal travel (the trunk caught on a
+    # bump, pivoting), has no usable chord direction: the correction is held through it.
     follow = ca.logic_and(ca.logic_and(update, ca.logic_not(anchor)), chord >= P["stride"])
     gain = P["comp_gain"] / ca.fmax(2.0 * P["stride"], 0.02)
     px, py = i["pos"][0], i["pos"][1]
     cx, cy = compensation.circle_centre(px, py, yaw, P["radius"], direction)
     nx["centre"] = ca.if_else(anchor, ca.vertcat(cx, cy), s["centre"])
     nx["k_anchor"] = ca.if_else(comp_on, ca.if_else(anchor, k_signed, s["k_anchor"]), 0.0)
-    d_r, e_psi = compensation.circle_errors(s["p_prev"][0], s["p_prev"][1], px, py, s["centre"][0], s["centre"][1],
+    d_r, e_psi = compensation.circle_errors(p_ago[0], p_ago[1], px, py, s["centre"][0], s["centre"][1],
                                             P["radius"], direction)
     i_max = 0.5 * more / ca.fmax(gain ** 3, 1e-12)
-    integral = ca.fmin(ca.fmax(s["integral"] + ca.if_else(follow, d_r * arc, 0.0), -i_max), i_max)
+    integral = ca.fmin(ca.fmax(s["integral"] + ca.if_else(follow, d_r * arc / updates, 0.0), -i_max), i_max)
     nx["integral"] = ca.if_else(comp_on, integral, 0.0)
     u_new = ca.if_else(follow, compensation.correction(d_r, e_psi, integral, gain), gain ** 3 * integral)
     nx["u_corr"] = ca.if_else(comp_on, ca.if_else(ca.logic_or(anchor, follow), u_new, s["u_corr"]), 0.0)
@@ -218,10 +245,10 @@ def ctrl_step() -> ca.Function:
     m_now = _ramp(s["m_from"], s["m_to"], s["m_s"])
     shift_to = ca.if_else(comp_on, compensation.lateral_shift(u2_next, direction, P["shift_gain"], P["shift_max"]),
                           0.0)
-    go = ca.logic_and(ca.logic_or(wrap, ca.logic_not(comp_on)), ca.fabs(shift_to - s["m_to"]) > 1e-12)
+    go = ca.logic_and(ca.logic_or(sampled, ca.logic_not(comp_on)), ca.fabs(shift_to - s["m_to"]) > 1e-12)
     nx["m_from"] = ca.if_else(go, m_now, s["m_from"])
     nx["m_to"] = ca.if_else(go, shift_to, s["m_to"])
-    nx["m_s"] = ca.fmin(ca.if_else(go, 0.0, s["m_s"]) + DT / period, 1.0)
+    nx["m_s"] = ca.fmin(ca.if_else(go, 0.0, s["m_s"]) + DT * updates / period, 1.0)
     m_shift = enable * _ramp(nx["m_from"], nx["m_to"], nx["m_s"])
 
     # Per leg: impedance, trajectory, steering, posture offsets, inverse kinematics.

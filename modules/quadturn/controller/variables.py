@@ -81,10 +81,12 @@ PARAMETERS = (
          variability="tunable"),
     _par("comp_threshold", "1/m", 0.3, "Stage-1 bounds: tighten by up to it, turn out to a curvature of -it; the "
          "correction beyond is stage 2 (Fig. 15)", 0.0, 5.0, variability="tunable"),
-    _par("comp_gain", "1", 0.2, "Pole of the circle following per step period (Figs. 15-16): g = comp_gain / "
+    _par("comp_gain", "1", 0.3, "Pole of the circle following per step period (Figs. 15-16): g = comp_gain / "
          "(2 l_f), curvature correction 3g^2 d - 3g e_psi + g^3 (sum d ds)", 0.0, 2.0, variability="tunable"),
     _par("comp_enable", "1", 1, "Stepwise turning-error compensation on (1) or off (0)", 0, 1, type="Integer",
          variability="tunable"),
+    _par("comp_updates", "1", 2, "Updates of the circle following per step period: 1 (end of period) or 2 (also "
+         "at the pair switch)", 1, 2, type="Integer", variability="tunable"),
     _par("shift_gain", "m2", 0.02, "Stage-2 lateral foot shift per 1/m of curvature correction beyond the stage-1 "
          "bound (eq. 14)", 0.0, 1.0, variability="tunable"),
     _par("shift_max", "m", 0.03, "Bound of the lateral foot shift m (eq. 14), inside the leg workspace", 0.0, 0.2),
@@ -94,8 +96,8 @@ PARAMETERS = (
          size=3),
     _par("pitch_gain", "1", 0.5511, "Gain of the pitch leg-height compensation (added to the paper, all modes)",
          0.0, 10.0, variability="tunable"),
-    _par("reflex_lift", "m", 0.0, "Stumble reflex: extra swing height of a foot obstructed in its early swing "
-         "(added to the paper, all modes; 0 = off, the default; 0.04 frees a foot pinned against a box face)",
+    _par("reflex_lift", "m", 0.04, "Stumble reflex: extra swing height of a foot obstructed in its early swing "
+         "(added to the paper, all modes; 0 = off; 0.04 frees a foot pinned against a box face)",
          0.0, 0.2),
     _par("reflex_force", "N", 20.0, "Stumble reflex: contact force on a swinging foot that marks an obstruction",
          0.0, 1e4),
