@@ -105,8 +105,10 @@ def test_radius_change_reanchors_the_circle_and_stage_2_stays_in_workspace():
 
 
 def test_doubled_stride_on_three_centimetre_bumps_completes_with_c1_following_the_stride():
-    # with c1 fixed at its paper-stride value this run fell at 38 s, pitching over its front swing foot
-    stride = ("fmus.ctrl.parameters.radius=1.0", "fmus.ctrl.parameters.stride=0.2", BOXES_3CM_SEED0)
+    # with c1 fixed at its paper-stride value this run falls at 7.8 s, pitching over its front swing foot (3 cm
+    # tuning seed 2000 of c1's slope, not an evaluation seed)
+    boxes = "terrain={kind: random, extent: 6, density: 1.0, max_height: 0.03, seed: 2000}"
+    stride = ("fmus.ctrl.parameters.radius=1.0", "fmus.ctrl.parameters.stride=0.2", boxes)
     _, s = run("flat_turn", *stride)
     assert s["status"] == "completed"
     assert abs(s["turn_radius_error_pct"]) < 3.0
@@ -123,3 +125,16 @@ def test_stumble_reflex_frees_a_foot_pinned_on_a_box_face():
     assert off["status"] == on["status"] == "completed"
     assert off["turn_radius_error_pct"] < -50.0
     assert abs(on["turn_radius_error_pct"]) < 5.0
+
+
+def test_loop_sampled_per_step_settles_where_once_per_period_did_not():
+    # flat ground, r = 0.75 m right with twice the paper's stride (the trunk turns 0.53 rad per period): sampled
+    # once per period (the third round's loop, comp_gain 0.2) the radial error cycles by about 11 cm and the fitted
+    # radius ends 3.6 % tight
+    tight = ("fmus.ctrl.parameters.radius=0.75", "fmus.ctrl.parameters.turn_dir=-1", "fmus.ctrl.parameters.stride=0.2")
+    _, per_step = run("flat_turn", *tight)
+    once = ("fmus.ctrl.parameters.comp_updates=1", "fmus.ctrl.parameters.comp_gain=0.2")
+    _, per_period = run("flat_turn", *tight, *once)
+    assert per_step["status"] == per_period["status"] == "completed"
+    assert abs(per_step["turn_radius_error_pct"]) < 2.0
+    assert abs(per_period["turn_radius_error_pct"]) > 3.0
