@@ -279,6 +279,8 @@ def test_stumble_reflex_lifts_an_obstructed_swing_and_lands_where_eq3_says():
     assert params.defaults()["reflex_lift"] == 0.04  # on by default
     off = run(4.0, {"reflex_lift": 0.0}, inputs=_lf_pushed(0.3))
     np.testing.assert_array_equal(col(off, "lift"), 0.0)
+    for mode in (MODE_FIXED, MODE_VARIABLE):  # the paper's two control groups keep its feedback: no reflex
+        np.testing.assert_array_equal(col(run(4.0, {"mode": mode}, inputs=_lf_pushed(0.3)), "lift"), 0.0)
 
 
 def test_ellipse_centre_shifts_every_foot_target_by_the_scheduled_c1():

@@ -29,8 +29,9 @@ Choices the paper leaves open, each documented where it is made:
   r_a; :func:`quadturn.controller.turning.arc_radius`);
 - c1 of eq. (1) moves forward with the stride from its value at the paper's l_f = 0.1 m
   (:func:`quadturn.controller.trajectory.ellipse_centre`);
-- a stumble reflex (not in the paper, all modes, off unless reflex_lift > 0): a foot that meets a contact force
-  in its early swing for 50 ms (the side of a box) is lifted up to reflex_lift higher for the rest of that swing
+- a stumble reflex (not in the paper; the proposed mode only, so the fixed and variable impedance modes keep the
+  paper's feedback; off with reflex_lift = 0): a foot that meets a contact force in its early swing for 50 ms (the
+  side of a box) is lifted up to reflex_lift higher for the rest of that swing
   (:func:`quadturn.controller.trajectory.reflex_lift`), faded out before touchdown. Without it a swinging foot that
   starts against a box face stays pinned there by the face's friction: the trunk pivots on it or pitches over;
 - the PD's velocity target is the backward difference of q_ref.
@@ -252,6 +253,7 @@ def ctrl_step() -> ca.Function:
     m_shift = enable * _ramp(nx["m_from"], nx["m_to"], nx["m_s"])
 
     # Per leg: impedance, trajectory, steering, posture offsets, inverse kinematics.
+    reflex = ca.if_else(mode == MODE_PROPOSED, P["reflex_lift"], 0.0)
     delta_n, ddelta_n, k_imp, q_ref, foot_ref, steer, clamped, lift_n, blocked_n = [], [], [], [], [], [], [], [], []
     for j, leg in enumerate(LEGS):
         side, fore = SIDE[leg], FORE[leg]
@@ -267,7 +269,7 @@ def ctrl_step() -> ca.Function:
         fx, fy, fz = trajectory.foot_trajectory(psi, stride_i, amp * P["foot_height"], c1, c2,
                                                 -P["stance_height"], m_shift)
         lift, blocked = trajectory.reflex_lift(s["lift"][j], s["blocked"][j], psi, i["f_n"][j], P["reflex_force"],
-                                               P["reflex_lift"], DT, s["periods"] >= 1.0)
+                                               reflex, DT, s["periods"] >= 1.0)
         fz = fz + lift * trajectory.lift_fade(psi)
         phi = turning.leg_steer(kappa, h, b, fore, side)
         rx, ry, rz = turning.rotate_z(phi, fx - c1, fy - c2 - m_shift, fz)

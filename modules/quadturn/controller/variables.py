@@ -97,7 +97,7 @@ PARAMETERS = (
     _par("pitch_gain", "1", 0.5511, "Gain of the pitch leg-height compensation (added to the paper, all modes)",
          0.0, 10.0, variability="tunable"),
     _par("reflex_lift", "m", 0.04, "Stumble reflex: extra swing height of a foot obstructed in its early swing "
-         "(added to the paper, all modes; 0 = off; 0.04 frees a foot pinned against a box face)",
+         "(added to the paper, proposed mode only; 0 = off; 0.04 frees a foot pinned against a box face)",
          0.0, 0.2),
     _par("reflex_force", "N", 20.0, "Stumble reflex: contact force on a swinging foot that marks an obstruction",
          0.0, 1e4),
