@@ -29,8 +29,8 @@ fmus:
       pitch_gain: 0.5511  # pitch leg-height term, added to the paper (see README)
       reflex_lift: 0.04   # m, stumble reflex, added to the paper (see README); frees a foot pinned on a box face
       reflex_force: 20.0  # N, contact force on a foot in its early swing that marks an obstruction
-      comp_enable: 1     # stepwise turning-error compensation (Figs. 15-16); its three values below were tuned
-      # in issue 13 on radii 0.9, 2.5, 6.5 m and terrain seeds 1000-1002, not the envelope's evaluation set
+      comp_enable: 1     # stepwise turning-error compensation (Figs. 15-16); its values below were tuned in
+      # issue 13 on radii 0.6-6.5 m, terrain seeds 1000-1002 and paper_proposed, not the envelope's evaluation set
       comp_threshold: 0.3  # 1/m, bound of the stage-1 curvature correction (Fig. 15)
       comp_gain: 0.3     # poles of the circle following per step period (g = comp_gain / (2 l_f))
       comp_updates: 2    # loop updates per step period: at its end and at the pair switch (once per step)

@@ -131,6 +131,20 @@ def _ramp(start, target, s):
     return start + (target - start) * trajectory.smoothstep(s)
 
 
+def _retarget(s, nx, name, target, rate, allowed=None):
+    """A value that moves to ``target`` by a cubic, ``rate`` of the way per step, restarting from where it is when
+    the target changes (only while ``allowed``, if given); its state is ``<name>_from``, ``_to`` and ``_s``.
+    Writes the next state into ``nx`` and returns the value."""
+    start, end, progress = s[f"{name}_from"], s[f"{name}_to"], s[f"{name}_s"]
+    go = ca.fabs(target - end) > 1e-12
+    if allowed is not None:
+        go = ca.logic_and(allowed, go)
+    nx[f"{name}_from"] = ca.if_else(go, _ramp(start, end, progress), start)
+    nx[f"{name}_to"] = ca.if_else(go, target, end)
+    nx[f"{name}_s"] = ca.fmin(ca.if_else(go, 0.0, progress) + rate, 1.0)
+    return _ramp(nx[f"{name}_from"], nx[f"{name}_to"], nx[f"{name}_s"])
+
+
 @cache
 def ctrl_step() -> ca.Function:
     """``ctrl_step(x, u, p) -> (x_next, y)``; layouts from :data:`STATE` and :data:`TABLE`."""
@@ -160,20 +174,9 @@ def ctrl_step() -> ca.Function:
     k_max = 1.0 / (0.55 * b)
     twice = P["comp_updates"] > 1.5
     updates = ca.if_else(twice, 2.0, 1.0)
-    kappa_cmd = direction * ca.fmin(kappa_d, k_max)
-    k_now = _ramp(s["k_from"], s["k_to"], s["k_s"])
-    restart = ca.fabs(kappa_cmd - s["k_to"]) > 1e-12
-    nx["k_from"] = ca.if_else(restart, k_now, s["k_from"])
-    nx["k_to"] = ca.if_else(restart, kappa_cmd, s["k_to"])
-    nx["k_s"] = ca.fmin(ca.if_else(restart, 0.0, s["k_s"]) + DT / P["ramp_time"], 1.0)
-    c_cmd = enable * u1
-    c_now = _ramp(s["c_from"], s["c_to"], s["c_s"])
-    c_restart = ca.fabs(c_cmd - s["c_to"]) > 1e-12
-    nx["c_from"] = ca.if_else(c_restart, c_now, s["c_from"])
-    nx["c_to"] = ca.if_else(c_restart, c_cmd, s["c_to"])
-    nx["c_s"] = ca.fmin(ca.if_else(c_restart, 0.0, s["c_s"]) + DT * updates / period, 1.0)
-    kappa_sum = _ramp(nx["k_from"], nx["k_to"], nx["k_s"]) + direction * _ramp(nx["c_from"], nx["c_to"], nx["c_s"])
-    kappa = ca.fmin(ca.fmax(kappa_sum, -k_max), k_max)
+    k_user = _retarget(s, nx, "k", direction * ca.fmin(kappa_d, k_max), DT / P["ramp_time"])
+    k_corr = _retarget(s, nx, "c", enable * u1, DT * updates / period)
+    kappa = ca.fmin(ca.fmax(k_user + direction * k_corr, -k_max), k_max)
 
     # Gait clock, phase and start-up amplitude. The phase counts whole samples (N = round(T / DT) per period), so
     # the gait is exactly periodic in floating point.
@@ -243,14 +246,10 @@ def ctrl_step() -> ca.Function:
     radial = ca.if_else(anchored, ca.norm_2(nx["p_prev"] - nx["centre"]) - r_anchor, 0.0)
     r_est = ca.if_else(nx["periods"] >= POSE_HISTORY + 1,
                        turning.arc_radius(ca.sum1(nx["arc_hist"]), ca.sum1(nx["dyaw_hist"]), direction), 0.0)
-    m_now = _ramp(s["m_from"], s["m_to"], s["m_s"])
     shift_to = ca.if_else(comp_on, compensation.lateral_shift(u2_next, direction, P["shift_gain"], P["shift_max"]),
                           0.0)
-    go = ca.logic_and(ca.logic_or(sampled, ca.logic_not(comp_on)), ca.fabs(shift_to - s["m_to"]) > 1e-12)
-    nx["m_from"] = ca.if_else(go, m_now, s["m_from"])
-    nx["m_to"] = ca.if_else(go, shift_to, s["m_to"])
-    nx["m_s"] = ca.fmin(ca.if_else(go, 0.0, s["m_s"]) + DT * updates / period, 1.0)
-    m_shift = enable * _ramp(nx["m_from"], nx["m_to"], nx["m_s"])
+    m_shift = enable * _retarget(s, nx, "m", shift_to, DT * updates / period,
+                                 allowed=ca.logic_or(sampled, ca.logic_not(comp_on)))
 
     # Per leg: impedance, trajectory, steering, posture offsets, inverse kinematics.
     reflex = ca.if_else(mode == MODE_PROPOSED, P["reflex_lift"], 0.0)
