@@ -129,8 +129,9 @@ def test_modes_change_stiffness_and_geometric_term():
 def _circle_following_numpy(inputs, seconds, radius, direction, g, thr, shift_gain, shift_max, stride, updates):
     """Independent reference of the stepwise compensation, sampled ``updates`` times per 1 s period (at its end,
     and with 2 also at mid-period): anchor at the first sample of period 2, then the PID on the radial error and
-    the heading error of the chord over the last whole period, held through a sample whose chord is shorter than
-    the stride; stage 1 within [-(1/r + thr), thr]. Returns {sample step: (u, stage-2 shift target, radial error)}."""
+    the heading error of the chord over the last whole period, or of the trunk's yaw against the tangent at its
+    position for a sample whose chord is shorter than the stride (the integral then held); stage 1 within
+    [-(1/r + thr), thr]. Returns {sample step: (u, stage-2 shift target, radial error)}."""
     n = int(round(1.0 / DT)) // updates
     less = 1.0 / radius + thr
     poses, centre, integral, out, u = [], None, 0.0, {}, 0.0
@@ -150,13 +151,16 @@ def _circle_following_numpy(inputs, seconds, radius, direction, g, thr, shift_ga
             out[k] = (0.0, 0.0, 0.0)
             continue
         d = np.linalg.norm(p - centre) - radius
-        if np.linalg.norm(p - p_ago) >= stride:  # else caught: the correction is held
+        if np.linalg.norm(p - p_ago) >= stride:
             mid = 0.5 * (p + p_ago) - centre
             e = math.atan2(p[1] - p_ago[1], p[0] - p_ago[0]) - (math.atan2(mid[1], mid[0]) + direction * math.pi / 2)
-            e = direction * math.atan2(math.sin(e), math.cos(e))
             i_max = 0.5 * thr / g**3
             integral = min(max(integral + d * arc / updates, -i_max), i_max)
-            u = 3 * g * g * d - 3 * g * e + g**3 * integral
+        else:  # caught: no usable chord direction, the yaw against the tangent where the trunk is
+            rel = p - centre
+            e = yaw - (math.atan2(rel[1], rel[0]) + direction * math.pi / 2)
+        e = direction * math.atan2(math.sin(e), math.cos(e))
+        u = 3 * g * g * d - 3 * g * e + g**3 * integral
         u2 = u - min(max(u, -less), thr)
         out[k] = (u, min(max(-direction * shift_gain * u2, -shift_max), shift_max), d)
     return out
@@ -208,10 +212,11 @@ def test_stepwise_compensation_stages(updates):
     np.testing.assert_allclose(col(off, "kappa")[2000:, 0], 1 / 1.5, rtol=1e-12)
 
 
-def test_compensation_holds_through_samples_without_travel():
+def test_compensation_steers_by_yaw_through_samples_without_travel():
     """The trunk, on a 3 m circle for a desired 1.5 m, is caught from t = 4 s to 6 s (pose frozen): the samples
-    at 5.0, 5.5 and 6.0 s see chords over the last period shorter than l_f and hold the correction; the one at
-    4.5 s (half a period of travel, 0.125 m) and the one at 6.5 s update it."""
+    at 5.0, 5.5 and 6.0 s see chords over the last period shorter than l_f, so their heading error is the frozen
+    yaw's against the tangent and the integral holds (all three give one correction, not the 4.5 s one); the one
+    at 4.5 s (half a period of travel, 0.125 m) and the one at 6.5 s follow the chord."""
     gains = _reference_gains(2)
 
     def caught(t):
@@ -221,11 +226,11 @@ def test_compensation_holds_through_samples_without_travel():
     ref = _circle_following_numpy(caught, 9.0, 1.5, 1.0, *gains)
     kappa = col(ys, "kappa")[:, 0]
     u = {round((k + 1) * DT, 3): v[0] for k, v in ref.items()}  # by sample time
-    assert u[4.5] != u[4.0] and u[5.0] == u[4.5] and u[5.5] == u[4.5] and u[6.0] == u[4.5] and u[6.5] != u[4.5]
+    assert u[4.5] != u[4.0] and u[5.0] != u[4.5] and u[5.5] == u[5.0] and u[6.0] == u[5.0] and u[6.5] != u[5.0]
     for k, (uk, _, _) in ref.items():
         if k + 500 < len(kappa):
             assert kappa[k + 500] == pytest.approx(1 / 1.5 + min(max(uk, -(1 / 1.5 + gains[1])), gains[1]), rel=1e-9)
-    np.testing.assert_allclose(kappa[5000:6500], kappa[4999], rtol=0, atol=1e-15)  # no ramp: nothing changed
+    np.testing.assert_allclose(kappa[5500:6500], kappa[5499], rtol=0, atol=1e-15)  # one target from 5.0 to 6.5 s
 
 
 @pytest.mark.parametrize(

@@ -45,6 +45,13 @@ def circle_errors(x0, y0, x1, y1, cx, cy, radius, direction):
     return ca.sqrt(dx * dx + dy * dy) - radius, direction * wrap_angle(heading - tangent)
 
 
+def yaw_error(x, y, yaw, cx, cy, direction):
+    """Heading error (rad, + pointing into the circle) of the trunk's yaw against the circle's tangent at its
+    position (x, y): the stand-in for the chord's direction when the trunk has not travelled (a chord shorter than
+    l_f, caught on a bump and pivoting), where the chord's direction means nothing but the yaw still does."""
+    return direction * wrap_angle(yaw - ca.atan2(y - cy, x - cx) - direction * 0.5 * ca.pi)
+
+
 def correction(d, e_psi, integral, gain):
     """Curvature correction u = 3 g^2 d - 3 g e_psi + g^3 integral (1/m; + turns more), integral = sum d ds."""
     return 3.0 * gain * gain * d - 3.0 * gain * e_psi + gain ** 3 * integral

@@ -21,7 +21,7 @@ Choices the paper leaves open, each documented where it is made:
   a path curvature of -comp_threshold (turning out of the circle); stage 2 turns the excess into the lateral
   shift m̄ of eq. (14), reached by a cubic over one sample interval and bounded by shift_max (the leg workspace); the
   integral term is clipped to half the tightening bound (anti-windup); a sample whose chord is shorter than l_f
-  (the trunk caught on a bump) holds the correction. The paper sizes m̄ as
+  (the trunk caught on a bump) takes its heading error from the trunk yaw and holds the integral. The paper sizes m̄ as
   r_a - r_d; in DART a held lateral shift acts on the path's curvature, strongly and one-sidedly (with a 3 cm shift
   at r = 3 m the trunk ran straight when the feet moved toward the turn centre), so m̄ is sized from the excess
   curvature correction by a small shift_gain;
@@ -225,20 +225,22 @@ def ctrl_step() -> ca.Function:
     k_signed = direction * kappa_d
     anchor = ca.logic_and(update, ca.fabs(s["k_anchor"] - k_signed) > 1e-12)
     # A sample whose chord over the last period is shorter than l_f, half the nominal travel (the trunk caught on a
-    # bump, pivoting), has no usable chord direction: the correction is held through it.
-    follow = ca.logic_and(ca.logic_and(update, ca.logic_not(anchor)), chord >= P["stride"])
+    # bump, pivoting), has no usable chord direction: its heading error is the trunk yaw's, and the integral holds.
+    step = ca.logic_and(update, ca.logic_not(anchor))
+    follow = ca.logic_and(step, chord >= P["stride"])
     gain = P["comp_gain"] / ca.fmax(2.0 * P["stride"], 0.02)
     px, py = i["pos"][0], i["pos"][1]
     cx, cy = compensation.circle_centre(px, py, yaw, P["radius"], direction)
     nx["centre"] = ca.if_else(anchor, ca.vertcat(cx, cy), s["centre"])
     nx["k_anchor"] = ca.if_else(comp_on, ca.if_else(anchor, k_signed, s["k_anchor"]), 0.0)
-    d_r, e_psi = compensation.circle_errors(p_ago[0], p_ago[1], px, py, s["centre"][0], s["centre"][1],
-                                            P["radius"], direction)
+    d_r, e_chord = compensation.circle_errors(p_ago[0], p_ago[1], px, py, s["centre"][0], s["centre"][1],
+                                              P["radius"], direction)
+    e_psi = ca.if_else(follow, e_chord, compensation.yaw_error(px, py, yaw, s["centre"][0], s["centre"][1], direction))
     i_max = 0.5 * more / ca.fmax(gain ** 3, 1e-12)
     integral = ca.fmin(ca.fmax(s["integral"] + ca.if_else(follow, d_r * arc / updates, 0.0), -i_max), i_max)
     nx["integral"] = ca.if_else(comp_on, integral, 0.0)
-    u_new = ca.if_else(follow, compensation.correction(d_r, e_psi, integral, gain), gain ** 3 * integral)
-    nx["u_corr"] = ca.if_else(comp_on, ca.if_else(ca.logic_or(anchor, follow), u_new, s["u_corr"]), 0.0)
+    u_new = ca.if_else(step, compensation.correction(d_r, e_psi, integral, gain), gain ** 3 * integral)
+    nx["u_corr"] = ca.if_else(comp_on, ca.if_else(update, u_new, s["u_corr"]), 0.0)
     _, u2_next = compensation.stage_split(nx["u_corr"], less, more)
     anchored = ca.logic_and(comp_on, ca.fabs(nx["k_anchor"]) > 0.0)
     stage = ca.if_else(anchored, ca.if_else(ca.fabs(u2_next) > 0.0, 2.0, 1.0), 0.0)
