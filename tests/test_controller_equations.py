@@ -79,6 +79,12 @@ def test_circle_following_of_the_stepwise_compensation_figs15_16():
     d, e = compensation.circle_errors(1.0, 0.0, 1.0, -0.2, 0.0, 0.0, 1.0, -1.0)  # clockwise along x = 1: outward
     assert float(d) == pytest.approx(math.hypot(1.0, 0.2) - 1.0, abs=1e-15)
     assert float(e) == pytest.approx(-(-math.pi / 2 - (math.atan2(-0.1, 1.0) - math.pi / 2)), abs=1e-14)
+    # a caught trunk's heading error, by its yaw: at (1, 0) on the unit circle the counter-clockwise tangent is +y
+    assert float(compensation.yaw_error(1.0, 0.0, math.pi / 2, 0.0, 0.0, 1.0)) == pytest.approx(0.0, abs=1e-15)
+    assert float(compensation.yaw_error(1.0, 0.0, math.pi / 2 + 0.2, 0.0, 0.0, 1.0)) == pytest.approx(0.2, abs=1e-15)
+    assert float(compensation.yaw_error(1.0, 0.0, -math.pi / 2 + 0.2, 0.0, 0.0, -1.0)) == pytest.approx(-0.2, abs=1e-15)
+    # at (0, 1) the tangent is pi: a yaw of -3 rad is 2 pi - 3 - pi = 0.1416 rad into the circle, wrapped
+    assert float(compensation.yaw_error(0.0, 1.0, -3.0, 0.0, 0.0, 1.0)) == pytest.approx(math.pi - 3.0, abs=1e-14)
     assert float(compensation.correction(0.1, 0.05, 0.2, 0.5)) == pytest.approx(0.075 - 0.075 + 0.025, abs=1e-15)
     g = 0.7  # the gains put the three poles of the linearised loop (d3 + 3g d2 + 3g^2 d1 + g^3 d = 0) at -g
     np.testing.assert_allclose(np.roots([1.0, 3 * g, 3 * g * g, g**3]).real, -g, atol=1e-4)

@@ -116,15 +116,28 @@ def test_doubled_stride_on_three_centimetre_bumps_completes_with_c1_following_th
     assert fixed_c1["status"] == "fell"
 
 
-def test_stumble_reflex_frees_a_foot_pinned_on_a_box_face():
-    # r = 8 m right, 3 cm seed 0: without the reflex the LF foot stays against a box face from t = 4.5 s and the
-    # trunk turns on the spot (fitted radius 0.59 m)
-    pinned = ("fmus.ctrl.parameters.radius=8.0", "fmus.ctrl.parameters.turn_dir=-1", BOXES_3CM_SEED0)
-    _, off = run("flat_turn", *pinned, "fmus.ctrl.parameters.reflex_lift=0")
-    _, on = run("flat_turn", *pinned)  # the default: reflex_lift = 0.04
+def test_stumble_reflex_frees_front_feet_caught_on_box_faces():
+    # r = 2.5 m right, 3 cm tuning seed 1001: without the reflex both front feet meet a box face in their early
+    # swing at every step from t = 33.7 s to 47 s and the fitted radius ends 10.5 % tight; with it, +0.16 %.
+    # (r = 8 m on seed 0, this test's case before the loop steered by yaw through a caught sample, no longer needs
+    # the reflex: -0.52 % without it)
+    boxes = "terrain={kind: random, extent: 6, density: 1.0, max_height: 0.03, seed: 1001}"
+    caught = ("fmus.ctrl.parameters.radius=2.5", "fmus.ctrl.parameters.turn_dir=-1", boxes)
+    _, off = run("flat_turn", *caught, "fmus.ctrl.parameters.reflex_lift=0")
+    _, on = run("flat_turn", *caught)  # the default: reflex_lift = 0.04
     assert off["status"] == on["status"] == "completed"
-    assert off["turn_radius_error_pct"] < -50.0
-    assert abs(on["turn_radius_error_pct"]) < 5.0
+    assert off["turn_radius_error_pct"] < -5.0
+    assert abs(on["turn_radius_error_pct"]) < 3.0
+
+
+def test_caught_trunk_steers_by_yaw_and_keeps_its_circle():
+    # r = 5 m, 3 cm evaluation seed 2, right: from t = 31.5 s a front foot carries 600-990 N and the trunk moves
+    # less than l_f per period for 8 s; holding the (saturated) correction through it, as the fourth round did,
+    # pivoted the trunk 12 degrees per step and the fitted radius ended 44 % tight
+    _, s = run("flat_turn", "fmus.ctrl.parameters.radius=5.0", "fmus.ctrl.parameters.turn_dir=-1",
+               "terrain={kind: random, extent: 6, density: 1.0, max_height: 0.03, seed: 2}")
+    assert s["status"] == "completed"
+    assert abs(s["turn_radius_error_pct"]) < 3.0
 
 
 def test_loop_sampled_per_step_settles_where_once_per_period_did_not():

@@ -13,6 +13,8 @@ step rather than per period halves the loop's delay (the hold between samples an
 sample interval each), which is what lets it settle at r <= 1 m with a doubled stride, where the trunk turns
 0.5 rad per period.
 Its integral removes the plant's curvature bias; its noise does not grow with r, unlike a radius estimate's.
+A sample whose chord is shorter than l_f (the trunk caught on a bump) takes its heading error from the trunk's
+yaw (:func:`yaw_error`) and leaves the integral as it is.
 
 Fig. 15's stages split the correction u (1/m, + means "turn more"): within its bounds (:func:`stage_bounds`:
 tighter by up to comp_threshold, or out of the circle down to a path curvature of -comp_threshold) it goes to the
