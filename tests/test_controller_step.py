@@ -135,6 +135,7 @@ def _circle_following_numpy(inputs, seconds, radius, direction, g, thr, shift_ga
     n = int(round(1.0 / DT)) // updates
     less = 1.0 / radius + thr
     poses, centre, integral, out, u = [], None, 0.0, {}, 0.0
+    first = updates + 1  # the first sample after period 1 (the start-up ramp)
     for j, k in enumerate(range(n - 1, int(round(seconds / DT)), n), start=1):
         u_in = inputs(k * DT)
         p, yaw = u_in[_slice("input", "pos")][:2], u_in[_slice("input", "rpy")][2]
@@ -143,7 +144,6 @@ def _circle_following_numpy(inputs, seconds, radius, direction, g, thr, shift_ga
         dyaw = math.atan2(math.sin(yaw - yaw_ago), math.cos(yaw - yaw_ago))
         half = abs(dyaw) / 2
         arc = np.linalg.norm(p - p_ago) * (half / math.sin(half) if half > 1e-6 else 1.0)
-        first = updates + 1  # the first sample after period 1 (the start-up ramp)
         if j < first:
             continue
         if j == first:

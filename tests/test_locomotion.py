@@ -17,7 +17,11 @@ from quadturn.master import Execution
 from quadturn.master.outputs import summary
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
-BOXES_3CM_SEED0 = "terrain={kind: random, extent: 6, density: 1.0, max_height: 0.03, seed: 0}"
+
+
+def boxes_3cm(seed: int) -> str:
+    """The override for the envelope's random terrain with boxes up to 3 cm, terrain seed ``seed``."""
+    return f"terrain={{kind: random, extent: 6, density: 1.0, max_height: 0.03, seed: {seed}}}"
 
 
 @cache
@@ -62,7 +66,7 @@ def test_flat_turn_wide_radius_within_three_percent():
 
 
 def test_right_turn_on_random_three_centimetre_terrain_within_three_percent():
-    _, s = run("flat_turn", "fmus.ctrl.parameters.radius=3.0", "fmus.ctrl.parameters.turn_dir=-1", BOXES_3CM_SEED0)
+    _, s = run("flat_turn", "fmus.ctrl.parameters.radius=3.0", "fmus.ctrl.parameters.turn_dir=-1", boxes_3cm(0))
     assert s["status"] == "completed"
     assert abs(s["turn_radius_error_pct"]) < 3.0
 
@@ -107,7 +111,7 @@ def test_radius_change_reanchors_the_circle_and_stage_2_stays_in_workspace():
 def test_doubled_stride_on_three_centimetre_bumps_completes_with_c1_following_the_stride():
     # with c1 fixed at its paper-stride value this run falls at 7.8 s, pitching over its front swing foot (3 cm
     # tuning seed 2000 of c1's slope, not an evaluation seed)
-    boxes = "terrain={kind: random, extent: 6, density: 1.0, max_height: 0.03, seed: 2000}"
+    boxes = boxes_3cm(2000)
     stride = ("fmus.ctrl.parameters.radius=1.0", "fmus.ctrl.parameters.stride=0.2", boxes)
     _, s = run("flat_turn", *stride)
     assert s["status"] == "completed"
@@ -121,7 +125,7 @@ def test_stumble_reflex_frees_front_feet_caught_on_box_faces():
     # swing at every step from t = 33.7 s to 47 s and the fitted radius ends 10.5 % tight; with it, +0.16 %.
     # (r = 8 m on seed 0, this test's case before the loop steered by yaw through a caught sample, no longer needs
     # the reflex: -0.52 % without it)
-    boxes = "terrain={kind: random, extent: 6, density: 1.0, max_height: 0.03, seed: 1001}"
+    boxes = boxes_3cm(1001)
     caught = ("fmus.ctrl.parameters.radius=2.5", "fmus.ctrl.parameters.turn_dir=-1", boxes)
     _, off = run("flat_turn", *caught, "fmus.ctrl.parameters.reflex_lift=0")
     _, on = run("flat_turn", *caught)  # the default: reflex_lift = 0.04
@@ -135,7 +139,7 @@ def test_caught_trunk_steers_by_yaw_and_keeps_its_circle():
     # less than l_f per period for 8 s; holding the (saturated) correction through it, as the fourth round did,
     # pivoted the trunk 12 degrees per step and the fitted radius ended 44 % tight
     _, s = run("flat_turn", "fmus.ctrl.parameters.radius=5.0", "fmus.ctrl.parameters.turn_dir=-1",
-               "terrain={kind: random, extent: 6, density: 1.0, max_height: 0.03, seed: 2}")
+               boxes_3cm(2))
     assert s["status"] == "completed"
     assert abs(s["turn_radius_error_pct"]) < 3.0
 
