@@ -205,27 +205,33 @@ def test_stumble_reflex_detection_window_by_hand():
     assert fade(0.5 * math.pi - 1e-9) == pytest.approx(0.0, abs=1e-8) and fade(math.pi) == 0.0
 
 
-def test_stumble_reflex_holds_rises_and_resets_by_hand():
+def test_stumble_reflex_counts_rises_and_resets_by_hand():
     dt, lift_max, psi = 1e-3, 0.04, -0.5 * math.pi + 0.3
+    hold = round(trajectory.REFLEX_HOLD / dt)
+    assert hold == 100
 
     def step(lift, blocked, f, phase=psi, active=True):
         out = trajectory.reflex_lift(lift, blocked, phase, f, 20.0, lift_max, dt, active)
         return float(out[0]), float(out[1])
 
     lift, blocked = 0.0, 0.0
-    for _ in range(49):  # an obstruction shorter than REFLEX_HOLD = 50 ms lifts nothing
+    for k in range(hold - 1):  # 99 ms of obstruction, every third sample free (a chattering contact): no lift
         lift, blocked = step(lift, blocked, 100.0)
-    assert lift == 0.0 and blocked == pytest.approx(0.049, abs=1e-12)
-    assert step(lift, 0.0, 100.0) == (0.0, pytest.approx(0.001))  # an interruption restarted the count
-    lift, blocked = step(lift, blocked, 100.0)  # the 50th sample: rises by lift_max dt / REFLEX_RISE
+        if k % 2 == 1:
+            lift, blocked = step(lift, blocked, 0.0)
+    assert lift == 0.0 and blocked == pytest.approx(0.099, abs=1e-12)  # the free samples did not restart it
+    lift, blocked = step(lift, blocked, 100.0)  # the 100th obstructed sample: rises by lift_max dt / REFLEX_RISE
     assert lift == pytest.approx(lift_max * dt / trajectory.REFLEX_RISE, abs=1e-15)
+    assert blocked == pytest.approx(0.1, abs=1e-12)
+    lift, blocked = step(lift, blocked, 0.0)  # once past the hold it keeps rising while the foot is free
+    assert lift == pytest.approx(2 * lift_max * dt / trajectory.REFLEX_RISE, abs=1e-15)
     for _ in range(60):
         lift, blocked = step(lift, blocked, 100.0)
     assert lift == lift_max  # capped
-    lift, blocked = step(lift, blocked, 0.0)
-    assert (lift, blocked) == (lift_max, 0.0)  # held through the rest of the swing, count reset
+    lift, blocked = step(lift, blocked, 0.0, phase=0.3)  # past mid-swing: nothing counts, the lift is held
+    assert lift == lift_max and blocked == pytest.approx(0.16, abs=1e-12)
     assert step(lift, blocked, 0.0, phase=math.pi) == (0.0, 0.0)  # reset in stance
-    assert step(0.0, 0.2, 100.0, active=False) == (0.0, 0.0)  # off during the start-up ramp
+    assert step(0.0, 0.0, 100.0, active=False) == (0.0, 0.0)  # nothing counts during the start-up ramp
 
 
 def test_ellipse_centre_moves_with_the_stride_by_hand():

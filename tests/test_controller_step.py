@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from quadturn.controller import params
+from quadturn.controller import params, trajectory
 from quadturn.controller.step import TABLE, ctrl_init, ctrl_step
 from quadturn.controller.variables import DT, MODE_FIXED, MODE_PROPOSED, MODE_VARIABLE
 
@@ -257,12 +257,39 @@ def _lf_pushed(duration):
     return inputs
 
 
+def _lf_chattering(t):
+    """synthetic_inputs with LF's contact chattering from 40 ms after each lift-off: 100 N for 10 ms, free for 5 ms,
+    as a foot dragged along a box face (the foot that trapped r = 8 m on 3 cm seed 4)."""
+    u = synthetic_inputs(t)
+    k = round((t % 1.0) * 1000.0) - 40
+    if 0 <= k < 300 and k % 15 < 10:
+        u[_slice("input", "f_n")][0] = 100.0
+    return u
+
+
+def test_stumble_reflex_counts_a_chattering_contact_over_the_early_swing():
+    lift = col(run(3.0, {"reflex_lift": 0.04}, inputs=_lf_chattering), "lift")[:, 0]
+    n = int(round(1.0 / DT))
+    t = np.arange(n) * DT  # LF lifts off at whole seconds: psi = 2 pi t - pi/2
+    window = (2 * np.pi * t > trajectory.REFLEX_START) & (t < 0.25)  # REFLEX_START after lift-off to mid-swing
+    k = np.round(t * 1000.0).astype(int) - 40
+    hit = window & (k >= 0) & (k % 15 < 10)
+    first = int(np.argmax(np.cumsum(hit) == 100))  # the 100th obstructed ms: 40 + 9 * 15 + 9 ms after lift-off
+    assert first == 184
+    for p in (1, 2):  # every period after the start-up one
+        swing = lift[p * n : p * n + n // 2]
+        assert np.all(swing[:first] == 0.0)
+        assert swing[first] == pytest.approx(0.04 * DT / trajectory.REFLEX_RISE, abs=1e-15)
+        assert np.all(swing[first + 40 :] == 0.04)  # risen in REFLEX_RISE = 40 ms, held to touchdown
+        assert np.all(lift[p * n + n // 2 : (p + 1) * n] == 0.0)
+
+
 def test_stumble_reflex_lifts_an_obstructed_swing_and_lands_where_eq3_says():
     on = {"reflex_lift": 0.04}
     free = run(4.0, on)
     pinned = run(4.0, on, inputs=_lf_pushed(0.3))
     brief = run(4.0, on, inputs=_lf_pushed(0.03))
-    # a contact shorter than the 50 ms hold (a trot's brief scuff on flat ground) lifts nothing: only the
+    # a contact shorter than the 100 ms hold (a trot's brief scuffs on flat ground) lifts nothing: only the
     # admittance (eq. 11) answers it
     np.testing.assert_allclose(_swing_z(brief), _swing_z(free), atol=1e-12)
     assert np.all(col(brief, "lift") == 0.0)
@@ -271,7 +298,7 @@ def test_stumble_reflex_lifts_an_obstructed_swing_and_lands_where_eq3_says():
     assert np.all(lift[:n] == 0.0)  # the start-up period: no reflex
     for k in (1, 2, 3):
         swing = lift[k * n : k * n + n // 2]
-        assert swing.max() == 0.04  # reflex_lift, reached once the contact lasted 50 ms
+        assert swing.max() == 0.04  # reflex_lift, reached once the contact lasted 100 ms
         assert np.all(lift[k * n + n // 2 : (k + 1) * n] == 0.0)  # reset in stance
         assert np.all(col(pinned, "lift")[k * n : (k + 1) * n, 1:] == 0.0)  # the other legs are free
     # the foot target is eq. (3)'s plus the lift, faded from mid-swing to 0 at touchdown

@@ -122,7 +122,7 @@ def test_doubled_stride_on_three_centimetre_bumps_completes_with_c1_following_th
 
 def test_stumble_reflex_frees_front_feet_caught_on_box_faces():
     # r = 2.5 m right, 3 cm tuning seed 1001: without the reflex both front feet meet a box face in their early
-    # swing at every step from t = 33.7 s to 47 s and the fitted radius ends 10.5 % tight; with it, +0.16 %.
+    # swing at every step from t = 33.7 s to 47 s and the fitted radius ends 10.5 % tight; with it, +0.09 %.
     # (r = 8 m on seed 0, this test's case before the loop steered by yaw through a caught sample, no longer needs
     # the reflex: -0.52 % without it)
     boxes = boxes_3cm(1001)
@@ -131,6 +131,19 @@ def test_stumble_reflex_frees_front_feet_caught_on_box_faces():
     _, on = run("flat_turn", *caught)  # the default: reflex_lift = 0.04
     assert off["status"] == on["status"] == "completed"
     assert off["turn_radius_error_pct"] < -5.0
+    assert abs(on["turn_radius_error_pct"]) < 3.0
+
+
+def test_stumble_reflex_counts_a_chattering_front_foot_and_frees_the_trunk():
+    # r = 8 m left, 3 cm evaluation seed 4, the paper's stride: from t = 13.5 s both front feet press on the faces
+    # of one box through their swings, in contacts of at most 61 ms; the trunk then moved less than 1 cm per period
+    # to the end. Without the reflex the fitted radius ends 59 % wide; with an uninterrupted 50 ms hold (the fifth
+    # round's reflex) it never fired and ended 56 % wide; counting the whole early swing, it frees them
+    trapped = ("fmus.ctrl.parameters.radius=8.0", boxes_3cm(4))
+    _, off = run("flat_turn", *trapped, "fmus.ctrl.parameters.reflex_lift=0")
+    _, on = run("flat_turn", *trapped)
+    assert off["status"] == on["status"] == "completed"
+    assert off["turn_radius_error_pct"] > 20.0
     assert abs(on["turn_radius_error_pct"]) < 3.0
 
 

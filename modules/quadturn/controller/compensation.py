@@ -35,23 +35,27 @@ def circle_centre(x, y, yaw, radius, direction):
     return x - direction * radius * ca.sin(yaw), y + direction * radius * ca.cos(yaw)
 
 
+def tangent(x, y, cx, cy, direction):
+    """Direction (rad) of travel along the desired circle at the point (x, y): atan2(p - c) + dir pi/2."""
+    return ca.atan2(y - cy, x - cx) + direction * 0.5 * ca.pi
+
+
 def circle_errors(x0, y0, x1, y1, cx, cy, radius, direction):
     """(d, e_psi) over one period's chord from (x0, y0) to (x1, y1): radial error |p1 - c| - r (m, + outside the
-    circle) and heading error (rad, + pointing into it), dir wrap(chord direction - tangent at the chord's midpoint),
-    the tangent at a point p being atan2(p - c) + dir pi/2. The chord's direction is the path's, free of the
-    trunk's crab angle (its yaw is not), and exact for an arc of the circle."""
-    mx, my = 0.5 * (x0 + x1) - cx, 0.5 * (y0 + y1) - cy
-    tangent = ca.atan2(my, mx) + direction * 0.5 * ca.pi
+    circle) and heading error (rad, + pointing into it), dir wrap(chord direction - :func:`tangent` at the chord's
+    midpoint). The chord's direction is the path's, free of the trunk's crab angle (its yaw is not), and exact for
+    an arc of the circle."""
+    along = tangent(0.5 * (x0 + x1), 0.5 * (y0 + y1), cx, cy, direction)
     heading = ca.atan2(y1 - y0, x1 - x0)
     dx, dy = x1 - cx, y1 - cy
-    return ca.sqrt(dx * dx + dy * dy) - radius, direction * wrap_angle(heading - tangent)
+    return ca.sqrt(dx * dx + dy * dy) - radius, direction * wrap_angle(heading - along)
 
 
 def yaw_error(x, y, yaw, cx, cy, direction):
     """Heading error (rad, + pointing into the circle) of the trunk's yaw against the circle's tangent at its
     position (x, y): the stand-in for the chord's direction when the trunk has not travelled (a chord shorter than
     l_f, caught on a bump and pivoting), where the chord's direction means nothing but the yaw still does."""
-    return direction * wrap_angle(yaw - ca.atan2(y - cy, x - cx) - direction * 0.5 * ca.pi)
+    return direction * wrap_angle(yaw - tangent(x, y, cx, cy, direction))
 
 
 def correction(d, e_psi, integral, gain):

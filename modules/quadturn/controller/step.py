@@ -30,8 +30,8 @@ Choices the paper leaves open, each documented where it is made:
 - c1 of eq. (1) moves forward with the stride from its value at the paper's l_f = 0.1 m
   (:func:`quadturn.controller.trajectory.ellipse_centre`);
 - a stumble reflex (not in the paper; the proposed mode only, so the fixed and variable impedance modes keep the
-  paper's feedback; off with reflex_lift = 0): a foot that meets a contact force in its early swing for 50 ms (the
-  side of a box) is lifted up to reflex_lift higher for the rest of that swing
+  paper's feedback; off with reflex_lift = 0): a foot that meets a contact force for 100 ms of its early swing
+  (the side of a box; the count goes on through gaps) is lifted up to reflex_lift higher for the rest of that swing
   (:func:`quadturn.controller.trajectory.reflex_lift`), faded out before touchdown. Without it a swinging foot that
   starts against a box face stays pinned there by the face's friction: the trunk pivots on it or pitches over;
 - the PD's velocity target is the backward difference of q_ref.

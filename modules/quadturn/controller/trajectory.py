@@ -58,8 +58,8 @@ REFLEX_START = 0.2
 foot has unloaded by then; the blend around lift-off is BLEND wide)."""
 REFLEX_END = 0.0
 """Phase (rad of psi) up to which an obstruction is detected: mid-swing; later, a contact is an early touchdown."""
-REFLEX_HOLD = 0.05
-"""Seconds an obstruction must last before the stumble reflex lifts the foot."""
+REFLEX_HOLD = 0.1
+"""Seconds of obstruction, counted over one swing's detection window, before the stumble reflex lifts the foot."""
 REFLEX_RISE = 0.04
 """Seconds in which the stumble reflex's extra swing height rises to its maximum."""
 
@@ -85,13 +85,15 @@ def obstructed(psi, f_n, force):
 
 
 def reflex_lift(lift, blocked, psi, f_n, force, lift_max, dt, active):
-    """Next (extra swing height (m), obstructed time (s)) of the stumble reflex. The obstructed time counts the
-    samples of an uninterrupted obstruction while ``active`` (after the start-up ramp, whose low swings stay on the
-    ground); once it reaches REFLEX_HOLD the height grows to ``lift_max`` in REFLEX_RISE, is held for the rest of
-    that swing and is reset in stance. The hold passes the brief contacts of a trot on flat ground (at most 30 ms
-    of the window in flat_turn and straight_trot) and catches a foot pinned against a box face (100-220 ms)."""
+    """Next (extra swing height (m), obstructed time (s)) of the stumble reflex. The obstructed time adds up the
+    obstructed samples of the swing while ``active`` (after the start-up ramp, whose low swings stay on the ground),
+    gaps included, and is reset in stance: a foot held against a box face chatters (at most 61 ms of contact at a
+    time in the r = 8 m run it trapped), so an uninterrupted count missed it. Once the time reaches REFLEX_HOLD
+    the height grows to ``lift_max`` in REFLEX_RISE and is held for the rest of that swing. The hold passes a
+    trot's scuffs on flat ground (at most 67 ms of the window in flat_turn, straight_trot and r = 1 m at
+    l_f = 0.2 m) and catches a foot held against a box face (up to 218 ms, the whole window)."""
     hit = ca.logic_and(active, obstructed(psi, f_n, force))
-    blocked_next = ca.if_else(hit, blocked + dt, 0.0)
+    blocked_next = ca.if_else(in_swing(psi), blocked + ca.if_else(hit, dt, 0.0), 0.0)
     grown = ca.if_else(blocked_next >= REFLEX_HOLD - 0.5 * dt, ca.fmin(lift + lift_max * dt / REFLEX_RISE, lift_max),
                        lift)
     return ca.if_else(in_swing(psi), grown, 0.0), blocked_next
