@@ -109,9 +109,9 @@ def test_radius_change_reanchors_the_circle_and_stage_2_stays_in_workspace():
 
 
 def test_doubled_stride_on_three_centimetre_bumps_completes_with_c1_following_the_stride():
-    # with c1 fixed at its paper-stride value this run falls at 7.8 s, pitching over its front swing foot (3 cm
-    # tuning seed 2000 of c1's slope, not an evaluation seed)
-    boxes = boxes_3cm(2000)
+    # with c1 fixed at its paper-stride value this run falls (3 cm tuning seed 2009 of c1's slope, not an
+    # evaluation seed; seed 2000, this test's case before the sixth round's reflex, no longer falls)
+    boxes = boxes_3cm(2009)
     stride = ("fmus.ctrl.parameters.radius=1.0", "fmus.ctrl.parameters.stride=0.2", boxes)
     _, s = run("flat_turn", *stride)
     assert s["status"] == "completed"
