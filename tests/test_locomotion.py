@@ -138,7 +138,8 @@ def test_stumble_reflex_counts_a_chattering_front_foot_and_frees_the_trunk():
     # r = 8 m left, 3 cm evaluation seed 4, the paper's stride: from t = 13.5 s both front feet press on the faces
     # of one box through their swings, in contacts of at most 61 ms; the trunk then moved less than 1 cm per period
     # to the end. Without the reflex the fitted radius ends 59 % wide; with an uninterrupted 50 ms hold (the fifth
-    # round's reflex) it never fired and ended 56 % wide; counting the whole early swing, it frees them
+    # round's reflex) it lifted them by at most 12 of its 40 mm, from 18.7 s, and ended 56 % wide; counting the
+    # whole early swing, it lifts RF at 12.6 s, before the trap, and the trunk walks on
     trapped = ("fmus.ctrl.parameters.radius=8.0", boxes_3cm(4))
     _, off = run("flat_turn", *trapped, "fmus.ctrl.parameters.reflex_lift=0")
     _, on = run("flat_turn", *trapped)
