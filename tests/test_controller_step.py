@@ -259,7 +259,7 @@ def _lf_pushed(duration):
 
 def _lf_chattering(t):
     """synthetic_inputs with LF's contact chattering from 40 ms after each lift-off: 100 N for 10 ms, free for 5 ms,
-    as a foot dragged along a box face (the foot that trapped r = 8 m on 3 cm seed 4)."""
+    as a foot held against a box face (the front feet that trapped r = 8 m on 3 cm seed 4)."""
     u = synthetic_inputs(t)
     k = round((t % 1.0) * 1000.0) - 40
     if 0 <= k < 300 and k % 15 < 10:

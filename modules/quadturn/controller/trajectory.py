@@ -92,11 +92,12 @@ def reflex_lift(lift, blocked, psi, f_n, force, lift_max, dt, active):
     the height grows to ``lift_max`` in REFLEX_RISE and is held for the rest of that swing. The hold passes a
     trot's scuffs on flat ground (at most 67 ms of the window in flat_turn, straight_trot and r = 1 m at
     l_f = 0.2 m) and catches a foot held against a box face (up to 218 ms, the whole window)."""
+    swing = in_swing(psi)
     hit = ca.logic_and(active, obstructed(psi, f_n, force))
-    blocked_next = ca.if_else(in_swing(psi), blocked + ca.if_else(hit, dt, 0.0), 0.0)
+    blocked_next = ca.if_else(swing, blocked + ca.if_else(hit, dt, 0.0), 0.0)
     grown = ca.if_else(blocked_next >= REFLEX_HOLD - 0.5 * dt, ca.fmin(lift + lift_max * dt / REFLEX_RISE, lift_max),
                        lift)
-    return ca.if_else(in_swing(psi), grown, 0.0), blocked_next
+    return ca.if_else(swing, grown, 0.0), blocked_next
 
 
 def lift_fade(psi):
