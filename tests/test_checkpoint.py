@@ -58,7 +58,8 @@ def test_resume_continues_byte_for_byte(full_runs, made, resumed):
     assert all(fa[k].tobytes() == fb[k].tobytes() for k in fa if k != "meta")
     assert res.resumed_from["step"] == 12000
     cols = {c.name: j for j, c in enumerate(res.recorder.columns)}
-    np.testing.assert_array_equal(b[:, cols["probe.n"]], np.arange(3000) * 10)  # the probe's own state went on
+    # the probe's own state went on: at t_k it has taken k steps and outputs the count before the last one
+    np.testing.assert_array_equal(b[:, cols["probe.n"]], np.maximum(np.arange(3000) * 10 - 1, 0))
 
 
 def test_both_backends_write_the_same_checkpoint(full_runs):

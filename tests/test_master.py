@@ -1,5 +1,9 @@
 """The master with a small probe FMU: connections (plant -> FMU, FMU -> FMU, single elements), events at the exact
-communication step (set/bias on parameters and connected inputs, push), early end on a fall."""
+communication step (set/bias on parameters and connected inputs, push), early end on a fall.
+
+A row at t_k holds every variable as it stands at t_k, before t_k's events: an FMU's values after the doStep that
+ended at t_k (the inputs it holds are those set for that step, from t_{k-1}), after initialisation at t = 0 (with
+the inputs at t = 0)."""
 
 from __future__ import annotations
 
@@ -64,18 +68,19 @@ def test_connections_and_events_at_the_exact_step(probe_fmu):
     assert len(t) == 300 and t[0] == 0.0
     k = np.arange(300)
     np.testing.assert_allclose(t, k * 0.001, atol=1e-12)
-    # gain: 1 before step 100, 2 from step 100, 3 from step 151 (first point >= 0.1505)
-    gain = np.where(k < 100, 1.0, np.where(k < 151, 2.0, 3.0))
+    # gain: 1 before step 100, 2 from step 100, 3 from step 151 (first point >= 0.1505): rows one later
+    gain = np.where(k < 101, 1.0, np.where(k < 152, 2.0, 3.0))
     np.testing.assert_array_equal(c["probe.gain"], gain)
-    u_expected = np.column_stack([c[f"plant.rpy[{i}]"] for i in (1, 2, 3)])
-    u_expected[k >= 200, 1] += 0.25  # bias on a connected input, from step 200
+    prev = np.maximum(k - 1, 0)  # the step whose inputs the FMU holds at t_k (at t = 0: those of initialisation)
+    u_expected = np.column_stack([c[f"plant.rpy[{i}]"][prev] for i in (1, 2, 3)])
+    u_expected[k >= 201, 1] += 0.25  # bias on a connected input, from step 200
     u = np.column_stack([c[f"probe.u[{i}]"] for i in (1, 2, 3)])
     np.testing.assert_array_equal(u, u_expected)
     y = np.column_stack([c[f"probe.y[{i}]"] for i in (1, 2, 3)])
     np.testing.assert_allclose(y, gain[:, None] * u_expected, rtol=1e-15, atol=0)
     # FMU -> FMU: probe (stepped after ctrl) sees ctrl.theta_b of the same step, plus its fixed offset 0.5
     np.testing.assert_allclose(c["probe.z"], c["ctrl.theta_b"] + 0.5, rtol=0, atol=1e-15)
-    np.testing.assert_array_equal(c["probe.n"], k)
+    np.testing.assert_array_equal(c["probe.n"], prev)
     assert abs(c["plant.rpy[1]"]).max() > 0  # the plant really moved
 
 
@@ -84,8 +89,9 @@ def test_set_overrides_a_connected_input_and_element_connection(probe_fmu):
                    events=[{"time": 0.05, "target": "probe.u[1]", "action": "set", "value": 0.7}])
     c = _cols(Execution(sc).run())
     k = np.arange(len(c["time"]))
-    np.testing.assert_array_equal(c["probe.u[1]"], np.where(k < 50, c["plant.rpy[1]"], 0.7))
-    np.testing.assert_allclose(c["probe.z"], c["plant.q[3]"] + 0.5, rtol=0, atol=1e-15)
+    prev = np.maximum(k - 1, 0)
+    np.testing.assert_array_equal(c["probe.u[1]"], np.where(k < 51, c["plant.rpy[1]"][prev], 0.7))
+    np.testing.assert_allclose(c["probe.z"], c["plant.q[3]"][prev] + 0.5, rtol=0, atol=1e-15)
 
 
 def test_push_moves_the_trunk_sideways():

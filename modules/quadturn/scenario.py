@@ -513,18 +513,21 @@ def _is_number(v: Any) -> bool:
         return False
 
 
-def _check_value(file: str | None, field: str, v: Any) -> None:
-    if isinstance(v, bool) or _is_number(v):
+def _check_value(file: str | None, field: str, v: Any, text: bool = False) -> None:
+    """A number, a boolean or a list of numbers; with ``text`` (FMU parameters: String and Binary variables,
+    checked against the variable's type before the run) also a string or a list of strings."""
+    if isinstance(v, bool) or _is_number(v) or (text and isinstance(v, str)):
         return
-    if isinstance(v, list) and v and all(_is_number(a) for a in v):
+    if isinstance(v, list) and v and (all(_is_number(a) for a in v) or text and all(isinstance(a, str) for a in v)):
         return
-    raise ScenarioError(file, field, f"expected a finite number, a boolean or a list of numbers, got {v!r}")
+    what = ", a string or a list of strings" if text else ""
+    raise ScenarioError(file, field, f"expected a finite number, a boolean or a list of numbers{what}, got {v!r}")
 
 
 def _check_values(sc: Scenario) -> None:
     for name, cfg in sc.fmus.items():
         for key, v in cfg.parameters.items():
-            _check_value(sc.file, f"fmus.{name}.parameters.{key}", v)
+            _check_value(sc.file, f"fmus.{name}.parameters.{key}", v, text=True)
     for i, ev in enumerate(sc.events):
         if ev.value is not None:
             _check_value(sc.file, f"events[{i}].value", ev.value)

@@ -1,5 +1,6 @@
-/* The fixed-step Gauss-Seidel algorithm of execution.py in C: the FMUs in order, the recorder's row when one is
- * due, then the plant, per step.
+/* The fixed-step Gauss-Seidel algorithm of execution.py in C, per step k: the recorder's row at t_k when one is
+ * due (every signal as it stands at t_k: the plant's state, each FMU's values after the doStep that ended at t_k),
+ * the FMUs in order, then the plant.
  *
  * It knows FMI 2.0 (fmi2SetReal, fmi2DoStep, fmi2Get{Real,Integer,Boolean} through the FMUs' own function
  * pointers) and a plant only as two functions (set_input, step) over an opaque pointer. Every input and every
@@ -125,7 +126,7 @@ static int fmu_fail(qt_algorithm *a, long i, long call, int status)
 }
 
 /* The FMU phase of step k (t = k h). */
-int qt_fmus(qt_algorithm *a, long k)
+static int qt_fmus(qt_algorithm *a, long k)
 {
     double t = (double)k * a->h;
     for (long i = 0; i < a->n_fmus; ++i) {
@@ -160,7 +161,7 @@ int qt_fmus(qt_algorithm *a, long k)
 }
 
 /* The plant phase: its input from the sources, then `substeps` steps (stopping at a non-zero status). */
-int qt_plant(qt_algorithm *a)
+static int qt_plant(qt_algorithm *a)
 {
     if (a->nu) {
         for (size_t j = 0; j < a->nu; ++j) a->u[j] = *a->usrc[j];
@@ -185,7 +186,7 @@ static int read_fail(qt_recorder *r, long i, long call, int status)
 }
 
 /* Recorder.record: one row at t when k is a record step (and the table has room); fmi2Error or worse fails. */
-static int record(qt_algorithm *a, long k)
+int qt_record(qt_algorithm *a, long k)
 {
     qt_recorder *r = &a->rec;
     if (k != r->next || r->rows >= r->max_rows) return RUN_DONE;
@@ -211,21 +212,14 @@ static int record(qt_algorithm *a, long k)
     return RUN_DONE;
 }
 
-/* The FMU phase of step k and its record. */
-int qt_fmus_record(qt_algorithm *a, long k)
-{
-    int r = qt_fmus(a, k);
-    return r ? r : record(a, k);
-}
-
 /* Whole steps k0 .. k1-1. a->k is the next step to run: k1, or where it stopped (after the step when the plant
  * stopped, at the step when an FMU or the plant input refused or a sensor block ran out). */
 int qt_steps(qt_algorithm *a, long k0, long k1)
 {
     for (long k = k0; k < k1; ++k) {
         a->k = k;
-        int r = qt_fmus(a, k);
-        if (!r) r = record(a, k);
+        int r = qt_record(a, k);
+        if (!r) r = qt_fmus(a, k);
         if (!r) r = qt_plant(a);
         if (r) {
             if (r == RUN_PLANT) a->k = k + 1;

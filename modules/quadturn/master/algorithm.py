@@ -63,9 +63,8 @@ def library() -> ctypes.PyDLL:
             raise native.NativeUnavailable(f"{name}: the C struct and its ctypes mirror differ in size")
     ref = ctypes.POINTER(QtAlgorithm)
     lib.qt_steps.argtypes = [ref, ctypes.c_long, ctypes.c_long]
-    lib.qt_fmus_record.argtypes = [ref, ctypes.c_long]
-    lib.qt_plant.argtypes = [ref]
-    lib.qt_steps.restype = lib.qt_fmus_record.restype = lib.qt_plant.restype = ctypes.c_int
+    lib.qt_record.argtypes = [ref, ctypes.c_long]
+    lib.qt_steps.restype = lib.qt_record.restype = ctypes.c_int
     return lib
 
 
@@ -115,9 +114,7 @@ class NativeAlgorithm:
         self._keep.append(arr)
         self._bind_recorder(recorder, every)
         self.ref = ctypes.byref(a)
-        self.steps, self.fmus_record, self.plant = (functools.partial(lib.qt_steps, self.ref),
-                                                    functools.partial(lib.qt_fmus_record, self.ref),
-                                                    functools.partial(lib.qt_plant, self.ref))
+        self.steps, self.record = functools.partial(lib.qt_steps, self.ref), functools.partial(lib.qt_record, self.ref)
 
     def _bind_recorder(self, recorder, every: int) -> None:
         r = self.struct.rec

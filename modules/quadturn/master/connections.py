@@ -3,7 +3,9 @@
 Endpoints are ``plant.<signal>`` or ``<fmu>.<variable>``, whole vectors (``plant.q``) or one element, 1-based like
 the FMI scalar names (``ctrl.q_ref[3]``, ``plant.rpy[1]`` is the roll). A source is a plant signal
 (:data:`quadturn.plant.SIGNALS`) or an FMU output; a target is a plant input (``plant.tau``) or an FMU input;
-both sides must have the same number of elements and FMU variables must be Real. Each target element is driven
+both sides must have the same number of elements and every element pair compatible types
+(:func:`compatible`: a float target takes any number, an integer target an integer or Boolean source whose range it
+holds, a Boolean target a Boolean; String and Binary variables are not connected). Each target element is driven
 at most once. An FMU reads the outputs of FMUs stepped before it in the same communication step, and those of
 FMUs stepped after it (or its own) from the previous step.
 """
@@ -43,6 +45,24 @@ class Endpoint:
     @property
     def size(self) -> int:
         return len(self.elements)
+
+
+def compatible(source: Scalar | None, target: Scalar | None) -> bool:
+    """Whether a connection can carry ``source``'s values into ``target`` unchanged (None: a plant signal or input,
+    a float)."""
+    if (source is not None and not source.numeric) or (target is not None and not target.numeric):
+        return False
+    if target is None or target.is_float:
+        return True
+    if source is None or source.is_float:
+        return False
+    lo, hi = source.value_range
+    tlo, thi = target.value_range
+    return tlo <= lo and hi <= thi and (target.type != "Boolean" or source.type == "Boolean")
+
+
+def _type(x) -> str:
+    return x.type if isinstance(x, Scalar) else "a plant signal (Float64)"
 
 
 def parse(text: str) -> tuple[str, str, int | None]:
@@ -175,9 +195,13 @@ def resolve(lines: list[str], resolver: Resolver, auto_connect: bool) -> list[Co
             raise ConnectionError_(field, str(e)) from None
         if s.size != t.size:
             raise ConnectionError_(field, f"size mismatch: {s.text} has {s.size} element(s), {t.text} has {t.size}")
-        bad = [x for x in (*s.elements, *t.elements) if isinstance(x, Scalar) and x.type != "Real"]
-        if bad:
-            raise ConnectionError_(field, f"{bad[0].name} is {bad[0].type}: only Real variables can be connected")
+        for a, b in zip(s.elements, t.elements, strict=True):
+            sa, sb = (x if isinstance(x, Scalar) else None for x in (a, b))
+            if not compatible(sa, sb):
+                raise ConnectionError_(field, f"{s.text} ({_type(a)}) cannot drive {t.text} ({_type(b)}): a float "
+                                       "target takes any number, an integer target an integer or Boolean of a "
+                                       "range it holds, a Boolean target a Boolean; String and Binary are not "
+                                       "connected")
         add(Connection(s, t, field))
     if auto_connect and CTRL in resolver.models:
         model = resolver.models[CTRL]
@@ -186,7 +210,7 @@ def resolve(lines: list[str], resolver: Resolver, auto_connect: bool) -> list[Co
                 continue
             vec = model.vectors[name]
             k, n, _ = resolver.signals[name]
-            if n != vec.size or any(s.type != "Real" for s in vec.scalars):
+            if n != vec.size or not all(s.is_float for s in vec.scalars):
                 continue
             for j, s in enumerate(vec.scalars):
                 if (CTRL, s.vr) in driven:

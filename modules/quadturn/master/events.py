@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from quadturn.master.connections import ConnectionError_, Resolver
-from quadturn.master.slave import Scalar
+from quadturn.master.slave import Scalar, bounds
 from quadturn.scenario import CTRL, PLANT, Event
 
 
@@ -38,13 +38,16 @@ class Planned:
 
 def _values(ev: Event, n: int, field: str, scalars: tuple[Scalar, ...]) -> np.ndarray:
     v = ev.value
+    if not all(s.numeric for s in scalars):
+        raise ConnectionError_(f"{field}.target", f"{ev.target} is {scalars[0].type}: events set numeric variables "
+                               "(a String or Binary parameter is set in fmus.<name>.parameters)")
     arr = np.array([float(v)] * n if not isinstance(v, list) else [float(a) for a in v])
     if arr.size != n:
         raise ConnectionError_(f"{field}.value", f"{ev.target} has {n} element(s), got {arr.size} value(s)")
     if not np.isfinite(arr).all():
         raise ConnectionError_(f"{field}.value", "must be finite")
     for s, a in zip(scalars, arr, strict=True):
-        if s.type in ("Integer", "Boolean") and a != round(a):
+        if s.value_range is not None and a != round(a):
             raise ConnectionError_(f"{field}.value", f"{s.name} is {s.type}: needs a whole number, got {a}")
     return arr
 
@@ -95,9 +98,10 @@ def plan(events: list[Event], resolver: Resolver, h: float, n_steps: int,
                 new = v
             else:
                 continue
-            if (s.min is not None and new < s.min) or (s.max is not None and new > s.max):
+            lo, hi = bounds(s)
+            if (lo is not None and new < lo) or (hi is not None and new > hi):
                 raise ConnectionError_(f"{p.field}.value", f"{s.name} would become {new}, outside "
-                                       f"[{s.min}, {s.max}] {s.unit}".rstrip())
+                                       f"[{lo}, {hi}] {s.unit}".rstrip())
     return planned, warnings
 
 

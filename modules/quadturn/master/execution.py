@@ -41,7 +41,7 @@ from quadturn.master import events as _events
 from quadturn.master import sensing as _sensing
 from quadturn.master.connections import Connection, ConnectionError_, Resolver, resolve
 from quadturn.master.observer import FrameRecorder, Recorder, expand
-from quadturn.master.slave import DISCARD, FmuError, Model, RealBuffer, Scalar, Slave
+from quadturn.master.slave import DISCARD, FmuError, Model, RealBuffer, Scalar, Slave, bounds
 from quadturn.native import NativeUnavailable
 from quadturn.plant import PlantStatus
 from quadturn.scenario import CTRL, PLANT, Scenario, ScenarioError, check_recording, controller_rule_values
@@ -119,6 +119,29 @@ class _FmuPlan:
     gathers: list[tuple[str, np.ndarray, int, int]] = field(default_factory=list)
 
 
+def _typed(sc: Scenario, fld: str, s: Scalar, v: Any) -> float | str:
+    """The start value ``v`` of scalar ``s`` checked against its type and bounds."""
+    if s.family == "String":
+        if not isinstance(v, str):
+            raise ScenarioError(sc.file, fld, f"{s.name} is String: expected a string, got {v!r}")
+        return v
+    if s.family == "Binary":
+        try:
+            bytes.fromhex(v)
+        except (TypeError, ValueError):
+            raise ScenarioError(sc.file, fld, f"{s.name} is Binary: expected hexadecimal text (e.g. '0a1b'), "
+                                f"got {v!r}") from None
+        return v
+    if isinstance(v, str):
+        raise ScenarioError(sc.file, fld, f"{s.name} is {s.type}: expected a number, got {v!r}")
+    if s.value_range is not None and v != round(v):
+        raise ScenarioError(sc.file, fld, f"{s.name} is {s.type}: needs a whole number, got {v}")
+    lo, hi = bounds(s)
+    if (lo is not None and v < lo) or (hi is not None and v > hi):
+        raise ScenarioError(sc.file, fld, f"{s.name} = {v} outside [{lo}, {hi}] {s.unit}".rstrip())
+    return int(v) if s.value_range is not None else float(v)
+
+
 def _plant_error(sc: Scenario, e: Exception) -> ScenarioError:
     msg = str(e)
     head, _, rest = msg.partition(": ")
@@ -164,11 +187,11 @@ class Execution:
             try:
                 self.models[name] = Model(path)
             except Exception as e:
-                raise ScenarioError(sc.file, fld, f"cannot read {path} as an FMI 2.0 CS FMU: {e}") from None
-            step = self.models[name].step_size
-            if step and abs(self.h / step - round(self.h / step)) > 1e-9 * max(1.0, self.h / step):
-                self.warnings.append(f"{name}: communication step {self.h} s is not a multiple of its "
-                                     f"default step size {step} s")
+                raise ScenarioError(sc.file, fld, f"cannot use {path} as an FMI 2.0 or 3.0 Co-Simulation FMU: "
+                                    f"{e}") from None
+            warn = step_warning(self.models[name], self.h)
+            if warn:
+                self.warnings.append(f"{name}: {warn}")
         self.plans = {name: _FmuPlan(name, m, self._start_values(name, m)) for name, m in self.models.items()}
 
         ctrl_params = sc.ctrl_parameters()
@@ -282,12 +305,7 @@ class Execution:
             if len(vals) != vec.size:
                 raise ScenarioError(sc.file, fld, f"{key} has {vec.size} elements, got {len(vals)} values")
             for s, v in zip(vec.scalars, vals, strict=True):
-                v = float(v)
-                if s.type != "Real" and v != round(v):
-                    raise ScenarioError(sc.file, fld, f"{s.name} is {s.type}: needs a whole number, got {v}")
-                if (s.min is not None and v < s.min) or (s.max is not None and v > s.max):
-                    raise ScenarioError(sc.file, fld, f"{s.name} = {v} outside [{s.min}, {s.max}] {s.unit}".rstrip())
-                out.append((s, v))
+                out.append((s, _typed(sc, fld, s, v)))
         return out
 
     def _plan_wiring(self, conns: list[Connection]) -> None:
@@ -356,10 +374,13 @@ class Execution:
                     if st >= DISCARD:
                         raise FmuError(f"{name}: setting the start parameters returned {slave.status_name(st)}: "
                                        f"{slave.last_log()}")
-            for slave in slaves.values():
-                slave.initialize(0.0, self.n_steps * self.h)
+            wiring = self._buffers(slaves)
             if self.resume is not None:
+                for slave in slaves.values():
+                    slave.initialize(0.0, self.n_steps * self.h)
                 self._restore(slaves)
+            else:
+                self._initialize(*wiring[:2])
             fmu_info = {name: {"path": str(p.model.path), "guid": p.model.guid,
                                "model_identifier": p.model.model_identifier,
                                "parameters": self._parameters(slaves[name], p.model)}
@@ -371,7 +392,7 @@ class Execution:
                                                       if k in self._forked.get(name, ())}}
             self._fmu_info = fmu_info
             self.recorder.bind(slaves)
-            status, reason, k = self._loop(slaves, progress, max(1, round(progress_every / self.h)), stop)
+            status, reason, k = self._loop(slaves, wiring, progress, max(1, round(progress_every / self.h)), stop)
             for m in self.checkpoint_steps[len(self._written):]:
                 self.warnings.append(f"no checkpoint at t = {m * self.h:g} s: the run ended at t = {k * self.h:g} s")
             if self.frames is not None:
@@ -459,17 +480,15 @@ class Execution:
         out: dict[str, Any] = {}
         for name in model.names("parameter"):
             vals = slave.read(list(model.vectors[name].scalars))
-            vals = [int(v) if s.type != "Real" else v for s, v in zip(model.vectors[name].scalars, vals, strict=True)]
+            vals = [int(v) if s.value_range is not None else v
+                    for s, v in zip(model.vectors[name].scalars, vals, strict=True)]
             out[name] = vals if len(vals) > 1 else vals[0]
         return out
 
-    def _loop(self, slaves: dict[str, Slave], progress, progress_steps: int, stop) -> tuple[str, str, int]:
-        """Drive the run: events, records and progress here in Python; the stretches between them in C
-        (:mod:`quadturn.master.algorithm`) or, without a native plant, in :meth:`_python_backend`."""
-        plant = self.plant
-        h = self.h
-        n = self.n_steps
-        arrays: dict[str, np.ndarray] = {PLANT: plant.outputs}
+    def _buffers(self, slaves: dict[str, Slave]) -> tuple[list, dict, dict, dict]:
+        """(per FMU (slave, input buffer, output buffer, gathers, adjust), the source arrays by owner, the adjusts
+        and the input positions by FMU name)."""
+        arrays: dict[str, np.ndarray] = {PLANT: self.plant.outputs}
         fmus = []
         adjust: dict[str, _Adjust] = {}
         positions: dict[str, dict[int, int]] = {}
@@ -480,23 +499,32 @@ class Execution:
             adj = adjust[name] = _Adjust(ibuf.n)
             positions[name] = {s.vr: i for i, s in enumerate(plan.inputs)}
             fmus.append((slaves[name], ibuf, obuf, plan.gathers, adj))
+        return fmus, arrays, adjust, positions
+
+    def _loop(self, slaves: dict[str, Slave], wiring, progress, progress_steps: int, stop) -> tuple[str, str, int]:
+        """Drive the run: records, events and progress here in Python; the stretches between them in C
+        (:mod:`quadturn.master.algorithm`) or, without a native plant, in :meth:`_python_backend`."""
+        plant = self.plant
+        h = self.h
+        n = self.n_steps
+        fmus, arrays, adjust, positions = wiring
         n_tau = plant.INPUTS["tau"][0]
         targets = np.array(self.plant_targets, dtype=np.intp)
         tau_groups = [(arrays[src], idx, targets[a:b]) for src, idx, a, b in self.plant_gathers]
         decim = self.decimation
         native = self.backend == "native"
-        if native:  # C records too: Python stops only for events and progress
-            fmus_phase, plant_phase, steps = self._native_backend(slaves, fmus, arrays, tau_groups, n_tau)
-            next_rec = -1
-        else:
-            fmus_phase, plant_phase, steps = self._python_backend(slaves, fmus, arrays, tau_groups, n_tau)
-            next_rec = 0
         k = self.resume.step if self.resume is not None else 0
         if self.resume is not None:
             self._restore_master(adjust, arrays)
-        if next_rec == 0:
+        if native:  # C records too: Python records only a row due at an event's step, before the event
+            record, steps = self._native_backend(slaves, fmus, arrays, tau_groups, n_tau)
+            next_rec = -1
+        else:
+            steps = self._python_backend(slaves, fmus, arrays, tau_groups, n_tau)
             next_rec = self.recorder.rows * decim
-        record = self.recorder.record
+
+            def record(k: int) -> None:
+                self.recorder.record(k * h)
         frames = self.frames
         next_frame = frames.rows * frames.every if frames is not None else -1
         events = self.events
@@ -517,28 +545,23 @@ class Execution:
                 if k == next_frame:
                     frames.record(k * h)
                     next_frame += frames.every
+                if k == next_rec or (native and k == next_ev):  # the row at t_k: before t_k's events
+                    record(k)
+                    next_rec += decim if k == next_rec else 0
                 if k == next_ev:
                     while ev_i < len(events) and events[ev_i].step == k:
                         self._apply(events[ev_i], slaves, adjust, positions, k * h)
                         ev_i += 1
                     next_ev = events[ev_i].step if ev_i < len(events) else -1
-                if k == next_rec or k == next_prog:
-                    fmus_phase(k)  # the native one records too when a row is due
-                    if k == next_rec:
-                        record(k * h)
-                        next_rec += decim
-                    if k == next_prog:
-                        progress(k * h)
-                        next_prog += progress_steps
-                    ps = plant_phase()
-                    k += 1
-                else:
-                    k0, t0 = k, clock()
-                    due = (n, next_ev, next_rec, next_prog, next_frame, next_ck)
-                    k, ps = steps(k, min(k + stretch, *(x for x in due if x > k)))
-                    if stop is not None:
-                        rate = (k - k0) / max(clock() - t0, 1e-6)
-                        stretch = max(1, min(4 * stretch, int(rate * STRETCH_WALL_S)))
+                if k == next_prog:
+                    progress(k * h)
+                    next_prog += progress_steps
+                k0, t0 = k, clock()
+                due = (n, next_ev, next_rec, next_prog, next_frame, next_ck)
+                k, ps = steps(k, min(k + stretch, *(x for x in due if x > k)))
+                if stop is not None:
+                    rate = (k - k0) / max(clock() - t0, 1e-6)
+                    stretch = max(1, min(4 * stretch, int(rate * STRETCH_WALL_S)))
                 if ps:
                     if ps == PlantStatus.FELL:
                         return "fell", f"the robot fell at t = {k * h:.3f} s", k
@@ -551,6 +574,29 @@ class Execution:
             progress(n * h)
         return "completed", f"ran the full {n * h:g} s", k
 
+    def _initialize(self, fmus, arrays: dict[str, np.ndarray]) -> None:
+        """Initialise the FMUs in order, each with its connected inputs at t = 0 set in initialisation mode (from
+        the plant and the FMUs before it, as initialised; events and sensor models act from the first step), and
+        its connected outputs read after it."""
+        for slave, ibuf, obuf, gathers, _adj in fmus:
+
+            def inputs(slave=slave, ibuf=ibuf, gathers=gathers) -> None:
+                if ibuf.n:
+                    for src, idx, a, b in gathers:
+                        np.take(arrays[src], idx, out=ibuf.array[a:b])
+                    self._fmu_init_status(slave, slave.set_real(slave.c, ibuf.vr, ibuf.n, ibuf.values),
+                                          "fmi2SetReal")
+
+            slave.initialize(0.0, self.n_steps * self.h, inputs)
+            if obuf.n:
+                self._fmu_init_status(slave, slave.get_real(slave.c, obuf.vr, obuf.n, obuf.values), "fmi2GetReal")
+
+    @staticmethod
+    def _fmu_init_status(slave: Slave, st: int, what: str) -> None:
+        if st >= DISCARD:
+            raise FmuError(f"{slave.name}: {slave.call(what)} in initialisation returned {slave.status_name(st)}: "
+                           f"{slave.last_log()}")
+
     def _restore_master(self, adjust: dict[str, _Adjust], arrays: dict[str, np.ndarray]) -> None:
         ck = self.resume
         for name, adj in adjust.items():
@@ -561,7 +607,7 @@ class Execution:
             arrays[name][:] = ck.sections[f"fmu/{name}/outputs"]
 
     def _python_backend(self, slaves, fmus, arrays, tau_groups, n_tau):
-        """(fmus_phase(k), plant_phase() -> status, steps(k0, k1) -> (k, status)) in Python: the reference."""
+        """``steps(k0, k1) -> (k, status)`` in Python: the reference (per step the FMU phase, then the plant)."""
         plant = self.plant
         h = self.h
         nsub = self.scenario.steps.substeps
@@ -634,10 +680,11 @@ class Execution:
                     return k + 1, ps
             return k1, 0
 
-        return fmus_phase, plant_phase, steps
+        return steps
 
     def _native_backend(self, slaves, fmus, arrays, tau_groups, n_tau):
-        """The same three functions over :class:`~quadturn.master.algorithm.NativeAlgorithm`."""
+        """(``record(k)``, the row due at step k if any, ``steps``) over
+        :class:`~quadturn.master.algorithm.NativeAlgorithm`, whose steps record due rows at their start."""
         plant = self.plant
         h = self.h
         items = []
@@ -684,17 +731,9 @@ class Execution:
         def refill() -> None:
             sensing[st.fmu_index].refill(st.k)
 
-        def fmus_phase(k: int) -> None:
+        def record(k: int) -> None:
             st.k = k
-            r = alg.fmus_record(k)
-            if r == sense_run:
-                refill()
-                r = alg.fmus_record(k)
-            check(r)
-
-        def plant_phase() -> int:
-            activate()
-            return check(alg.plant())
+            check(alg.record(k))
 
         def steps(k0: int, k1: int) -> tuple[int, int]:
             activate()
@@ -705,7 +744,7 @@ class Execution:
             ps = check(r)
             return st.k, ps
 
-        return fmus_phase, plant_phase, steps
+        return record, steps
 
     @staticmethod
     def _fmu_status(slave: Slave, st: int, what: str, k: int, h: float) -> None:
@@ -738,6 +777,23 @@ class Execution:
             if st == DISCARD:
                 raise _Stop("diverged", f"{p.field}: {slave.name} rejected {s.name} = {new} at t = {t:.3f} s: "
                                         f"{slave.last_log()}")
+
+
+def step_warning(model: Model, h: float) -> str | None:
+    """Why communication step ``h`` may not suit ``model``, where the FMU says it needs a fixed step (FMI 2.0
+    ``canHandleVariableCommunicationStepSize="false"`` with a default step size, FMI 3.0 ``fixedInternalStepSize``)
+    that ``h`` is not a whole multiple of; None otherwise (a default experiment's step size is only a hint)."""
+    cs = model.md.coSimulation
+    if model.fmi_version == 3 and getattr(cs, "fixedInternalStepSize", None) not in (None, ""):
+        step, what = float(cs.fixedInternalStepSize), "fixed internal step size"
+    elif cs.canHandleVariableCommunicationStepSize in (False, "false") and model.step_size:
+        step, what = model.step_size, "step size (it cannot handle a variable communication step)"
+    else:
+        return None
+    ratio = h / step
+    if ratio >= 1 - 1e-9 and abs(ratio - round(ratio)) <= 1e-9 * ratio:
+        return None
+    return f"communication step {h} s is not a multiple of its {what} {step} s"
 
 
 def native_choice(native: bool | None = None) -> bool | None:

@@ -55,9 +55,13 @@ def expand(names: list[str], resolver: Resolver, always: tuple[str, ...] = ()) -
                 owner = name.strip()[:-2]
                 if owner not in resolver.models:
                     raise ValueError(resolver._owner_error(owner))
-                eps = [resolver.fmu(f"{owner}.{v}") for v in resolver.models[owner].names("output")]
+                model = resolver.models[owner]
+                eps = [resolver.fmu(f"{owner}.{v}") for v in model.names("output") if model.vectors[v].numeric]
             else:
                 eps = [resolver.any_signal(name)]
+                bad = [s for s in eps[0].elements if isinstance(s, Scalar) and not s.numeric]
+                if bad:
+                    raise ValueError(f"{name.strip()} is {bad[0].type}: only numeric variables are recorded")
         except ValueError as e:
             if i >= len(names):
                 continue
@@ -101,12 +105,12 @@ class Recorder:
         arrays: dict[object, np.ndarray] = {PLANT: plant_outputs}
         self.reads: list[tuple] = []
         for owner, scalars in fmu_scalars.items():
-            reals = [s for s in scalars if s.type == "Real"]
+            reals = [s for s in scalars if s.family == "Real"]
             rbuf = RealBuffer([s.vr for s in reals])
             order_r = np.array([scalars.index(s) for s in reals], dtype=np.intp)
             others = []
             for typ in ("Integer", "Boolean"):
-                sel = [s for s in scalars if s.type == typ]
+                sel = [s for s in scalars if s.family == typ]
                 if sel:
                     vrs = (ctypes.c_uint * len(sel))(*[s.vr for s in sel])
                     vals = (ctypes.c_int * len(sel))()

@@ -5,10 +5,14 @@ initialisation); the hot loop calls ``fmi2SetReal``/``fmi2DoStep``/``fmi2GetReal
 to the same library, with preallocated value-reference and value arrays, and checks the returned status itself
 (no per-call Python wrapper, list or array is built).
 
-An FMI 3.0 FMU looks the same to the master: :class:`Model` flattens its arrays into scalars ``q[1]`` … in
-modelDescription order (their value references are those positions, as an FMI 2.0 FMU of the same table numbers
-them), and :class:`Slave` binds the fmi2-shaped calls to ``fmi3_adapter.c``, which turns each into one fmi3 call
-on the arrays it touches. The version is read from modelDescription.xml.
+Every numeric variable of any FMI type looks the same to the master: a Real scalar set and got as a double
+(``family`` "Real"). An FMI 2.0 FMU whose numeric variables are all Real (or have no Integer, Boolean or
+Enumeration input or output) is called directly, its Integer and Boolean parameters through ``fmi2SetInteger``
+/``fmi2SetBoolean``. Any other FMU goes through ``fmi_adapter.c``: :class:`Model` numbers its numeric scalars
+(FMI 3.0 arrays flattened into ``q[1]`` … in modelDescription order, as an FMI 2.0 FMU of the same table numbers
+them) and the adapter turns each fmi2-shaped call into one typed fmi2/fmi3 call per type on the variables it
+touches. String and Binary variables (``family`` of that name) are set and read through fmpy (setup, parameters).
+Refused: FMI 1.0, Model Exchange or Scheduled Execution only, clocks and clocked variables, arrays of variable size.
 """
 
 from __future__ import annotations
@@ -35,9 +39,17 @@ _DO_STEP = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctyp
 _ELEMENT = re.compile(r"^(.*)\[(\d+)\]$")
 
 
-_FMI3_TYPES = {"Float64": "Real", "Int32": "Integer", "Boolean": "Boolean"}
-ADAPTER = Path(__file__).with_name("fmi3_adapter.c")
-
+FLOATS = ("Real", "Float64", "Float32")
+INTEGER_RANGES = {"Int8": (-2 ** 7, 2 ** 7 - 1), "UInt8": (0, 2 ** 8 - 1), "Int16": (-2 ** 15, 2 ** 15 - 1),
+                  "UInt16": (0, 2 ** 16 - 1), "Int32": (-2 ** 31, 2 ** 31 - 1), "UInt32": (0, 2 ** 32 - 1),
+                  "Int64": (-2 ** 63, 2 ** 63 - 1), "UInt64": (0, 2 ** 64 - 1), "Integer": (-2 ** 31, 2 ** 31 - 1),
+                  "Boolean": (0, 1)}
+"""The values each FMI integer type holds (FMI 2.0 ``Integer`` is 32 bits; ``Enumeration``: see :func:`value_range`)."""
+_CODES = {"Float64": 0, "Real": 0, "Float32": 1, "Int8": 2, "UInt8": 3, "Int16": 4, "UInt16": 5, "Int32": 6,
+          "UInt32": 7, "Int64": 8, "UInt64": 9, "Boolean": 10}
+"""Type codes of ``fmi_adapter.c`` (FMI 2.0 Integer and both versions' Enumeration: their C type's code)."""
+_SETTERS = ("Float64", "Float32", "Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32", "Int64", "UInt64", "Boolean")
+ADAPTER = Path(__file__).with_name("fmi_adapter.c")
 
 class FmuError(RuntimeError):
     """An FMU call failed with Error or Fatal (an internal failure, not a result of the run)."""
@@ -45,7 +57,11 @@ class FmuError(RuntimeError):
 
 @dataclass(frozen=True)
 class Scalar:
-    """One FMI scalar variable."""
+    """One FMI scalar variable: ``type`` as the modelDescription declares it (``Real``, ``Float32``, ``UInt16``,
+    ``Enumeration``, ``String``...), ``family`` how the master calls it (``Real``: the double view, ``Integer``/
+    ``Boolean``: fmi2Set/GetInteger/Boolean of a directly called FMI 2.0 FMU, ``String``, ``Binary``), ``vr`` the
+    reference its calls use (the FMI value reference, or the adapter's scalar index) and ``ref`` its variable's
+    FMI value reference. ``start``: a float for numbers, a str for String, hex text for Binary."""
 
     name: str
     vr: int
@@ -53,10 +69,28 @@ class Scalar:
     causality: str
     variability: str
     unit: str
-    start: float | None
+    start: float | str | None
     min: float | None
     max: float | None
     description: str
+    family: str = "Real"
+    ref: int = -1
+    fmi_version: int = 2
+
+    @property
+    def numeric(self) -> bool:
+        return self.family not in ("String", "Binary")
+
+    @property
+    def is_float(self) -> bool:
+        return self.type in FLOATS
+
+    @property
+    def value_range(self) -> tuple[int, int] | None:
+        """The values an integer or Boolean variable holds (None: a float, String or Binary)."""
+        if self.type == "Enumeration":
+            return INTEGER_RANGES["Int32" if self.fmi_version == 2 else "Int64"]
+        return INTEGER_RANGES.get(self.type)
 
 
 @dataclass(frozen=True)
@@ -83,6 +117,10 @@ class Vector:
         return self.scalars[0].unit
 
     @property
+    def numeric(self) -> bool:
+        return all(s.numeric for s in self.scalars)
+
+    @property
     def tunable(self) -> bool:
         return self.causality == "parameter" and self.scalars[0].variability == "tunable"
 
@@ -98,10 +136,16 @@ def _float(v) -> float | None:
     return float(v)
 
 
-def _convert(typ: str, x: float) -> float | int:
-    if typ == "Real":
+def _convert(family: str, x: float) -> float | int:
+    if family == "Real":
         return float(x)
-    return int(round(x)) if typ == "Integer" else int(bool(x))
+    return int(round(x)) if family == "Integer" else int(bool(x))
+
+
+def _start(v, text):
+    if v.type in ("String", "Binary"):
+        return None if text is None else str(text)
+    return _float(text)
 
 
 class Model:
@@ -116,22 +160,36 @@ class Model:
         if not (version.startswith("2.") or version.startswith("3.")):
             raise ValueError(f"FMI version {md.fmiVersion}: only FMI 2.0 and 3.0 are supported")
         if md.coSimulation is None:
+            if getattr(md, "scheduledExecution", None) is not None:
+                raise ValueError("Scheduled Execution is not supported: the master runs Co-Simulation FMUs")
             raise ValueError("not a Co-Simulation FMU (no <CoSimulation> element)")
         self.md = md
         self.fmi_version = int(version[0])
+        clocked = [v.name for v in md.modelVariables if v.type == "Clock" or getattr(v, "clocks", None)]
+        if clocked:
+            raise ValueError(f"clocks are not supported (clock or clocked variable {clocked[0]!r}): the master has "
+                             "no event mode")
         self.guid = md.guid
         self.model_identifier = md.coSimulation.modelIdentifier
         step = md.defaultExperiment.stepSize if md.defaultExperiment is not None else None
         self.step_size = float(step) if step not in (None, "") else None
+        self.adapted = self.fmi_version == 3 or any(
+            v.type in ("Integer", "Boolean", "Enumeration") and v.causality in ("input", "output")
+            for v in md.modelVariables)
+        """Called through ``fmi_adapter.c`` (every numeric scalar in the Real family, ``vr`` its index)."""
         self.scalars: dict[str, Scalar] = {}
-        self.arrays: list[tuple[int, int, int]] = []
-        """FMI 3.0: per scalar (value reference of its variable, index of its first scalar, its size)."""
+        self.arrays: list[tuple[int, int, int, int]] = []
+        """Adapted: per numeric scalar (value reference of its variable, index of its first scalar, its size, its
+        type code)."""
+        self._sizes = {int(v.valueReference): v.start for v in md.modelVariables}
         groups: dict[str, list[tuple[int, Scalar]]] = {}
         for v in md.modelVariables:
             unit = v.unit or (v.declaredType.unit if v.declaredType is not None else None) or ""
-            for name, vr, typ, start in self._flatten(v):
-                s = Scalar(name, vr, typ, v.causality, v.variability, unit or "", start, _float(v.min),
-                           _float(v.max), v.description or "")
+            for name, vr, start in self._flatten(v):
+                family = v.type if v.type in ("String", "Binary") else "Real" if self.adapted or v.type == "Real" \
+                    else "Boolean" if v.type == "Boolean" else "Integer"
+                s = Scalar(name, vr, v.type, v.causality, v.variability, unit or "", start, _float(v.min),
+                           _float(v.max), v.description or "", family, int(v.valueReference), self.fmi_version)
                 self.scalars[name] = s
                 m = _ELEMENT.match(name)
                 if m:
@@ -145,27 +203,33 @@ class Model:
             if not _ELEMENT.match(name) or _ELEMENT.match(name).group(1) not in self.vectors:
                 self.vectors[name] = Vector(name, (s,))
 
-    def _flatten(self, v) -> list[tuple[str, int, str, float | None]]:
-        """(name, value reference, type, start) of each scalar of a modelDescription variable."""
-        if self.fmi_version == 2:
-            return [(v.name, int(v.valueReference), v.type, _float(v.start))]
+    def _flatten(self, v) -> list[tuple[str, int, float | str | None]]:
+        """(name, reference for the master's calls, start) of each scalar of a modelDescription variable."""
         if v.causality == "independent":
             return []
-        if v.type not in _FMI3_TYPES:
-            raise ValueError(f"variable {v.name}: type {v.type} is not supported (Float64, Int32, Boolean)")
         size = 1
-        for d in v.dimensions:
-            if d.start is None:
+        for d in getattr(v, "dimensions", None) or ():
+            n = d.start if d.start is not None else self._sizes.get(d.valueReference)
+            if n in (None, ""):
                 raise ValueError(f"variable {v.name}: only arrays of fixed size are supported")
-            size *= int(d.start)
-        starts = str(v.start).split() if v.start not in (None, "") else [None] * size
+            size *= int(n)
+        if v.type in ("String", "Binary") or self.fmi_version == 2:
+            starts = [v.start] * size
+        else:
+            starts = str(v.start).split() if v.start not in (None, "") else [None] * size
         if len(starts) != size:
             raise ValueError(f"variable {v.name}: {len(starts)} start values for {size} elements")
-        first = len(self.arrays)
-        self.arrays.extend((int(v.valueReference), first, size) for _ in range(size))
-        names = [f"{v.name}[{i + 1}]" for i in range(size)] if v.dimensions else [v.name]
-        return [(name, first + i, _FMI3_TYPES[v.type], _float(start))
-                for i, (name, start) in enumerate(zip(names, starts, strict=True))]
+        names = [f"{v.name}[{i + 1}]" for i in range(size)] if getattr(v, "dimensions", None) else [v.name]
+        if v.type in ("String", "Binary"):
+            refs = [-1] * size
+        elif self.adapted:
+            first = len(self.arrays)
+            code = _CODES.get(v.type, _CODES["Int32" if self.fmi_version == 2 else "Int64"])
+            self.arrays.extend((int(v.valueReference), first, size, code) for _ in range(size))
+            refs = list(range(first, first + size))
+        else:
+            refs = [int(v.valueReference)]
+        return [(name, ref, _start(v, start)) for name, ref, start in zip(names, refs, starts, strict=True)]
 
     def lookup(self, name: str) -> Vector | None:
         """``q`` (whole vector), ``q[3]`` (one element) or a scalar name; None if unknown."""
@@ -231,55 +295,66 @@ class Slave:
         self._instantiated = True
         dll = self.fmu.dll
         self.c = self.fmu.component
-        self._bind(dll, "fmi2SetReal", "fmi2GetReal", "fmi2SetInteger", "fmi2GetInteger", "fmi2SetBoolean",
-                   "fmi2GetBoolean", "fmi2DoStep")
+        if model.adapted:
+            self._adapt({"Float64": "fmi2{}Real", "Int32": "fmi2{}Integer", "Boolean": "fmi2{}Boolean"},
+                        "fmi2DoStep")
+        else:
+            self._bind(dll, "fmi2SetReal", "fmi2GetReal", "fmi2SetInteger", "fmi2GetInteger", "fmi2SetBoolean",
+                       "fmi2GetBoolean", "fmi2DoStep")
 
     def _instantiate3(self) -> None:
         from fmpy.fmi3 import FMU3Slave
 
-        from quadturn import native
-
         model = self.model
-        try:
-            lib = _adapter()
-        except native.NativeUnavailable as e:
-            raise FmuError(f"{self.name}: FMI 3.0 FMUs need the C adapter fmi3_adapter.c: {e}") from None
         self.fmu = FMU3Slave(guid=model.guid, unzipDirectory=self._dir, modelIdentifier=model.model_identifier,
                              instanceName=self.name)
         self.fmu.instantiate(logMessage=lambda env, status, category, message: self._logged(status, message))
         self._instantiated = True
-        dll = self.fmu.dll
-        n = len(model.arrays)
+        self.c = self.fmu.component
+        self._adapt({t: f"fmi3{{}}{t}" for t in _SETTERS}, "fmi3DoStep")
+
+    def _adapt(self, functions: dict[str, str], do_step: str) -> None:
+        """Bind the calls to ``fmi_adapter.c`` over this FMU's ``functions`` (type -> name with ``{}`` for Set/Get)."""
+        from quadturn import native
+
+        try:
+            lib = _adapter()
+        except native.NativeUnavailable as e:
+            raise FmuError(f"{self.name}: this FMU needs the C adapter fmi_adapter.c: {e}") from None
+        model, dll = self.model, self.fmu.dll
+        n = max(1, len(model.arrays))
+        numeric = [s for s in model.scalars.values() if s.numeric]
         keep = self._adapter_data = {
-            "vr3": (ctypes.c_uint * max(1, n))(*[a[0] for a in model.arrays]),
-            "first": (ctypes.c_uint * max(1, n))(*[a[1] for a in model.arrays]),
-            "size": (ctypes.c_uint * max(1, n))(*[a[2] for a in model.arrays]),
-            "mirror": (ctypes.c_double * max(1, n))(*[_start_value(s) for s in model.scalars.values()]),
-            "vrs": (ctypes.c_uint * max(1, n))(), "offset": (ctypes.c_uint * max(1, n))(),
-            "touched": (ctypes.c_uint * max(1, n))(), "vals": (ctypes.c_double * max(1, n))(),
-            "ivals": (ctypes.c_int * max(1, n))(), "bvals": (ctypes.c_bool * max(1, n))(),
+            "vr": (ctypes.c_uint * n)(*[a[0] for a in model.arrays]),
+            "first": (ctypes.c_uint * n)(*[a[1] for a in model.arrays]),
+            "size": (ctypes.c_uint * n)(*[a[2] for a in model.arrays]),
+            "type": (ctypes.c_ubyte * n)(*[a[3] for a in model.arrays]),
+            "mirror": (ctypes.c_double * n)(*[_start_value(s) for s in numeric]),
+            "vrs": (ctypes.c_uint * n)(), "offset": (ctypes.c_uint * n)(), "touched": (ctypes.c_uint * n)(),
+            "vals": (ctypes.c_double * n)(), "buf": (ctypes.c_double * n)(),
         }
-        a = self._adapter_struct = Qt3()
-        a.inst = self.fmu.component
-        for field, fname in (("set_f64", "fmi3SetFloat64"), ("get_f64", "fmi3GetFloat64"),
-                             ("set_i32", "fmi3SetInt32"), ("get_i32", "fmi3GetInt32"),
-                             ("set_bool", "fmi3SetBoolean"), ("get_bool", "fmi3GetBoolean"),
-                             ("do_step", "fmi3DoStep")):
-            setattr(a, field, ctypes.cast(getattr(dll, fname), ctypes.c_void_p).value)
-        a.n = n
+        a = self._adapter_struct = QtAdapter()
+        a.version, a.inst = model.fmi_version, self.fmu.component
+        for code, typ in enumerate(_SETTERS):
+            name = functions.get(typ)
+            if name is not None:
+                a.set[code] = ctypes.cast(getattr(dll, name.format("Set")), ctypes.c_void_p).value
+                a.get[code] = ctypes.cast(getattr(dll, name.format("Get")), ctypes.c_void_p).value
+        a.do_step = ctypes.cast(getattr(dll, do_step), ctypes.c_void_p).value
+        a.n = len(model.arrays)
         for field, arr in keep.items():
             setattr(a, field, ctypes.addressof(arr))
         self.c = ctypes.addressof(a)
-        self._bind(lib, "qt3_set_real", "qt3_get_real", "qt3_set_integer", "qt3_get_integer", "qt3_set_boolean",
-                   "qt3_get_boolean", "qt3_do_step")
+        self._bind(lib, "qt_set_real", "qt_get_real", None, None, None, None, "qt_do_step")
 
     def _bind(self, lib, set_real, get_real, set_integer, get_integer, set_boolean, get_boolean, do_step) -> None:
         self.set_real = _SET_REAL((set_real, lib))
         self.get_real = _SET_REAL((get_real, lib))
-        self.set_integer = _SET_INT((set_integer, lib))
-        self.get_integer = _SET_INT((get_integer, lib))
-        self.set_boolean = _SET_INT((set_boolean, lib))
-        self.get_boolean = _SET_INT((get_boolean, lib))
+        if set_integer is not None:  # a directly called FMI 2.0 FMU
+            self.set_integer = _SET_INT((set_integer, lib))
+            self.get_integer = _SET_INT((get_integer, lib))
+            self.set_boolean = _SET_INT((set_boolean, lib))
+            self.get_boolean = _SET_INT((get_boolean, lib))
         self.do_step = _DO_STEP((do_step, lib))
 
     def last_log(self) -> str:
@@ -287,7 +362,7 @@ class Slave:
 
     def call(self, what: str) -> str:
         """``what`` (an FMI 2.0 call name, e.g. ``fmi2GetReal at t = 1 s``) in this FMU's own API: for FMI 3.0
-        ``fmi3GetFloat64 at t = 1 s`` (the master reaches a 3.0 FMU through fmi3_adapter.c, under 2.0 names)."""
+        ``fmi3GetFloat64 at t = 1 s`` (the master reaches a 3.0 FMU through fmi_adapter.c, under 2.0 names)."""
         if self.model.fmi_version == 2 or not what.startswith("fmi2"):
             return what
         head, sep, tail = what.partition(" ")
@@ -304,42 +379,89 @@ class Slave:
             raise FmuError(f"{self.name}: {self.call(what)} returned {self.status_name(status)}: {self.last_log()}")
         return status
 
-    def write(self, scalars: list[Scalar], values: list[float]) -> int:
-        """Set scalars of any type (setup and events, not the hot loop); returns the worst status."""
+    def _numeric_families(self, set_: bool):
+        if not self.model.adapted:
+            return (("Real", self.set_real if set_ else self.get_real, ctypes.c_double),
+                    ("Integer", self.set_integer if set_ else self.get_integer, ctypes.c_int),
+                    ("Boolean", self.set_boolean if set_ else self.get_boolean, ctypes.c_int))
+        return (("Real", self.set_real if set_ else self.get_real, ctypes.c_double),)
+
+    def write(self, scalars: list[Scalar], values: list) -> int:
+        """Set scalars of any type (setup and events, not the hot loop): numbers, str for String, hex text or
+        bytes for Binary; returns the worst status."""
         worst = OK
-        for typ, setter, ctype in (("Real", self.set_real, ctypes.c_double), ("Integer", self.set_integer,
-                                   ctypes.c_int), ("Boolean", self.set_boolean, ctypes.c_int)):
-            pick = [(s.vr, v) for s, v in zip(scalars, values, strict=True) if s.type == typ]
+        for fam, setter, ctype in self._numeric_families(True):
+            pick = [(s.vr, v) for s, v in zip(scalars, values, strict=True) if s.family == fam]
             if not pick:
                 continue
             vrs = (ctypes.c_uint * len(pick))(*[p[0] for p in pick])
-            vals = (ctype * len(pick))(*[_convert(typ, p[1]) for p in pick])
-            worst = max(worst, self.check(setter(self.c, vrs, len(pick), vals), f"fmi2Set{typ}"))
+            vals = (ctype * len(pick))(*[_convert(fam, p[1]) for p in pick])
+            worst = max(worst, self.check(setter(self.c, vrs, len(pick), vals), f"fmi2Set{fam}"))
+        for fam in ("String", "Binary"):
+            new = {s.name: v for s, v in zip(scalars, values, strict=True) if s.family == fam}
+            if new:
+                worst = max(worst, self._write_text(fam, new))
         return worst
 
-    def read(self, scalars: list[Scalar]) -> list[float]:
-        """Get scalars of any type as floats (setup and events)."""
-        out = [0.0] * len(scalars)
-        for typ, getter, ctype in (("Real", self.get_real, ctypes.c_double), ("Integer", self.get_integer,
-                                   ctypes.c_int), ("Boolean", self.get_boolean, ctypes.c_int)):
-            idx = [i for i, s in enumerate(scalars) if s.type == typ]
+    def _write_text(self, family: str, new: dict) -> int:
+        """String/Binary values through fmpy, whole variables (FMI 3.0 arrays: the other elements as they are)."""
+        refs = list(dict.fromkeys(self.model.scalars[n].ref for n in new))
+        elements = [s for s in self.model.scalars.values() if s.family == family and s.ref in refs]
+        current = self.read(elements) if len(elements) > len(new) else [None] * len(elements)
+        vals = [new.get(s.name, cur) for s, cur in zip(elements, current, strict=True)]
+        if family == "Binary":
+            vals = [bytes.fromhex(v) if isinstance(v, str) else bytes(v) for v in vals]
+        from fmpy.fmi1 import FMICallException
+
+        try:
+            getattr(self.fmu, f"set{family}")(refs, vals)
+        except FMICallException as e:
+            return self.check(e.status, f"fmi{self.model.fmi_version}Set{family}")
+        return OK
+
+    def read(self, scalars: list[Scalar]) -> list:
+        """Get scalars of any type: numbers as floats, String as str, Binary as hex text (setup and events)."""
+        out: list = [0.0] * len(scalars)
+        for fam, getter, ctype in self._numeric_families(False):
+            idx = [i for i, s in enumerate(scalars) if s.family == fam]
             if not idx:
                 continue
             vrs = (ctypes.c_uint * len(idx))(*[scalars[i].vr for i in idx])
             vals = (ctype * len(idx))()
-            self.check(getter(self.c, vrs, len(idx), vals), f"fmi2Get{typ}")
+            self.check(getter(self.c, vrs, len(idx), vals), f"fmi2Get{fam}")
             for j, i in enumerate(idx):
                 out[i] = float(vals[j])
+        for fam in ("String", "Binary"):
+            idx = [i for i, s in enumerate(scalars) if s.family == fam]
+            if not idx:
+                continue
+            refs = list(dict.fromkeys(scalars[i].ref for i in idx))
+            elements = [s for s in self.model.scalars.values() if s.family == fam and s.ref in refs]
+            from fmpy.fmi1 import FMICallException
+
+            try:
+                got = getattr(self.fmu, f"get{fam}")(refs)
+            except FMICallException as e:
+                self.check(max(e.status, ERROR), f"fmi{self.model.fmi_version}Get{fam}")
+            by_name = {s.name: (g.hex() if fam == "Binary" else g.decode() if isinstance(g, bytes) else g)
+                       for s, g in zip(elements, got, strict=True)}
+            for i in idx:
+                out[i] = by_name[scalars[i].name]
         return out
 
-    def initialize(self, t0: float, stop_time: float) -> None:
+    def initialize(self, t0: float, stop_time: float, inputs=None) -> None:
+        """Setup, initialisation mode (where ``inputs()``, if given, sets the inputs at ``t0``), step mode."""
         try:
             if self.model.fmi_version == 2:
                 self.fmu.setupExperiment(startTime=t0, stopTime=stop_time)
                 self.fmu.enterInitializationMode()
             else:
                 self.fmu.enterInitializationMode(startTime=t0, stopTime=stop_time)
+            if inputs is not None:
+                inputs()
             self.fmu.exitInitializationMode()
+        except FmuError:
+            raise
         except Exception as e:
             raise FmuError(f"{self.name}: initialisation failed ({e}): {self.last_log()}") from None
 
@@ -357,24 +479,24 @@ class Slave:
         shutil.rmtree(self._dir, ignore_errors=True)
 
 
-class Qt3(ctypes.Structure):
-    """The ``qt3`` struct of ``fmi3_adapter.c``."""
+class QtAdapter(ctypes.Structure):
+    """The ``qt_adapter`` struct of ``fmi_adapter.c``."""
 
-    _fields_ = [("inst", ctypes.c_void_p), *((f, ctypes.c_void_p) for f in (
-        "set_f64", "get_f64", "set_i32", "get_i32", "set_bool", "get_bool", "do_step")),
-        ("n", ctypes.c_size_t), *((f, ctypes.c_void_p) for f in (
-            "vr3", "first", "size", "mirror", "vrs", "offset", "touched", "vals", "ivals", "bvals"))]
+    _fields_ = [("version", ctypes.c_long), ("inst", ctypes.c_void_p), ("set", ctypes.c_void_p * len(_SETTERS)),
+                ("get", ctypes.c_void_p * len(_SETTERS)), ("do_step", ctypes.c_void_p), ("n", ctypes.c_size_t),
+                *((f, ctypes.c_void_p) for f in ("vr", "first", "size", "type", "mirror", "vrs", "offset", "touched",
+                                                 "vals", "buf"))]
 
 
 @functools.cache
 def _adapter() -> ctypes.PyDLL:
-    """The loaded fmi3 adapter library (raises :class:`~quadturn.native.NativeUnavailable`)."""
+    """The loaded adapter library (raises :class:`~quadturn.native.NativeUnavailable`)."""
     from quadturn import native
 
     lib = native.load(ADAPTER)
-    lib.qt3_sizeof.restype = ctypes.c_size_t
-    if lib.qt3_sizeof() != ctypes.sizeof(Qt3):
-        raise native.NativeUnavailable("qt3_sizeof: the C struct and its ctypes mirror differ in size")
+    lib.qt_adapter_sizeof.restype = ctypes.c_size_t
+    if lib.qt_adapter_sizeof() != ctypes.sizeof(QtAdapter):
+        raise native.NativeUnavailable("qt_adapter_sizeof: the C struct and its ctypes mirror differ in size")
     return lib
 
 
@@ -390,3 +512,13 @@ class RealBuffer:
         self.vr = (ctypes.c_uint * max(1, self.n))(*vrs)
         self.values = (ctypes.c_double * max(1, self.n))()
         self.array = np.ctypeslib.as_array(self.values)[: self.n]
+
+
+def bounds(s: Scalar) -> tuple[float | None, float | None]:
+    """The [min, max] a numeric scalar's values must lie in: its own, within what its type holds."""
+    lo, hi = s.min, s.max
+    rng = s.value_range
+    if rng is not None:
+        lo = rng[0] if lo is None else max(lo, rng[0])
+        hi = rng[1] if hi is None else min(hi, rng[1])
+    return lo, hi
