@@ -126,7 +126,7 @@ _FMI2 = r"""
 typedef struct { fmi2CallbackFunctions cb; char name[64]; double time; int terminated; size_t nvars;
                  unsigned char data[DATA_SIZE]; } Model;
 static void say(Model *m, fmi2Status st, const char *msg) {
-    if (m->cb.logger) m->cb.logger(m->cb.componentEnvironment, m->name, st, "logAll", "%s", msg);
+    if (m->cb.logger) m->cb.logger(m->cb.componentEnvironment, m->name, st, "logAll", msg); /* no % in msg */
 }
 static const VarInfo *find(Model *m, fmi2ValueReference vr, int access) {
     if (vr < 1 || vr > N_VARS) return NULL;
@@ -311,7 +311,7 @@ def build(out_dir: str | Path, ident: str, version: int, variables: list[Var], *
     infos, offset, macros, starts, strings = [], 0, [], [], []
     for v in variables:
         ct = ctypes_[v.type]
-        elem = 16 if v.type == "Binary" else 8
+        elem = 32 if v.type == "Binary" else 8  # room for sizeof(Bin) or any scalar
         infos.append(f"{{T_{v.type}, {offset}, {v.size}, sizeof({ct})}}")
         macros.append(f"#define V_{v.name} (({ct} *)(m->data + {offset}))")
         vals = v.start if isinstance(v.start, list) else [v.start] * v.size
@@ -349,9 +349,9 @@ def build(out_dir: str | Path, ident: str, version: int, variables: list[Var], *
         f"static int step(Model *m, double t, double h) {{\n{step}\n    return 0;\n}}", rest])
     (work / "model.c").write_text(source)
     header_text = (Path(fmi_headers_dir()) / f"fmi{version}Functions.h").read_text()
-    defined = set(re.findall(r"\b(fmi%d\w+)\s*\(" % version, rest))
+    defined = set(re.findall(rf"\b(fmi{version}\w+)\s*\(", rest))
     defined |= {f"fmi3{op}{t}" for t in _ACCESS[3] for op in ("Set", "Get")} if version == 3 else set()
-    names = [n for n in re.findall(r"FMI%d_Export\s+fmi%d\w+TYPE\s+(fmi%d\w+);" % (version, version, version),
+    names = [n for n in re.findall(rf"FMI{version}_Export\s+fmi{version}\w+TYPE\s+(fmi{version}\w+);",
                                    header_text) if n not in defined]
     (work / "stubs.c").write_text("".join(f"int {n}(void) {{ return 3; }}\n" for n in names))
     platform = "linux64" if version == 2 else "x86_64-linux"

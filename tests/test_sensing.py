@@ -31,22 +31,30 @@ def _cols(cols: dict, prefix: str) -> np.ndarray:
     return np.column_stack([v for k, v in cols.items() if k.startswith(prefix + "[")])
 
 
+def _seen(cols: dict, name: str, plant: str | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(what the controller took at steps 0 .. n-2, the plant signal it came from): a row at t_k holds the input
+    the FMU got for the step that ended at t_k, from the plant at t_{k-1}."""
+    get = (lambda n: _cols(cols, n)) if name not in cols else (lambda n: cols[n])
+    return get(name)[1:], get(plant or name.replace("ctrl.", "plant."))[:-1]
+
+
 @pytest.mark.parametrize("native", [True, False])
 def test_delay_returns_the_value_from_d_steps_before(native):
     d = 7
     cols, _, res = _run(f"{{connection: ctrl.rpy, kind: delay, value: {d}}}", native=native)
     assert res.backend == ("native" if native else "python")
-    src, seen = _cols(cols, "plant.rpy"), _cols(cols, "ctrl.rpy")
+    seen, src = _seen(cols, "ctrl.rpy")
     np.testing.assert_array_equal(seen[d:], src[:-d])
     np.testing.assert_array_equal(seen[:d], np.repeat(src[:1], d, axis=0))
-    np.testing.assert_array_equal(_cols(cols, "ctrl.q"), _cols(cols, "plant.q"))  # other inputs exact
+    np.testing.assert_array_equal(*_seen(cols, "ctrl.q"))  # other inputs exact
 
 
 def test_noise_has_its_sigma_and_the_same_bytes_for_the_same_seed():
     sigma = 0.002
     model = f"{{connection: ctrl.rpy, kind: noise, value: {sigma}}}"
     cols, table, _ = _run(model, seconds=3.0)
-    err = (_cols(cols, "ctrl.rpy") - _cols(cols, "plant.rpy")).ravel()
+    seen, src = _seen(cols, "ctrl.rpy")
+    err = (seen - src).ravel()
     assert np.std(err) == pytest.approx(sigma, rel=0.05) and abs(np.mean(err)) < 0.05 * sigma
     _, again, _ = _run(model, seconds=3.0)
     assert again.tobytes() == table.tobytes()
@@ -61,12 +69,13 @@ def test_bias_random_walk_and_quantization():
     cols, table, _ = _run("{connection: 'ctrl.rpy[1]', kind: bias, value: 0.05}, "
                           f"{{connection: 'ctrl.rpy[2]', kind: random_walk, value: {sigma_w}}}, "
                           f"{{connection: ctrl.q, kind: quantization, value: {q}}}", seconds=3.0)
-    np.testing.assert_array_equal(cols["ctrl.rpy[1]"], cols["plant.rpy[1]"] + 0.05)
-    walk = cols["ctrl.rpy[2]"] - cols["plant.rpy[2]"]
+    seen, src = _seen(cols, "ctrl.rpy[1]")
+    np.testing.assert_array_equal(seen, src + 0.05)
+    walk = np.subtract(*_seen(cols, "ctrl.rpy[2]"))
     assert np.std(np.diff(walk)) == pytest.approx(sigma_w * math.sqrt(h), rel=0.05)
-    qv = _cols(cols, "ctrl.q")
+    qv, src = _seen(cols, "ctrl.q")
     np.testing.assert_allclose(qv / q, np.round(qv / q), atol=1e-9)
-    assert np.abs(qv - _cols(cols, "plant.q")).max() <= q / 2 + 1e-12
+    assert np.abs(qv - src).max() <= q / 2 + 1e-12
     _, python, _ = _run("{connection: 'ctrl.rpy[1]', kind: bias, value: 0.05}, "
                         f"{{connection: 'ctrl.rpy[2]', kind: random_walk, value: {sigma_w}}}, "
                         f"{{connection: ctrl.q, kind: quantization, value: {q}}}", native=False, seconds=3.0)

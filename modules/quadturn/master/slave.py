@@ -440,7 +440,8 @@ class Slave:
             from fmpy.fmi1 import FMICallException
 
             try:
-                got = getattr(self.fmu, f"get{fam}")(refs)
+                get = getattr(self.fmu, f"get{fam}")
+                got = get(refs) if self.model.fmi_version == 2 else get(refs, len(elements))
             except FMICallException as e:
                 self.check(max(e.status, ERROR), f"fmi{self.model.fmi_version}Get{fam}")
             by_name = {s.name: (g.hex() if fam == "Binary" else g.decode() if isinstance(g, bytes) else g)
