@@ -93,7 +93,7 @@ def test_fmu_discard_stops_the_run_the_same_way(probe_fmu):  # noqa: F811
 
 def test_an_fmi3_fmu_is_named_in_fmi3_terms(tmp_path):
     """The probe built as FMI 3.0 and refusing the same bias: its diverged reason and its FmuError name the FMI 3.0
-    calls and statuses (the master reaches it through fmi3_adapter.c, under FMI 2.0 names), on both backends."""
+    calls and statuses (the master reaches it through fmi_adapter.c, under FMI 2.0 names), on both backends."""
     from test_master import build_probe
 
     from quadturn.master.slave import FmuError, Model, Slave

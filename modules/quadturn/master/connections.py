@@ -7,7 +7,7 @@ both sides must have the same number of elements and every element pair compatib
 (:func:`compatible`: a float target takes any number, an integer target an integer or Boolean source whose range it
 holds, a Boolean target a Boolean; String and Binary variables are not connected). Each target element is driven
 at most once. An FMU reads the outputs of FMUs stepped before it in the same communication step, and those of
-FMUs stepped after it (or its own) from the previous step.
+FMUs stepped after it (or its own) from the previous step (0 at initialisation).
 """
 
 from __future__ import annotations

@@ -1,12 +1,14 @@
 """The execution: builds a checked co-simulation from a :class:`~quadturn.scenario.Scenario` and runs it.
 
-Per communication step ``[t_k, t_k + h]`` (``t_k = k h``, Gauss-Seidel order):
+The FMUs are initialised in scenario order (the controller first), each with its connected inputs at t = 0 set in
+initialisation mode. Per communication step ``[t_k, t_k + h]`` (``t_k = k h``, Gauss-Seidel order):
 
-1. events due at ``t_k`` are applied (:mod:`quadturn.master.events`);
-2. each FMU in scenario order (the controller first): its connected inputs are gathered from the plant's output
-   array and earlier FMUs' outputs (one ``np.take`` per source into a ctypes array), overrides/biases applied,
-   then ``fmi2SetReal``, ``fmi2DoStep(t_k, h)``, ``fmi2GetReal`` of its connected outputs;
-3. the observer records a row if ``t_k`` is on the output grid;
+1. the observer records a row if ``t_k`` is on the output grid: every signal as it stands at ``t_k``;
+2. events due at ``t_k`` are applied (:mod:`quadturn.master.events`);
+3. each FMU in scenario order: its connected inputs are gathered from the plant's output array and the FMUs'
+   output buffers (of this step for those before it, of the step before for the others; one ``np.take`` per
+   source into a ctypes array), overrides/biases applied, then ``fmi2SetReal``, ``fmi2DoStep(t_k, h)``,
+   ``fmi2GetReal`` of its connected outputs (any numeric type, as doubles: :mod:`quadturn.master.slave`);
 4. the plant gets its inputs (``plant.tau``) and takes ``h / plant_step`` steps.
 
 Events, records and progress reports are Python; the steps between them run in C (``algorithm.c`` over the

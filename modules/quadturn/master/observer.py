@@ -1,11 +1,12 @@
 """The observer: records chosen signals every ``interval`` into one preallocated array; CSV written at the end.
 
 Signal names: ``plant.<signal>`` (vector or ``[i]`` element, 1-based), ``<fmu>.<variable>`` (any causality:
-outputs, inputs, parameters; vectors expand to their elements), ``plant.*`` (every plant signal) and
-``<fmu>.*`` (every output of that FMU). Rows are taken at the communication points ``t = 0, interval, ...``
-before ``duration`` (or the step the run ended on), after the FMUs have stepped and before the plant has: a row
-holds the plant's signals at ``t`` and the FMU outputs computed from them (the commands applied over
-``[t, t + h]``).
+outputs, inputs, parameters of a numeric type; vectors expand to their elements), ``plant.*`` (every plant
+signal) and ``<fmu>.*`` (every numeric output of that FMU). Rows are taken at the communication points ``t = 0,
+interval, ...`` before ``duration`` (up to the step the run ended on), at the start of the step, before its events:
+a row holds every signal as it stands at ``t``, the plant's state and each FMU's variables after the doStep that
+ended at ``t`` (after initialisation at ``t = 0``), as FMI importers record them. The controller's command in the
+row at ``t`` is the one computed from the inputs at ``t - h`` and held over ``[t - h, t]``.
 
 CSV: header ``time [s],<column> [<unit>],...`` (a column is ``plant.rpy[1]``, ``ctrl.theta_b``...; unit ``1`` for
 dimensionless), numbers as ``%.9g`` (time as ``%.6f``), ``\\n`` line ends; ``columns.json`` lists each column's
