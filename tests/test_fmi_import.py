@@ -99,7 +99,8 @@ def feedthrough(d, v: int):
     calc = "for (int j = 0; j < 3; ++j) V_y_Float64[j] = V_u_Float64[j];"
     calc += "".join(f" V_y_{t}[0] = V_u_{t}[0];" for t in types[1:])
     calc += (" V_y_e[0] = V_u_e[0]; V_y_i16[0] = V_u_Int16[0]; V_y_i16[1] = (int16_t)-V_u_Int16[0];"
-             " V_y_len[0] = (uint32_t)(strlen(V_labels[0]) + strlen(V_labels[1])); V_y_bytes[0] = (uint32_t)V_blob[0].n;"
+             " V_y_len[0] = (uint32_t)(strlen(V_labels[0]) + strlen(V_labels[1]));"
+             " V_y_bytes[0] = (uint32_t)V_blob[0].n;"
              " V_y_sum[0] = 0; for (size_t j = 0; j < V_blob[0].n; ++j) V_y_sum[0] += V_blob[0].p[j];"
              " V_y_mode[0] = V_mode[0];")
     return build(d, "feedthrough3", 3, vs, calc=calc, types_xml=ENUM3)
@@ -283,20 +284,23 @@ def test_refusals_name_the_field(tmp_path, v):
     ft = feedthrough(tmp_path, v)
     label = "label" if v == 2 else "labels"
 
+    def params(**values):
+        return {"ft": {"path": str(ft), "parameters": values}}
+
     def refused(field, words, **extra):
         data = {"duration": 0.01, "fmus": {"ft": {"path": str(ft)}}, **extra}
         with pytest.raises(scenario.ScenarioError) as e:
             Execution(scenario.from_dict(data))
         assert e.value.field == field and words in e.value.message, e.value
 
-    refused(f"fmus.ft.parameters.{label}", "expected a string", fmus={"ft": {"path": str(ft), "parameters": {label: 3}}})
-    refused("fmus.ft.parameters.mode", "expected a number", fmus={"ft": {"path": str(ft), "parameters": {"mode": "on"}}})
-    refused("fmus.ft.parameters.mode", "whole number", fmus={"ft": {"path": str(ft), "parameters": {"mode": 1.5}}})
+    refused(f"fmus.ft.parameters.{label}", "expected a string", fmus=params(**{label: 3}))
+    refused("fmus.ft.parameters.mode", "expected a number", fmus=params(mode="on"))
+    refused("fmus.ft.parameters.mode", "whole number", fmus=params(mode=1.5))
     refused("outputs.signals[0]", "only numeric variables", outputs={"signals": [f"ft.{label}"]})
     refused("events[0].target", "events set numeric variables",
             events=[{"time": 0, "target": f"ft.{label}", "action": "set", "value": 1}])
     if v == 3:
-        refused("fmus.ft.parameters.blob", "hexadecimal", fmus={"ft": {"path": str(ft), "parameters": {"blob": "xyz"}}})
+        refused("fmus.ft.parameters.blob", "hexadecimal", fmus=params(blob="xyz"))
         refused("events[0].value", "outside", events=[{"time": 0, "target": "ft.u_UInt8", "action": "set",
                                                         "value": 300}])
 
