@@ -316,7 +316,9 @@ def build(out_dir: str | Path, ident: str, version: int, variables: list[Var], *
         macros.append(f"#define V_{v.name} (({ct} *)(m->data + {offset}))")
         vals = v.start if isinstance(v.start, list) else [v.start] * v.size
         for j, x in enumerate(vals):
-            if v.type == "String":
+            if v.type == "String" and v.causality == "output":  # calc points it at a string it owns
+                starts.append(f'    V_{v.name}[{j}] = (char *)"";')
+            elif v.type == "String":
                 strings.append(f"((char **)(m->data + {offset}))[{j}]")
                 starts.append(f"    V_{v.name}[{j}] = strdup({_c_value(v, x if x is not None else '')});")
             elif v.type == "Binary":

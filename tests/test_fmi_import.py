@@ -80,9 +80,9 @@ def feedthrough(d, v: int):
               Var("mode", "Enumeration", "parameter", 2, extra='declaredType="Mode"'),
               Var("y_r", "Real", "output"), Var("y_i", "Integer", "output"), Var("y_b", "Boolean", "output"),
               Var("y_e", "Enumeration", "output", extra='declaredType="Mode"'), Var("y_len", "Integer", "output"),
-              Var("y_mode", "Integer", "output")]
+              Var("y_mode", "Integer", "output"), Var("y_s", "String", "output")]
         calc = ("V_y_r[0] = V_u_r[0]; V_y_i[0] = V_u_i[0]; V_y_b[0] = V_u_b[0]; V_y_e[0] = V_u_e[0];"
-                " V_y_len[0] = (int)strlen(V_label[0]); V_y_mode[0] = V_mode[0];")
+                " V_y_len[0] = (int)strlen(V_label[0]); V_y_mode[0] = V_mode[0]; V_y_s[0] = V_label[0];")
         return build(d, "feedthrough2", 2, vs, calc=calc, types_xml=ENUM2)
     types = ("Float64", "Float32", *INTS3, "Boolean")
     vs = [Var("u_Float64", "Float64", "input", [0.1, 0.2, 0.3], size=3)]
@@ -345,3 +345,30 @@ def test_the_step_warning_only_where_the_fmu_needs_a_fixed_step(tmp_path):
     assert "cannot handle a variable communication step" in step_warning(Model(fixed), H)
     assert step_warning(Model(fixed), 0.02) is None
     assert math.isclose(Model(fixed).step_size, 0.01)
+
+
+def test_an_array_sized_by_a_structural_parameter_has_its_start_size(tmp_path):
+    import zipfile
+
+    path = build(tmp_path, "sized", 3, [Var("y", "Float64", "output", size=2)])
+    with zipfile.ZipFile(path) as z:
+        xml, lib = z.read("modelDescription.xml").decode(), z.read("binaries/x86_64-linux/sized.so")
+    xml = xml.replace('<Dimension start="2"/>', '<Dimension valueReference="7"/>').replace(
+        "  </ModelVariables>", '    <UInt64 name="n" valueReference="7" causality="structuralParameter" '
+        'variability="fixed" start="2"/>\n  </ModelVariables>')
+    with zipfile.ZipFile(path, "w") as z:
+        z.writestr("modelDescription.xml", xml)
+        z.writestr("binaries/x86_64-linux/sized.so", lib)
+    m = Model(path)
+    assert m.lookup("y").size == 2 and [s.name for s in m.lookup("y").scalars] == ["y[1]", "y[2]"]
+
+
+def test_the_cli_refuses_a_string_connection_in_one_line_exit_2(tmp_path, capsys):
+    from quadturn.cli import main
+
+    ft = feedthrough(tmp_path, 2)
+    (tmp_path / "s.yaml").write_text(f"duration: 0.1\nfmus:\n  ft: {{path: {ft}}}\nconnections: [ft.y_s -> ft.u_r]\n")
+    assert main(["run", str(tmp_path / "s.yaml"), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "connections[0]" in err and "String" in err and "Real" in err, err
+    assert not (tmp_path / "o").exists()

@@ -527,7 +527,7 @@ def _check_value(file: str | None, field: str, v: Any, text: bool = False) -> No
 def _check_values(sc: Scenario) -> None:
     for name, cfg in sc.fmus.items():
         for key, v in cfg.parameters.items():
-            _check_value(sc.file, f"fmus.{name}.parameters.{key}", v, text=True)
+            _check_value(sc.file, f"fmus.{name}.parameters.{key}", v, text=name != CTRL)  # ctrl: numbers only
     for i, ev in enumerate(sc.events):
         if ev.value is not None:
             _check_value(sc.file, f"events[{i}].value", ev.value)

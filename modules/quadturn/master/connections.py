@@ -190,7 +190,7 @@ def resolve(lines: list[str], resolver: Resolver, auto_connect: bool) -> list[Co
         if not arrow:
             raise ConnectionError_(field, f"expected 'SOURCE -> TARGET', got {line!r}")
         try:
-            s, t = resolver.source(src), resolver.target(dst)
+            s, t = resolver.source(src.strip()), resolver.target(dst.strip())
         except ValueError as e:
             raise ConnectionError_(field, str(e)) from None
         if s.size != t.size:
