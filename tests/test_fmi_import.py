@@ -231,6 +231,12 @@ def test_parameters_of_every_type_reach_the_fmu(fmus):
         assert (cols["ft.y_len"] == 6).all() and (cols["ft.y_bytes"] == 3).all() and (cols["ft.y_sum"] == 33).all()
         assert res.fmus["ft"]["parameters"]["labels"] == ["hello", "x"]
         assert res.fmus["ft"]["parameters"]["blob"] == "0a0b0c"
+        one = {"ft": {"path": str(paths["ft"]), "parameters": {"labels[2]": "wxyz", "blob": "ff"}}}
+        res = Execution(scenario.from_dict({"duration": 0.002, "fmus": one, "outputs": {
+            "signals": ["ft.y_len", "ft.y_sum"], "interval": H, "replay_rate": 0}})).run()
+        cols = _columns(res)  # one element of a String array set, the other kept: "ab" + "wxyz"
+        assert (cols["ft.y_len"] == 6).all() and (cols["ft.y_sum"] == 255).all()
+        assert res.fmus["ft"]["parameters"]["labels"] == ["ab", "wxyz"]
 
 
 def test_a_rejected_step_ends_the_run_as_diverged_with_the_rows_fmpy_has(fmus):

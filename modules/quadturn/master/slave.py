@@ -405,8 +405,8 @@ class Slave:
 
     def _write_text(self, family: str, new: dict) -> int:
         """String/Binary values through fmpy, whole variables (FMI 3.0 arrays: the other elements as they are)."""
-        refs = list(dict.fromkeys(self.model.scalars[n].ref for n in new))
-        elements = [s for s in self.model.scalars.values() if s.family == family and s.ref in refs]
+        elements = self._whole(family, {self.model.scalars[n].ref for n in new})
+        refs = list(dict.fromkeys(s.ref for s in elements))
         current = self.read(elements) if len(elements) > len(new) else [None] * len(elements)
         vals = [new.get(s.name, cur) for s, cur in zip(elements, current, strict=True)]
         if family == "Binary":
@@ -418,6 +418,10 @@ class Slave:
         except FMICallException as e:
             return self.check(e.status, f"fmi{self.model.fmi_version}Set{family}")
         return OK
+
+    def _whole(self, family: str, refs: set[int]) -> list[Scalar]:
+        """Every element of the ``family`` variables with these value references, in modelDescription order."""
+        return [s for s in self.model.scalars.values() if s.family == family and s.ref in refs]
 
     def read(self, scalars: list[Scalar]) -> list:
         """Get scalars of any type: numbers as floats, String as str, Binary as hex text (setup and events)."""
@@ -435,8 +439,8 @@ class Slave:
             idx = [i for i, s in enumerate(scalars) if s.family == fam]
             if not idx:
                 continue
-            refs = list(dict.fromkeys(scalars[i].ref for i in idx))
-            elements = [s for s in self.model.scalars.values() if s.family == fam and s.ref in refs]
+            elements = self._whole(fam, {scalars[i].ref for i in idx})
+            refs = list(dict.fromkeys(s.ref for s in elements))
             from fmpy.fmi1 import FMICallException
 
             try:
