@@ -28,6 +28,15 @@ class InputError(Exception):
     """Bad user input outside a scenario file (e.g. an output folder that cannot be used)."""
 
 
+class Parser(argparse.ArgumentParser):
+    """argparse with bad options reported as bad input: one line naming the option and what was expected, exit
+    2, no usage block (``--help`` shows it)."""
+
+    def error(self, message: str):
+        print(f"quadturn: error: {' '.join(message.split())} (see '{self.prog} --help')", file=sys.stderr)
+        self.exit(EXIT_INPUT)
+
+
 def _common() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(add_help=False)
     p.add_argument("--quiet", "-q", action="store_true", help="no progress bar, only the final line")
@@ -206,11 +215,11 @@ _worker_stop = None
 """A ``compare`` worker's :class:`~quadturn.master.interrupts.Interrupts`, following the parent's."""
 
 
-def _compare_worker(state) -> None:
+def _compare_worker(state, parent: int) -> None:
     global _worker_stop
     from quadturn.master import interrupts
 
-    _worker_stop = interrupts.worker(state)
+    _worker_stop = interrupts.worker(state, parent)
 
 
 def _compare_one(task: tuple[str, list[str], str, bool]) -> tuple[dict, list[str], object] | None:
@@ -310,7 +319,8 @@ def _compare_parallel(args: argparse.Namespace, names: list[str], tmp: Path, wor
     from quadturn.report import Run, attach_frames
 
     ctx = multiprocessing.get_context("spawn")  # no fork of a process holding DART and FMU libraries
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_compare_worker, initargs=(state,))
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_compare_worker,
+                               initargs=(state, os.getpid()))
     try:
         with blocked():  # the workers (started by submit) take no signal before they follow ``state``
             futures = {pool.submit(_compare_one, (str(path), list(args.sets), str(tmp / name), not args.no_report)):
@@ -390,21 +400,33 @@ def cmd_report(args: argparse.Namespace) -> int:
     if args.replay_only and not any(r.frames is not None for r in runs):
         raise InputError("--replay-only: no replay.npz in these run folders (rerun them with outputs.replay_rate "
                          "> 0)")
-    if out.is_dir():
-        raise InputError(f"--out {out}: is a folder; expected the HTML file to write")
-    if not out.parent.is_dir():
-        raise InputError(f"--out {out}: folder {out.parent} does not exist")
-    tmp = out.with_name(f".{out.name}.partial")
+    from quadturn.master.outputs import OutputError, staged_file
+
     try:
-        (report.build_replay if args.replay_only else report.build)(runs, tmp)
-        tmp.replace(out)
+        with staged_file(out, _own_report) as tmp:
+            (report.build_replay if args.replay_only else report.build)(runs, tmp)
+    except OutputError as e:
+        raise InputError(str(e)) from None
     except OSError as e:
         raise InputError(f"--out {out}: cannot write it: {e.strerror or e}") from None
-    finally:
-        tmp.unlink(missing_ok=True)
     _list_in_marks(out)
     print(f"wrote {out}")
     return EXIT_OK
+
+
+def _own_report(path: Path) -> bool:
+    """Whether the HTML file ``path`` is one quadturn wrote: its generator marker, or (a report from before the
+    marker) an ``.html`` file listed in the marker of its quadturn folder."""
+    from quadturn import files
+    from quadturn.master.outputs import MARKER
+
+    if files.carries_marker(path):
+        return True
+    try:
+        m = json.loads((path.parent / MARKER).read_text())
+        return path.suffix == ".html" and m.get("written_by") == "quadturn" and path.name in m.get("files", [])
+    except (OSError, ValueError, AttributeError, TypeError):
+        return False
 
 
 def _list_in_marks(path: Path) -> None:
@@ -493,7 +515,7 @@ def build_parser() -> argparse.ArgumentParser:
     common = _common()
     from quadturn import __version__
 
-    parser = argparse.ArgumentParser(prog="quadturn", description=__doc__,
+    parser = Parser(prog="quadturn", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--version", action="version", version=f"quadturn {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -517,6 +539,7 @@ def _finish(code: int, argv: list[str] | None) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from quadturn.files import OutputError
     from quadturn.scenario import ScenarioError
 
     args = build_parser().parse_args(argv)
@@ -528,7 +551,7 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:  # stdout's reader left (`| head -1`): the output files are already written
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return EXIT_BROKEN_PIPE
-    except (ScenarioError, InputError) as e:
+    except (ScenarioError, InputError, OutputError) as e:
         print(f"quadturn: error: {e}", file=sys.stderr)
         return EXIT_INPUT
     except KeyboardInterrupt:

@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from quadturn.files import HTML_HEAD
 from quadturn.robot import FORE, LEGS, SIDE, RobotDescription, hunter
 
 FLOATS_PER_FRAME = 60
@@ -182,7 +183,7 @@ def panel(runs: list[tuple[str, str, dict[str, Any], dict[str, Any]]], plots: li
 
 def page(runs: list[tuple[str, str, dict[str, Any], dict[str, Any]]], title: str) -> str:
     """A self-contained HTML page holding only the replay (``quadturn report --replay-only``)."""
-    return ("<!DOCTYPE html>\n<html lang='en'><head><meta charset='utf-8'>"
+    return (HTML_HEAD +
             f"<title>{html.escape(title)}</title><style>body{{font-family:system-ui,sans-serif;margin:1.5em;"
             f"color:#222}}{CSS}</style></head><body><h1>{html.escape(title)}</h1>{panel(runs)}{scripts()}"
             "</body></html>\n")

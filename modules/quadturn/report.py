@@ -21,6 +21,7 @@ import numpy as np
 import pandas as pd
 
 from quadturn import replay
+from quadturn.files import HTML_HEAD
 
 COLORS = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2", "#17becf")
 LEGS = ("LF", "RF", "LH", "RH")
@@ -298,7 +299,7 @@ def build(runs: list[Run], path: str | Path, title: str | None = None) -> Path:
         panel = ("<p class='note'>No 3D replay: these runs recorded no replay frames (replay.npz; "
                  "outputs.replay_rate > 0 records them).</p>")
     page = (
-        "<!DOCTYPE html>\n<html lang='en'><head><meta charset='utf-8'>"
+        HTML_HEAD +
         f"<title>{html.escape(title)}</title><style>{_CSS}{replay.CSS}</style>"
         f"<script type='text/javascript'>{plotly.offline.get_plotlyjs()}</script></head><body>"
         f"<h1>{html.escape(title)}</h1><ul>{''.join(notes)}</ul><h2>Metrics</h2>{metrics_table(runs)}"

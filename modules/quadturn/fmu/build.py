@@ -37,6 +37,7 @@ from pathlib import Path
 
 import casadi as ca
 
+from quadturn.files import scratch_dir
 from quadturn.fmu.codegen import config_h, model_c, output_dependencies, wrapped_functions, write_casadi_c
 from quadturn.fmu.modeldescription import build_description, interface_guid, model_description, model_description3
 from quadturn.resources import wrapper_dir, write_atomic
@@ -143,7 +144,7 @@ def build_fmu(init_fn: ca.Function, step_fn: ca.Function, table: VariableTable, 
     _check_version(fmi_version)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(prefix=f"{model_identifier}_") as tmp:
+    with tempfile.TemporaryDirectory(prefix=f"{model_identifier}_", dir=scratch_dir()) as tmp:
         sources = Path(tmp) / "sources"
         files = write_sources(init_fn, step_fn, table, model_identifier, dt, sources, description=description,
                               stop_time=stop_time, fmi_version=fmi_version)

@@ -1,4 +1,5 @@
-"""``quadturn fmu build|validate|info``: build and check the controller FMU."""
+"""``quadturn fmu build|validate|info``: build and check the controller FMU (CasADi imported only when a command
+runs)."""
 
 from __future__ import annotations
 
@@ -6,33 +7,45 @@ import argparse
 import sys
 from pathlib import Path
 
-from quadturn.fmu.controller_fmu import CONTROLLER_ID, controller_fmu
-
 
 def _is_controller_fmu(path: Path) -> bool:
+    """Whether ``path`` is a controller FMU quadturn built: its modelDescription names the model and quadturn as
+    the generation tool."""
     import zipfile
+
+    from quadturn.fmu.controller_fmu import CONTROLLER_ID
 
     try:
         with zipfile.ZipFile(path) as zf:
-            return f'modelName="{CONTROLLER_ID}"'.encode() in zf.read("modelDescription.xml")
+            md = zf.read("modelDescription.xml")
     except (OSError, KeyError, zipfile.BadZipFile):
         return False
+    return f'modelName="{CONTROLLER_ID}"'.encode() in md and b'generationTool="quadturn' in md
 
 
 def _build(args: argparse.Namespace) -> int:
-    """Build (or reuse) the cached FMU; with ``--out`` copy it there. The path used is printed last."""
-    from quadturn.resources import write_atomic
+    """Build (or reuse) the cached FMU; with ``--out`` copy it there (replacing only a controller FMU quadturn
+    built; checked before building). The path used is printed last."""
+    from quadturn.fmu.controller_fmu import CONTROLLER_ID, controller_fmu
+    from quadturn.master.outputs import OutputError, file_refusal, staged_file
 
-    path = controller_fmu(stop_time=args.stop_time, fmi_version=args.fmi)
+    out = None
     if args.out is not None:
         name = f"{CONTROLLER_ID}.fmu" if args.fmi == 2 else f"{CONTROLLER_ID}-fmi3.fmu"
         out = args.out / name if args.out.is_dir() or args.out.suffix != ".fmu" else args.out
-        if out.exists() and not _is_controller_fmu(out):
-            print(f"quadturn: error: --out: {out} exists and is not a {CONTROLLER_ID} FMU; not overwriting it",
-                  file=sys.stderr)
+        why = file_refusal(out, _is_controller_fmu)
+        if why is not None:
+            print(f"quadturn: error: --out {out}: {why}", file=sys.stderr)
             return 2
+    path = controller_fmu(stop_time=args.stop_time, fmi_version=args.fmi)
+    if out is not None:
         try:
-            write_atomic(out, path.read_bytes())
+            out.parent.mkdir(parents=True, exist_ok=True)
+            with staged_file(out, _is_controller_fmu) as tmp:
+                tmp.write_bytes(path.read_bytes())
+        except OutputError as e:
+            print(f"quadturn: error: {e}", file=sys.stderr)
+            return 2
         except OSError as e:
             print(f"quadturn: error: --out: cannot write {out} ({e.strerror})", file=sys.stderr)
             return 2
@@ -58,6 +71,8 @@ def _fmu_problem(path: Path) -> str | None:
 
 def _checked(args: argparse.Namespace) -> Path | None:
     """The FMU a command names (default: the controller FMU), or None after printing why it cannot be read."""
+    from quadturn.fmu.controller_fmu import controller_fmu
+
     path = args.path or controller_fmu(fmi_version=args.fmi)
     problem = _fmu_problem(path)
     if problem is not None:

@@ -69,9 +69,38 @@ def blocked():
         signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
-def worker(state) -> Interrupts:
-    """Set up a worker process started under :func:`blocked`: in a process group of its own (a terminal's Ctrl-C
-    goes to the parent only), SIGINT ignored, SIGTERM default; returns the check following the parent's ``state``."""
+PR_SET_PDEATHSIG = 1
+"""prctl(2): the signal a process gets when the thread that started it ends (Linux)."""
+
+
+def die_with_parent(parent: int) -> None:
+    """End this process when ``parent`` (the process that started it, from its main thread) ends, SIGKILL
+    included: ``prctl(PR_SET_PDEATHSIG, SIGKILL)`` on Linux, elsewhere a watchdog thread polling the parent's pid;
+    at once when the parent is already gone."""
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        armed = libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0) == 0
+    except (OSError, AttributeError):
+        armed = False
+    if os.getppid() != parent:
+        os._exit(1)
+    if not armed:
+        threading.Thread(target=_watch, args=(parent,), daemon=True, name="quadturn-parent-watch").start()
+
+
+def _watch(parent: int) -> None:
+    import time
+
+    while os.getppid() == parent:
+        time.sleep(0.2)
+    os._exit(1)
+
+
+def worker(state, parent: int) -> Interrupts:
+    """Set up a worker process started under :func:`blocked` by ``parent``: dies with it (:func:`die_with_parent`),
+    in a process group of its own (a terminal's Ctrl-C goes to the parent only), SIGINT ignored, SIGTERM default;
+    returns the check following the parent's ``state``."""
+    die_with_parent(parent)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     os.setpgrp()
     signal.pthread_sigmask(signal.SIG_UNBLOCK, SIGNALS)

@@ -8,23 +8,28 @@ folder or one of its parents, a folder holding an input of the run, or a destina
 writing (a lock file beside it) is refused with :class:`OutputError` before anything is computed
 (:func:`check_out`). The new folder is written under a temporary name beside the destination and renamed into
 place only when complete; every other exit removes the temporary folder and the parents it created.
+
+Single files (a report's HTML, ``fmu build --out``, ``sweep --summary-md``) follow the same rule through
+:func:`staged_file`: a new file, an empty one or one quadturn wrote (a marker in it, :mod:`quadturn.files`) is
+replaced, anything else refused. A killed writer's staging stays until the next writer beside it: the lock file
+(``flock``, released by the kernel when its holder dies) records the staging's name, and a writer that takes a free
+lock removes what it records (:func:`remove_stale`).
 """
 
 from __future__ import annotations
 
-import errno
-import fcntl
 import json
 import math
 import os
+import secrets
 import shutil
-import tempfile
 from collections.abc import Callable, Iterable
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-from quadturn import metrics
+from quadturn import files, metrics
+from quadturn.files import OutputError
 from quadturn.master.execution import RunResult, summary_time_info
 from quadturn.master.interrupts import blocked
 from quadturn.master.observer import FRAMES_FILE
@@ -92,10 +97,6 @@ MARKER = ".quadturn"
 REPLACES = ("run", "compare")
 """The kinds of folder ``run`` and ``compare`` replace (a sweep's folder, say, is not theirs to delete)."""
 _LEGACY_FILES = frozenset({"timeseries.csv", "columns.json", "summary.json", "report.html", "summary.csv"})
-
-
-class OutputError(ValueError):
-    """An output folder quadturn must not write; ``str()`` is one line naming the folder."""
 
 
 def mark(folder: Path, kind: str) -> None:
@@ -224,27 +225,82 @@ def _remove_empty(folders: list[Path]) -> None:
 
 
 def _lock(real: Path, dest: Path) -> tuple[int, Path]:
-    """An exclusive lock on ``real`` (the lock file ``.<name>.lock`` beside it), or :class:`OutputError`."""
-    path = real.parent / f".{real.name}.lock"
-    while True:
+    """An exclusive lock on ``real`` (the lock file ``.<name>.lock`` beside it), or :class:`OutputError`; what a
+    dead writer of ``real`` left (its recorded staging) is removed first, and so is that of dead writers of its
+    siblings (:func:`remove_stale`)."""
+    path = _lock_path(real)
+    try:
+        fd = files.lock(path)
+    except OSError as e:
+        raise OutputError(f"{dest}: cannot write beside it: {e.strerror}") from None
+    if fd is None:
+        raise OutputError(f"{dest}: another quadturn command is writing it; wait for it or choose another "
+                          "one")
+    _recover(real.parent, files.read_record(fd))
+    remove_stale(real.parent)
+    return fd, path
+
+
+def _lock_path(real: Path) -> Path:
+    return real.parent / f".{real.name}.lock"
+
+
+def _staging_name(real: Path) -> str:
+    return f".{real.name}.{os.getpid()}-{secrets.token_hex(4)}.tmp"
+
+
+def _recover(folder: Path, rec: dict | None) -> list[Path]:
+    """Undo what the dead writer of ``rec`` (its lock's record) left in ``folder``: its staging removed, a
+    destination it had moved aside put back (or, when the new one was in place, removed). Only names of the
+    writer's own pattern (``.<dest>.*.tmp``, ``.<dest>.old-<pid>``) are touched; returns what was removed."""
+    if rec is None or not isinstance(rec.get("dest"), str):
+        return []
+    dest = rec["dest"]
+    removed: list[Path] = []
+    staged, old = rec.get("staging"), rec.get("old")
+    if (isinstance(staged, str) and "/" not in staged and staged.startswith(f".{dest}.") and staged.endswith(".tmp")
+            and (folder / staged).exists()):
+        files.remove(folder / staged)
+        removed.append(folder / staged)
+    if (isinstance(old, str) and "/" not in old and old.startswith(f".{dest}.old-")
+            and (folder / old).exists() and "/" not in dest):
+        if (folder / dest).exists() or (folder / dest).is_symlink():
+            files.remove(folder / old)
+            removed.append(folder / old)
+        else:
+            (folder / old).rename(folder / dest)
+    return removed
+
+
+def remove_stale(folder: Path) -> list[Path]:
+    """Remove from ``folder`` what dead quadturn writers left (their lock files free and recorded by
+    quadturn): staging folders and files, destinations moved aside; returns what was removed. The staging of a
+    live writer, and anything not recorded in a quadturn lock, stay."""
+    removed: list[Path] = []
+    try:
+        locks = sorted(p for p in Path(folder).glob(".*.lock") if p.is_file() and not p.is_symlink())
+    except OSError:
+        return removed
+    for path in locks:
         try:
-            fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
-        except OSError as e:
-            raise OutputError(f"{dest}: cannot write beside it: {e.strerror}") from None
+            fd = files.lock(path, create=False)
+        except OSError:
+            continue
+        if fd is None:  # its writer is alive
+            continue
         try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError as e:
+            rec = files.read_record(fd)
+            if rec is not None:
+                removed += _recover(Path(folder), rec)
+                path.unlink()
+        finally:
             os.close(fd)
-            if e.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
-                raise OutputError(f"{dest}: another quadturn command is writing it; wait for it or choose "
-                                  "another folder") from None
-            raise
-        try:
-            if os.stat(path).st_ino == os.fstat(fd).st_ino:  # not unlinked by the previous holder meanwhile
-                return fd, path
-        except FileNotFoundError:
-            pass
-        os.close(fd)
+    return removed
+
+
+def _unlock(lock: tuple[int, Path]) -> None:
+    os.unlink(lock[1])
+    os.close(lock[0])
 
 
 @contextmanager
@@ -262,10 +318,10 @@ def staging(dest: Path, inputs: Iterable[Path | str | None] = (), kind: str = "r
     try:
         lock = _lock(real, dest)
         check_out(dest, inputs, replaces)  # again: another command may have written it before we held the lock
-        tmp = Path(tempfile.mkdtemp(prefix=f".{real.name}.", suffix=".tmp", dir=real.parent))
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o777 & ~umask)
+        tmp = real.parent / _staging_name(real)
+        old = real.parent / f".{real.name}.old-{os.getpid()}"
+        files.record(lock[0], dest=real.name, staging=tmp.name, old=old.name)
+        tmp.mkdir()
         yield tmp
         mark(tmp, kind)
         with blocked():
@@ -273,7 +329,6 @@ def staging(dest: Path, inputs: Iterable[Path | str | None] = (), kind: str = "r
                 why = _refusal(real, replaces)
                 if why is not None:  # changed while we ran
                     raise OutputError(f"{dest}: {why}")
-                old = real.parent / f".{real.name}.old-{os.getpid()}"
                 real.rename(old)
             tmp.rename(real)
             done = True
@@ -281,15 +336,71 @@ def staging(dest: Path, inputs: Iterable[Path | str | None] = (), kind: str = "r
         with blocked():
             if old is not None and done:
                 shutil.rmtree(old, ignore_errors=True)
-            elif old is not None and not real.exists():  # interrupted between the renames: put it back
+            elif old is not None and old.exists() and not real.exists():  # interrupted between the renames
                 old.rename(real)
             if tmp is not None and not done:
                 shutil.rmtree(tmp, ignore_errors=True)
             if lock is not None:
-                os.unlink(lock[1])
-                os.close(lock[0])
+                _unlock(lock)
             if not done:
                 _remove_empty(made)
+
+
+def file_refusal(path: Path, owned=files.carries_marker) -> str | None:
+    """Why the single file ``path`` may not be written (None: it may): only a new file, an empty one or one
+    ``owned(path)`` tells quadturn wrote is replaced."""
+    if path.is_symlink():
+        return "is a symbolic link (give the file it points to, or another name)"
+    if not path.exists():
+        return None
+    if path.is_dir():
+        return "is a folder; expected the file to write"
+    if not path.is_file():
+        return "exists and is not a regular file"
+    if path.stat().st_size == 0 or owned(path):
+        return None
+    return "exists and quadturn did not write it; choose another file name (nothing was replaced)"
+
+
+def check_file_out(dest: Path, owned=files.carries_marker, option: str = "--out") -> Path:
+    """Check, before anything is computed, that the single file ``dest`` may be written (:func:`file_refusal`;
+    its folder must exist); returns ``dest``; raises :class:`OutputError` naming ``option`` and the file."""
+    dest = Path(dest)
+    why = file_refusal(dest, owned)
+    if why is None and not dest.parent.is_dir():
+        why = f"folder {dest.parent} does not exist"
+    if why is not None:
+        raise OutputError(f"{option} {dest}: {why}")
+    return dest
+
+
+@contextmanager
+def staged_file(dest: Path, owned=files.carries_marker, option: str = "--out"):
+    """Yield a temporary path beside the single file ``dest``; when the block succeeds, rename it onto ``dest``
+    (replacing only what :func:`check_file_out` allows, checked again under ``dest``'s lock). On any other exit
+    nothing of it is left; a later writer beside it removes what a killed one left."""
+    dest = Path(check_file_out(dest, owned, option))
+    lock = tmp = None
+    try:
+        try:
+            lock = _lock(dest, dest)
+        except OutputError as e:
+            raise OutputError(f"{option} {e}") from None
+        check_file_out(dest, owned, option)
+        tmp = dest.parent / _staging_name(dest)
+        files.record(lock[0], dest=dest.name, staging=tmp.name)
+        yield tmp
+        with blocked():
+            why = file_refusal(dest, owned)
+            if why is not None:  # written by something else while we ran
+                raise OutputError(f"{option} {dest}: {why}")
+            os.replace(tmp, dest)
+    finally:
+        with blocked():
+            if tmp is not None:
+                files.remove(tmp)
+            if lock is not None:
+                _unlock(lock)
 
 
 def write_run(result: RunResult, folder: Path, report: Callable[[Path], None] | None = None) -> dict[str, Any]:

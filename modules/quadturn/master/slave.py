@@ -28,6 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
+from quadturn.files import scratch_dir
+
 OK, WARNING, DISCARD, ERROR, FATAL, PENDING = range(6)
 STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
 
@@ -254,7 +256,7 @@ class Slave:
         self.model = model
         self.name = instance_name
         self.log: deque[str] = deque(maxlen=50)
-        self._dir = tempfile.mkdtemp(prefix=f"quadturn_{instance_name}_")
+        self._dir = tempfile.mkdtemp(prefix=f"{instance_name}_", dir=scratch_dir())  # removed at exit at the latest
         extract(str(model.path), unzipdir=self._dir)
         if model.fmi_version == 2:
             self._instantiate2()

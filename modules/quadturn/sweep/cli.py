@@ -47,7 +47,8 @@ def add_sweep_parser(sub, common: argparse.ArgumentParser | None = None) -> argp
                    help="extra fixed override for every run (e.g. --set duration=10); part of each run's id")
     p.add_argument("--retry-errors", action="store_true", help="rerun runs whose recorded status is error")
     p.add_argument("--summary-md", type=Path, default=None, metavar="PATH",
-                   help="also write the grouped summary (markdown table) to PATH")
+                   help="also write the grouped summary (markdown table) to PATH (replacing only such a file "
+                        "quadturn wrote)")
     p.add_argument("--group-by", action="append", default=None, metavar="COLUMN",
                    help="summary grouping column, repeatable (default: mode and every grid path)")
     p.add_argument("--list", action="store_true", help="print the planned runs (id and command) and exit")
@@ -97,6 +98,12 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         return 0
     out = args.out if args.out is not None else Path("reports") / "sweeps" / sweep.name
     _check_out(out, args.file)
+    if args.summary_md is not None:
+        from quadturn.master.outputs import file_refusal
+
+        why = file_refusal(args.summary_md)
+        if why is not None:
+            raise ScenarioError(args.file, "--summary-md", f"{args.summary_md} {why}")
     out.mkdir(parents=True, exist_ok=True)
     mark(out, SWEEP_KIND)
     plan = {"file": str(sweep.file.resolve()), "scenario": str(sweep.scenario), "fixed": sweep.fixed,

@@ -9,6 +9,7 @@ import math
 from pathlib import Path
 from typing import Any
 
+from quadturn.files import HTML_HEAD
 from quadturn.resources import write_atomic
 from quadturn.sweep.results import MODE_NAMES, _cell, _f, _label
 
@@ -165,7 +166,7 @@ def build(sweep, df, summary_df, by: list[str], path: Path, *, skipped_text: str
     all_cols = ["id", "index", *axes, "seed", "status", "mode", "turn_radius_m", "turn_radius_error_pct",
                 "roll_rms_deg", "roll_max_deg", "pitch_rms_deg", "distance_m", "sim_time_s", "task_time_s", "error"]
     page = (
-        "<!DOCTYPE html>\n<html lang='en'><head><meta charset='utf-8'>"
+        HTML_HEAD +
         f"<title>{html.escape(title)}</title><style>{_CSS}</style>"
         f"<script type='text/javascript'>{plotly.offline.get_plotlyjs()}</script></head><body>"
         f"<h1>{html.escape(title)}</h1>"

@@ -238,7 +238,8 @@ def envelope_markdown(env) -> str:
 
 def write_outputs(sweep, out: Path, *, summary_md: Path | None = None, group_by: list[str] | None = None,
                   report: bool = True, skipped_text: str = "") -> dict[str, Any]:
-    """From ``out/runs.jsonl``: write ``results.csv``, ``summary.md`` (and ``summary_md`` if given) and
+    """From ``out/runs.jsonl``: write ``results.csv``, ``summary.md`` (and ``summary_md`` if given, marked as
+    quadturn's and replacing only such a file, :func:`quadturn.master.outputs.staged_file`) and
     ``report.html``; returns ``{"table": df, "summary": grouped df, "markdown": str, "extra_rows": n}`` where
     ``extra_rows`` counts rows in runs.jsonl that are not runs of this sweep (left out)."""
     from quadturn.sweep import report as _report
@@ -258,8 +259,12 @@ def write_outputs(sweep, out: Path, *, summary_md: Path | None = None, group_by:
     md = markdown(summary_df, by) if not df.empty else "(no runs)\n"
     (out / "summary.md").write_text(md, encoding="utf-8")
     if summary_md is not None:
+        from quadturn.files import TEXT_MARKER
+        from quadturn.master.outputs import staged_file
+
         Path(summary_md).parent.mkdir(parents=True, exist_ok=True)
-        Path(summary_md).write_text(md, encoding="utf-8")
+        with staged_file(Path(summary_md), option="--summary-md") as tmp:
+            tmp.write_text(f"{TEXT_MARKER}\n{md}", encoding="utf-8")
     if report:
         _report.build(sweep, df, summary_df, by, out / "report.html", skipped_text=skipped_text)
     return {"table": df, "summary": summary_df, "markdown": md,

@@ -36,6 +36,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
+from quadturn.files import scratch_dir
 from quadturn.resources import package_fingerprint, write_atomic
 from quadturn.sweep.results import RUNS_FILE, append_row, read_rows
 from quadturn.sweep.spec import Run, Sweep
@@ -106,7 +107,7 @@ def run_task(task: dict[str, Any], blobs: dict[str, bytes]) -> dict[str, Any]:
         ck = Checkpoint.from_bytes(blobs[ck], task["file"]) if ck else None
         result = Execution(sc, fmu_files=files, resume=ck).run()
         if task.get("timeseries"):
-            with tempfile.TemporaryDirectory(prefix="quadturn-run-") as tmp:
+            with tempfile.TemporaryDirectory(prefix="run-", dir=scratch_dir()) as tmp:
                 s = write_run(result, Path(tmp), None)
                 row["files"] = {p.name: zlib.compress(p.read_bytes(), 6) for p in sorted(Path(tmp).iterdir())}
         else:
