@@ -152,6 +152,7 @@ def test_stale_staging_is_removed_only_when_its_writer_is_dead(tmp_path):
     forged = folder / "precious.txt"
     forged.write_text("keep")
     (folder / ".c.lock").write_text(json.dumps({"written_by": "quadturn", "dest": "c", "staging": "precious.txt"}))
+    (folder / ".f.lock").write_text(json.dumps({"written_by": "quadturn", "dest": "b", "staging": live.name}))
     (folder / ".d.lock").write_text(json.dumps({"written_by": "someone", "dest": "d", "staging": ".d.x.tmp"}))
     (folder / ".d.x.tmp").mkdir()
     (folder / ".e.lock").touch()
@@ -159,7 +160,7 @@ def test_stale_staging_is_removed_only_when_its_writer_is_dead(tmp_path):
         removed = outputs.remove_stale(folder)
         assert removed == [stale]
         assert sorted(p.name for p in folder.iterdir()) == [".b.456-live.tmp", ".b.lock", ".d.lock", ".d.x.tmp",
-                                                           ".e.lock", "precious.txt"]
+                                                           ".e.lock", ".f.lock", "precious.txt"]
     finally:
         os.close(fd)
     assert outputs.remove_stale(folder) == [live]  # its writer gone (the lock released)

@@ -237,8 +237,13 @@ def _lock(real: Path, dest: Path) -> tuple[int, Path]:
         raise OutputError(f"{dest}: another quadturn command is writing it; wait for it or choose another "
                           "one")
     _recover(real.parent, files.read_record(fd))
-    remove_stale(real.parent)
+    if str(real.parent) not in _swept:  # once a process per folder (a sweep stages thousands of run folders)
+        remove_stale(real.parent)
+        _swept.add(str(real.parent))
     return fd, path
+
+
+_swept: set[str] = set()
 
 
 def _lock_path(real: Path) -> Path:
@@ -290,7 +295,7 @@ def remove_stale(folder: Path) -> list[Path]:
             continue
         try:
             rec = files.read_record(fd)
-            if rec is not None:
+            if rec is not None and path.name == f".{rec.get('dest')}.lock":  # a lock speaks only for its own dest
                 removed += _recover(Path(folder), rec)
                 path.unlink()
         finally:
