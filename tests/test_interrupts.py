@@ -137,7 +137,7 @@ def test_compare_keeps_the_finished_runs_and_the_partial_one(tmp_path, built_fmu
     files = _scenarios(tmp_path, {"a": 1.0, "b": 300.0, "c": 1.0})
     proc = _start(["compare", *files, "--out", "cmp", "-q"], tmp_path)
     deadline = time.monotonic() + 120
-    while not list(tmp_path.glob(".cmp.*.tmp/a/summary.json")) and time.monotonic() < deadline:
+    while not list(tmp_path.glob(".cmp.*.tmp/a/.quadturn")) and time.monotonic() < deadline:  # a and its report
         time.sleep(0.05)
     time.sleep(1.0)
     took, _, err = _finish(proc, signal.SIGINT, tmp_path)

@@ -26,12 +26,12 @@ def _listing(folder: Path) -> list[str]:
 
 
 def _interrupt(proc: subprocess.Popen, sig: signal.Signals, folder: Path, before: list[str],
-               kids: list | None = None) -> tuple[str, str]:
-    """Send ``sig``; check exit 130 within 10 s with one line on stderr, nothing left in ``folder`` (its listing
-    ``before``) or in its scratch, no process left; returns (stdout, the stderr line)."""
-    kids = descendants(proc.pid) if kids is None else kids
+               timeout: float = 10) -> tuple[str, str]:
+    """Send ``sig``; check exit 130 within ``timeout`` s with one line on stderr, nothing left in ``folder`` (its
+    listing ``before``) or in its scratch, no process left; returns (stdout, the stderr line)."""
+    kids = descendants(proc.pid)
     proc.send_signal(sig)
-    out, err = proc.communicate(timeout=10)
+    out, err = proc.communicate(timeout=timeout)
     assert proc.returncode == 130, (proc.returncode, err)
     line = one_line(err)
     assert _listing(folder) == before and scratch(folder) == []
@@ -111,13 +111,16 @@ def test_a_signal_stops_a_sweep_with_one_line(tmp_path, built_fmu, sig):  # noqa
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_a_signal_during_an_fmu_build_leaves_no_build_folder(tmp_path, sig):
-    """A fresh cache: the controller FMU is being generated and compiled."""
+    """A fresh cache: the controller FMU is being generated and compiled. The signal takes effect when CasADi's
+    code generation (C++, a few seconds) returns to Python."""
     env_cache = tmp_path / "cache"
     proc = subprocess.Popen([QUADTURN, "fmu", "build"], cwd=tmp_path, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True,
                             env={**env_for(tmp_path), "QUADTURN_CACHE_DIR": str(env_cache)})
     assert wait_for(lambda: any((tmp_path / "tmpdir").rglob("quadturn_ctrl_*")), timeout=60, every=0.01)
-    out, line = _interrupt(proc, sig, tmp_path, ["cache", "cache/fmu"])  # no half-built FMU folder in the cache
+    t0 = time.monotonic()
+    out, line = _interrupt(proc, sig, tmp_path, ["cache", "cache/fmu"], timeout=120)  # no half-built FMU folder
+    print(f"fmu build {sig.name}: exit after {time.monotonic() - t0:.2f} s")
     assert line == INTERRUPTED and out == ""
 
 

@@ -7,8 +7,8 @@
   has its pid. The lock file records the owner (pid, start time) and what it is writing (:func:`record`), which
   tells a later command what to remove; a lock file quadturn did not record is never acted on.
 - The per-process scratch folder :func:`scratch_dir` (FMU extractions, temporary builds) under
-  ``$TMPDIR/quadturn-<uid>/``: removed when the process exits; the next quadturn process removes those of dead
-  processes (their lock free).
+  ``$TMPDIR/quadturn-<uid>/``: removed when the process exits (and the root with the last one); the next quadturn
+  process removes those of dead processes (their lock free).
 """
 
 from __future__ import annotations
@@ -161,9 +161,15 @@ def scratch_dir() -> Path:
     pid = os.getpid()
     if pid in _SCRATCH:
         return _SCRATCH[pid][0]
-    root = scratch_root()
-    remove_stale_scratch(root)
-    folder = Path(tempfile.mkdtemp(prefix=f"{pid}-", dir=root))
+    for attempt in range(3):  # another process may remove the root, found empty, in between
+        root = scratch_root()
+        remove_stale_scratch(root)
+        try:
+            folder = Path(tempfile.mkdtemp(prefix=f"{pid}-", dir=root))
+            break
+        except FileNotFoundError:
+            if attempt == 2:
+                raise
     fd = lock(folder / _LOCK_NAME)
     record(fd, scratch=folder.name)
     _SCRATCH[pid] = (folder, fd)
@@ -177,3 +183,7 @@ def _remove_scratch(pid: int) -> None:
     folder, fd = _SCRATCH.pop(pid)
     shutil.rmtree(folder, ignore_errors=True)
     os.close(fd)
+    try:
+        folder.parent.rmdir()  # the root too, when this was the last one
+    except OSError:
+        pass

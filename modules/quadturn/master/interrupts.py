@@ -102,6 +102,7 @@ def worker(state, parent: int) -> Interrupts:
     returns the check following the parent's ``state``."""
     die_with_parent(parent)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     os.setpgrp()
     signal.pthread_sigmask(signal.SIG_UNBLOCK, SIGNALS)
     return Interrupts(state)
