@@ -110,6 +110,25 @@ def test_a_signal_stops_a_sweep_with_one_line(tmp_path, built_fmu, sig):  # noqa
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_while_a_sweeps_local_cluster_starts_is_one_line(tmp_path, built_fmu, sig):  # noqa: F811
+    """Sent when the worker processes exist but are still starting: not lost (SIGINT was ignored while they were
+    spawned), not a traceback from distributed's half-built cluster; the cluster is closed once up."""
+    sweep = tmp_path / "sw.yaml"
+    sweep.write_text(yaml.safe_dump({"description": "signals", "scenario": str(FLAT), "set": {"duration": 300},
+                                     "grid": {"fmus.ctrl.parameters.mode": [1, 2]}}))
+    proc = start(["sweep", sweep, "--out", "sw", "--workers", "2", "-q"], tmp_path)
+    assert wait_for(lambda: len([k for k in descendants(proc.pid) if "spawn_main" in " ".join(k.cmdline())]) == 2)
+    kids = descendants(proc.pid)
+    t0 = time.monotonic()
+    proc.send_signal(sig)
+    out, err = proc.communicate(timeout=120)
+    print(f"sweep start-up {sig.name}: exit after {time.monotonic() - t0:.2f} s")
+    assert proc.returncode == 130, err
+    assert one_line(err) == "quadturn sweep: interrupted after 0 runs; rerun the same command to resume"
+    assert none_left(kids, tmp_path) and scratch(tmp_path) == []
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_a_signal_during_an_fmu_build_leaves_no_build_folder(tmp_path, sig):
     """A fresh cache: the controller FMU is being generated and compiled. The signal takes effect when CasADi's
     code generation (C++, a few seconds) returns to Python."""

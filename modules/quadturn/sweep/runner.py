@@ -304,18 +304,60 @@ def default_workers() -> int:
 def connect(workers: int | None = None, scheduler: str | None = None):
     """A (client, cluster) pair: an embedded LocalCluster of ``workers`` single-threaded process workers, or a
     client of the scheduler at ``scheduler`` (cluster None). The LocalCluster's processes ignore SIGINT, so a
-    Ctrl-C reaches only this process, which stops the sweep (no traceback from each worker)."""
+    Ctrl-C reaches only this process, which stops the sweep (no traceback from each worker).
+
+    The cluster is built in a thread of its own: SIGINT is ignored (so that the workers are born ignoring it)
+    only until their processes exist, and a SIGINT or SIGTERM while they start raises KeyboardInterrupt here at
+    once, instead of being lost or interrupting distributed half-way; the cluster is then closed as soon as it
+    is up. Its workers log only CRITICAL records: a run's error is its row, and a worker closed while the
+    scheduler goes printed heartbeat errors into the command's stderr."""
+    import multiprocessing
+    import threading
+
     from distributed import Client, LocalCluster
 
     if scheduler:
         return Client(scheduler, timeout="20s"), None
+    n = workers or default_workers()
+    built: dict[str, Any] = {}
+
+    def build() -> None:
+        try:
+            built["cluster"] = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                            dashboard_address=":0", silence_logs=logging.CRITICAL)
+        except BaseException as e:  # handed to the caller
+            built["error"] = e
+
+    before = len(multiprocessing.active_children())
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN)  # inherited by the worker processes
+    thread = threading.Thread(target=build, name="quadturn-local-cluster", daemon=True)
     try:
-        cluster = LocalCluster(n_workers=workers or default_workers(), threads_per_worker=1, processes=True,
-                               dashboard_address=":0", silence_logs=logging.ERROR)
+        thread.start()
+        while thread.is_alive() and len(multiprocessing.active_children()) < before + n:
+            time.sleep(0.005)
     finally:
         signal.signal(signal.SIGINT, previous)
-    return Client(cluster), cluster
+    try:
+        while thread.is_alive():
+            thread.join(0.05)
+    except KeyboardInterrupt:
+        with_signals_ignored(thread.join)
+        if "cluster" in built:
+            with_signals_ignored(built["cluster"].close)
+        raise
+    if "error" in built:
+        raise built["error"]
+    return Client(built["cluster"]), built["cluster"]
+
+
+def with_signals_ignored(call: Callable[[], Any]) -> Any:
+    """``call()`` with SIGINT and SIGTERM ignored (clean-up that must finish once an interrupt is under way)."""
+    previous = {s: signal.signal(s, signal.SIG_IGN) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        return call()
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
 
 
 def _quiet_shutdown() -> None:
