@@ -222,14 +222,14 @@ def test_every_sweep_value_is_checked_up_front(capsys, tmp_path, text, field, wo
 
 # ------------------------------------------------------------------------------- files
 def _read_fails(monkeypatch, target: Path, exc: OSError) -> None:
-    real = Path.read_text
+    real = os.open
 
-    def read_text(self, *a, **k):
-        if self.resolve() == target.resolve():
+    def fake_open(path, *a, **k):
+        if Path(path).resolve() == target.resolve():
             raise exc
-        return real(self, *a, **k)
+        return real(path, *a, **k)
 
-    monkeypatch.setattr(Path, "read_text", read_text)
+    monkeypatch.setattr(os, "open", fake_open)
 
 
 def test_unreadable_scenario_and_base(capsys, tmp_path, monkeypatch):

@@ -356,37 +356,17 @@ def cmd_list(args: argparse.Namespace) -> int:
 
 def _report_run(folder: Path):
     """A run folder read for the report (:func:`quadturn.report.load_run`); InputError naming the file that is
-    missing, unreadable or not what ``quadturn run`` writes."""
-    import pandas as pd
-
+    missing, not a regular file, unreadable or not what ``quadturn run`` writes."""
     from quadturn import report
 
     expected = "expected the --out folder of 'quadturn run'"
     for name in ("summary.json", "timeseries.csv"):
-        if not (folder / name).is_file():
+        if not (folder / name).exists():
             raise InputError(f"{folder}: not a run folder (no {name}); {expected}")
-    summary = folder / "summary.json"
     try:
-        s = json.loads(summary.read_bytes())
-    except OSError as e:
-        raise InputError(f"{summary}: cannot read the file: {e.strerror}") from None
-    except ValueError as e:
-        raise InputError(f"{summary}: not valid JSON ({e}); {expected}") from None
-    if not isinstance(s, dict):
-        raise InputError(f"{summary}: expected a JSON object, got {type(s).__name__}; {expected}")
-    csv = folder / "timeseries.csv"
-    try:
-        run = report.load_run(folder)
-    except OSError as e:
-        raise InputError(f"{csv}: cannot read the file: {e.strerror}") from None
-    except ValueError as e:
-        raise InputError(f"{csv}: not a quadturn time series ({e}); {expected}") from None
-    bad = [c for c in run.data.columns if not pd.api.types.is_numeric_dtype(run.data[c])]
-    what = "no 'time [s]' column" if "time" not in run.data.columns else "no rows" if run.data.empty else \
-        f"non-numeric column {bad[0]!r}" if bad else None
-    if what is not None:
-        raise InputError(f"{csv}: not a quadturn time series ({what}); {expected}")
-    return run
+        return report.load_run(folder)
+    except report.RunFolderError as e:
+        raise InputError(f"{e}; {expected}") from None
 
 
 def cmd_report(args: argparse.Namespace) -> int:
@@ -398,8 +378,9 @@ def cmd_report(args: argparse.Namespace) -> int:
         raise InputError("--out: required when several run folders are given")
     out = args.out if args.out is not None else folders[0] / ("replay.html" if args.replay_only else "report.html")
     if args.replay_only and not any(r.frames is not None for r in runs):
-        raise InputError("--replay-only: no replay.npz in these run folders (rerun them with outputs.replay_rate "
-                         "> 0)")
+        why = next((n for r in runs for n in r.notes if n.startswith("no 3D replay: ")), None)
+        raise InputError(f"--replay-only: {why}" if why else "--replay-only: no replay.npz in these run folders "
+                         "(rerun them with outputs.replay_rate > 0)")
     from quadturn.master.outputs import OutputError, staged_file
 
     try:
@@ -410,6 +391,8 @@ def cmd_report(args: argparse.Namespace) -> int:
     except OSError as e:
         raise InputError(f"--out {out}: cannot write it: {e.strerror or e}") from None
     _list_in_marks(out)
+    for note in (n for r in runs for n in r.notes):  # a damaged optional file: the report is written without it
+        print(f"warning: {note}", file=sys.stderr)
     print(f"wrote {out}")
     return EXIT_OK
 

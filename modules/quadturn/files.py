@@ -9,6 +9,11 @@
 - The per-process scratch folder :func:`scratch_dir` (FMU extractions, temporary builds) under
   ``$TMPDIR/quadturn-<uid>/``: removed when the process exits (and the root with the last one); the next quadturn
   process removes those of dead processes (their lock free).
+- Reading the files a user names (scenario, base, sweep, checkpoint, FMU, run-folder files): each must be a regular
+  file, checked before a byte is read, so that a FIFO, a device such as ``/dev/zero`` or a folder is refused at once
+  instead of blocking or reading forever. Every such reader goes through :func:`check_regular` (when a library
+  opens the file itself) or :func:`read_bytes`/:func:`read_text`, and turns :class:`FileProblem` into its own
+  one-line error naming the file.
 """
 
 from __future__ import annotations
@@ -41,10 +46,17 @@ class OutputError(ValueError):
 def carries_marker(path: Path) -> bool:
     """Whether ``path`` is a regular file whose first bytes hold one of quadturn's markers."""
     try:
-        with open(path, "rb") as f:
-            head = f.read(_HEAD)
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_NOCTTY | os.O_CLOEXEC)  # a FIFO opens at once
+    except (OSError, ValueError):
+        return False
+    try:
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            return False
+        head = os.pread(fd, _HEAD, 0)
     except OSError:
         return False
+    finally:
+        os.close(fd)
     return any(m in head for m in _MARKERS)
 
 
@@ -187,3 +199,76 @@ def _remove_scratch(pid: int) -> None:
         folder.parent.rmdir()  # the root too, when this was the last one
     except OSError:
         pass
+
+
+_KINDS = ((stat.S_ISDIR, "a folder"), (stat.S_ISFIFO, "a FIFO"), (stat.S_ISCHR, "a character device"),
+          (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket"))
+
+
+class FileProblem(ValueError):
+    """Why a named file cannot be read: ``str()`` is the problem alone (one line), without the file's name."""
+
+
+def _oserror(e: OSError, missing: str) -> FileProblem:
+    if e.errno == errno.ENOENT:
+        return FileProblem(missing)
+    return FileProblem(f"cannot read the file: {e.strerror or e}")
+
+
+def _kind(mode: int) -> str | None:
+    """None for a regular file, else what the file is (``a FIFO``...)."""
+    if stat.S_ISREG(mode):
+        return None
+    return next((what for test, what in _KINDS if test(mode)), "not a regular file")
+
+
+def check_regular(path: str | Path, missing: str = "file not found") -> Path:
+    """``path`` if it names a regular file (a symbolic link to one included), else :class:`FileProblem`
+    (``missing`` when it does not exist, ``not a file (a FIFO)``...). Never opens the file."""
+    try:
+        st = os.stat(path)
+    except OSError as e:
+        raise _oserror(e, missing) from None
+    except ValueError as e:  # a NUL byte
+        raise FileProblem(f"cannot use it as a file name: {e}") from None
+    what = _kind(st.st_mode)
+    if what is not None:
+        raise FileProblem(f"not a file ({what})")
+    return Path(path)
+
+
+def read_bytes(path: str | Path, limit: int | None = None, missing: str = "file not found") -> bytes:
+    """The bytes of the regular file ``path``; :class:`FileProblem` for anything else, for a file larger than
+    ``limit`` bytes, or one that cannot be read. The file is opened without blocking (a FIFO opens at once) and
+    checked on its descriptor, so nothing can swap it between the check and the read."""
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_NOCTTY | os.O_CLOEXEC)
+    except OSError as e:
+        raise _oserror(e, missing) from None
+    except ValueError as e:
+        raise FileProblem(f"cannot use it as a file name: {e}") from None
+    try:
+        st = os.fstat(fd)
+        what = _kind(st.st_mode)
+        if what is not None:
+            raise FileProblem(f"not a file ({what})")
+        if limit is not None and st.st_size > limit:
+            raise FileProblem(f"{st.st_size} bytes, over the {limit} byte limit of such a file")
+        os.set_blocking(fd, True)
+        with os.fdopen(fd, "rb", closefd=False) as f:
+            data = f.read() if limit is None else f.read(limit + 1)
+    except OSError as e:
+        raise _oserror(e, missing) from None
+    finally:
+        os.close(fd)
+    if limit is not None and len(data) > limit:  # grew while read
+        raise FileProblem(f"over the {limit} byte limit of such a file")
+    return data
+
+
+def read_text(path: str | Path, limit: int | None = None, missing: str = "file not found") -> str:
+    """:func:`read_bytes` decoded as UTF-8; :class:`FileProblem` ``not UTF-8 text`` when it is not."""
+    try:
+        return read_bytes(path, limit, missing).decode()
+    except UnicodeDecodeError as e:
+        raise FileProblem(f"not UTF-8 text (byte {e.start})") from None

@@ -11,6 +11,7 @@ on one clock (:mod:`quadturn.replay`), linked to the time plots. Built from run 
 from __future__ import annotations
 
 import html
+import io
 import json
 import math
 from dataclasses import dataclass, field
@@ -19,6 +20,7 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
+from pydantic import BaseModel, ConfigDict, ValidationError
 
 from quadturn import replay
 from quadturn.files import HTML_HEAD
@@ -54,22 +56,125 @@ class Run:
         return self.data[name].to_numpy() if name in self.data.columns else None
 
 
+class RunFolderError(ValueError):
+    """A run folder's file that the report cannot use: ``str()`` is ``FILE: problem`` (one line)."""
+
+    def __init__(self, path: Path, problem: str):
+        self.path = path
+        super().__init__(f"{path}: {' '.join(problem.split())}")
+
+
+class _Terrain(BaseModel):
+    model_config = ConfigDict(extra="allow")
+    boxes: list[tuple[tuple[float, float, float], tuple[float, float, float], float]] = []
+
+
+class _Summary(BaseModel):
+    """The fields of ``summary.json`` the report reads, with the types it needs (others are shown as text)."""
+
+    model_config = ConfigDict(extra="allow")
+    scenario: str | None = None
+    description: str | None = None
+    status: str | None = None
+    end_reason: str | None = None
+    warnings: list[str] = []
+    desired_radius_m: float | None = None
+    turn_dir: float | None = None
+    samples: int | None = None
+    terrain: _Terrain | None = None
+
+
+def _read(path: Path) -> bytes:
+    from quadturn.files import FileProblem, read_bytes
+
+    try:
+        return read_bytes(path)
+    except FileProblem as e:
+        raise RunFolderError(path, str(e)) from None
+
+
+def _summary(path: Path) -> dict[str, Any]:
+    try:
+        s = json.loads(_read(path))
+    except ValueError as e:
+        raise RunFolderError(path, f"not valid JSON ({e})") from None
+    if not isinstance(s, dict):
+        raise RunFolderError(path, f"expected a JSON object, got {type(s).__name__}")
+    try:
+        _Summary.model_validate(s)
+    except ValidationError as e:
+        err = e.errors(include_url=False)[0]
+        field = ".".join(str(x) for x in err["loc"])
+        raise RunFolderError(path, f"{field}: {err['msg']}, got {json.dumps(err.get('input'))[:80]}") from None
+    return s
+
+
+def _series(path: Path, samples: int | None) -> pd.DataFrame:
+    """``timeseries.csv`` as written by a run: a header, whole rows of numbers, as many as the summary says."""
+    raw = _read(path)
+    lines = raw.count(b"\n")
+    if raw and not raw.endswith(b"\n"):
+        raise RunFolderError(path, f"not a quadturn time series (cut mid-row: line {lines + 1} has no end)")
+    try:
+        df = pd.read_csv(io.BytesIO(raw))
+    except (ValueError, UnicodeDecodeError) as e:  # pandas' ParserError and EmptyDataError are ValueErrors
+        raise RunFolderError(path, f"not a quadturn time series ({e})") from None
+    df.columns = [str(c).rsplit(" [", 1)[0] for c in df.columns]
+    bad = [c for c in df.columns if not pd.api.types.is_numeric_dtype(df[c])]
+    what = ("no 'time [s]' column" if "time" not in df.columns else "no rows" if df.empty else
+            f"non-numeric column {bad[0]!r}" if bad else
+            f"{len(df)} rows, its summary.json says {samples}" if samples is not None and samples != len(df) else
+            f"row {len(df)} has fewer values than the header" if df.iloc[-1].isna().any() and
+            raw.rstrip(b"\n").rsplit(b"\n", 1)[-1].count(b",") < len(df.columns) - 1 else None)
+    if what is not None:
+        raise RunFolderError(path, f"not a quadturn time series ({what})")
+    return df
+
+
+def _columns_note(path: Path, header: list[str]) -> str | None:
+    """Why ``columns.json`` does not describe the time series' columns (None: it does, or there is none)."""
+    if not path.exists():
+        return None
+    try:
+        cols = json.loads(_read(path))
+        names = [c["name"] for c in cols]
+    except RunFolderError as e:
+        return str(e)
+    except (ValueError, TypeError, KeyError) as e:
+        return f"{path}: not the column list of a run ({type(e).__name__}: {e}); the units are the CSV header's"
+    if names != header:
+        return f"{path}: lists {len(names)} columns, not those of timeseries.csv ({len(header)}); ignored"
+    return None
+
+
 def load_run(folder: str | Path, label: str | None = None) -> Run:
+    """The run of a folder ``quadturn run`` wrote; :class:`RunFolderError` naming ``summary.json`` or
+    ``timeseries.csv`` when it is missing, not a regular file, unreadable or damaged (cut mid-row, fewer rows than
+    the summary says). A damaged ``columns.json`` or ``replay.npz`` is a note of the run instead (the report shows
+    it; ``quadturn report`` prints it)."""
     folder = Path(folder)
-    s = json.loads((folder / "summary.json").read_text())
-    df = pd.read_csv(folder / "timeseries.csv")
-    df.columns = [c.rsplit(" [", 1)[0] for c in df.columns]
-    return attach_frames(Run(label or s.get("scenario", folder.name), s, df), folder)
+    s = _summary(folder / "summary.json")
+    samples = s.get("samples")
+    df = _series(folder / "timeseries.csv", samples if isinstance(samples, int) else None)
+    run = attach_frames(Run(label or s.get("scenario") or folder.name, s, df), folder)
+    note = _columns_note(folder / "columns.json", list(df.columns))
+    if note is not None:
+        run.notes.append(note)
+    return run
 
 
 def attach_frames(run: Run, folder: str | Path) -> Run:
-    """``run`` with the replay frames of its ``folder`` (a note instead when its ``replay.npz`` is unreadable)."""
+    """``run`` with the replay frames of its ``folder`` (a note naming the file instead when its ``replay.npz`` is
+    not a replay file)."""
+    from quadturn.files import FileProblem, check_regular
     from quadturn.master.observer import FRAMES_FILE, read_frames
 
     path = Path(folder) / FRAMES_FILE
-    if path.is_file():
+    if path.exists():
         try:
-            run.frames = read_frames(path)
+            run.frames = read_frames(check_regular(path))
+        except FileProblem as e:
+            run.notes.append(f"no 3D replay: {path}: {e}")
         except ValueError as e:
             run.notes.append(f"no 3D replay: {e}")
     return run

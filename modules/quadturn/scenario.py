@@ -68,6 +68,13 @@ MAX_SENSOR_DELAY = 1000
 """Longest sensor delay (communication steps)."""
 MAX_MESSAGE = 400
 """Characters of an error message kept (a huge value in the input is cut)."""
+MAX_YAML_BYTES = 2**20
+"""Largest scenario or sweep file read (PyYAML parses about 0.3 MB/s: a larger file would take seconds)."""
+MAX_YAML_NODES = 100_000
+"""Most values (scalars, lists, mappings) a YAML document may hold once its aliases are expanded (a "billion
+laughs" document of a few hundred bytes expands to 10^9)."""
+MAX_KEY_LENGTH = 1000
+"""Longest ``--set`` key (characters); its dotted parts are at most :data:`MAX_DEPTH`."""
 
 
 def _printable(text: str) -> str:
@@ -80,10 +87,10 @@ class ScenarioError(ValueError):
 
     def __init__(self, file: str | Path | None, field: str, message: str):
         self.file = str(file) if file is not None else "<scenario>"
-        self.field = field
+        self.field = field if len(field) <= MAX_MESSAGE // 2 else field[: MAX_MESSAGE // 2] + "…"
         text = _printable(" ".join(str(message).split()))
         self.message = text if len(text) <= MAX_MESSAGE else text[:MAX_MESSAGE] + "…"
-        where = _printable(self.file) + (f": {_printable(field)}" if field else "")
+        where = _printable(self.file) + (f": {_printable(self.field)}" if field else "")
         super().__init__(f"{where}: {self.message}")
 
 
@@ -321,8 +328,41 @@ def _merge(base: dict[str, Any], top: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
+def _expanded_size(root: yaml.Node, limit: int) -> None:
+    """Refuse a composed document whose values, with every alias expanded (a merge key ``<<`` included), would
+    number more than ``limit``, or that refers to itself; ``yaml.constructor.ConstructorError``. Linear in the
+    document: each node's expanded size is counted once."""
+    sizes: dict[int, int] = {}
+    open_: set[int] = set()
+    stack: list[tuple[yaml.Node, bool]] = [(root, False)]
+    while stack:
+        node, done = stack.pop()
+        key = id(node)
+        kids = ([] if isinstance(node, yaml.ScalarNode) else node.value if isinstance(node, yaml.SequenceNode)
+                else [n for pair in node.value for n in pair])
+        if done:
+            open_.discard(key)
+            sizes[key] = 1 + sum(sizes[id(k)] for k in kids)
+            if sizes[key] > limit:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"its aliases expand to more than {limit} values (anchors used as a "
+                    "\"billion laughs\" bomb?)", node.start_mark)
+        elif key in open_:
+            raise yaml.constructor.ConstructorError(None, None, "an alias refers to a value that holds it",
+                                                    node.start_mark)
+        elif key not in sizes:
+            open_.add(key)
+            stack.append((node, True))
+            stack += [(k, False) for k in kids if id(k) not in sizes]
+
+
 class UniqueKeyLoader(yaml.SafeLoader):
-    """``yaml.SafeLoader`` that refuses a key given twice in one mapping (plain YAML keeps the last silently)."""
+    """``yaml.SafeLoader`` that refuses a key given twice in one mapping (plain YAML keeps the last silently) and
+    a document whose aliases expand beyond :data:`MAX_YAML_NODES` values (counted before anything is built)."""
+
+    def construct_document(self, node: yaml.Node) -> Any:
+        _expanded_size(node, MAX_YAML_NODES)
+        return super().construct_document(node)
 
     def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
         seen: dict[Any, int] = {}
@@ -360,9 +400,20 @@ def _check_tree(data: Any) -> None:
                 stack += [(k, d + 1) for k in node]
 
 
+def _unshared(node: Any) -> Any:
+    """``node`` with every mapping and list its own (an alias gives the same object twice: an override of one
+    place must not change the other). Depth is bounded by :func:`_check_tree`."""
+    if isinstance(node, dict):
+        return {k: _unshared(v) for k, v in node.items()}
+    if isinstance(node, list):
+        return [_unshared(v) for v in node]
+    return node
+
+
 def parse_yaml(text: str) -> Any:
-    """Parse YAML like ``yaml.safe_load``, refusing duplicate keys, nesting deeper than :data:`MAX_DEPTH` and
-    strings that are not text; raises ValueError ``invalid YAML [at line L, column C]: problem``."""
+    """Parse YAML like ``yaml.safe_load``, refusing duplicate keys, aliases expanding beyond
+    :data:`MAX_YAML_NODES` values, nesting deeper than :data:`MAX_DEPTH` and strings that are not text; raises
+    ValueError ``invalid YAML [at line L, column C]: problem``."""
     try:
         data = yaml.load(text, Loader=UniqueKeyLoader)
     except yaml.YAMLError as e:
@@ -372,25 +423,24 @@ def parse_yaml(text: str) -> Any:
         raise ValueError(f"invalid YAML{where}: {problem}") from None
     except RecursionError:
         raise ValueError(f"invalid YAML: nested more than {MAX_DEPTH} levels deep") from None
+    except ValueError as e:  # a scalar Python cannot convert (an integer of more than 4300 digits)
+        raise ValueError(f"invalid YAML: {e}") from None
     _check_tree(data)
-    return data
+    return _unshared(data)
 
 
 def load_yaml_file(path: Path, missing: str = "file not found") -> Any:
-    """Parse one YAML file (:func:`parse_yaml`); a missing or unreadable file or invalid YAML raises
-    :class:`ScenarioError` naming the file and line."""
+    """Parse one YAML file (:func:`parse_yaml`) of at most :data:`MAX_YAML_BYTES`; a missing, special (a FIFO, a
+    device, a folder), unreadable or too large file or invalid YAML raises :class:`ScenarioError` naming the file
+    and line."""
+    from quadturn.files import FileProblem, read_text
+
     try:
-        problem = None if path.is_file() else missing if not path.exists() else "not a file"
-    except (OSError, ValueError) as e:  # a NUL byte, a name too long
-        problem = f"cannot use it as a file name: {getattr(e, 'strerror', None) or e}"
-    if problem is not None:
-        raise ScenarioError(path, "", problem)
-    try:
-        text = path.read_text()
-    except UnicodeDecodeError:
-        raise ScenarioError(path, "", "invalid YAML: not UTF-8 text") from None
-    except OSError as e:
-        raise ScenarioError(path, "", f"cannot read the file: {e.strerror or e}") from None
+        text = read_text(path, MAX_YAML_BYTES, missing)
+    except FileProblem as e:
+        problem = str(e)
+        raise ScenarioError(path, "", f"invalid YAML: {problem}" if problem.startswith("not UTF-8") else problem) \
+            from None
     try:
         return parse_yaml(text)
     except ValueError as e:
@@ -448,7 +498,12 @@ def apply_override(data: dict[str, Any], assignment: str) -> None:
     key, sep, text = assignment.partition("=")
     key = key.strip()
     if not sep or not key:
-        raise ValueError(f"--set {assignment!r}: expected key=value")
+        raise ValueError(f"--set {assignment[:MAX_KEY_LENGTH]!r}: expected key=value")
+    if len(key) > MAX_KEY_LENGTH:
+        raise ValueError(f"--set: a key of {len(key)} characters, over the {MAX_KEY_LENGTH} limit")
+    if key.count(".") + key.count("[") >= MAX_DEPTH:
+        raise ValueError(f"--set: a key of more than {MAX_DEPTH} parts (dots and [i] indices), expected a "
+                         "field's dotted path")
     try:
         value = parse_yaml(text) if text.strip() else None
     except ValueError as e:

@@ -195,13 +195,13 @@ class Checkpoint:
 
     @classmethod
     def read(cls, path: str | Path) -> Checkpoint:
+        from quadturn.files import FileProblem, read_bytes
+
         path = Path(path)
         try:
-            blob = path.read_bytes()
-        except FileNotFoundError:
-            raise CheckpointError(path, "checkpoint file not found") from None
-        except (OSError, ValueError) as e:
-            raise CheckpointError(path, f"cannot read the file: {getattr(e, 'strerror', None) or e}") from None
+            blob = read_bytes(path, missing="checkpoint file not found")
+        except FileProblem as e:
+            raise CheckpointError(path, str(e)) from None
         return cls.from_bytes(blob, path)
 
     def scenario(self, overrides: list[str] | tuple[str, ...] = ()):

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from quadturn.master.connections import ConnectionError_, Resolver
-from quadturn.master.slave import Scalar, bounds
+from quadturn.master.slave import Scalar, bounds, number_problem
 from quadturn.scenario import CTRL, PLANT, Event
 
 
@@ -46,9 +46,12 @@ def _values(ev: Event, n: int, field: str, scalars: tuple[Scalar, ...]) -> np.nd
         raise ConnectionError_(f"{field}.value", f"{ev.target} has {n} element(s), got {arr.size} value(s)")
     if not np.isfinite(arr).all():
         raise ConnectionError_(f"{field}.value", "must be finite")
-    for s, a in zip(scalars, arr, strict=True):
-        if s.value_range is not None and a != round(a):
-            raise ConnectionError_(f"{field}.value", f"{s.name} is {s.type}: needs a whole number, got {a}")
+    for s, a in zip(scalars, v if isinstance(v, list) else [v] * n, strict=True):
+        # a set writes the value itself, a bias adds a number; plan() checks what results against [min, max]
+        problem = f"{s.name}: a bias adds a number, got {a!r}" if ev.action == "bias" and isinstance(a, bool) \
+            else number_problem(s, a if ev.action == "set" else float(a))
+        if problem is not None:
+            raise ConnectionError_(f"{field}.value", problem)
     return arr
 
 

@@ -36,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from quadturn.files import FileProblem, check_regular
 from quadturn.fmu.controller_fmu import controller_fmu
 from quadturn.master import algorithm as _algorithm
 from quadturn.master import checkpoint as _checkpoint
@@ -43,7 +44,7 @@ from quadturn.master import events as _events
 from quadturn.master import sensing as _sensing
 from quadturn.master.connections import Connection, ConnectionError_, Resolver, resolve
 from quadturn.master.observer import FrameRecorder, Recorder, expand
-from quadturn.master.slave import DISCARD, FmuError, Model, RealBuffer, Scalar, Slave, bounds
+from quadturn.master.slave import DISCARD, FmuError, Model, RealBuffer, Scalar, Slave, bounds, number_problem
 from quadturn.native import NativeUnavailable
 from quadturn.plant import PlantStatus
 from quadturn.scenario import CTRL, PLANT, Scenario, ScenarioError, check_recording, controller_rule_values
@@ -134,10 +135,9 @@ def _typed(sc: Scenario, fld: str, s: Scalar, v: Any) -> float | str:
             raise ScenarioError(sc.file, fld, f"{s.name} is Binary: expected hexadecimal text (e.g. '0a1b'), "
                                 f"got {v!r}") from None
         return v
-    if isinstance(v, str):
-        raise ScenarioError(sc.file, fld, f"{s.name} is {s.type}: expected a number, got {v!r}")
-    if s.value_range is not None and v != round(v):
-        raise ScenarioError(sc.file, fld, f"{s.name} is {s.type}: needs a whole number, got {v}")
+    problem = number_problem(s, v)
+    if problem is not None:
+        raise ScenarioError(sc.file, fld, problem)
     lo, hi = bounds(s)
     if (lo is not None and v < lo) or (hi is not None and v > hi):
         raise ScenarioError(sc.file, fld, f"{s.name} = {v} outside [{lo}, {hi}] {s.unit}".rstrip())
@@ -184,8 +184,10 @@ class Execution:
                     path = controller_fmu()
                 except Exception as e:
                     raise FmuError(f"building the controller FMU failed: {e}") from e
-            if not path.is_file():
-                raise ScenarioError(sc.file, fld, f"FMU file not found: {path}")
+            try:
+                check_regular(path, "FMU file not found")
+            except FileProblem as e:
+                raise ScenarioError(sc.file, fld, f"{e}: {path}") from None
             try:
                 self.models[name] = Model(path)
             except Exception as e:
@@ -301,8 +303,8 @@ class Execution:
                 known = ", ".join(model.names("parameter"))
                 raise ScenarioError(sc.file, fld, f"{name} has no variable {key!r} (parameters: {known})")
             if any(s.causality != "parameter" for s in vec.scalars):
-                raise ScenarioError(sc.file, fld, f"{key!r} is an {vec.causality}, not a parameter (inputs are "
-                                    "driven by connections or events)")
+                raise ScenarioError(sc.file, fld, f"{key!r} is {'an' if vec.causality[0] in 'aeiou' else 'a'} "
+                                    f"{vec.causality}, not a parameter (inputs are driven by connections or events)")
             vals = value if isinstance(value, list) else [value] * vec.size
             if len(vals) != vec.size:
                 raise ScenarioError(sc.file, fld, f"{key} has {vec.size} elements, got {len(vals)} values")

@@ -19,6 +19,7 @@ import ctypes
 import json
 import math
 import zipfile
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -266,10 +267,14 @@ def read_frames(path: Path) -> dict:
         with np.load(path, allow_pickle=False) as z:
             out = {k: z[k] for k in z.files}
         out["meta"] = json.loads(str(out["meta"]))
-    except (KeyError, EOFError, ValueError, zipfile.BadZipFile) as e:
+    except (KeyError, EOFError, ValueError, OSError, zipfile.BadZipFile, zlib.error) as e:
         raise ValueError(f"{path}: not a replay file ({e})") from None
+    sizes = out["meta"].get("signals") if isinstance(out["meta"], dict) else None
+    if not (isinstance(sizes, dict) and all(isinstance(sizes.get(s), int) for s in FRAME_SIGNALS)):
+        raise ValueError(f"{path}: not a replay file (its meta does not give the signals' sizes)")
     n = len(out.get("time", ()))
-    for s in ("time", *FRAME_SIGNALS):
-        if s not in out or out[s].shape[:1] != (n,):
+    for s, width in (("time", None), *((s, sizes[s]) for s in FRAME_SIGNALS)):
+        a = out.get(s)
+        if a is None or a.dtype != np.float64 or a.shape != ((n,) if width is None else (n, width)):
             raise ValueError(f"{path}: not a replay file (no {s!r} of {n} frames)")
     return out

@@ -78,6 +78,8 @@ class Scalar:
     family: str = "Real"
     ref: int = -1
     fmi_version: int = 2
+    items: tuple[int, ...] = ()
+    """An Enumeration's item values (its declared type's; empty when it declares none)."""
 
     @property
     def numeric(self) -> bool:
@@ -156,7 +158,9 @@ class Model:
     def __init__(self, path: Path):
         from fmpy import read_model_description
 
-        self.path = Path(path)
+        from quadturn.files import check_regular
+
+        self.path = check_regular(path)  # a FIFO would block the zip reader
         md = read_model_description(str(self.path), validate=False)
         version = str(md.fmiVersion)
         if not (version.startswith("2.") or version.startswith("3.")):
@@ -187,11 +191,14 @@ class Model:
         groups: dict[str, list[tuple[int, Scalar]]] = {}
         for v in md.modelVariables:
             unit = v.unit or (v.declaredType.unit if v.declaredType is not None else None) or ""
+            items = tuple(int(it.value) for it in v.declaredType.items) \
+                if v.type == "Enumeration" and v.declaredType is not None else ()
             for name, vr, start in self._flatten(v):
                 family = v.type if v.type in ("String", "Binary") else "Real" if self.adapted or v.type == "Real" \
                     else "Boolean" if v.type == "Boolean" else "Integer"
                 s = Scalar(name, vr, v.type, v.causality, v.variability, unit or "", start, _float(v.min),
-                           _float(v.max), v.description or "", family, int(v.valueReference), self.fmi_version)
+                           _float(v.max), v.description or "", family, int(v.valueReference), self.fmi_version,
+                           items)
                 self.scalars[name] = s
                 m = _ELEMENT.match(name)
                 if m:
@@ -519,6 +526,22 @@ class RealBuffer:
         self.vr = (ctypes.c_uint * max(1, self.n))(*vrs)
         self.values = (ctypes.c_double * max(1, self.n))()
         self.array = np.ctypeslib.as_array(self.values)[: self.n]
+
+
+def number_problem(s: Scalar, v: object) -> str | None:
+    """Why ``v``, a value a scenario gives a numeric scalar (a start value, an event's set), is not of its FMI
+    type: a string, a boolean where the type is not Boolean (``true`` is no Real), a fraction or a boolean other
+    than 0/1 for an integer type, an Enumeration value none of its items has. None when it is (bounds aside:
+    :func:`bounds`)."""
+    if isinstance(v, str) or not isinstance(v, int | float):
+        return f"{s.name} is {s.type}: expected a number, got {v!r}"
+    if isinstance(v, bool) and s.type != "Boolean":
+        return f"{s.name} is {s.type}: expected a number, got {str(v).lower()} (a boolean)"
+    if s.value_range is not None and v != round(v):
+        return f"{s.name} is {s.type}: needs a whole number{', 0 or 1' if s.type == 'Boolean' else ''}, got {v}"
+    if s.type == "Enumeration" and s.items and int(v) not in s.items:
+        return f"{s.name} is an Enumeration: expected one of its items {list(s.items)}, got {v}"
+    return None
 
 
 def bounds(s: Scalar) -> tuple[float | None, float | None]:
