@@ -99,11 +99,19 @@ def _staging(out: Path, scs: list, kind: str):
     from quadturn.master.outputs import OutputError, staging
 
     inputs = [p for sc in scs for p in (sc.file, *(sc.fmu_path(n) for n in sc.fmus))]
+    tmp = None
     try:
         with staging(out, inputs, kind) as tmp:
             yield tmp
     except OutputError as e:
         raise InputError(f"--out {e}") from None
+    except OSError as e:  # a file of the run that could not be written: named as it would have been in --out
+        if e.errno not in _FILE_ERRNOS or tmp is None:
+            raise
+        name = out
+        if e.filename is not None and Path(e.filename).is_relative_to(tmp):
+            name = out / Path(e.filename).relative_to(tmp)
+        raise InputError(f"--out {name}: cannot write it: {e.strerror}") from None
 
 
 def _interrupted(stop, what: str) -> int:
@@ -128,6 +136,7 @@ def _execute(ex, folder: Path, progress: _Progress, report: bool = True, stop=No
     """Run one execution (until ``stop()``, see :meth:`Execution.run`) and write its folder; returns (result,
     summary), or None when it was stopped before its first step (nothing to keep)."""
     from quadturn import report as _report
+    from quadturn.files import named
     from quadturn.master.outputs import mark, write_run
 
     sc = ex.scenario
@@ -144,7 +153,8 @@ def _execute(ex, folder: Path, progress: _Progress, report: bool = True, stop=No
     s = write_run(result, folder, None)
     holder["s"] = s
     if report:
-        make_report(folder)
+        with named(folder / "report.html"):
+            make_report(folder)
     mark(folder, "run")
     return result, s
 
@@ -523,6 +533,7 @@ def _finish(code: int, argv: list[str] | None) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     from quadturn.files import OutputError
+    from quadturn.resources import CacheUnwritable
     from quadturn.scenario import ScenarioError
 
     args = build_parser().parse_args(argv)
@@ -534,7 +545,7 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:  # stdout's reader left (`| head -1`): the output files are already written
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return EXIT_BROKEN_PIPE
-    except (ScenarioError, InputError, OutputError) as e:
+    except (ScenarioError, InputError, OutputError, CacheUnwritable) as e:
         print(f"quadturn: error: {e}", file=sys.stderr)
         return EXIT_INPUT
     except KeyboardInterrupt:

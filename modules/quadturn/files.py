@@ -27,6 +27,7 @@ import shutil
 import stat
 import tempfile
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 HTML_GENERATOR = "<meta name='generator' content='quadturn'>"
@@ -272,3 +273,15 @@ def read_text(path: str | Path, limit: int | None = None, missing: str = "file n
         return read_bytes(path, limit, missing).decode()
     except UnicodeDecodeError as e:
         raise FileProblem(f"not UTF-8 text (byte {e.start})") from None
+
+
+@contextmanager
+def named(path: str | Path):
+    """Writing ``path``: an OSError inside that names no file (``write()`` on a full disk) is raised again
+    naming it, so that the one-line error says which file could not be written."""
+    try:
+        yield
+    except OSError as e:
+        if e.filename is None and e.errno is not None:
+            raise OSError(e.errno, e.strerror or os.strerror(e.errno), str(path)) from None
+        raise

@@ -8,10 +8,13 @@ builds (controller FMUs, the native libraries) go to the per-user cache :func:`c
 
 from __future__ import annotations
 
+import errno
 import functools
 import hashlib
 import os
+import shutil
 import tempfile
+from contextlib import contextmanager
 from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parent
@@ -44,6 +47,41 @@ def cache_dir() -> Path:
     if env:
         return Path(env)
     return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "quadturn"
+
+
+_UNWRITABLE = frozenset({errno.EACCES, errno.EPERM, errno.EROFS, errno.ENOSPC, errno.EDQUOT})
+
+
+class CacheUnwritable(Exception):
+    """The per-user cache folder cannot take a file quadturn must build (read-only, full, not permitted): a
+    problem of the environment, not of quadturn (``str()`` is one line naming the folder and what to set)."""
+
+    def __init__(self, folder: Path, strerror: str):
+        self.folder = folder
+        super().__init__(f"cache folder {folder}: {strerror}: set QUADTURN_CACHE_DIR to a writable folder with free "
+                         "space (built FMUs and libraries, a few MB)")
+
+
+@contextmanager
+def writing_cache():
+    """Around writes into :func:`cache_dir`: a file system that refuses them (read-only, full, no permission)
+    raises :class:`CacheUnwritable`; a build that failed while the cache's disk has less than 16 MB free too."""
+    try:
+        yield
+    except OSError as e:
+        if e.errno in _UNWRITABLE:
+            raise CacheUnwritable(cache_dir(), e.strerror or os.strerror(e.errno)) from None
+        raise
+    except Exception:
+        folder = cache_dir()
+        probe = next((p for p in (folder, *folder.parents) if p.exists()), folder)
+        try:
+            full = shutil.disk_usage(probe).free < 16 * 2**20
+        except OSError:
+            full = False
+        if full:
+            raise CacheUnwritable(folder, os.strerror(errno.ENOSPC)) from None
+        raise
 
 
 @functools.cache

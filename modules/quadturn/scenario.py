@@ -48,6 +48,8 @@ from typing import Any, Literal
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
+from quadturn.files import FileProblem, check_regular, read_text
+
 CTRL = "ctrl"
 """Name of the controller FMU in ``fmus`` and in connection endpoints."""
 PLANT = "plant"
@@ -66,6 +68,10 @@ MAX_DEPTH = 20
 """Deepest nesting of mappings and lists accepted in a YAML file or ``--set`` value."""
 MAX_SENSOR_DELAY = 1000
 """Longest sensor delay (communication steps)."""
+SENSOR_BOUNDS = {"noise": (0.0, 1e4), "random_walk": (0.0, 1e4), "bias": (0.0, 1e6), "quantization": (1e-12, 1e4)}
+"""Magnitudes a sensor model's figure may have besides 0, in the signal's unit (N, m, rad...): a quantum below
+1e-12 rounds nothing and divides a reading to infinity as it nears 1e-308; a sigma of 1e4 already drowns any
+signal a quadruped has."""
 MAX_MESSAGE = 400
 """Characters of an error message kept (a huge value in the input is cut)."""
 MAX_YAML_BYTES = 2**20
@@ -109,6 +115,8 @@ def _file_name(text: str) -> str:
 
 MAX_ACTUATOR_DELAY = 50
 """Longest actuator delay (plant steps)."""
+MIN_NO_LOAD_SPEED, MAX_NO_LOAD_SPEED = 0.01, 1e5
+"""No-load speeds (rad/s) a motor model may have: below 0.01 rad/s a joint cannot move, above 1e5 it is ideal."""
 
 
 class Actuator(_Strict):
@@ -119,7 +127,8 @@ class Actuator(_Strict):
     """Torque-speed line (back-EMF), rad/s: one value, three (abd, hip_pitch, knee of every leg) or twelve. While
     the torque drives the joint (tau dq > 0) it is bounded by tau_max (1 - |dq| / no_load_speed)."""
     lag: float = Field(default=0.0, ge=0, le=1.0)
-    """Time constant of a first-order lag on the commanded torque (s); 0: none."""
+    """Time constant of a first-order lag on the commanded torque (s); 0: none, else at least 1 µs (the shortest
+    plant step)."""
     delay: int = Field(default=0, ge=0, le=MAX_ACTUATOR_DELAY)
     """Dead time on the commanded torque (whole plant steps); 0: none."""
 
@@ -129,8 +138,17 @@ class Actuator(_Strict):
         vals = v if isinstance(v, list) else [] if v is None else [v]
         if isinstance(v, list) and len(v) not in (3, 12):
             raise ValueError(f"expected one value, 3 (abd, hip_pitch, knee) or 12, got {len(v)}")
-        if any(not (isinstance(x, int | float) and math.isfinite(x) and x > 0) for x in vals):
-            raise ValueError(f"no-load speeds must be > 0 rad/s, got {v!r}")
+        if any(not (isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x)
+                    and MIN_NO_LOAD_SPEED <= x <= MAX_NO_LOAD_SPEED) for x in vals):
+            raise ValueError(f"no-load speeds must be > 0 rad/s, in [{MIN_NO_LOAD_SPEED:g}, {MAX_NO_LOAD_SPEED:g}], "
+                             f"got {v!r}")
+        return v
+
+    @field_validator("lag")
+    @classmethod
+    def _lag(cls, v: float) -> float:
+        if 0 < v < 1e-6:
+            raise ValueError(f"a lag is 0 (none) or at least 1e-06 s (the shortest plant step), got {v!r}")
         return v
 
     @property
@@ -433,8 +451,6 @@ def load_yaml_file(path: Path, missing: str = "file not found") -> Any:
     """Parse one YAML file (:func:`parse_yaml`) of at most :data:`MAX_YAML_BYTES`; a missing, special (a FIFO, a
     device, a folder), unreadable or too large file or invalid YAML raises :class:`ScenarioError` naming the file
     and line."""
-    from quadturn.files import FileProblem, read_text
-
     try:
         text = read_text(path, MAX_YAML_BYTES, missing)
     except FileProblem as e:
@@ -463,13 +479,15 @@ def read_yaml(path: Path, _seen: tuple[Path, ...] = ()) -> dict[str, Any]:
         base_path = (path.parent / _file_name(base)).resolve()
     except ValueError as e:
         raise ScenarioError(path, "base", str(e)) from None
-    if not base_path.is_file() and len(Path(base).parts) == 1 and (shipped_dir() / base).is_file():
+    if not base_path.exists() and len(Path(base).parts) == 1 and (shipped_dir() / base).is_file():
         base_path = (shipped_dir() / base).resolve()
     if base_path in _seen:
         raise ScenarioError(path, "base", f"circular base chain through {base}")
-    if not base_path.is_file():
-        raise ScenarioError(path, "base", f"base file {base} not found next to the scenario nor among the "
-                            "shipped scenarios")
+    try:
+        check_regular(base_path, missing="")
+    except FileProblem as e:
+        raise ScenarioError(path, "base", f"base file {base}: {e}" if str(e) else f"base file {base} not found next "
+                            "to the scenario nor among the shipped scenarios") from None
     return _merge(read_yaml(base_path, (*_seen, path.resolve())), data)
 
 
@@ -507,7 +525,8 @@ def apply_override(data: dict[str, Any], assignment: str) -> None:
     try:
         value = parse_yaml(text) if text.strip() else None
     except ValueError as e:
-        raise ValueError(f"--set {key}: cannot parse value {text!r}: {e}") from None
+        shown = repr(text) if len(text) <= 80 else repr(text[:60]) + f"… ({len(text)} characters)"
+        raise ValueError(f"--set {key}: cannot parse value {shown}: {e}") from None
     parts = [int(p) if isinstance(p, str) and p.isdigit() else p for p in _path_parts(key)]
     node: Any = data
     for i, part in enumerate(parts):
@@ -605,6 +624,12 @@ def _check_sensor(file: str | None, field: str, m: SensorModel) -> None:
                             f"0..{MAX_SENSOR_DELAY}, got {m.value!r}")
     if m.kind in ("noise", "random_walk", "quantization") and any(v < 0 for v in vals):
         raise ScenarioError(file, field, f"a {m.kind} figure must be >= 0, got {m.value!r}")
+    lo, hi = SENSOR_BOUNDS.get(m.kind, (0.0, math.inf))
+    bad = next((v for v in vals if v != 0 and not lo <= abs(v) <= hi), None)
+    if bad is not None:
+        span = f"at most {hi:g}" if lo == 0 else f"in [{lo:g}, {hi:g}]"
+        raise ScenarioError(file, field, f"a {m.kind} of {bad!r} means nothing: expected 0 (none) or a magnitude "
+                            f"{span} (the signal's unit{'/sqrt(s)' if m.kind == 'random_walk' else ''})")
 
 
 def check_recording(sc: Scenario, columns: int | None = None) -> None:
@@ -695,8 +720,8 @@ def controller_rule_values(sc: Scenario) -> dict[str, Any] | None:
     if path is None:
         return values
     try:
-        st = path.stat()
-    except OSError:
+        st = check_regular(path).stat()
+    except (FileProblem, OSError):  # a FIFO, a folder...: the execution names it
         return None
     starts = _controller_starts(str(path.resolve()), (st.st_mtime_ns, st.st_size))
     return None if starts is None else {**starts, **values}

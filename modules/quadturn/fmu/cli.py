@@ -56,12 +56,13 @@ def _build(args: argparse.Namespace) -> int:
 
 def _fmu_problem(path: Path) -> str | None:
     """Why ``path`` cannot be read as an FMI 2.0 or 3.0 Co-Simulation FMU (one line), or None."""
+    from quadturn.files import FileProblem, check_regular
     from quadturn.master.slave import Model
 
-    if not path.exists():
-        return "file not found"
-    if not path.is_file():
-        return "not a file"
+    try:
+        check_regular(path)
+    except FileProblem as e:
+        return str(e)
     try:
         Model(path)
     except Exception as e:

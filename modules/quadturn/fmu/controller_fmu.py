@@ -19,7 +19,7 @@ import tempfile
 from pathlib import Path
 
 from quadturn.fmu.build import HEADERS, build_fmu, fmi_headers_dir
-from quadturn.resources import PACKAGE, cache_dir, wrapper_dir
+from quadturn.resources import PACKAGE, cache_dir, wrapper_dir, writing_cache
 
 CONTROLLER_ID = "quadturn_ctrl"
 DEFAULT_STOP_TIME = 10.0
@@ -74,15 +74,16 @@ def controller_fmu(stop_time: float = DEFAULT_STOP_TIME, fmi_version: int = 2) -
     path = folder / f"{CONTROLLER_ID}.fmu"
     if path.is_file():
         return path
-    folder.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", dir=folder.parent))
-    try:
-        build_controller_fmu(tmp, stop_time, fmi_version)
+    with writing_cache():
+        folder.parent.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", dir=folder.parent))
         try:
-            tmp.rename(folder)
-        except OSError:
-            if not path.is_file():  # another process won the race with a complete folder, or a real failure
-                raise
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+            build_controller_fmu(tmp, stop_time, fmi_version)
+            try:
+                tmp.rename(folder)
+            except OSError:
+                if not path.is_file():  # another process won the race with a complete folder, or a real failure
+                    raise
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)
     return path

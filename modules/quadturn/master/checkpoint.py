@@ -35,7 +35,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from quadturn.files import named
 from quadturn.scenario import ScenarioError, apply_override, from_dict
 
 MAGIC = b"QTCKPT\r\n"
@@ -52,6 +54,57 @@ class CheckpointError(ScenarioError):
 
     def __init__(self, file: str | Path | None, message: str, field: str = ""):
         super().__init__(file, field, message)
+
+
+class _Meta(BaseModel):
+    model_config = ConfigDict(strict=True, allow_inf_nan=False)
+
+
+class _FmuInfo(_Meta):
+    guid: str
+    sha256: str
+    fmi_version: int
+    model_identifier: str
+
+
+class _PlantMeta(_Meta):
+    time: float
+    push_steps: int = Field(ge=0)
+    diverged: bool
+    act_pos: int | None = Field(ge=0)
+    terrain: str
+
+
+class _SenseMeta(_Meta):
+    k0: int
+    primed: int = Field(ge=0, le=1)
+    rng: list[list[Any]]
+
+
+class _MasterMeta(_Meta):
+    adjust_active: dict[str, bool]
+    frame_every: int | None = Field(ge=1)
+
+
+class _Header(_Meta):
+    """The JSON header's fields with the types the resumed run reads (checked before anything is restored)."""
+
+    step: int = Field(ge=0)
+    time_s: float = Field(ge=0)
+    name: str = Field(min_length=1)
+    scenario: dict[str, Any]
+    scenario_hash: str
+    code: str
+    fmus: dict[str, _FmuInfo]
+    parameters: dict[str, dict[str, Any]]
+    plant: _PlantMeta
+    sensing: dict[str, _SenseMeta]
+    master: _MasterMeta
+
+
+def terrain_digest(spec) -> str:
+    """SHA-256 of a :class:`~quadturn.plant.TerrainSpec` (the plant section says which ground its state is on)."""
+    return scenario_hash(spec.to_dict())
 
 
 def file_name(t: float) -> str:
@@ -131,6 +184,12 @@ class Checkpoint:
     def write(self, path: Path) -> Path:
         """Write atomically (a temporary file beside ``path``, flushed to disk, renamed into place)."""
         path = Path(path)
+        with named(path):
+            self._write(path)
+        self.path = path
+        return path
+
+    def _write(self, path: Path) -> None:
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
         try:
             umask = os.umask(0)
@@ -148,8 +207,6 @@ class Checkpoint:
         except BaseException:
             Path(tmp).unlink(missing_ok=True)
             raise
-        self.path = path
-        return path
 
     @classmethod
     def from_bytes(cls, blob: bytes, where: str | Path | None = None, check_code: bool = True) -> Checkpoint:
@@ -178,12 +235,19 @@ class Checkpoint:
                     raise ValueError(f"section {name} outside the payload")
                 arr = np.frombuffer(blob, dtype=np.dtype(dtype), count=nbytes // np.dtype(dtype).itemsize,
                                     offset=base + offset)
-                sections[name] = arr.reshape(shape).copy()
-            for key in ("step", "time_s", "scenario", "name", "code", "fmus", "plant", "master"):
-                if key not in meta:
-                    raise ValueError(f"no {key!r}")
-        except (ValueError, TypeError, KeyError, AttributeError) as e:
+                sections[str(name)] = arr.reshape(shape).copy()
+        except (ValueError, TypeError, KeyError, AttributeError, ZeroDivisionError, OverflowError) as e:
             raise bad(f"corrupt header ({e})") from None
+        try:
+            _Header.model_validate(meta)
+        except ValidationError as e:
+            err = e.errors(include_url=False)[0]
+            loc = ".".join(str(x) for x in err["loc"])
+            got = "" if err["type"] == "missing" else f", got {json.dumps(err.get('input'))[:60]}"
+            raise CheckpointError(where, f"{err['msg']}{got}", f"header.{loc}") from None
+        if scenario_hash(meta["scenario"]) != meta["scenario_hash"]:
+            raise CheckpointError(where, "its scenario is not the one its scenario_hash was computed from",
+                                  "header.scenario")
         ck = cls(meta, sections, Path(where) if where is not None else None, hashlib.sha256(blob).hexdigest())
         if check_code:
             from quadturn.resources import package_fingerprint
@@ -328,7 +392,7 @@ def cached(scenario_path: Path, at: float, sets: list[str] | tuple[str, ...] = (
     import sys
 
     from quadturn.master.execution import Execution
-    from quadturn.resources import cache_dir, package_fingerprint
+    from quadturn.resources import cache_dir, package_fingerprint, writing_cache
     from quadturn.scenario import load
 
     sc = load(scenario_path, sets)
@@ -340,9 +404,10 @@ def cached(scenario_path: Path, at: float, sets: list[str] | tuple[str, ...] = (
         return path
     print(f"quadturn: making the checkpoint at t = {k * ex.h:g} s of {sc.name} (once; cached as {path})",
           file=sys.stderr)
-    path.parent.mkdir(parents=True, exist_ok=True)
     done: list[Path] = []
-    res = ex.run(stop=lambda: bool(done), on_checkpoint=lambda ck: done.append(ck.write(path)))
+    with writing_cache():
+        path.parent.mkdir(parents=True, exist_ok=True)
+        res = ex.run(stop=lambda: bool(done), on_checkpoint=lambda ck: done.append(ck.write(path)))
     if not done:
         raise ScenarioError(sc.file, "", f"the run ended before t = {k * ex.h:g} s ({res.reason}): no checkpoint")
     return path
@@ -407,12 +472,12 @@ _PLANT_ARRAYS = ("positions", "velocities", "forces", "push_force", "outputs")
 _ACTUATOR = ("act_cmd", "act_state", "act_ring")
 
 
-def plant_sections(state) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+def plant_sections(state, terrain: str) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     """A :class:`~quadturn.plant.plant.PlantState` as sections and header scalars (with the actuator model's
-    command, lag state and dead-time ring when it has one)."""
+    command, lag state and dead-time ring when it has one, and the :func:`terrain_digest` it is on)."""
     arrays = {f"plant/{k}": np.asarray(getattr(state, k), dtype=np.float64) for k in _PLANT_ARRAYS}
     meta = {"time": float(state.time), "push_steps": int(state.push_steps), "diverged": bool(state.diverged),
-            "act_pos": None}
+            "act_pos": None, "terrain": terrain}
     if state.actuator is not None:
         for k, a in zip(_ACTUATOR, state.actuator[:3], strict=True):
             arrays[f"plant/{k}"] = np.asarray(a, dtype=np.float64)
@@ -428,6 +493,76 @@ def plant_state(ck: Checkpoint):
                                                   int(p["act_pos"]))
     return PlantState(**{k: ck.sections[f"plant/{k}"].copy() for k in _PLANT_ARRAYS}, time=float(p["time"]),
                       push_steps=int(p["push_steps"]), diverged=bool(p["diverged"]), actuator=act)
+
+
+def check_contents(ck: Checkpoint, layout: dict[str, tuple[str, tuple[int, ...] | None]], h: float,
+                   terrain: str, actuator_ring: int | None, sensing: dict) -> None:
+    """Check that ``ck`` holds the state of the run about to resume from it, before anything is restored: the
+    sections ``layout`` lists and no other ({name: (dtype, shape)}, shape None: any 1-D length >= 1; recorded
+    rows as many as its step implies), finite plant state, its time that of its step, the plant on the
+    scenario's terrain (``terrain``: its :func:`terrain_digest`), the actuator ring position within
+    ``actuator_ring`` rows (None: no actuator model), and the sensor models' state of ``sensing`` ({FMU name:
+    :class:`~quadturn.master.sensing.FmuSensing`}). :class:`CheckpointError` naming the section."""
+    from quadturn.master.sensing import BLOCK
+
+    def bad(section: str, msg: str) -> CheckpointError:
+        return CheckpointError(ck.where, msg, section)
+
+    k, meta = ck.step, ck.meta
+    tol = 1e-9 * max(1.0, k * h)
+    if abs(ck.time - k * h) > tol:
+        raise bad("header.time_s", f"{ck.time!r} s is not the time of its step {k} ({k * h:g} s at {h:g} s steps)")
+    p = meta["plant"]
+    if abs(p["time"] - k * h) > 1e-6 + tol:
+        raise bad("header.plant.time", f"the plant's time {p['time']!r} s is not the checkpoint's {ck.time:g} s")
+    if p["diverged"]:
+        raise bad("header.plant.diverged", "a diverged plant cannot continue")
+    if p["terrain"] != terrain:
+        raise bad("header.plant.terrain", "the plant's state was taken on another terrain than the scenario's "
+                  "terrain")
+    if (p["act_pos"] is None) != (actuator_ring is None) or (actuator_ring is not None
+                                                              and p["act_pos"] >= actuator_ring):
+        raise bad("header.plant.act_pos", f"{p['act_pos']!r} does not fit the scenario's actuator model ("
+                  + ("none" if actuator_ring is None else f"a dead-time ring of {actuator_ring} rows") + ")")
+    for name, (dtype, shape) in layout.items():
+        a = ck.sections.get(name)
+        if a is None:
+            raise bad(name, "missing: the run needs this section")
+        want = f"{np.dtype(dtype).name} of shape {shape if shape is not None else '(n,) with n >= 1'}"
+        if name.endswith("/rows") and a.ndim == 2 and shape is not None and a.shape[1] == shape[1] \
+                and a.shape[0] != shape[0]:
+            raise bad(name, f"{a.shape[0]} rows where its step {k} implies {shape[0]}")
+        if a.dtype.str != dtype or (a.shape != shape if shape is not None else (a.ndim != 1 or a.size == 0)):
+            raise bad(name, f"expected {want}, got {a.dtype.name} of shape {a.shape}")
+        if name.startswith("plant/") and not np.isfinite(a).all():
+            raise bad(name, "holds non-finite values")
+    extra = sorted(set(ck.sections) - set(layout))
+    if extra:
+        raise bad(extra[0], "not a section of this run's state")
+    fmus = sorted(n.split("/")[1] for n in layout if n.startswith("fmu/") and n.endswith("/state"))
+    for key, names in (("header.master.adjust_active", meta["master"]["adjust_active"]),
+                       ("header.parameters", meta["parameters"]), ("header.fmus", meta["fmus"])):
+        if sorted(names) != fmus:
+            raise bad(key, f"names the FMUs {sorted(names)}; the run has {fmus}")
+    if set(meta["sensing"]) != set(sensing):
+        raise bad("header.sensing", f"has sensor models on {sorted(meta['sensing'])}; the scenario on "
+                  f"{sorted(sensing)}")
+    for name, sense in sensing.items():
+        m = meta["sensing"][name]
+        if m["k0"] % BLOCK or not max(-BLOCK, k - BLOCK) <= m["k0"] <= k:
+            raise bad(f"header.sensing.{name}.k0", f"{m['k0']} is not the start of a noise block at step {k}")
+        if not all(len(e) == 3 and isinstance(e[0], int) and isinstance(e[1], str) for e in m["rng"]):
+            raise bad(f"header.sensing.{name}.rng", "expected [element, kind, state] entries")
+        entries = {(j, kind): st for j, kind, st in m["rng"]}
+        if len(entries) != len(m["rng"]) or set(entries) != set(sense._rng):
+            raise bad(f"header.sensing.{name}.rng", f"{len(m['rng'])} generator states for the "
+                      f"{len(sense._rng)} this run's sensor models draw from")
+        for (j, kind), st in entries.items():
+            try:
+                type(sense._rng[j, kind].bit_generator)().state = st
+            except (ValueError, TypeError, KeyError, OverflowError) as e:
+                raise bad(f"header.sensing.{name}.rng", f"element {j} {kind}: not a generator state ({e})") \
+                    from None
 
 
 def sensing_sections(name: str, sense) -> tuple[dict[str, np.ndarray], dict[str, Any]]:

@@ -47,6 +47,7 @@ from quadturn.master.observer import FrameRecorder, Recorder, expand
 from quadturn.master.slave import DISCARD, FmuError, Model, RealBuffer, Scalar, Slave, bounds, number_problem
 from quadturn.native import NativeUnavailable
 from quadturn.plant import PlantStatus
+from quadturn.resources import CacheUnwritable
 from quadturn.scenario import CTRL, PLANT, Scenario, ScenarioError, check_recording, controller_rule_values
 
 ALWAYS_RECORDED = ("plant.pos", "plant.rpy", "ctrl.theta_b")
@@ -182,6 +183,8 @@ class Execution:
                     raise ScenarioError(sc.file, fld, "required: the FMU file of this extra FMU")
                 try:
                     path = controller_fmu()
+                except CacheUnwritable:
+                    raise
                 except Exception as e:
                     raise FmuError(f"building the controller FMU failed: {e}") from e
             try:
@@ -281,16 +284,34 @@ class Execution:
         return sorted(steps)
 
     def _check_resume_layout(self, ck: _checkpoint.Checkpoint) -> None:
-        """The checkpoint's recorded rows and frames fit this run's recorder (same columns, same frame rate)."""
-        rows = ck.sections["recorder/rows"]
-        shape = self.recorder.data.shape
-        if rows.ndim != 2 or rows.shape[1] != shape[1] or rows.shape[0] > shape[0]:
-            raise _checkpoint.CheckpointError(ck.where, f"its {rows.shape} recorded rows do not fit this run's "
-                                              f"recorder {shape}")
+        """The checkpoint holds the state of this run at its step: every section this run's FMUs, plant, sensor
+        models, recorder and frames need, of their dtypes and shapes (:func:`~quadturn.master.checkpoint.
+        check_contents`), at the same frame rate."""
         every = ck.meta["master"]["frame_every"]
         if (self.frames.every if self.frames is not None else None) != every:
             raise ScenarioError(self.scenario.file, "duration", "changes the replay's frame interval from the "
                                 "checkpoint's: keep the duration or set outputs.replay_rate as it was")
+        k = ck.step
+        layout: dict[str, tuple[str, tuple[int, ...] | None]] = {}
+        for name, plan in self.plans.items():
+            n_in = len(plan.inputs)
+            layout[f"fmu/{name}/state"] = ("|u1", None)
+            if plan.model.fmi_version == 3:
+                layout[f"fmu/{name}/mirror"] = ("<f8", (len(plan.model.arrays),))
+            layout.update({f"master/{name}/mask": ("|b1", (n_in,)), f"master/{name}/override": ("<f8", (n_in,)),
+                           f"master/{name}/bias": ("<f8", (n_in,)),
+                           f"fmu/{name}/outputs": ("<f8", (len(plan.outputs),))})
+        state = self.plant.save_state()
+        arrays, _ = _checkpoint.plant_sections(state, "")
+        for name, sense in self.sensing.items():
+            arrays.update(_checkpoint.sensing_sections(name, sense)[0])
+        layout.update({key: (a.dtype.str, a.shape) for key, a in arrays.items()})
+        layout["recorder/rows"] = ("<f8", (-(-k // self.decimation), self.recorder.data.shape[1]))
+        if self.frames is not None:
+            layout["frames/rows"] = ("<f8", (-(-k // self.frames.every), self.frames.data.shape[1]))
+        ring = state.actuator[2].shape[0] if state.actuator is not None else None
+        _checkpoint.check_contents(ck, layout, self.h, _checkpoint.terrain_digest(self.terrain_spec), ring,
+                                   self.sensing)
 
     # ------------------------------------------------------------------------------------------- checking
     def _start_values(self, name: str, model: Model) -> list[tuple[Scalar, float]]:
@@ -455,7 +476,8 @@ class Execution:
             adj = adjust[name]
             sections.update({f"master/{name}/mask": adj.mask.copy(), f"master/{name}/override": adj.override.copy(),
                              f"master/{name}/bias": adj.bias.copy(), f"fmu/{name}/outputs": arrays[name].copy()})
-        plant_arrays, plant_meta = _checkpoint.plant_sections(self.plant.save_state())
+        plant_arrays, plant_meta = _checkpoint.plant_sections(self.plant.save_state(),
+                                                              _checkpoint.terrain_digest(self.terrain_spec))
         sections.update(plant_arrays)
         sensing = {}
         for name, sense in self.sensing.items():

@@ -29,7 +29,7 @@ from pathlib import Path
 from typing import Any
 
 from quadturn import files, metrics
-from quadturn.files import OutputError
+from quadturn.files import OutputError, named
 from quadturn.master.execution import RunResult, summary_time_info
 from quadturn.master.interrupts import blocked
 from quadturn.master.observer import FRAMES_FILE
@@ -413,12 +413,13 @@ def write_run(result: RunResult, folder: Path, report: Callable[[Path], None] | 
     ``folder``; returns the summary."""
     folder = Path(folder)
     rec = result.recorder
-    rec.write_csv(folder / "timeseries.csv")
-    rec.write_columns(folder / "columns.json")
-    if result.frames is not None:
-        result.frames.write(folder / FRAMES_FILE)
     s = summary(result)
-    (folder / "summary.json").write_text(json.dumps(s, indent=2, sort_keys=False) + "\n")
+    files = [("timeseries.csv", rec.write_csv), ("columns.json", rec.write_columns),
+             *([(FRAMES_FILE, result.frames.write)] if result.frames is not None else []),
+             ("summary.json", lambda p: p.write_text(json.dumps(s, indent=2, sort_keys=False) + "\n"))]
+    for name, write in files:
+        with named(folder / name):
+            write(folder / name)
     if report is not None:
         report(folder)
     return s

@@ -144,9 +144,11 @@ class _Prepared:
 
 def _blob_digest(path: Path, blobs: dict[str, bytes], digests: dict[Path, str]) -> str:
     """SHA-256 of a file the workers need (an FMU, a checkpoint), its bytes put in ``blobs`` once."""
+    from quadturn.files import read_bytes
+
     key = path.resolve()
     if key not in digests:
-        data = key.read_bytes()
+        data = read_bytes(key)
         digests[key] = hashlib.sha256(data).hexdigest()
         blobs[digests[key]] = data
     return digests[key]
