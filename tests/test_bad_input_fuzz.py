@@ -3,8 +3,11 @@ never prints a traceback and never leaves a temporary folder behind; whatever a 
 --list`` exits 0 or 2 the same way.
 
 The files are mutations of one small scenario at every level: keys removed, renamed or given twice, values
-replaced by wrong types, NaN, infinities, huge, negative or tiny numbers, empty lists and deep structures. Most
-fail validation in milliseconds; the few that validate run for at most 0.05 s (a valid ``duration`` is cut to it).
+replaced by wrong types, NaN, infinities, huge, negative or tiny numbers, empty lists and deep structures. YAML-level
+mutations add anchors and aliases (also recursive ones and alias bombs), merge keys ``<<``, tags (``!!python/object``,
+``!!binary``, ``!!set``...) and huge scalars; ``--set`` mutations give the command line odd keys (deep, long, bad
+indices) and values. Most fail validation in milliseconds; the few that validate run for at most 0.05 s (a valid
+``duration`` is cut to it).
 Examples are derandomized: every run of the suite tries the same ones. ``QUADTURN_FUZZ_EXAMPLES=N`` sets how many,
 ``QUADTURN_FUZZ_RANDOM=1`` draws new ones each time (to explore).
 """
@@ -20,6 +23,7 @@ import os
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 from typing import Any
 
@@ -33,11 +37,24 @@ QUADTURN = str(Path(sys.executable).parent / "quadturn")
 FLAT = Path(__file__).resolve().parents[1] / "scenarios" / "flat_turn.yaml"
 DURATION = 0.05
 EXAMPLES = int(os.environ.get("QUADTURN_FUZZ_EXAMPLES", "400"))
+YAML_EXAMPLES = max(1, EXAMPLES // 3)
+"""Examples of each of the YAML-level and ``--set`` fuzzes (about 10 s each at the default)."""
 FIXED = not os.environ.get("QUADTURN_FUZZ_RANDOM")
 
 
 class Map(list):
     """A YAML mapping as a list of [key, value] pairs, so that a key can be given twice."""
+
+
+class Raw(str):
+    """YAML text written as it is (a tag, an alias, a merge key, an alias bomb)."""
+
+
+class Anchor:
+    """A value written with an anchor ``&name`` in front."""
+
+    def __init__(self, name: str, value: Any):
+        self.name, self.value = name, value
 
 
 def _tree(v: Any) -> Any:
@@ -135,6 +152,10 @@ def _mutate(data, tree: Map) -> None:
 
 def _yaml(v: Any) -> str:
     """Flow-style YAML, keeping duplicate keys."""
+    if isinstance(v, Raw):
+        return str(v)
+    if isinstance(v, Anchor):
+        return f"&{v.name} {_yaml(v.value)}"
     if isinstance(v, Map):
         return "{" + ", ".join(f"{_yaml(k)}: {_yaml(x)}" for k, x in v) + "}"
     if isinstance(v, list):
@@ -185,6 +206,8 @@ def systmp(tmp_path, monkeypatch) -> Path:
 
 
 def _copy(v: Any) -> Any:
+    if isinstance(v, Anchor):
+        return Anchor(v.name, _copy(v.value))
     if isinstance(v, Map):
         return Map([[k, _copy(x)] for k, x in v])
     if isinstance(v, list):
@@ -192,14 +215,109 @@ def _copy(v: Any) -> Any:
     return v
 
 
+def _bomb(levels: int) -> Raw:
+    """A flow sequence whose anchors nest ``levels`` deep, each holding ten aliases of the one before."""
+    parts = ["&z0 [1, 1, 1, 1, 1, 1, 1, 1, 1, 1]"] + [f"&z{i} [" + ", ".join([f"*z{i - 1}"] * 10) + "]"
+                                                      for i in range(1, levels)]
+    return Raw("[" + ", ".join(parts) + "]")
+
+
+TAGGED = st.sampled_from([Raw(t) for t in (
+    '!!python/object:os.system ["true"]', '!!python/object/apply:os.system ["true"]', "!!python/name:os.system ''",
+    "!!python/tuple [1, 2]", "!!binary aGVsbG8=", "!!set {a, b}", "!!timestamp 2001-12-14", '!!float "nan"',
+    '!!int "12"', "!!str 5", "!!omap [{a: 1}]", "!!pairs [{a: 1}, {a: 2}]", '!!null ""', "!custom 1", "!!map {a: 1}",
+    "!!seq [1]", '!!bool "yes"', "!!float 1e400", "!<tag:yaml.org,2002:int> 3", "!!merge <<")])
+HUGE = st.sampled_from([Raw('"' + "x" * 200_000 + '"'), Raw("1" * 5000), Raw("-" + "9" * 4301),
+                        Raw("1" + "0" * 400 + ".5"), Raw("0x" + "f" * 3000), Raw("1_000" * 2000), _bomb(6), _bomb(8),
+                        Raw("[" * 60 + "]" * 60)])
+
+
+def _yaml_mutate(data, tree: Map) -> None:
+    """One YAML-level change: an anchor and an alias to it (anywhere after it, or inside it: recursive), a merge
+    key, a tag or a huge scalar."""
+    slots = _slots(tree, [])
+    op = data.draw(st.sampled_from(["alias", "merge", "tag", "huge"]), label="yaml op")
+    parent, i = slots[data.draw(st.integers(0, len(slots) - 1), label="slot")]
+    if op == "alias":
+        j = data.draw(st.integers(0, len(slots) - 1), label="alias slot")
+        name = f"a{data.draw(st.integers(0, 3), label='anchor')}"
+        target, k = slots[j]
+        old = parent[i][1] if isinstance(parent, Map) else parent[i]
+        anchored = Anchor(name, old)
+        if isinstance(parent, Map):
+            parent[i][1] = anchored
+        else:
+            parent[i] = anchored
+        if j != i:
+            if isinstance(target, Map):
+                target[k][1] = Raw(f"*{name}")
+            else:
+                target[k] = Raw(f"*{name}")
+        return
+    if op == "merge":
+        maps = [(p, n) for p, n in slots if isinstance(p, Map)]
+        parent, i = maps[data.draw(st.integers(0, len(maps) - 1), label="map")] if maps else (tree, 0)
+        source = data.draw(st.sampled_from([Raw("*a0"), Map([["duration", 0.01]]), [Map([["seed", 2]]), Raw("*a0")],
+                                            1, Raw("[*a0, *a0]")]), label="merge value")
+        if data.draw(st.booleans(), label="anchor first") and parent:
+            parent[0][1] = Anchor("a0", parent[0][1])
+        parent.append([Raw("<<"), source])
+        return
+    value = data.draw(TAGGED if op == "tag" else HUGE, label=op)
+    if isinstance(parent, Map) and data.draw(st.booleans(), label="as key"):
+        parent.append([value, 1])
+    elif isinstance(parent, Map):
+        parent[i][1] = value
+    else:
+        parent[i] = value
+
+
+def _dotted(tree: Map) -> list[str]:
+    """Every field path of ``tree`` as --set writes it (``fmus.ctrl.parameters.kp[2]``)."""
+    out: list[str] = []
+
+    def walk(node: Any, path: str) -> None:
+        if isinstance(node, Map):
+            for k, v in node:
+                out.append(f"{path}.{k}" if path else str(k))
+                walk(v, out[-1])
+        elif isinstance(node, list):
+            for j, v in enumerate(node):
+                out.append(f"{path}[{j}]")
+                walk(v, out[-1])
+
+    walk(tree, "")
+    return out
+
+
+SET_KEYS = st.one_of(st.sampled_from(_dotted(BASE)), st.sampled_from(
+    ["", "=", ".", "a..b", "events[", "events[x]", "events[-1].time", "events[99].time", "events.0.time", "[0]",
+     "fmus.ctrl.parameters.radius.x", "duration.x", ".".join(["a"] * 60_000), "x" * 5000, "events" + "[0]" * 30,
+     ".".join(["fmus"] * 25), "robot.q0[11]", "connections[0]", "fmus.new.path", "terrain.kind"]),
+    st.text(min_size=1, max_size=12))
+
+
+def _set_value(data) -> str:
+    kind = data.draw(st.sampled_from(["value", "tag", "huge", "text"]), label="set value")
+    if kind == "value":
+        return _yaml(_copy(data.draw(BAD_VALUES, label="value")))
+    if kind == "text":
+        return data.draw(st.text(max_size=10), label="text")
+    return str(data.draw(TAGGED if kind == "tag" else HUGE, label=kind))
+
+
 _counters: dict[str, itertools.count] = {}
 """Example numbers per test folder (hypothesis reuses one ``tmp_path`` for all examples of a test)."""
 
 
-def _example(data, root: Path, base: Map = BASE) -> tuple[Path, Path]:
-    """Draw a mutation of ``base`` and write it into a new folder of ``root``: (folder, file)."""
+def _example(data, root: Path, base: Map = BASE, yaml_level: bool = False, fewest: int = 1) -> tuple[Path, Path]:
+    """Draw a mutation of ``base`` (with ``yaml_level``, one of :func:`_yaml_mutate` first; ``fewest`` other
+    mutations at least, up to 3) and write it into a new folder of ``root``: (folder, file)."""
     tree = _copy(base)
-    for _ in range(data.draw(st.integers(1, 3), label="mutations")):
+    _cap_duration(tree)
+    if yaml_level:
+        _yaml_mutate(data, tree)
+    for _ in range(data.draw(st.integers(fewest, max(fewest, 3)), label="mutations")):
         if _slots(tree, []):
             _mutate(data, tree)
     _cap_duration(tree)
@@ -247,3 +365,32 @@ def test_mutated_sweeps_exit_0_or_2(data, tmp_path, systmp):
     _check(code, err.getvalue(), folder, path, systmp, ran=False)
     assert code == 2 or all("quadturn run" in line for line in out.getvalue().splitlines())
 
+
+
+@settings(max_examples=YAML_EXAMPLES, deadline=None, database=None, derandomize=FIXED,
+          suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+@given(data=st.data())
+def test_yaml_level_mutations_exit_0_or_2(data, tmp_path, systmp):
+    folder, path = _example(data, tmp_path, yaml_level=True, fewest=0)
+    err = io.StringIO()
+    t0 = time.perf_counter()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        code = main(["run", str(path), "--out", str(folder / "out"), "--no-report", "-q"])
+    event(f"exit {code}")
+    _check(code, err.getvalue(), folder, path, systmp)
+    assert code == 0 or time.perf_counter() - t0 < 5, "a refusal took seconds"
+
+
+@settings(max_examples=YAML_EXAMPLES, deadline=None, database=None, derandomize=FIXED,
+          suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+@given(data=st.data())
+def test_set_mutations_exit_0_or_2(data, tmp_path, systmp):
+    folder, path = _example(data, tmp_path, fewest=data.draw(st.sampled_from([0, 0, 1]), label="file mutations"))
+    sets = [f"{data.draw(SET_KEYS, label='key')}={_set_value(data)}"
+            for _ in range(data.draw(st.integers(1, 3), label="sets"))]
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        code = main(["run", str(path), *(a for kv in sets for a in ("--set", kv)), "--set", f"duration={DURATION}",
+                     "--out", str(folder / "out"), "--no-report", "-q"])
+    event(f"exit {code}")
+    _check(code, err.getvalue(), folder, path, systmp)

@@ -308,6 +308,23 @@ def test_an_unusable_cache_folder_is_bad_input_naming_it(tmp_path, options, word
 
 
 @needs_unshare
+def test_a_read_only_cache_that_holds_the_builds_still_runs(tmp_path):
+    from quadturn.fmu.controller_fmu import controller_fmu
+    from quadturn.resources import cache_dir
+
+    controller_fmu()  # the builds this run needs are in the cache (the plant's C step too, once a run has been)
+    cache = tmp_path / "cache"
+    cache.mkdir()
+    script = ('mount -t tmpfs none "$0" && cp -r "$1"/. "$0" && mount -o remount,ro "$0" || exit 99; shift; '
+              'exec "$@"')
+    res = subprocess.run(["unshare", "-m", "sh", "-c", script, str(cache), str(cache_dir()), QUADTURN, "run",
+                          str(FLAT), "--duration", "0.05", "--out", str(tmp_path / "o"), "-q", "--no-report"],
+                         capture_output=True, text=True, timeout=300,
+                         env={**os.environ, "QUADTURN_CACHE_DIR": str(cache)})
+    assert res.returncode == 0 and (tmp_path / "o" / "summary.json").is_file(), res.stderr
+
+
+@needs_unshare
 def test_a_read_only_home_without_quadturn_cache_dir(tmp_path):
     home = tmp_path / "home"
     home.mkdir()
