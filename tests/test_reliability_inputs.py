@@ -148,6 +148,15 @@ def test_special_files_are_refused_before_they_are_opened(tmp_path):
             _refused(work, argv, where, f"not a file ({what})", within=HANG_S)
 
 
+def test_a_fifo_as_the_marker_of_an_out_folder(tmp_path):
+    folder = tmp_path / "out"
+    folder.mkdir()
+    os.mkfifo(folder / ".quadturn")
+    _refused(tmp_path, ["run", str(FLAT), "--duration", "0.05", "--out", str(folder), "-q"], f"--out {folder}",
+             "which quadturn did not write", within=HANG_S)
+    assert [p.name for p in folder.iterdir()] == [".quadturn"]
+
+
 def test_a_yaml_file_over_the_size_limit(tmp_path):
     p = _scenario(tmp_path, "description: " + "x" * scenario.MAX_YAML_BYTES + "\n")
     _refused(tmp_path, ["run", str(p), "--out", str(tmp_path / "o"), "-q"], str(p), "over the 1048576 byte limit",

@@ -425,12 +425,13 @@ def _own_report(path: Path) -> bool:
 def _list_in_marks(path: Path) -> None:
     """List ``path``, just written, in the marker of its folder and of a compare folder above it when quadturn
     wrote them, so that a later ``--out`` there may still replace them."""
+    from quadturn.files import read_bytes
     from quadturn.master.outputs import MARKER
 
     for folder in (path.parent, path.parent.parent):
         rel = path.relative_to(folder).as_posix()
         try:
-            m = json.loads((folder / MARKER).read_text())
+            m = json.loads(read_bytes(folder / MARKER))  # FileProblem (a FIFO...) is a ValueError
         except (OSError, ValueError):
             continue
         if not (isinstance(m, dict) and m.get("written_by") == "quadturn" and isinstance(m.get("files"), list)):

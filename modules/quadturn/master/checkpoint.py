@@ -16,8 +16,11 @@ File layout (little-endian)::
     payload: P bytes, the sections' raw bytes back to back
     SHA-256 (32 bytes) of everything before it
 
-Reading checks magic, version, length, checksum, header and sections in that order, then the code fingerprint;
-each failure is a :class:`CheckpointError` (a :class:`~quadturn.scenario.ScenarioError`: exit 2) of one line.
+Reading checks magic, version, length, checksum, the section table, the code fingerprint, then the header's fields
+and types (``_Header``) and its ``scenario_hash``; before a run resumes, :func:`check_contents` checks every section
+against what the scenario, the FMUs and the plant need (the plant section carries a :func:`terrain_digest` of the
+ground its state was taken on). Each failure is a :class:`CheckpointError` (a
+:class:`~quadturn.scenario.ScenarioError`: exit 2) of one line naming the section.
 """
 
 from __future__ import annotations
@@ -238,6 +241,12 @@ class Checkpoint:
                 sections[str(name)] = arr.reshape(shape).copy()
         except (ValueError, TypeError, KeyError, AttributeError, ZeroDivisionError, OverflowError) as e:
             raise bad(f"corrupt header ({e})") from None
+        if check_code:
+            from quadturn.resources import package_fingerprint
+
+            if meta.get("code") != package_fingerprint():
+                raise bad(f"made by other quadturn code (code fingerprint {meta.get('code')}; this installation's is "
+                          f"{package_fingerprint()}): rerun the scenario to make a new checkpoint")
         try:
             _Header.model_validate(meta)
         except ValidationError as e:
@@ -248,14 +257,7 @@ class Checkpoint:
         if scenario_hash(meta["scenario"]) != meta["scenario_hash"]:
             raise CheckpointError(where, "its scenario is not the one its scenario_hash was computed from",
                                   "header.scenario")
-        ck = cls(meta, sections, Path(where) if where is not None else None, hashlib.sha256(blob).hexdigest())
-        if check_code:
-            from quadturn.resources import package_fingerprint
-
-            if meta["code"] != package_fingerprint():
-                raise bad(f"made by other quadturn code (code fingerprint {meta['code']}; this installation's is "
-                          f"{package_fingerprint()}): rerun the scenario to make a new checkpoint")
-        return ck
+        return cls(meta, sections, Path(where) if where is not None else None, hashlib.sha256(blob).hexdigest())
 
     @classmethod
     def read(cls, path: str | Path) -> Checkpoint:
@@ -427,6 +429,14 @@ def _mirror(slave) -> np.ndarray | None:
     if slave.model.fmi_version != 3:
         return None
     return np.ctypeslib.as_array(slave._adapter_data["mirror"])[: len(slave.model.arrays)]
+
+
+def master_sections(name: str, mask: np.ndarray, override: np.ndarray, bias: np.ndarray,
+                    outputs: np.ndarray) -> dict[str, np.ndarray]:
+    """The master's state of FMU ``name``: its inputs' event overrides (mask, values), biases and its output
+    buffer (copies)."""
+    return {f"master/{name}/mask": mask.copy(), f"master/{name}/override": override.copy(),
+            f"master/{name}/bias": bias.copy(), f"fmu/{name}/outputs": outputs.copy()}
 
 
 def fmu_sections(slave) -> dict[str, np.ndarray]:

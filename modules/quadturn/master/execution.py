@@ -294,13 +294,12 @@ class Execution:
         k = ck.step
         layout: dict[str, tuple[str, tuple[int, ...] | None]] = {}
         for name, plan in self.plans.items():
-            n_in = len(plan.inputs)
             layout[f"fmu/{name}/state"] = ("|u1", None)
             if plan.model.fmi_version == 3:
                 layout[f"fmu/{name}/mirror"] = ("<f8", (len(plan.model.arrays),))
-            layout.update({f"master/{name}/mask": ("|b1", (n_in,)), f"master/{name}/override": ("<f8", (n_in,)),
-                           f"master/{name}/bias": ("<f8", (n_in,)),
-                           f"fmu/{name}/outputs": ("<f8", (len(plan.outputs),))})
+            adj = _Adjust(len(plan.inputs))
+            arrays = _checkpoint.master_sections(name, adj.mask, adj.override, adj.bias, np.zeros(len(plan.outputs)))
+            layout.update({key: (a.dtype.str, a.shape) for key, a in arrays.items()})
         state = self.plant.save_state()
         arrays, _ = _checkpoint.plant_sections(state, "")
         for name, sense in self.sensing.items():
@@ -474,8 +473,7 @@ class Execution:
         for name, slave in slaves.items():
             sections.update(_checkpoint.fmu_sections(slave))
             adj = adjust[name]
-            sections.update({f"master/{name}/mask": adj.mask.copy(), f"master/{name}/override": adj.override.copy(),
-                             f"master/{name}/bias": adj.bias.copy(), f"fmu/{name}/outputs": arrays[name].copy()})
+            sections.update(_checkpoint.master_sections(name, adj.mask, adj.override, adj.bias, arrays[name]))
         plant_arrays, plant_meta = _checkpoint.plant_sections(self.plant.save_state(),
                                                               _checkpoint.terrain_digest(self.terrain_spec))
         sections.update(plant_arrays)

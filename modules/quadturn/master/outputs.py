@@ -29,7 +29,7 @@ from pathlib import Path
 from typing import Any
 
 from quadturn import files, metrics
-from quadturn.files import OutputError, named
+from quadturn.files import OutputError, named, read_bytes
 from quadturn.master.execution import RunResult, summary_time_info
 from quadturn.master.interrupts import blocked
 from quadturn.master.observer import FRAMES_FILE
@@ -130,7 +130,7 @@ def _written(folder: Path, files: set[str]) -> tuple[str | None, set[str]]:
     """(kind, files quadturn wrote) by ``folder``'s marker, or for a folder from before markers the run and compare
     files by name (kind None when neither)."""
     try:
-        m = json.loads((folder / MARKER).read_text())
+        m = json.loads(read_bytes(folder / MARKER))  # a FIFO there is refused, not waited on
         if m.get("written_by") == "quadturn" and isinstance(m.get("files"), list):
             return str(m.get("kind")), {str(f) for f in m["files"]}
     except (OSError, ValueError, AttributeError):
