@@ -194,3 +194,20 @@ def test_forged_checkpoints_through_the_entry_point(good, tmp_path):
         assert res.returncode == 2 and res.stdout == "", res.stderr
         assert res.stderr.count("\n") == 1 and f"{ck}: {field}: " in res.stderr and words in res.stderr, res.stderr
         assert sorted(p.name for p in tmp_path.iterdir() if not p.name.endswith(".ckpt")) == []
+
+
+@pytest.mark.parametrize("native", ["1", "0"])
+def test_static_friction_state_resumes_byte_for_byte(tmp_path, native):
+    """Each foot's friction coefficient and slip speed are part of the plant section: at t = 1.23 s of this run a
+    foot is slipping, and a resume without them (before issue 25) gave other bytes from there on."""
+    paper = ROOT / "scenarios" / "paper_proposed.yaml"
+    sets = ["--set", "terrain.friction_static=0.9", "--set", "terrain.friction=0.3", "--duration", "2"]
+    full = tmp_path / "full"
+    assert main(["run", str(paper), *sets, "--checkpoint-at", "1.23", "--out", str(full), "-q", "--no-report"]) == 0
+    ck = Checkpoint.read(full / "checkpoint-1.23s.ckpt")
+    assert ck.sections["plant/fric_mu"].shape == (4,) and ck.sections["plant/slip_speed"].shape == (4,)
+    res = subprocess.run([QUADTURN, "run", "--from", str(full / "checkpoint-1.23s.ckpt"), "--out",
+                          str(tmp_path / "resumed"), "-q", "--no-report"], capture_output=True, text=True, timeout=300,
+                         env={**os.environ, "QUADTURN_NATIVE": native})
+    assert res.returncode == 0, res.stderr
+    assert (tmp_path / "resumed" / "timeseries.csv").read_bytes() == (full / "timeseries.csv").read_bytes()

@@ -480,11 +480,13 @@ _PLANT_ARRAYS = ("positions", "velocities", "forces", "push_force", "outputs")
 
 
 _ACTUATOR = ("act_cmd", "act_state", "act_ring")
+_FRICTION = ("fric_mu", "slip_speed")
 
 
 def plant_sections(state, terrain: str) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     """A :class:`~quadturn.plant.plant.PlantState` as sections and header scalars (with the actuator model's
-    command, lag state and dead-time ring when it has one, and the :func:`terrain_digest` it is on)."""
+    command, lag state and dead-time ring when it has one, each foot's friction coefficient and slip speed with
+    static/dynamic friction, and the :func:`terrain_digest` it is on)."""
     arrays = {f"plant/{k}": np.asarray(getattr(state, k), dtype=np.float64) for k in _PLANT_ARRAYS}
     meta = {"time": float(state.time), "push_steps": int(state.push_steps), "diverged": bool(state.diverged),
             "act_pos": None, "terrain": terrain}
@@ -492,6 +494,9 @@ def plant_sections(state, terrain: str) -> tuple[dict[str, np.ndarray], dict[str
         for k, a in zip(_ACTUATOR, state.actuator[:3], strict=True):
             arrays[f"plant/{k}"] = np.asarray(a, dtype=np.float64)
         meta["act_pos"] = int(state.actuator[3])
+    if state.friction is not None:
+        for k, a in zip(_FRICTION, state.friction, strict=True):
+            arrays[f"plant/{k}"] = np.asarray(a, dtype=np.float64)
     return arrays, meta
 
 
@@ -501,8 +506,9 @@ def plant_state(ck: Checkpoint):
     p = ck.meta["plant"]
     act = None if p.get("act_pos") is None else (*(ck.sections[f"plant/{k}"].copy() for k in _ACTUATOR),
                                                   int(p["act_pos"]))
+    fric = tuple(ck.sections[f"plant/{k}"].copy() for k in _FRICTION) if "plant/fric_mu" in ck.sections else None
     return PlantState(**{k: ck.sections[f"plant/{k}"].copy() for k in _PLANT_ARRAYS}, time=float(p["time"]),
-                      push_steps=int(p["push_steps"]), diverged=bool(p["diverged"]), actuator=act)
+                      push_steps=int(p["push_steps"]), diverged=bool(p["diverged"]), actuator=act, friction=fric)
 
 
 def check_contents(ck: Checkpoint, layout: dict[str, tuple[str, tuple[int, ...] | None]], h: float,
