@@ -32,7 +32,8 @@ Relative FMU paths are resolved against the scenario file's folder, then the wor
 Every number is checked before the run: floats finite (no ``.nan``/``.inf``) and in range, no bool or string where
 a number is meant, step sizes >= 1 µs, and the recording (rows x columns x 8 bytes) at most
 :data:`MAX_RECORDING_BYTES`. YAML that is valid but surely wrong is refused too: a key given twice in one mapping,
-nesting deeper than :data:`MAX_DEPTH`. An event after the end of the run is a warning (it is never applied), not
+nesting deeper than :data:`MAX_DEPTH`, aliases expanding beyond :data:`MAX_YAML_NODES` values, a file over
+:data:`MAX_YAML_BYTES`, a ``--set`` key over :data:`MAX_KEY_LENGTH` characters. An event after the end of the run is a warning (it is never applied), not
 an error: ``--set duration=...`` may shorten a scenario on purpose.
 """
 
