@@ -33,8 +33,8 @@ Every number is checked before the run: floats finite (no ``.nan``/``.inf``) and
 a number is meant, step sizes >= 1 µs, and the recording (rows x columns x 8 bytes) at most
 :data:`MAX_RECORDING_BYTES`. YAML that is valid but surely wrong is refused too: a key given twice in one mapping,
 nesting deeper than :data:`MAX_DEPTH`, aliases expanding beyond :data:`MAX_YAML_NODES` values, a file over
-:data:`MAX_YAML_BYTES`, a ``--set`` key over :data:`MAX_KEY_LENGTH` characters. An event after the end of the run is a warning (it is never applied), not
-an error: ``--set duration=...`` may shorten a scenario on purpose.
+:data:`MAX_YAML_BYTES`, a ``--set`` key over :data:`MAX_KEY_LENGTH` characters. An event after the end of the run
+is a warning (it is never applied), not an error: ``--set duration=...`` may shorten a scenario on purpose.
 """
 
 from __future__ import annotations
