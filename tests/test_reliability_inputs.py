@@ -21,7 +21,7 @@ import pytest
 
 from quadturn import scenario
 from quadturn.cli import main
-from quadturn.master.slave import Scalar, value_problem
+from quadturn.master.slave import Scalar, number_problem
 
 ROOT = Path(__file__).resolve().parents[1]
 FLAT = ROOT / "scenarios" / "flat_turn.yaml"
@@ -178,24 +178,23 @@ def test_hang_classes_through_the_entry_point(tmp_path):
 
 
 # ------------------------------------------------------------------------------------ 3. FMU parameter types
-def _s(typ: str, causality: str = "parameter", variability: str = "fixed", lo=None, hi=None, items=()) -> Scalar:
-    return Scalar("v", 0, typ, causality, variability, "", None, lo, hi, "", items)
+def _s(typ: str, items=(), fmi_version: int = 2) -> Scalar:
+    family = "Real" if typ in ("Real", "Float64") else "Boolean" if typ == "Boolean" else "Integer"
+    return Scalar("v", 0, typ, "parameter", "fixed", "", None, None, None, "", family, 0, fmi_version, items)
 
 
 @pytest.mark.parametrize("scalar,value,problem", [
-    (_s("Real"), 1, None), (_s("Real"), 2.5, None), (_s("Real"), True, "expected a number, got true"),
-    (_s("Real", lo=0.0, hi=1.0), 1.5, "outside [0.0, 1.0]"), (_s("Real"), "1.5", "expected a number"),
+    (_s("Real"), 1, None), (_s("Real"), 2.5, None), (_s("Real"), True, "expected a number, got true (a boolean)"),
+    (_s("Real"), "1.5", "expected a number"), (_s("Float64", fmi_version=3), False, "a boolean"),
     (_s("Integer"), 3, None), (_s("Integer"), 3.0, None), (_s("Integer"), 2.5, "whole number"),
-    (_s("Integer"), 2**31, "int32 range"), (_s("Integer"), -(2**31), None), (_s("Integer"), False, "a boolean"),
+    (_s("Integer"), False, "a boolean"), (_s("UInt8", fmi_version=3), True, "a boolean"),
     (_s("Boolean"), True, None), (_s("Boolean"), 0, None), (_s("Boolean"), 1.0, None),
-    (_s("Boolean"), 2, "expected true, false, 0 or 1"), (_s("Boolean"), 0.5, "expected true, false, 0 or 1"),
+    (_s("Boolean"), 0.5, "whole number, 0 or 1"),
     (_s("Enumeration", items=(1, 2, 5)), 5, None), (_s("Enumeration", items=(1, 2, 5)), 3, "one of its items"),
-    (_s("Enumeration", items=(1, 2)), True, "a boolean"), (_s("String"), 1, "quadturn sets Real"),
-    (_s("Real", variability="constant"), 1.0, "a constant"), (_s("Real", causality="output"), 1.0, "not settable"),
-    (_s("Real", causality="calculatedParameter"), 1.0, "not settable"), (_s("Real"), float("nan"), "a number"),
+    (_s("Enumeration"), 3, None), (_s("Enumeration", items=(1, 2)), True, "a boolean"),
 ])
-def test_value_problem_follows_the_fmi_types(scalar, value, problem):
-    got = value_problem(scalar, value)
+def test_number_problem_follows_the_fmi_types(scalar, value, problem):
+    got = number_problem(scalar, value)
     assert (got is None) if problem is None else (got is not None and problem in got), got
 
 
@@ -239,11 +238,12 @@ def typed_fmu(tmp_path_factory) -> Path:
     ("{radius: true}", "radius", "radius is Real: expected a number, got true"),
     ("{mode: true}", "mode", "mode is Integer: expected a number"),
     ("{mode: 1.5}", "mode", "whole number"),
-    ("{mode: 3000000000}", "mode", "int32 range"),
-    ("{flag: 2}", "flag", "flag is Boolean: expected true, false, 0 or 1, got 2"),
+    ("{mode: 3000000000}", "mode", "outside [0.0, 2.0]"),
+    ("{flag: 2}", "flag", "flag = 2 outside [0, 1]"),
+    ("{flag: 0.5}", "flag", "flag is Boolean: needs a whole number, 0 or 1, got 0.5"),
     ("{gear: 3}", "gear", "expected one of its items [1, 2], got 3"),
     ("{gear: true}", "gear", "gear is Enumeration: expected a number"),
-    ("{label: 1}", "label", "label is a String"),
+    ("{label: 1}", "label", "label is String: expected a string, got 1"),
     ("{derived: 1.0}", "derived", "'derived' is a calculatedParameter, not a parameter"),
     ("{kp: [300, true, 300]}", "kp", "a list of numbers, got [300, True, 300]"),
 ])
