@@ -166,7 +166,7 @@ seeds: [0, 1]
 def test_interrupted_sweep_resumes(tmp_path):
     p = _sweep(tmp_path, """
 scenario: BASE
-set: {duration: 3, outputs.interval: 0.05}
+set: {duration: 8, outputs.interval: 0.05}
 grid: {fmus.ctrl.parameters.mode: [0, 1, 2]}
 seeds: [0, 1, 2]
 """)
