@@ -70,6 +70,14 @@ def descendants(pid: int) -> list[psutil.Process]:
         return []
 
 
+def command_line(p: psutil.Process) -> str:
+    """``p``'s command line, or "" for a process that exited or became a zombie meanwhile."""
+    try:
+        return " ".join(p.cmdline())
+    except psutil.Error:
+        return ""
+
+
 def alive(procs: list[psutil.Process]) -> list[psutil.Process]:
     """Those of ``procs`` still running (a zombie, dead but not yet reaped by its new parent, is not)."""
     left = []

@@ -12,7 +12,19 @@ from pathlib import Path
 
 import pytest
 import yaml
-from reliability import FLAT, descendants, env_for, handles_sigterm, none_left, one_line, run, scratch, start, wait_for
+from reliability import (
+    FLAT,
+    command_line,
+    descendants,
+    env_for,
+    handles_sigterm,
+    none_left,
+    one_line,
+    run,
+    scratch,
+    start,
+    wait_for,
+)
 from test_cli import QUADTURN
 from test_interrupts import built_fmu  # noqa: F401  (fixture)
 
@@ -117,7 +129,7 @@ def test_a_signal_while_a_sweeps_local_cluster_starts_is_one_line(tmp_path, buil
     sweep.write_text(yaml.safe_dump({"description": "signals", "scenario": str(FLAT), "set": {"duration": 300},
                                      "grid": {"fmus.ctrl.parameters.mode": [1, 2]}}))
     proc = start(["sweep", sweep, "--out", "sw", "--workers", "2", "-q"], tmp_path)
-    assert wait_for(lambda: len([k for k in descendants(proc.pid) if "spawn_main" in " ".join(k.cmdline())]) == 2)
+    assert wait_for(lambda: len([k for k in descendants(proc.pid) if "spawn_main" in command_line(k)]) == 2)
     kids = descendants(proc.pid)
     t0 = time.monotonic()
     proc.send_signal(sig)
