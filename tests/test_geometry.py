@@ -5,11 +5,11 @@ import numpy as np
 
 from quadturn.controller import kinematics
 from quadturn.plant import Plant
-from quadturn.robot import FORE, LEGS, SIDE, hunter
+from quadturn.robot import FORE, LEGS, SIDE, default
 
 
 def test_controller_fk_matches_dart_feet_in_trunk_frame():
-    r = hunter()
+    r = default()
     rng = np.random.default_rng(7)
     legs = {leg: kinematics.leg_functions(r.thigh, r.shank, r.abd_offset, SIDE[leg])[0] for leg in LEGS}
     for _ in range(5):

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from quadturn.controller import kinematics
-from quadturn.robot import SIDE, hunter
+from quadturn.robot import SIDE, default
 
-ROBOT = hunter()
+ROBOT = default()
 L1, L2, D = ROBOT.thigh, ROBOT.shank, ROBOT.abd_offset
 
 

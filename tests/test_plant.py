@@ -9,7 +9,7 @@ import pytest
 
 from quadturn.plant import DETECTORS, SIGNALS, Plant, PlantStatus, TerrainSpec
 from quadturn.plant.contact import get_contact_parameters
-from quadturn.robot import LEGS, hunter, joint_names
+from quadturn.robot import LEGS, default, joint_names
 
 G = 9.81
 KP, KD = 400.0, 8.0
@@ -42,12 +42,12 @@ def test_signal_layout_matches_contract():
     before = p.outputs
     p.step()
     assert p.outputs is before  # refreshed in place
-    assert p.mass == pytest.approx(hunter().total_mass)
+    assert p.mass == pytest.approx(default().total_mass)
     assert p.world.getDeactivationOptions().mEnabled is False  # DART must never put the robot to sleep
 
 
 def test_default_pose_feet_touch_and_joint_order():
-    r = hunter()
+    r = default()
     q0 = np.array([0.05, 0.5, -1.0, -0.05, 0.6, -1.2, 0.1, 0.7, -1.4, -0.1, 0.55, -1.1])
     p = Plant(q0=q0)
     np.testing.assert_array_equal(p.read("q"), q0)  # quadturn order in, quadturn order out
@@ -160,7 +160,7 @@ def test_rpy_convention():
 
 def test_torques_saturated_at_effort_limits_and_mapped_by_name():
     p = Plant(base_xyz=[0.0, 0.0, 3.0])
-    lim = np.array(hunter().effort_limit)
+    lim = np.array(default().effort_limit)
     p.set_input("tau", np.full(12, 1e4))
     np.testing.assert_array_equal(p.read("tau"), lim)
     p.set_input("tau", np.full(12, -1e4))
@@ -193,7 +193,7 @@ def test_non_finite_torque_refused_naming_the_joint(bad):
     with pytest.raises(ValueError, match="unknown input"):
         p.set_input("torque", np.zeros(12))
     p.set_input("tau", np.full(12, 1e200))  # huge but finite: saturated, not refused
-    np.testing.assert_array_equal(p.read("tau"), hunter().effort_limit)
+    np.testing.assert_array_equal(p.read("tau"), default().effort_limit)
 
 
 @pytest.mark.parametrize("detector", list(DETECTORS))

@@ -5,7 +5,7 @@ A run records its frames at ``outputs.replay_rate`` into ``replay.npz``
 (:class:`quadturn.master.observer.FrameRecorder`: trunk position and roll/pitch/yaw, joint angles, foot contacts,
 and the terrain as built in DART). The legs are placed here, in Python, by :func:`link_points`: the controller's
 leg kinematics (:func:`quadturn.controller.kinematics.leg_fk`) with the URDF's geometry
-(:func:`quadturn.robot.hunter`), the one description both the controller and DART use; ``tests/test_replay.py``
+(:func:`quadturn.robot.default`), the one description both the controller and DART use; ``tests/test_replay.py``
 checks it against DART's body positions. The browser only draws what Python computed: per frame the trunk pose
 and 16 link end points, float32, base64 (:data:`FLOATS_PER_FRAME`).
 
@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from quadturn.files import HTML_HEAD
-from quadturn.robot import FORE, LEGS, SIDE, RobotDescription, hunter
+from quadturn.robot import FORE, LEGS, SIDE, RobotDescription, default
 
 FLOATS_PER_FRAME = 60
 """Time, trunk position (3) and orientation quaternion (x, y, z, w), per leg the abduction joint, hip-pitch joint,
@@ -60,7 +60,7 @@ def leg_points(q: np.ndarray, robot: RobotDescription | None = None) -> np.ndarr
     thigh, the shank or both set to zero gives the joints along the leg."""
     from quadturn.controller.kinematics import leg_fk
 
-    robot = robot or hunter()
+    robot = robot or default()
     q = np.asarray(q, dtype=float)
     out = np.zeros((len(q), 4, 4, 3))
     lengths = ((0.0, 0.0), (robot.thigh, 0.0), (robot.thigh, robot.shank))
@@ -119,7 +119,7 @@ def config(runs: list[tuple[str, str, dict[str, Any], dict[str, Any]]], plots: l
     """What the player reads: ``runs`` as (label, colour, summary, frames); ``plots``: the report's plotly
     figures to link (``{"id": div id, "kind": "time" | "top"}``: a line at the replay's time on a plot over time,
     a dot per run on the top view; a click on them moves the replay)."""
-    robot = robot or hunter()
+    robot = robot or default()
     cfg_runs = [_run_config(*r) for r in runs]
     terrains: list[dict[str, Any]] = []
     for k, r in enumerate(cfg_runs):

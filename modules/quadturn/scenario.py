@@ -176,8 +176,14 @@ class SensorModel(_Strict):
 
 
 class Robot(_Strict):
-    """Plant options (see :class:`quadturn.plant.Plant`)."""
+    """The robot and the plant's options (see :class:`quadturn.plant.Plant`)."""
 
+    model: str = "hunter"
+    """A robot name (:func:`quadturn.models.names`) or a URDF file (relative to the scenario's folder)."""
+    packages: dict[str, str] = Field(default_factory=dict)
+    """Roots of the URDF's package:// URIs: package name -> folder (relative to the scenario's folder)."""
+    legs: dict[Literal["LF", "RF", "LH", "RH"], list[str]] | None = None
+    """Optional: the file's joint names of a leg (abduction, hip, knee), where the structure is ambiguous."""
     detector: Literal["dart", "fcl", "bullet", "ode"] = "dart"
     yaw0: float = 0.0
     base_xyz: list[float] | None = Field(default=None, min_length=3, max_length=3)
@@ -297,6 +303,23 @@ class Scenario(_Strict):
 
     def ctrl_parameters(self) -> dict[str, Any]:
         return dict(self.fmus[CTRL].parameters)
+
+    def robot_description(self):
+        """The :class:`~quadturn.robot.RobotDescription` of ``robot.model``; ScenarioError naming robot.model."""
+        from quadturn import models
+        from quadturn.robot import RobotError
+
+        r = self.robot
+        try:
+            return models.resolve(r.model, r.packages, r.legs, Path(self.file).parent if self.file else None)
+        except RobotError as e:
+            raise ScenarioError(self.file, "robot.model", str(e)) from None
+
+    def robot_or_default(self):
+        """:meth:`robot_description`, None for the default robot (its FMU and plant need no description)."""
+        from quadturn import models
+
+        return None if self.robot.model == models.DEFAULT and not self.robot.legs else self.robot_description()
 
     def fmu_path(self, name: str) -> Path | None:
         """The resolved FMU file of ``fmus.<name>`` (None: the default controller FMU)."""
@@ -734,10 +757,11 @@ def _check_ctrl_parameters(sc: Scenario) -> None:
     from quadturn.controller import params
 
     values = controller_rule_values(sc)
+    robot = sc.robot_or_default()
     if values is None:
         return
     try:
-        params.validate(values)
+        params.validate(values, robot)
     except ValueError as e:
         written = sc.ctrl_parameters()
         m = re.search(r"parameter '(\w+)'", str(e))

@@ -1,12 +1,13 @@
 """3-DOF leg kinematics: abduction (about x), hip pitch (about y), knee pitch (about y).
 
 Leg frame: origin at the abduction joint, axes parallel to the trunk's. At q = 0 the leg hangs straight down; the
-hip-pitch joint sits ``side * d`` out along the abduction-rotated y axis. Knee-backward branch: q_knee <= 0.
+hip-pitch joint sits ``side * d`` out along the abduction-rotated y axis. Knee branch per leg (``knee``): backward
+(-1, q_knee <= 0, the default) or forward (+1, q_knee >= 0), the robot description's knee direction.
 
 Forward: in the abduction-rotated frame x = -l1 sin q1 - l2 sin(q1+q2), y' = side d, z' = -l1 cos q1 - l2 cos(q1+q2);
 then (y, z) = R(q0) (y', z').
 
-Branch of the inverse: knee backward (q_knee <= 0) and foot below the hip in the abduction frame (z' < 0).
+Branch of the inverse: the leg's knee direction and foot below the hip in the abduction frame (z' < 0).
 
 Workspace boundary policy of the inverse: a target whose distance from the hip-pitch joint lies outside
 [REACH_MIN, REACH_MAX] x (l1 + l2) is projected radially onto that shell (in the leg's sagittal plane), and one
@@ -30,9 +31,9 @@ def leg_fk(q0, q1, q2, l1, l2, d, side):
     return x, ca.cos(q0) * yp - ca.sin(q0) * zp, ca.sin(q0) * yp + ca.cos(q0) * zp
 
 
-def leg_ik(x, y, z, l1, l2, d, side):
-    """Analytic inverse of :func:`leg_fk` (knee-backward branch). Returns (q0, q1, q2, clamped) with clamped 1.0
-    where the target was projected onto the workspace boundary."""
+def leg_ik(x, y, z, l1, l2, d, side, knee=-1.0):
+    """Analytic inverse of :func:`leg_fk` on the ``knee`` branch (-1 backward, +1 forward). Returns (q0, q1, q2,
+    clamped) with clamped 1.0 where the target was projected onto the workspace boundary."""
     ryz2 = y * y + z * z
     zp_sq = ryz2 - d * d
     clamp_yz = zp_sq < 1e-8
@@ -46,13 +47,14 @@ def leg_ik(x, y, z, l1, l2, d, side):
     scale = lc / ca.fmax(length, 1e-12)
     xc, zc = x * scale, zp * scale
     cos_knee = (lc * lc - l1 * l1 - l2 * l2) / (2 * l1 * l2)
-    q2 = -ca.acos(ca.fmin(ca.fmax(cos_knee, -1.0), 1.0))
+    bend = ca.acos(ca.fmin(ca.fmax(cos_knee, -1.0), 1.0))
+    q2 = -bend if knee < 0 else bend
     q1 = ca.atan2(-xc, -zc) - ca.atan2(l2 * ca.sin(q2), l1 + l2 * ca.cos(q2))
     clamped = ca.if_else(ca.logic_or(clamp_yz, ca.logic_or(length > lmax, length < lmin)), 1.0, 0.0)
     return q0, q1, q2, clamped
 
 
-def leg_functions(l1, l2, d, side):
+def leg_functions(l1, l2, d, side, knee=-1.0):
     """CasADi Functions fk(q) -> p, ik(p) -> (q, clamped) and jac(q) -> dp/dq (3x3) for one leg with numeric
     geometry."""
     q = ca.SX.sym("q", 3)
@@ -60,6 +62,6 @@ def leg_functions(l1, l2, d, side):
     fk = ca.Function("leg_fk", [q], [p], ["q"], ["p"])
     jac = ca.Function("leg_jac", [q], [ca.jacobian(p, q)], ["q"], ["J"])
     t = ca.SX.sym("p", 3)
-    *qs, clamped = leg_ik(t[0], t[1], t[2], l1, l2, d, side)
+    *qs, clamped = leg_ik(t[0], t[1], t[2], l1, l2, d, side, knee)
     ik = ca.Function("leg_ik", [t], [ca.vertcat(*qs), clamped], ["p"], ["q", "clamped"])
     return fk, ik, jac

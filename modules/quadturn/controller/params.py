@@ -7,23 +7,30 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from quadturn.controller.variables import MODE_FIXED, MODE_PROPOSED, PARAMETERS
+from quadturn.controller.variables import MODE_FIXED, MODE_PROPOSED, PARAMETERS, parameters
+from quadturn.robot import RobotDescription
 
 _BY_NAME = {v.name: v for v in PARAMETERS}
 
 
-def defaults() -> dict[str, float | tuple[float, ...]]:
-    """Parameter name -> default (a float, or a tuple for vector parameters)."""
-    return {v.name: (v.starts if v.size > 1 else v.starts[0]) for v in PARAMETERS}
+def _table(robot: RobotDescription | None):
+    return PARAMETERS if robot is None else parameters(robot)
 
 
-def validate(values: Mapping[str, object]) -> dict[str, float | tuple[float, ...]]:
-    """Merge ``values`` over the defaults and check them; raise ValueError naming the first bad parameter.
+def defaults(robot: RobotDescription | None = None) -> dict[str, float | tuple[float, ...]]:
+    """Parameter name -> default (a float, or a tuple for vector parameters) for ``robot`` (None: the default
+    robot)."""
+    return {v.name: (v.starts if v.size > 1 else v.starts[0]) for v in _table(robot)}
+
+
+def validate(values: Mapping[str, object],
+             robot: RobotDescription | None = None) -> dict[str, float | tuple[float, ...]]:
+    """Merge ``values`` over ``robot``'s defaults and check them; raise ValueError naming the first bad parameter.
 
     Checks: known name, right size, finite, inside the table's [min, max], integers where the table says so, and
     the relations the equations need: T > 0 (eqs. 1-3), r > b/2 (eq. 4 and 6), M > 0 and K > 0 (eq. 11),
     K_min < K_max (eq. 13), stance depth inside the leg's reach."""
-    merged = defaults()
+    merged = defaults(robot)
     for name, value in values.items():
         if name not in _BY_NAME:
             raise ValueError(f"unknown controller parameter {name!r}; known: {', '.join(_BY_NAME)}")
@@ -58,7 +65,7 @@ def validate(values: Mapping[str, object]) -> dict[str, float | tuple[float, ...
     return merged
 
 
-def vector(values: Mapping[str, object] | None = None) -> np.ndarray:
+def vector(values: Mapping[str, object] | None = None, robot: RobotDescription | None = None) -> np.ndarray:
     """The validated parameter vector p in table order."""
-    merged = validate(values or {})
+    merged = validate(values or {}, robot)
     return np.concatenate([np.atleast_1d(np.asarray(merged[v.name], dtype=float)) for v in PARAMETERS])

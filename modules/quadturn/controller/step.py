@@ -53,6 +53,7 @@ from quadturn.controller.variables import (
     OUTPUTS,
     PARAMETERS,
     ROLL_SAMPLE,
+    parameters,
 )
 from quadturn.robot import FORE, LEGS, SIDE
 from quadturn.varspec import VariableTable
@@ -99,6 +100,15 @@ STATE = (
 
 N_STATE = sum(n for _, n, _ in STATE)
 TABLE = VariableTable(INPUTS + PARAMETERS + OUTPUTS, n_state=N_STATE)
+"""The default robot's table; :func:`table` gives any robot's (same layout, its own start values)."""
+KNEES_BACK = (-1.0,) * 4
+
+
+def table(robot=None) -> VariableTable:
+    """The variables table with ``robot``'s parameter defaults (:func:`quadturn.controller.variables.parameters`)."""
+    if robot is None:
+        return TABLE
+    return VariableTable(INPUTS + parameters(robot) + OUTPUTS, n_state=N_STATE)
 
 
 def _split(vec, layout):
@@ -146,8 +156,10 @@ def _retarget(s, nx, name, target, rate, allowed=None):
 
 
 @cache
-def ctrl_step() -> ca.Function:
-    """``ctrl_step(x, u, p) -> (x_next, y)``; layouts from :data:`STATE` and :data:`TABLE`."""
+def ctrl_step(knees: tuple[float, ...] = KNEES_BACK) -> ca.Function:
+    """``ctrl_step(x, u, p) -> (x_next, y)``; layouts from :data:`STATE` and :data:`TABLE`; ``knees``: the knee
+    direction of each leg (:data:`quadturn.robot.LEGS` order, -1 backward, +1 forward), part of the robot's
+    structure, so fixed in the generated code."""
     x = ca.SX.sym("x", N_STATE)
     u = ca.SX.sym("u", TABLE.size("input"))
     p = ca.SX.sym("p", TABLE.size("parameter"))
@@ -276,7 +288,7 @@ def ctrl_step() -> ca.Function:
         rx, ry, rz = turning.rotate_z(phi, fx - c1, fy - c2 - m_shift, fz)
         rx, ry = rx + c1, ry + c2 + m_shift
         rz = rz + dl + side * o_geo - fore * P["pitch_gain"] * 0.5 * h * ca.sin(pitch)
-        q0, q1, q2, cl = kinematics.leg_ik(rx, ry, rz, P["thigh"], P["shank"], d, side)
+        q0, q1, q2, cl = kinematics.leg_ik(rx, ry, rz, P["thigh"], P["shank"], d, side, knees[j])
         delta_n.append(dl)
         ddelta_n.append(ddl)
         k_imp.append(k_i)

@@ -376,7 +376,7 @@ def check_fork_files(ck: Checkpoint, sc) -> dict[str, list[str]]:
         if path is None and name == CTRL:
             from quadturn.fmu.controller_fmu import controller_fmu
 
-            path = controller_fmu()
+            path = controller_fmu(robot=sc.robot_or_default())
         if path is None or not path.is_file():
             raise ScenarioError(sc.file, f"fmus.{name}.path", f"FMU file not found: {path}")
         models[name] = _model(Model, path.resolve(), path.stat().st_mtime_ns)

@@ -175,6 +175,7 @@ class Execution:
         self.n_steps = sc.n_steps
         self.warnings: list[str] = []
         self.models: dict[str, Model] = {}
+        self.robot = sc.robot_or_default()
         for name in sc.fmus:
             fld = f"fmus.{name}.path"
             path = (fmu_files or {}).get(name) or sc.fmu_path(name)
@@ -182,7 +183,7 @@ class Execution:
                 if name != CTRL:
                     raise ScenarioError(sc.file, fld, "required: the FMU file of this extra FMU")
                 try:
-                    path = controller_fmu()
+                    path = controller_fmu(robot=self.robot)
                 except CacheUnwritable:
                     raise
                 except Exception as e:
@@ -207,7 +208,7 @@ class Execution:
         if stance is None and sc.fmus[CTRL].path is None:
             from quadturn.controller import params
 
-            stance = float(params.validate(ctrl_params)["stance_height"])
+            stance = float(params.validate(ctrl_params, self.robot)["stance_height"])
         try:
             self.terrain_spec = TerrainSpec.from_dict(dict(sc.terrain))
             kw = {} if stance is None else {"stance_height": stance}
@@ -217,7 +218,7 @@ class Execution:
                 self.plant = Plant(terrain=self.terrain_spec, time_step=sc.steps.plant, detector=robot.detector,
                                    q0=robot.q0, base_xyz=robot.base_xyz, yaw0=robot.yaw0,
                                    fall_height=robot.fall_height, fall_angle=robot.fall_angle,
-                                   native=choice, actuator=robot.actuator.model_dump(), **kw)
+                                   native=choice, actuator=robot.actuator.model_dump(), robot=self.robot, **kw)
         except ValueError as e:
             raise _plant_error(sc, e) from None
 

@@ -51,8 +51,8 @@ typedef struct {
     const void *feet[NFEET];
     void *trunk;
     const void *world_frame;
-    const void *shape_frames[16]; /* collision shapes of the robot */
-    int shape_codes[16];          /* 0..3 foot, 4 trunk */
+    const void *shape_frames[64]; /* collision shapes of the robot */
+    int shape_codes[64];          /* 0..3 foot, 4 trunk */
     int n_shapes;
     size_t contact_normal, contact_force, contact_obj1, contact_obj2; /* byte offsets in a Contact (native.py) */
     long dof_of_joint[NJ];        /* quadturn joint order -> DART DOF index */

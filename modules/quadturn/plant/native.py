@@ -25,7 +25,7 @@ import numpy as np
 from quadturn import native
 
 SOURCE = Path(__file__).with_name("native.c")
-N_DOF, N_J, N_FEET, N_SHAPES, N_CACHE = 18, 12, 4, 16, 64
+N_DOF, N_J, N_FEET, N_SHAPES, N_CACHE = 18, 12, 4, 64, 64
 ACT_MAX_DELAY = 50
 """Longest actuator dead time native.c holds (plant steps)."""
 
@@ -189,7 +189,7 @@ def bind(plant, st: QtPlant) -> None:
     st.trunk = dart.pointer(plant._trunk, "BodyNode")
     st.world_frame = dart.world_frame
     n = 0
-    for code, bn in [*enumerate(plant._feet), (4, plant._trunk)]:
+    for code, bn in [*enumerate(plant._feet), *((4, b) for b in plant._trunk_group)]:
         for sn in bn.getShapeNodes():
             if sn.hasCollisionAspect():
                 if n == N_SHAPES:

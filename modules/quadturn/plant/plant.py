@@ -1,9 +1,10 @@
-"""The DART plant: the HUNTER-like quadruped of ``data/hunter.urdf`` on a :class:`~quadturn.plant.TerrainSpec`.
+"""The DART plant: a quadruped from its URDF (a :class:`~quadturn.robot.RobotDescription`) on a
+:class:`~quadturn.plant.TerrainSpec`.
 
 Physics only. The master drives it with ``set_input("tau", ...)`` and ``step()`` and reads ``outputs`` (one
 preallocated array, refreshed in place every step). Vectors follow quadturn's order: legs LF, RF, LH, RH
-(:data:`quadturn.robot.LEGS`), joints abd, hip_pitch, knee within a leg; DART's own DOF order (LF, LH, RF, RH after
-the six root DOFs) is mapped by joint name.
+(:data:`quadturn.robot.LEGS`), joints abd, hip_pitch, knee within a leg, in quadturn's joint convention (the file's
+joints turned onto it in DART: :mod:`quadturn.robot`); DART's own DOF order is mapped by joint name.
 
 :meth:`Plant.step` runs in C (``native.c`` through :mod:`quadturn.plant.native`) when that passes its self-test
 here, else :meth:`Plant.python_step`, the reference it reproduces bit for bit. Both share one state (the ctypes
@@ -19,6 +20,7 @@ import operator
 import warnings
 from dataclasses import dataclass
 from enum import IntEnum
+from pathlib import Path
 from typing import Any
 
 import dartpy as dart
@@ -29,7 +31,7 @@ from quadturn.plant import contact as _contact
 from quadturn.plant import native as _cplant
 from quadturn.plant.sensors import rotvec_from_rpy, rpy_from_rotvec, rpy_rates
 from quadturn.plant.terrain import Terrain, TerrainSpec
-from quadturn.robot import LEGS, hunter, joint_names
+from quadturn.robot import RobotDescription, default, joint_names
 
 DETECTORS = {
     "dart": dart.collision.DARTCollisionDetector,
@@ -108,7 +110,7 @@ def _slices() -> dict[str, slice]:
 
 
 class Plant:
-    """HUNTER-like quadruped on a terrain, simulated by DART.
+    """A quadruped on a terrain, simulated by DART.
 
     Args:
         terrain: a :class:`TerrainSpec`, a mapping for :meth:`TerrainSpec.from_dict`, or None for flat ground.
@@ -133,6 +135,7 @@ class Plant:
             x += (1 - exp(-h/T)) (command - x)), ``no_load_speed`` (rad/s, one, three per leg or 12: while the
             torque drives the joint, |tau| <= tau_max (1 - |dq| / no_load_speed), dq of the last step), applied in
             that order every plant step to the saturated command.
+        robot: the robot's :class:`~quadturn.robot.RobotDescription` (None: the default robot).
 
     Attributes:
         outputs: flat float64 array of all :data:`SIGNALS`, refreshed in place by :meth:`step`.
@@ -150,7 +153,8 @@ class Plant:
                  detector: str = DEFAULT_DETECTOR, q0=None, base_xyz=None, yaw0: float = 0.0,
                  fall_height: float = 0.15, fall_angle: float = 0.8, fall_on_trunk_contact: bool = True,
                  contact: _contact.ContactParameters | None = None, stance_height: float = DEFAULT_STANCE_HEIGHT,
-                 native: bool | None = None, actuator: dict[str, Any] | None = None):
+                 native: bool | None = None, actuator: dict[str, Any] | None = None,
+                 robot: RobotDescription | None = None):
         if terrain is None:
             terrain = TerrainSpec.flat()
         elif isinstance(terrain, dict):
@@ -161,7 +165,7 @@ class Plant:
             raise ValueError(f"detector: must be one of {', '.join(DETECTORS)}, got {detector!r}")
         if not (math.isfinite(time_step) and 0 < time_step <= 0.01):
             raise ValueError(f"time_step: must be in (0, 0.01] s, got {time_step!r}")
-        self.robot = hunter()
+        self.robot = robot or default()
         self.detector = detector
         self.time_step = float(time_step)
         st = self._st = _cplant.QtPlant()  # the state both steps share (the C one reads it directly)
@@ -178,9 +182,13 @@ class Plant:
         sleep.mEnabled = False  # DART 6.20 puts slow bodies to sleep by default: never for a controlled robot
         self.world.setDeactivationOptions(sleep)
         self.terrain = Terrain(terrain)
-        self.skeleton = dart.utils.DartLoader().parseSkeleton(str(self.robot.urdf_path))
+        loader = dart.utils.DartLoader()
+        for name, folder in self.robot.packages:
+            loader.addPackageDirectory(name, folder)
+        self.skeleton = loader.parseSkeleton(str(Path(self.robot.urdf_path).resolve()))
         if self.skeleton is None or self.skeleton.getNumDofs() != 18:
             raise RuntimeError(f"{self.robot.urdf_path}: expected a floating base with 12 joints")
+        self._canonical_joints()
         self.world.addSkeleton(self.terrain.skeleton)
         self.world.addSkeleton(self.skeleton)
         self.world.getConstraintSolver().setCollisionDetector(DETECTORS[detector]())
@@ -189,9 +197,10 @@ class Plant:
 
         names = joint_names()
         dof_names = [self.skeleton.getDof(i).getName() for i in range(18)]
-        self._idx = np.array([dof_names.index(n) for n in names], dtype=np.intp)
-        self._trunk = self.skeleton.getBodyNode("trunk")
-        self._feet = [self.skeleton.getBodyNode(f"{leg}_foot") for leg in LEGS]
+        self._idx = np.array([dof_names.index(n) for n in self.robot.file_joint_names], dtype=np.intp)
+        self._trunk = self.skeleton.getBodyNode(self.robot.trunk_body)
+        self._trunk_group = [self.skeleton.getBodyNode(n) for n in self.robot.trunk_bodies or (self.robot.trunk_body,)]
+        self._feet = [self.skeleton.getBodyNode(leg.foot_body) for leg in self.robot.legs]
         self._tau_max = np.array(self.robot.effort_limit, dtype=float)
         self._tau_min = -self._tau_max
         st.tau_max[:] = self._tau_max.tolist()
@@ -373,6 +382,27 @@ class Plant:
             raise _native.NativeUnavailable(self.native_reason)
         return _cplant.library(), ctypes.cast(ctypes.pointer(self._st), ctypes.c_void_p)
 
+    def _canonical_joints(self) -> None:
+        """Turn each leg joint of the file onto quadturn's convention (q = sign q_file + offset): flip its axis where
+        the sign is -1 and turn its parent-side frame by -offset about the axis, so the bodies move as the file's
+        do; the position limits follow."""
+        robot = self.robot
+        for leg in robot.legs:
+            for k, (name, sign, offset) in enumerate(zip(leg.joints, leg.signs, leg.offsets, strict=True)):
+                if sign == 1.0 and offset == 0.0:
+                    continue
+                joint = self.skeleton.getJoint(name)
+                axis = np.asarray(joint.getAxis(), dtype=float) * sign
+                joint.setAxis(axis)
+                if offset:
+                    t = joint.getTransformFromParentBodyNode()
+                    turn = dart.math.Isometry3()
+                    turn.set_rotation(dart.math.expMapRot(-offset * axis))
+                    joint.setTransformFromParentBodyNode(t.multiply(turn))
+                i = 3 * robot.legs.index(leg) + k
+                joint.setPositionLowerLimit(0, robot.joint_lower[i])
+                joint.setPositionUpperLimit(0, robot.joint_upper[i])
+
     def _collision_shape_codes(self) -> dict[str, int]:
         codes: dict[str, int] = {}
         for i, bn in enumerate(self._feet):
@@ -380,21 +410,16 @@ class Plant:
                 if sn.hasCollisionAspect():
                     sn.getDynamicsAspect().setFrictionCoeff(_contact.ROBOT_FRICTION)
                     codes[sn.getName()] = i
-        for sn in self._trunk.getShapeNodes():
-            if sn.hasCollisionAspect():
-                sn.getDynamicsAspect().setFrictionCoeff(_contact.ROBOT_FRICTION)
-                codes[sn.getName()] = 4
+        for bn in self._trunk_group:
+            for sn in bn.getShapeNodes():
+                if sn.hasCollisionAspect():
+                    sn.getDynamicsAspect().setFrictionCoeff(_contact.ROBOT_FRICTION)
+                    codes[sn.getName()] = 4
         return codes
 
     def default_q0(self, stance_height: float = DEFAULT_STANCE_HEIGHT) -> np.ndarray:
-        """The standing crouch: feet ``stance_height`` straight below the hip pitch joints."""
-        reach = self.robot.thigh + self.robot.shank
-        if not 0 < stance_height < reach:
-            raise ValueError(f"stance_height: must be in (0, {reach}) m, got {stance_height!r}")
-        if abs(self.robot.thigh - self.robot.shank) > 1e-12:
-            raise ValueError("default_q0 assumes equal thigh and shank; pass q0")
-        hip = math.acos(stance_height / reach)
-        return np.tile([0.0, hip, -2.0 * hip], 4)
+        """The standing crouch: feet ``stance_height`` straight below the hip pitch joints, knees as the robot's."""
+        return self.robot.nominal_q(stance_height)
 
     def _place(self, q0, base_xyz, yaw0: float, stance_height: float) -> None:
         q = self.default_q0(stance_height) if q0 is None else np.asarray(q0, dtype=float).reshape(-1)
@@ -411,8 +436,8 @@ class Plant:
             self.skeleton.setPositions(pos)
             r = self.robot.foot_radius
             z = 0.0
-            for bn in self._feet:
-                x, y, fz = bn.getCOM()
+            for bn, leg in zip(self._feet, self.robot.legs, strict=True):
+                x, y, fz = bn.getWorldTransform().multiply(np.array(leg.foot_point, dtype=float))
                 z = max(z, self.terrain.height_at(x, y) + r - fz)
             pos[3:6] = (0.0, 0.0, z)
         else:

@@ -160,7 +160,7 @@ def prepare(sweep: Sweep, runs: list[Run], timeseries: bool) -> _Prepared:
     from quadturn.scenario import CTRL, ScenarioError, apply_override
 
     raw = sweep.raw()
-    default_fmu: list[Path] = []
+    default_fmu: dict[tuple[str, str, str], Path] = {}
     blobs: dict[str, bytes] = {}
     digests: dict[Path, str] = {}
     ck = _blob_digest(sweep.scenario, blobs, digests) if sweep.checkpoint is not None else None
@@ -178,9 +178,10 @@ def prepare(sweep: Sweep, runs: list[Run], timeseries: bool) -> _Prepared:
             for name in sc.fmus:
                 path = sc.fmu_path(name)
                 if path is None and name == CTRL:
-                    if not default_fmu:
-                        default_fmu.append(controller_fmu())
-                    path = default_fmu[0]
+                    robot = (sc.robot.model, repr(sc.robot.packages), repr(sc.robot.legs))
+                    if robot not in default_fmu:
+                        default_fmu[robot] = controller_fmu(robot=sc.robot_or_default())
+                    path = default_fmu[robot]
                 if path is None:
                     continue  # an extra FMU without a file: the worker's Execution reports it
                 if not path.is_file():
