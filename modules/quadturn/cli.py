@@ -361,6 +361,57 @@ def cmd_list(args: argparse.Namespace) -> int:
     print(f"sweeps (quadturn sweep NAME; files in {scenario.shipped_dir() / 'sweeps'}):")
     for path, desc in sweeps:
         print(f"  {path.stem:<{width}}  {desc}")
+    from quadturn import models
+
+    share = models.example_robot_data()
+    print("robots (robot.model: NAME or a URDF file; quadturn robot show NAME):")
+    print(f"  {models.DEFAULT:<{width}}  the paper's robot (shipped)")
+    for name in models.EXAMPLE_ROBOTS:
+        where = "example-robot-data" if share else f"needs {models.INSTALL}"
+        print(f"  {name:<{width}}  {where}")
+    return EXIT_OK
+
+
+def _fmt(values, digits: int = 4) -> str:
+    return "[" + ", ".join(f"{v:.{digits}g}" for v in values) + "]"
+
+
+def cmd_robot_show(args: argparse.Namespace) -> int:
+    """Print what quadturn derived from a robot's model (exit 2 naming the file and why it cannot run it)."""
+    from quadturn import models
+    from quadturn.controller import params
+    from quadturn.robot import JOINTS, RobotError
+
+    packages = {}
+    for item in args.package or []:
+        name, sep, folder = item.partition("=")
+        if not sep:
+            raise InputError(f"--package {item!r}: expected NAME=FOLDER")
+        packages[name] = folder
+    try:
+        r = models.resolve(args.model, packages)
+    except RobotError as e:
+        raise InputError(str(e)) from None
+    p = params.defaults(None if args.model == models.DEFAULT else r)
+    print(f"robot {r.name}: {r.urdf_path}")
+    print(f"  sha256 {r.sha256}")
+    print(f"  trunk {r.trunk_body!r} (floating root, {len(r.trunk_bodies) - 1} bodies welded to it), "
+          f"{r.trunk_mass:.4g} kg, box {_fmt(r.trunk_size)} m; total mass {r.total_mass:.4g} kg")
+    print(f"  hips at x = +-{r.hip_x:.6g}, y = +-{r.hip_y:.6g}, z = {r.hip_z:.6g} m; lateral offset to the foot "
+          f"{r.abd_offset:.6g} m; thigh {r.thigh:.6g} m, shank {r.shank:.6g} m; foot radius {r.foot_radius:.6g} m")
+    for i, leg in enumerate(r.legs):
+        knee = "back" if leg.knee < 0 else "forward"
+        lo, hi = r.joint_lower[3 * i: 3 * i + 3], r.joint_upper[3 * i: 3 * i + 3]
+        print(f"  {leg.name}: joints {', '.join(f'{j}={n}' for j, n in zip(JOINTS, leg.joints, strict=True))}; "
+              f"signs {_fmt(leg.signs, 2)}, zero offsets {_fmt(leg.offsets)} rad; knee {knee}; foot {leg.foot_body!r}"
+              f" at {_fmt(leg.foot_point)}; limits {_fmt(lo)}..{_fmt(hi)} rad, effort "
+              f"{_fmt(r.effort_limit[3 * i: 3 * i + 3])} N.m")
+    print(f"  collision shapes: {len(r.collision_shapes)} "
+          f"({', '.join(sorted({t for _, t in r.collision_shapes}))}); meshes: {len(r.meshes)}")
+    print(f"  controller: b = {p['body_width']:.4g} m, h = {p['body_length']:.4g} m, stance {p['stance_height']:.4g} "
+          f"m, stride {p['stride']:.4g} m, foot height {p['foot_height']:.4g} m, period {p['period']:.4g} s, "
+          f"kp {_fmt(p['kp'])}, kd {_fmt(p['kd'])}, K {p['imp_K']:.4g} N/m, M {p['imp_M']:.4g} kg, "
+          f"tau_max {_fmt(p['tau_max'])} N.m")
     return EXIT_OK
 
 
@@ -500,7 +551,16 @@ def _add_fmu(sub, common) -> None:
     add_fmu_parser(sub)
 
 
-SUBCOMMANDS = [add_run_parser, add_compare_parser, add_report_parser, add_list_parser, _add_fmu]
+def add_robot_parser(sub, common) -> None:
+    p = sub.add_parser("robot", parents=[common], help="what quadturn derives from a robot's URDF")
+    rsub = p.add_subparsers(dest="robot_command", required=True, metavar="ACTION")
+    show = rsub.add_parser("show", parents=[common], help="print the derived description and controller geometry")
+    show.add_argument("model", help="a robot name (quadturn list) or a URDF file")
+    show.add_argument("--package", action="append", metavar="NAME=FOLDER", help="root of package://NAME URIs")
+    show.set_defaults(func=cmd_robot_show)
+
+
+SUBCOMMANDS = [add_run_parser, add_compare_parser, add_report_parser, add_list_parser, _add_fmu, add_robot_parser]
 """Each adds one subcommand: ``add(subparsers, common_parent_parser)``. A ``sweep`` command appends its adder."""
 SUBCOMMANDS.append(add_sweep_parser)
 

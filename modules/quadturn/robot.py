@@ -331,8 +331,6 @@ def describe(model: str | Path, packages: tuple[tuple[str, str], ...] = (),
     if len(chains) != 4:
         raise fail(f"not a quadruped: {len(chains)} chains of joints leave the trunk {root.getName()!r}, expected 4 "
                    "(a 12-joint quadruped: four legs of abduction, hip and knee)")
-    if skel.getNumDofs() != 18:
-        raise fail(f"not a 12-joint quadruped: {skel.getNumDofs() - 6} actuated degrees of freedom")
     by_name = dict(legs)
     found = []
     for first in chains:
@@ -354,6 +352,8 @@ def describe(model: str | Path, packages: tuple[tuple[str, str], ...] = (),
         if _moving_children(bodies[-1]):
             raise fail(f"the leg of joint {joints[0].getName()!r} has more than 3 joints")
         found.append((joints, bodies))
+    if skel.getNumDofs() != 18:
+        raise fail(f"not a 12-joint quadruped: {skel.getNumDofs() - 6} actuated degrees of freedom")
     desc_legs, geo = {}, {}
     for joints, bodies in found:
         hip = pose(joints[0].getChildBodyNode().getName())

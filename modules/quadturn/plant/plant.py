@@ -31,7 +31,7 @@ from quadturn.plant import contact as _contact
 from quadturn.plant import native as _cplant
 from quadturn.plant.sensors import rotvec_from_rpy, rpy_from_rotvec, rpy_rates
 from quadturn.plant.terrain import Terrain, TerrainSpec
-from quadturn.robot import RobotDescription, default, joint_names
+from quadturn.robot import NOMINAL_STANCE, RobotDescription, default, joint_names
 
 DETECTORS = {
     "dart": dart.collision.DARTCollisionDetector,
@@ -126,7 +126,9 @@ class Plant:
         fall_on_trunk_contact: FELL when the trunk box touches the terrain. Default True.
         contact: DART contact parameters; default the paper's ground by
             :meth:`~quadturn.plant.contact.ContactParameters.from_spring_damper` at ``time_step``.
-        stance_height: foot depth below the hip for the default ``q0`` (m).
+        stance_height: foot depth below the hip for the default ``q0`` (m); None: :data:`DEFAULT_STANCE_HEIGHT`
+            for the default robot, another robot's nominal stance (:data:`quadturn.robot.NOMINAL_STANCE` of its
+            leg length).
         native: step in C (``plant/native.c``, bit-identical to the Python step): None = when available (else
             the Python step, with a warning saying why), True = required (raises
             :class:`~quadturn.native.NativeUnavailable`), False = never.
@@ -152,7 +154,7 @@ class Plant:
     def __init__(self, terrain: TerrainSpec | dict[str, Any] | None = None, time_step: float = 0.001,
                  detector: str = DEFAULT_DETECTOR, q0=None, base_xyz=None, yaw0: float = 0.0,
                  fall_height: float = 0.15, fall_angle: float = 0.8, fall_on_trunk_contact: bool = True,
-                 contact: _contact.ContactParameters | None = None, stance_height: float = DEFAULT_STANCE_HEIGHT,
+                 contact: _contact.ContactParameters | None = None, stance_height: float | None = None,
                  native: bool | None = None, actuator: dict[str, Any] | None = None,
                  robot: RobotDescription | None = None):
         if terrain is None:
@@ -166,6 +168,8 @@ class Plant:
         if not (math.isfinite(time_step) and 0 < time_step <= 0.01):
             raise ValueError(f"time_step: must be in (0, 0.01] s, got {time_step!r}")
         self.robot = robot or default()
+        if stance_height is None:
+            stance_height = DEFAULT_STANCE_HEIGHT if robot is None else NOMINAL_STANCE * self.robot.leg_length
         self.detector = detector
         self.time_step = float(time_step)
         st = self._st = _cplant.QtPlant()  # the state both steps share (the C one reads it directly)

@@ -1,0 +1,271 @@
+"""Any quadruped from its URDF (issue 27): the description derived from the structure against numbers read by hand
+from each file, leg FK/IK against DART's forward kinematics, a straight trot of 20 s per robot, a robot of one's own
+written here, and the bad models refused with exit 2 naming the file and what."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from quadturn import models
+from quadturn.robot import FORE, KNEE_BACK, KNEE_FORWARD, SIDE, RobotError, default, default_urdf, describe
+
+QUADTURN = str(Path(sys.executable).parent / "quadturn")
+HAVE_ERD = models.example_robot_data() is not None
+needs_erd = pytest.mark.skipif(not HAVE_ERD, reason=f"example-robot-data is not installed ({models.INSTALL})")
+
+# Read by hand from each file (joint origins, foot sphere): a1.urdf, solo12.urdf, anymal.urdf (ANYmal C simple).
+BY_HAND = {
+    "a1": dict(hip_x=0.1805, hip_y=0.047, abd_offset=0.0838, thigh=0.2, shank=0.2, foot_radius=0.02,
+               knees=(KNEE_BACK,) * 4, offsets=(0.0, 0.0, 0.0)),
+    "solo12": dict(hip_x=0.1946, hip_y=0.0875, abd_offset=0.014 + 0.03745 + 0.008, thigh=0.16, shank=0.16,
+                   knees=(KNEE_BACK, KNEE_BACK, KNEE_FORWARD, KNEE_FORWARD), offsets=(0.0, 0.0, 0.0)),
+    # HAA at x 0.2999, HFE 0.0599 further along the abduction axis; lateral 0.08381 + 0.1003 + 0.01305; the knee
+    # 0.285 below the HFE; the foot sphere 0.0225 above the foot frame at (0.08795, -0.33797) from the knee.
+    "anymal_c": dict(hip_x=0.2999 + 0.0599, hip_y=0.104, abd_offset=0.08381 + 0.1003 + 0.01305, thigh=0.285,
+                     shank=math.hypot(0.08795, 0.33797 - 0.0225), foot_radius=0.03,
+                     knees=(KNEE_BACK, KNEE_BACK, KNEE_FORWARD, KNEE_FORWARD),
+                     offsets=(0.0, 0.0, -math.atan2(0.08795, 0.33797 - 0.0225))),
+}
+
+
+def _run(*args, cwd=None, timeout=600):
+    return subprocess.run([QUADTURN, *args], capture_output=True, text=True, cwd=cwd, timeout=timeout)
+
+
+def test_default_robot_derived_from_structure():
+    r = default()
+    assert (r.hip_x, r.hip_y, r.abd_offset, r.thigh, r.shank, r.foot_radius) == (0.3, 0.125, 0.05, 0.22, 0.22, 0.02)
+    assert r.total_mass == pytest.approx(24.0, abs=1e-12) and r.trunk_mass == 18.0 and r.trunk_size == (0.6, 0.25, 0.1)
+    assert r.knees == (KNEE_BACK,) * 4
+    assert r.signs == (1.0,) * 12 and r.offsets == (0.0,) * 12
+    assert r.file_joint_names[:3] == ["LF_abd", "LF_hip_pitch", "LF_knee"]
+    assert r.body_width == pytest.approx(0.35) and r.body_length == 0.6
+
+
+@needs_erd
+@pytest.mark.parametrize("name", sorted(BY_HAND))
+def test_geometry_against_numbers_read_from_the_file(name):
+    r = models.resolve(name)
+    want = BY_HAND[name]
+    for key in ("hip_x", "hip_y", "abd_offset", "thigh", "shank", "foot_radius"):
+        if key in want:
+            assert getattr(r, key) == pytest.approx(want[key], abs=1e-12), key
+    assert r.knees == want["knees"]
+    for leg in r.legs:
+        assert leg.signs == (1.0, 1.0, 1.0)
+        fore = FORE[leg.name]
+        assert leg.offsets == pytest.approx((0.0, 0.0, fore * want["offsets"][2]), abs=1e-12)
+
+
+def _foot_in_trunk(plant, robot, q):
+    pos = plant.skeleton.getPositions()
+    pos[:6] = 0.0
+    pos[plant._idx] = q
+    plant.skeleton.setPositions(pos)
+    return np.array([bn.getWorldTransform().multiply(np.array(leg.foot_point)) for bn, leg in
+                     zip(plant._feet, robot.legs, strict=True)])
+
+
+@pytest.mark.parametrize("name", ["hunter", *(sorted(BY_HAND) if HAVE_ERD else [])])
+def test_leg_fk_and_ik_match_dart(name):
+    """Joint angles drawn over each leg's workspace (inside the limits, on the leg's knee branch): the controller's
+    leg FK equals DART's foot position to 1e-9, and the IK returns the angles where the foot is below the hip (the
+    IK's branch) and inside its reach."""
+    from quadturn.controller.kinematics import leg_functions
+    from quadturn.plant import Plant
+
+    robot = models.resolve(name)
+    plant = Plant(robot=robot, native=False)
+    rng = np.random.default_rng(27)
+    lo, hi = np.array(robot.joint_lower), np.array(robot.joint_upper)
+    for _ in range(50):
+        q = []
+        for leg in robot.legs:
+            abd = rng.uniform(max(lo[0], -0.5), min(hi[0], 0.5))
+            knee = leg.knee * rng.uniform(0.3, 2.4)
+            hip = rng.uniform(-1.0, 1.0)
+            q += [abd, hip, knee]
+        q = np.clip(np.array(q), lo, hi)
+        feet = _foot_in_trunk(plant, robot, q)
+        for j, leg in enumerate(robot.legs):
+            side = SIDE[leg.name]
+            fk, ik, _ = leg_functions(robot.thigh, robot.shank, robot.abd_offset, side, leg.knee)
+            hip = np.array([FORE[leg.name] * robot.hip_x, side * robot.hip_y, robot.hip_z])
+            p = np.asarray(fk(q[3 * j: 3 * j + 3])).ravel() + hip
+            np.testing.assert_allclose(p, feet[j], atol=1e-9, rtol=0)
+            back, clamped = ik(p - hip)
+            q1, q2 = q[3 * j + 1], q[3 * j + 2]
+            below = -robot.thigh * math.cos(q1) - robot.shank * math.cos(q1 + q2) < 0  # the IK's branch: z' < 0
+            if float(clamped) == 0.0 and abs(q2) > 1e-6 and below:
+                np.testing.assert_allclose(np.asarray(back).ravel(), q[3 * j: 3 * j + 3], atol=1e-9, rtol=0)
+
+
+TROT = """description: "straight trot"
+base: _base.yaml
+duration: 20
+terrain: {kind: flat}
+robot: {model: MODEL}
+fmus: {ctrl: {parameters: {mode: 2, turn_dir: 0}}}
+outputs: {replay_rate: 0}
+"""
+
+
+def _trot(tmp_path, model: str, name: str = "trot") -> dict:
+    scen = tmp_path / f"{name}.yaml"
+    scen.write_text(TROT.replace("MODEL", model))
+    out = tmp_path / f"{name}_out"
+    res = _run("run", str(scen), "--out", str(out))
+    assert res.returncode == 0, res.stderr[-2000:]
+    summary = json.loads((out / "summary.json").read_text())
+    ts = np.genfromtxt(out / "timeseries.csv", delimiter=",", names=True)
+    return summary, ts
+
+
+@needs_erd
+@pytest.mark.parametrize("name", sorted(BY_HAND))
+def test_straight_trot_20s_without_falling(tmp_path, name):
+    summary, ts = _trot(tmp_path, name)
+    assert summary["status"] == "completed", summary.get("message")
+    assert summary["distance_m"] > 1.0  # it walks, not only stands
+    z = ts[ts.dtype.names[3]]  # plant.pos[3]
+    r = models.resolve(name)
+    assert z.min() > 0.5 * r.leg_length * 0.818
+
+
+def _own_robot(folder: Path) -> Path:
+    """HUNTER with 25 % longer shanks, 40 % more trunk mass, the hind knees forward and joint names of its own."""
+    tree = ET.parse(default_urdf())
+    root = tree.getroot()
+    root.set("name", "own")
+    for link in root.findall("link"):
+        if link.get("name") == "trunk":
+            m = link.find("inertial/mass")
+            m.set("value", repr(float(m.get("value")) * 1.4))
+            inertia = link.find("inertial/inertia")
+            for k in ("ixx", "iyy", "izz"):
+                inertia.set(k, repr(float(inertia.get(k)) * 1.4))
+    renames = {}
+    for joint in root.findall("joint"):
+        name = joint.get("name")
+        leg, _, kind = name.partition("_")
+        if kind == "foot_fixed":
+            joint.find("origin").set("xyz", f"0 0 {-0.22 * 1.25!r}")
+        if kind == "knee" and leg in ("LH", "RH"):
+            joint.find("limit").set("lower", "0.0")
+            joint.find("limit").set("upper", "2.7")
+        renames[name] = f"j{len(renames):02d}_{leg.lower()}"
+        joint.set("name", renames[name])
+    path = folder / "own.urdf"
+    tree.write(path)
+    return path
+
+
+def test_a_robot_of_ones_own_runs_with_no_code_change(tmp_path):
+    path = _own_robot(tmp_path)
+    r = describe(path)
+    assert r.shank == pytest.approx(0.275, abs=1e-12) and r.thigh == 0.22
+    assert r.trunk_mass == pytest.approx(25.2, abs=1e-12)
+    assert r.knees == (KNEE_BACK, KNEE_BACK, KNEE_FORWARD, KNEE_FORWARD)
+    assert r.legs[2].joints[0].startswith("j") and r.legs[2].joints[0].endswith("_lh")
+    shown = _run("robot", "show", str(path))
+    assert shown.returncode == 0, shown.stderr
+    assert "knee forward" in shown.stdout and "shank 0.275 m" in shown.stdout
+    summary, _ = _trot(tmp_path, str(path), "own")
+    assert summary["status"] == "completed", summary.get("message")
+
+
+def _write(tmp_path: Path, text: str, name: str = "bad.urdf") -> Path:
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+def _hunter_text() -> str:
+    return default_urdf().read_text()
+
+
+def _bad_models(tmp_path: Path) -> dict[str, tuple[Path, str]]:
+    text = _hunter_text()
+    no_knee = ET.fromstring(text)
+    for j in no_knee.findall("joint"):
+        if j.get("name") == "LF_knee":
+            j.set("type", "fixed")
+    bad_inertia = text.replace('<inertia ixx="0.0025" ixy="0" ixz="0" iyy="0.0025" iyz="0" izz="0.00016"/>',
+                               '<inertia ixx="0.0025" ixy="0" ixz="0" iyy="-0.0025" iyz="0" izz="0.00016"/>', 1)
+    limits = text.replace('<limit lower="-2.7" upper="0.0" effort="40" velocity="20"/>',
+                          '<limit lower="-0.5" upper="0.0" effort="40" velocity="20"/>', 1)
+    mesh = text.replace('<collision><geometry><box size="0.6 0.25 0.1"/></geometry></collision>',
+                        '<collision><geometry><mesh filename="meshes/trunk.stl"/></geometry></collision>')
+    package = text.replace('<collision><geometry><box size="0.6 0.25 0.1"/></geometry></collision>',
+                           '<collision><geometry><mesh filename="package://my_robot/meshes/trunk.stl"/></geometry>'
+                           '</collision>')
+    return {
+        "missing": (tmp_path / "nowhere.urdf", "no such file"),
+        "malformed": (_write(tmp_path, text[:500], "malformed.urdf"), "not well-formed XML"),
+        "two joints": (_write(tmp_path, ET.tostring(no_knee, encoding="unicode"), "twojoints.urdf"),
+                       "expected 3 in one chain"),
+        "inertia": (_write(tmp_path, bad_inertia, "inertia.urdf"), "not positive definite"),
+        "limits": (_write(tmp_path, limits, "limits.urdf"), "exclude the nominal stance"),
+        "mesh": (_write(tmp_path, mesh, "mesh.urdf"), "mesh meshes/trunk.stl not found"),
+        "package": (_write(tmp_path, package, "package.urdf"), "no root given for package 'my_robot'"),
+    }
+
+
+def test_bad_models_are_refused_naming_file_and_what(tmp_path):
+    for kind, (path, what) in _bad_models(tmp_path).items():
+        with pytest.raises(RobotError) as e:
+            describe(path)
+        assert str(path) in str(e.value) and what in str(e.value), kind
+        res = _run("robot", "show", str(path))
+        assert res.returncode == 2, kind
+        line = res.stderr.strip().splitlines()[-1]
+        assert line.startswith(f"quadturn: error: {path}") and what in line and "Traceback" not in res.stderr, kind
+
+
+def test_bad_model_in_a_scenario_exits_2_and_writes_nothing(tmp_path):
+    path, what = _bad_models(tmp_path)["limits"]
+    scen = tmp_path / "bad.yaml"
+    scen.write_text(TROT.replace("MODEL", str(path)))
+    out = tmp_path / "out"
+    res = _run("run", str(scen), "--out", str(out))
+    assert res.returncode == 2
+    assert "robot.model" in res.stderr and what in res.stderr and "Traceback" not in res.stderr
+    assert not out.exists()
+
+
+def test_unknown_name_and_missing_package(tmp_path, monkeypatch):
+    with pytest.raises(RobotError, match="unknown robot"):
+        models.resolve("no_such_robot")
+    monkeypatch.setattr(models, "example_robot_data", lambda: None)
+    with pytest.raises(RobotError, match=r"pip install 'quadturn\[robots\]'"):
+        models.resolve("a1")
+
+
+@needs_erd
+@pytest.mark.parametrize("name", sorted(BY_HAND))
+def test_controller_fmu_per_robot_validates_and_names_the_robot(name):
+    from fmpy import read_model_description
+    from fmpy.validation import validate_fmu
+
+    from quadturn.controller import params
+    from quadturn.fmu.controller_fmu import controller_fmu
+
+    r = models.resolve(name)
+    path = controller_fmu(robot=r)
+    assert validate_fmu(str(path)) == []
+    md = read_model_description(str(path))
+    assert r.sha256 in md.description and name in md.description
+    starts = {v.name: float(v.start) for v in md.modelVariables if v.causality == "parameter" and "[" not in v.name}
+    expected = params.defaults(r)
+    for key in ("thigh", "shank", "hip_x", "body_width", "stance_height", "period"):
+        assert starts[key] == pytest.approx(expected[key], rel=1e-15), key
+    assert expected["thigh"] == r.thigh and expected["stance_height"] == pytest.approx(0.818181818 * r.leg_length)
+    assert controller_fmu(robot=r) == path and controller_fmu() != path
