@@ -11,6 +11,11 @@ a shared machine hits both alike; the minimum is the least disturbed chunk). Tim
 * ``ratio``:  plant / bare, and a breakdown of the refresh (positions/velocities, attitude, feet, contacts).
 
 Also compares time steps (0.5, 1, 2 ms) for the chosen detector: penetration and force error while standing.
+
+``--robot NAME`` (repeatable: a robot name or a URDF file) instead times each robot standing on flat ground with the
+default detector, every collision shape of its file against ``collision="feet_and_trunk"``, and prints the plant
+step in µs and the plant's real-time factor on one core (1 ms / step time); its PD gains are scaled from the
+default robot's like the controller's (:data:`quadturn.controller.variables.SCALING`).
 """
 
 from __future__ import annotations
@@ -26,13 +31,34 @@ from quadturn.plant.sensors import rpy_from_rotvec, rpy_rates
 KP, KD = 300.0, 5.0
 
 
-def _settled(det: str, terrain: TerrainSpec, dt: float = 0.001) -> tuple[Plant, np.ndarray]:
-    p = Plant(terrain=terrain, detector=det, time_step=dt)
+def _settled(det: str, terrain: TerrainSpec, dt: float = 0.001, **kw) -> tuple[Plant, np.ndarray]:
+    p = Plant(terrain=terrain, detector=det, time_step=dt, **kw)
     q0 = p.read("q").copy()
     for _ in range(int(0.5 / dt)):
         p.set_input("tau", KP * (q0 - p.read("q")) - KD * p.read("dq"))
         p.step()
     return p, q0
+
+
+def bench_robots(names: list[str], steps: int, repeats: int) -> None:
+    """Plant step (µs) and real-time factor per robot, with every collision shape and with the feet and trunk's."""
+    global KP, KD
+    from quadturn import models
+    from quadturn.controller import params
+
+    kp0, kd0 = KP, KD
+    print(f"{'robot':10} {'collision':15} {'plant µs':>9} {'RTF':>6} {'shapes':>6}")
+    for name in names:
+        robot = models.resolve(name)
+        gains = params.defaults(robot)
+        KP, KD = gains["kp"][0], gains["kd"][0]
+        for collision in ("all", "feet_and_trunk"):
+            p, q0 = _settled("dart", TerrainSpec.flat(), robot=robot, collision=collision)
+            us = min(bench_plant(p, q0, steps) for _ in range(repeats))
+            n = sum(sn.hasCollisionAspect() for i in range(p.skeleton.getNumBodyNodes())
+                    for sn in p.skeleton.getBodyNode(i).getShapeNodes())
+            print(f"{name:10} {collision:15} {us:9.1f} {1000.0 / us:6.1f} {n:6d}")
+    KP, KD = kp0, kd0
 
 
 def bench_bare(p: Plant, q0: np.ndarray, n: int) -> float:
@@ -119,7 +145,11 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=1000, help="steps per chunk")
     ap.add_argument("--repeats", type=int, default=10, help="interleaved chunks")
+    ap.add_argument("--robot", action="append", help="time this robot (a name or a URDF file) instead")
     a = ap.parse_args()
+    if a.robot:
+        bench_robots(a.robot, a.steps, a.repeats)
+        return
     terrains = {"flat": TerrainSpec.flat(), "paper": TerrainSpec.paper()}
     print(f"{'detector':8} {'terrain':6} {'bare µs':>9} {'plant µs':>9} {'ratio':>6}")
     for det in DETECTORS:

@@ -16,7 +16,7 @@ import browser
 import numpy as np
 import pytest
 
-from quadturn import replay
+from quadturn import models, replay
 from quadturn.master.observer import FRAMES_FILE, FrameRecorder, read_frames
 from quadturn.plant import Plant
 from quadturn.robot import LEGS
@@ -223,3 +223,37 @@ def test_compare_overlays_runs_on_one_clock_and_replay_only(folders, tmp_path):
         end = s.js("const r = window.quadturnReplay; r.setTime(r.duration); return r.trunk(0);")
         assert end["pos"][2] < 0.25 and end["tilt"] > 0.5, end  # the fall, visible in the panel
         assert not s.errors(), s.errors()
+
+
+ROBOTS = ("a1", "solo12", "anymal_c")
+
+
+@chromium
+@pytest.mark.skipif(not models.example_robot_data(), reason=f"example-robot-data is not installed ({models.INSTALL})")
+@pytest.mark.parametrize("name", ROBOTS)
+def test_replay_draws_another_robot_with_its_own_geometry(name, tmp_path):
+    """A straight trot of each example-robot-data robot: the frames are its legs (the description's FK), the
+    panel draws its trunk box and feet, and the trunk is where the camera projects the recorded position."""
+    out = tmp_path / name
+    res = _q("run", "scenarios/straight_trot.yaml", "--set", "duration=1.5", "--set", f"robot.model={name}",
+             "--set", "outputs.replay_rate=25", "-q", "--out", str(out))
+    assert res.returncode == 0, res.stderr
+    robot = models.resolve(name)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["robot"]["description"]["sha256"] == robot.sha256
+    f = read_frames(out / FRAMES_FILE)
+    rows = replay.frame_array(f, replay.run_robot(summary))
+    np.testing.assert_array_equal(rows, replay.frame_array(f, robot))  # the summary's geometry is the description's
+    assert not np.array_equal(rows, replay.frame_array(f))  # not the default robot's legs
+    local = replay.leg_points(f["q"][:1], robot)[0]
+    np.testing.assert_allclose(local[:, 0, 0], [robot.hip_x, robot.hip_x, -robot.hip_x, -robot.hip_x], atol=1e-12)
+    np.testing.assert_allclose(np.linalg.norm(local[:, 3] - local[:, 2], axis=1), robot.shank, atol=1e-9)
+    with browser.chromium(tmp_path / "profile") as s:
+        s.open(out / "report.html")
+        s.wait("return window.quadturnReplay && window.quadturnReplay.ready")
+        s.js("document.getElementById('replay').scrollIntoView(); window.quadturnReplay.setCamera('fixed');")
+        cfg = s.js("return JSON.parse(document.querySelector('.qt-replay-data').textContent).runs[0];")
+        assert cfg["trunk"] == pytest.approx(list(robot.trunk_size)) and cfg["foot_radius"] == robot.foot_radius
+        p, img = _show(s, f, 20)
+        assert not s.errors(), s.errors()
+        assert _bluish(img[round(p["y"]), round(p["x"])]), (p, img[round(p["y"]), round(p["x"])])

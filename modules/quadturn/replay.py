@@ -21,6 +21,7 @@ import json
 import math
 from functools import cache
 from importlib import resources
+from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -100,8 +101,19 @@ def frame_array(frames: dict[str, Any], robot: RobotDescription | None = None) -
     return np.column_stack([t, pos, quaternion(rpy), pts, contact]).astype(np.float32)
 
 
+def run_robot(summary: dict[str, Any]) -> Any:
+    """The geometry a run's summary records (``robot.description``), as the attributes :func:`leg_points` reads;
+    the default robot's for a summary written before robots were described."""
+    geo = (summary.get("robot") or {}).get("description")
+    if not isinstance(geo, dict):
+        return default()
+    return SimpleNamespace(**{k: geo[k] for k in ("hip_x", "hip_y", "abd_offset", "thigh", "shank", "foot_radius")},
+                           trunk_size=tuple(geo["trunk_size"]))
+
+
 def _run_config(label: str, color: str, summary: dict[str, Any], frames: dict[str, Any]) -> dict[str, Any]:
-    a = frame_array(frames)
+    robot = run_robot(summary)
+    a = frame_array(frames, robot)
     circle = None
     if len(a):
         x0, y0 = float(frames["pos"][0][0]), float(frames["pos"][0][1])
@@ -109,7 +121,7 @@ def _run_config(label: str, color: str, summary: dict[str, Any], frames: dict[st
     end = summary.get("end_reason") or summary.get("status") or ""
     return {"label": label, "color": color, "rate": float(frames["meta"].get("rate_hz", 0)), "frames": len(a),
             "status": str(summary.get("status") or ""), "end": str(end), "end_s": frames["meta"].get("end_s"),
-            "circle": circle,
+            "circle": circle, "trunk": list(robot.trunk_size), "foot_radius": robot.foot_radius,
             "terrain": frames["meta"].get("terrain") or {},
             "data": base64.b64encode(a.tobytes()).decode("ascii")}
 

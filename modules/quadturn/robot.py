@@ -165,6 +165,13 @@ class RobotDescription:
             out += [0.0, hip, knee]
         return np.array(out)
 
+    def geometry(self) -> dict:
+        """What a report draws and names: the robot, its file's hash and the leg and trunk geometry."""
+        return {"name": self.name, "file": str(self.urdf_path), "sha256": self.sha256, "hip_x": self.hip_x,
+                "hip_y": self.hip_y, "hip_z": self.hip_z, "abd_offset": self.abd_offset, "thigh": self.thigh,
+                "shank": self.shank, "foot_radius": self.foot_radius, "trunk_size": list(self.trunk_size),
+                "knees": list(self.knees), "mass_kg": self.total_mass}
+
     def key(self) -> str:
         """What the description says, as text (hashed into the controller FMU's cache key)."""
         fields = {k: v for k, v in self.__dict__.items() if k not in ("urdf_path", "packages", "meshes")}

@@ -75,7 +75,7 @@
       const a = decode(r.data), n = a.length / S, times = new Float64Array(n);
       for (let i = 0; i < n; i++) times[i] = a[i * S];
       const color = new THREE.Color(r.color), g = new THREE.Group();
-      const [tx, ty, tz] = cfg.trunk;
+      const [tx, ty, tz] = r.trunk || cfg.trunk, fr = r.foot_radius || cfg.foot_radius;
       const trunk = new THREE.Mesh(new THREE.BoxGeometry(tx, ty, tz), new THREE.MeshLambertMaterial({color}));
       trunk.add(new THREE.LineSegments(new THREE.EdgesGeometry(trunk.geometry),
                                        new THREE.LineBasicMaterial({color: 0x222222})));
@@ -98,10 +98,10 @@
           joints.push(s);
           g.add(s);
         }
-        const f = new THREE.Mesh(new THREE.SphereGeometry(cfg.foot_radius, 16, 12),
+        const f = new THREE.Mesh(new THREE.SphereGeometry(fr, 16, 12),
                                  new THREE.MeshLambertMaterial({color: SWING}));
         feet.push(f);
-        const pad = new THREE.Mesh(new THREE.RingGeometry(cfg.foot_radius * 1.3, cfg.foot_radius * 2.2, 24), padMat);
+        const pad = new THREE.Mesh(new THREE.RingGeometry(fr * 1.3, fr * 2.2, 24), padMat);
         pads.push(pad);
         g.add(f, pad);
       }
@@ -129,7 +129,7 @@
       setLayer(g, k + 1);
       scene.add(g);
       const end = n ? times[n - 1] : 0;
-      return {cfg: r, a, n, times, trunk, links, joints, feet, pads, trail, index: 0, end,
+      return {cfg: r, a, n, times, trunk, fr, links, joints, feet, pads, trail, index: 0, end,
               endRun: typeof r.end_s === 'number' ? r.end_s : end, target: new THREE.Vector3()};
     });
     lights.forEach(l => runs.forEach((r, k) => l.layers.enable(k + 1)));
@@ -187,7 +187,7 @@
         const c = a[(u < 0.5 ? o : p) + CON + l] > 0.5;
         run.feet[l].material.color.setHex(c ? CONTACT : SWING);
         run.pads[l].visible = c;
-        run.pads[l].position.set(pts[12 * l + 9], pts[12 * l + 10], pts[12 * l + 11] - cfg.foot_radius + 0.002);
+        run.pads[l].position.set(pts[12 * l + 9], pts[12 * l + 10], pts[12 * l + 11] - run.fr + 0.002);
       }
       run.trail.geometry.setDrawRange(0, i + 1);
       run.target.set(run.trunk.position.x, run.trunk.position.y, ground0 + 0.25);

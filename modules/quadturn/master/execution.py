@@ -218,7 +218,8 @@ class Execution:
                 self.plant = Plant(terrain=self.terrain_spec, time_step=sc.steps.plant, detector=robot.detector,
                                    q0=robot.q0, base_xyz=robot.base_xyz, yaw0=robot.yaw0,
                                    fall_height=robot.fall_height, fall_angle=robot.fall_angle,
-                                   native=choice, actuator=robot.actuator.model_dump(), robot=self.robot, **kw)
+                                   native=choice, actuator=robot.actuator.model_dump(), robot=self.robot,
+                                   collision=robot.collision, **kw)
         except ValueError as e:
             raise _plant_error(sc, e) from None
 

@@ -44,6 +44,8 @@ DEFAULT_DETECTOR = "dart"
 """Chosen with ``benchmarks/bench_plant.py``: all four cost the same within noise (31-35 µs per bare 1 ms step for
 this robot on flat and paper terrain); DART's own detector handles exactly our shapes (spheres, boxes) and, unlike
 FCL, gives bitwise-repeatable steps after :meth:`Plant.restore_state`."""
+COLLISION = ("all", "feet_and_trunk")
+"""Which of the file's collision shapes the plant keeps (:class:`Plant`'s ``collision``)."""
 DEFAULT_STANCE_HEIGHT = 0.36
 """Default foot depth below the hip pitch joint in the standing crouch (m); the controller's nominal stance."""
 GRAVITY = 9.81
@@ -138,6 +140,9 @@ class Plant:
             torque drives the joint, |tau| <= tau_max (1 - |dq| / no_load_speed), dq of the last step), applied in
             that order every plant step to the saturated command.
         robot: the robot's :class:`~quadturn.robot.RobotDescription` (None: the default robot).
+        collision: ``"all"`` keeps every collision shape of the file; ``"feet_and_trunk"`` only the feet's and the
+            trunk's (its welded bodies included): thighs and shanks then pass through the terrain, and a robot with
+            mesh legs steps faster.
 
     Attributes:
         outputs: flat float64 array of all :data:`SIGNALS`, refreshed in place by :meth:`step`.
@@ -156,7 +161,7 @@ class Plant:
                  fall_height: float = 0.15, fall_angle: float = 0.8, fall_on_trunk_contact: bool = True,
                  contact: _contact.ContactParameters | None = None, stance_height: float | None = None,
                  native: bool | None = None, actuator: dict[str, Any] | None = None,
-                 robot: RobotDescription | None = None):
+                 robot: RobotDescription | None = None, collision: str = "all"):
         if terrain is None:
             terrain = TerrainSpec.flat()
         elif isinstance(terrain, dict):
@@ -193,6 +198,10 @@ class Plant:
         if self.skeleton is None or self.skeleton.getNumDofs() != 18:
             raise RuntimeError(f"{self.robot.urdf_path}: expected a floating base with 12 joints")
         self._canonical_joints()
+        if collision not in COLLISION:
+            raise ValueError(f"collision: must be one of {', '.join(COLLISION)}, got {collision!r}")
+        if collision == "feet_and_trunk":
+            self._feet_and_trunk_only()
         self.world.addSkeleton(self.terrain.skeleton)
         self.world.addSkeleton(self.skeleton)
         self.world.getConstraintSolver().setCollisionDetector(DETECTORS[detector]())
@@ -385,6 +394,15 @@ class Plant:
         if not self.native:
             raise _native.NativeUnavailable(self.native_reason)
         return _cplant.library(), ctypes.cast(ctypes.pointer(self._st), ctypes.c_void_p)
+
+    def _feet_and_trunk_only(self) -> None:
+        keep = {leg.foot_body for leg in self.robot.legs} | set(self.robot.trunk_bodies or (self.robot.trunk_body,))
+        for i in range(self.skeleton.getNumBodyNodes()):
+            bn = self.skeleton.getBodyNode(i)
+            if bn.getName() not in keep:
+                for sn in bn.getShapeNodes():
+                    if sn.hasCollisionAspect():
+                        sn.removeCollisionAspect()
 
     def _canonical_joints(self) -> None:
         """Turn each leg joint of the file onto quadturn's convention (q = sign q_file + offset): flip its axis where
