@@ -269,3 +269,26 @@ def test_controller_fmu_per_robot_validates_and_names_the_robot(name):
         assert starts[key] == pytest.approx(expected[key], rel=1e-15), key
     assert expected["thigh"] == r.thigh and expected["stance_height"] == pytest.approx(0.818181818 * r.leg_length)
     assert controller_fmu(robot=r) == path and controller_fmu() != path
+
+
+def test_checkpoint_refuses_an_edited_robot(tmp_path):
+    """A checkpoint records the robot's file hash: resuming after the URDF changed is refused naming robot.model
+    (exit 2, nothing written); with the file as it was it resumes byte for byte."""
+    path = _own_robot(tmp_path)
+    scen = tmp_path / "own.yaml"
+    scen.write_text(TROT.replace("MODEL", "own.urdf").replace("duration: 20", "duration: 2"))
+    full = tmp_path / "full"
+    res = _run("run", str(scen), "--checkpoint-at", "1", "--no-report", "-q", "--out", str(full), cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    ck = full / "checkpoint-1s.ckpt"
+    again = tmp_path / "again"
+    res = _run("run", "--from", str(ck), "--no-report", "-q", "--out", str(again), cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    assert (again / "timeseries.csv").read_bytes() == (full / "timeseries.csv").read_bytes()
+    path.write_text(path.read_text().replace('<mass value="25.2', '<mass value="26.0'))
+    out = tmp_path / "edited"
+    res = _run("run", "--from", str(ck), "--no-report", "-q", "--out", str(out), cwd=tmp_path)
+    assert res.returncode == 2, res.stderr
+    line = res.stderr.strip().splitlines()[-1]
+    assert "robot.model" in line and "is not the robot of the checkpoint" in line and "Traceback" not in res.stderr
+    assert not out.exists()

@@ -134,10 +134,16 @@ def scenario_hash(data: dict[str, Any]) -> str:
 def resolved(sc) -> dict[str, Any]:
     """The scenario as a mapping that :func:`~quadturn.scenario.from_dict` turns back into it, FMU files as
     absolute paths (the default controller stays None)."""
+    from quadturn import models
+
     data = sc.model_dump(mode="json")
     for name in sc.fmus:
         path = sc.fmu_path(name)
         data["fmus"][name]["path"] = None if path is None else str(path.resolve())
+    base = Path(sc.file).parent if sc.file else Path.cwd()
+    if sc.robot.model not in models.names():
+        data["robot"]["model"] = str(sc.robot_description().urdf_path)
+    data["robot"]["packages"] = {k: str((base / Path(v).expanduser()).resolve()) for k, v in sc.robot.packages.items()}
     return data
 
 
@@ -320,6 +326,12 @@ def check_fork(ck: Checkpoint, sc, models: dict) -> dict[str, list[str]]:
     h = new["steps"]["communication"]
     if sc.n_steps <= ck.step:
         raise ScenarioError(sc.file, "duration", f"{sc.duration:g} s ends before the checkpoint at t = {ck.time:g} s")
+    robot = ck.meta.get("robot")
+    if robot is not None:
+        now = sc.robot_description()
+        if now.sha256 != robot["sha256"]:
+            raise ScenarioError(sc.file, "robot.model", f"{now.urdf_path} (SHA-256 {now.sha256[:12]}) is not the "
+                                f"robot of the checkpoint: {robot['file']}, SHA-256 {robot['sha256'][:12]} {at}")
     for name, info in ck.meta["fmus"].items():
         if name not in models:
             raise ScenarioError(sc.file, f"fmus.{name}", f"the checkpoint has this FMU; the run has not {at}")

@@ -492,7 +492,7 @@ class Execution:
                 "fmus": {name: {"guid": m.guid, "sha256": self._digests[name], "fmi_version": m.fmi_version,
                                 "model_identifier": m.model_identifier} for name, m in self.models.items()},
                 "parameters": {name: info["parameters"] for name, info in self._fmu_info.items()},
-                "plant": plant_meta, "sensing": sensing,
+                "plant": plant_meta, "sensing": sensing, "robot": sc.robot_description().geometry(),
                 "master": {"adjust_active": {name: adj.active for name, adj in adjust.items()},
                            "frame_every": self.frames.every if self.frames is not None else None},
                 "resumed_from": self.resume.summary() if self.resume is not None else None}
