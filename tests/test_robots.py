@@ -18,6 +18,7 @@ from quadturn import models
 from quadturn.robot import FORE, KNEE_BACK, KNEE_FORWARD, SIDE, RobotError, default, default_urdf, describe
 
 QUADTURN = str(Path(sys.executable).parent / "quadturn")
+ROOT_BASE = Path(__file__).resolve().parents[1] / "scenarios" / "_base.yaml"
 HAVE_ERD = models.example_robot_data() is not None
 needs_erd = pytest.mark.skipif(not HAVE_ERD, reason=f"example-robot-data is not installed ({models.INSTALL})")
 
@@ -292,3 +293,48 @@ def test_checkpoint_refuses_an_edited_robot(tmp_path):
     line = res.stderr.strip().splitlines()[-1]
     assert "robot.model" in line and "is not the robot of the checkpoint" in line and "Traceback" not in res.stderr
     assert not out.exists()
+
+
+def test_sweep_varies_the_robot_and_sends_it_as_data(tmp_path):
+    """A sweep over robot.model: each task carries its robot's URDF (and meshes) as bytes, so a worker that never
+    saw the client's files runs it; without them the same task fails naming the missing file."""
+    import shutil
+
+    from quadturn.sweep.runner import prepare, run_task
+    from quadturn.sweep.spec import load_sweep
+
+    models_dir = tmp_path / "models"
+    models_dir.mkdir()
+    _own_robot(models_dir)
+    scen = models_dir / "trot.yaml"
+    scen.write_text(TROT.replace("MODEL", "own.urdf").replace("base: _base.yaml", f"base: {ROOT_BASE}"))
+    spec = tmp_path / "sweep.yaml"
+    spec.write_text(f"description: robots\nscenario: {scen}\nset: {{duration: 1}}\n"
+                    "grid:\n  robot.model: [hunter, own.urdf]\n")
+    sweep = load_sweep(spec)
+    prep = prepare(sweep, sweep.runs, timeseries=False)
+    assert not prep.errors, prep.errors
+    tasks = list(prep.tasks.values())
+    assert tasks[0]["robot"] is None and set(tasks[1]["robot"]["files"]) == {"robot/own.urdf"}
+    shutil.rmtree(models_dir)  # the worker has none of the client's files
+    rows = [run_task(t, prep.blobs) for t in tasks]
+    assert [r["status"] for r in rows] == ["completed", "completed"], rows
+    lost = run_task({**tasks[1], "robot": None}, prep.blobs)
+    assert lost["status"] == "error" and "own.urdf" in lost["error"]
+
+
+@needs_erd
+def test_a_named_robot_travels_with_its_meshes(tmp_path):
+    from quadturn import scenario
+    from quadturn.sweep.runner import _local_robot, robot_files
+
+    sc = scenario.from_dict({"duration": 1, "robot": {"model": "a1"}}, None, "a1")
+    blobs: dict[str, bytes] = {}
+    sent = robot_files(sc, blobs, {})
+    desc = sc.robot_description()
+    assert len(sent["files"]) == 1 + len(set(desc.meshes))
+    assert all(k.startswith("packages/example-robot-data/robots/a1_description/") for k in sent["files"]
+               if k != "robot/a1.urdf")
+    urdf, roots = _local_robot(sent, blobs)
+    copy = describe(urdf, tuple(sorted(roots.items())))
+    assert copy.sha256 == desc.sha256 and copy.key() == desc.key().replace(repr(desc.name), repr(copy.name))

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import copy
 import hashlib
+import json
 import logging
 import os
 import signal
@@ -67,18 +68,64 @@ def _mode_of(data: dict[str, Any]) -> Any:
 
 def _local_fmu(digest: str, blob: bytes) -> Path:
     """This worker's copy of an FMU sent as bytes, written once (atomically) into its local folder."""
-    try:
-        from distributed import get_worker
-
-        root = Path(get_worker().local_directory)
-    except (ImportError, ValueError):
-        root = Path(tempfile.gettempdir())
-    path = root / "quadturn-fmus" / f"{digest}.fmu"
+    path = _local_root() / "quadturn-fmus" / f"{digest}.fmu"
     if not path.is_file():
         if hashlib.sha256(blob).hexdigest() != digest:
             raise RuntimeError(f"the FMU bytes received do not match their hash {digest[:12]}")
         write_atomic(path, blob)
     return path
+
+
+def _local_root() -> Path:
+    try:
+        from distributed import get_worker
+
+        return Path(get_worker().local_directory)
+    except (ImportError, ValueError):
+        return Path(tempfile.gettempdir())
+
+
+def robot_files(sc, blobs: dict[str, bytes], digests: dict[Path, str]) -> dict[str, Any] | None:
+    """A run's robot as data for a worker that shares no files with the client: its URDF and every mesh it uses
+    ({relative path: digest}, the bytes in ``blobs``), laid out as ``robot/<file>`` and ``packages/<name>/...``.
+    None for the default robot (it ships with quadturn). ValueError for a mesh outside the URDF's folder and every
+    package root."""
+    from quadturn import models
+
+    if sc.robot.model == models.DEFAULT:
+        return None
+    desc = sc.robot_description()
+    urdf = Path(desc.urdf_path)
+    files = {f"robot/{urdf.name}": _blob_digest(urdf, blobs, digests)}
+    roots = {name: Path(folder) for name, folder in desc.packages}
+    for mesh in map(Path, desc.meshes):
+        for name, root in [("", urdf.parent), *roots.items()]:
+            try:
+                rel = mesh.resolve().relative_to(root.resolve())
+            except ValueError:
+                continue
+            key = f"robot/{rel}" if not name else f"packages/{name}/{rel}"
+            files[key] = _blob_digest(mesh, blobs, digests)
+            break
+        else:
+            raise ValueError(f"{urdf}: mesh {mesh} is outside the URDF's folder and every package root")
+    return {"files": files, "urdf": f"robot/{urdf.name}", "packages": {n: f"packages/{n}" for n in roots}}
+
+
+def _local_robot(robot: dict[str, Any], blobs: dict[str, bytes]) -> tuple[Path, dict[str, str]]:
+    """This worker's copy of a robot sent as data (:func:`robot_files`), written once into its local folder:
+    the URDF's path and its package roots."""
+    key = hashlib.sha256(json.dumps(robot["files"], sort_keys=True).encode()).hexdigest()[:16]
+    root = _local_root() / "quadturn-robots" / key
+    for rel, digest in robot["files"].items():
+        path = root / rel
+        if not path.is_file():
+            blob = blobs[digest]
+            if hashlib.sha256(blob).hexdigest() != digest:
+                raise RuntimeError(f"the robot file bytes received for {rel} do not match their hash {digest[:12]}")
+            path.parent.mkdir(parents=True, exist_ok=True)
+            write_atomic(path, blob)
+    return root / robot["urdf"], {n: str(root / rel) for n, rel in robot["packages"].items()}
 
 
 def run_task(task: dict[str, Any], blobs: dict[str, bytes]) -> dict[str, Any]:
@@ -101,7 +148,11 @@ def run_task(task: dict[str, Any], blobs: dict[str, bytes]) -> dict[str, Any]:
         from quadturn.master.checkpoint import Checkpoint
         from quadturn.master.outputs import summary, write_run
 
-        sc = scenario.from_dict(copy.deepcopy(task["scenario"]), task["file"], task["name"])
+        data = copy.deepcopy(task["scenario"])
+        if task.get("robot"):
+            urdf, roots = _local_robot(task["robot"], blobs)
+            data["robot"]["model"], data["robot"]["packages"] = str(urdf), roots
+        sc = scenario.from_dict(data, task["file"], task["name"])
         files = {name: _local_fmu(digest, blobs[digest]) for name, digest in task["fmus"].items()}
         ck = task.get("checkpoint")
         ck = Checkpoint.from_bytes(blobs[ck], task["file"]) if ck else None
@@ -187,12 +238,13 @@ def prepare(sweep: Sweep, runs: list[Run], timeseries: bool) -> _Prepared:
                 if not path.is_file():
                     raise ScenarioError(sc.file, f"fmus.{name}.path", f"FMU file not found: {path}")
                 fmus[name] = _blob_digest(path, blobs, digests)
+            robot = robot_files(sc, blobs, digests)
         except (ScenarioError, ValueError, OSError) as e:
             errors[run.id] = _error_row(run, data, e, "raised")
             continue
         tasks[run.id] = {"id": run.id, "name": sweep.base_name, "file": sweep.scenario.name, "scenario": data,
                          "fmus": fmus, "package": package_fingerprint(), "timeseries": timeseries,
-                         "checkpoint": ck}
+                         "checkpoint": ck, "robot": robot}
     return _Prepared(tasks, errors, blobs)
 
 
