@@ -13,7 +13,8 @@ a shared machine hits both alike; the minimum is the least disturbed chunk). Tim
 Also compares time steps (0.5, 1, 2 ms) for the chosen detector: penetration and force error while standing.
 
 ``--robot NAME`` (repeatable: a robot name or a URDF file) instead times each robot standing on flat ground with the
-default detector, every collision shape of its file against ``collision="feet_and_trunk"``, and prints the plant
+default detector, every collision shape of its file against ``collision="feet_and_trunk"`` and ``"primitives"``,
+and prints the plant
 step in µs and the plant's real-time factor on one core (1 ms / step time); its PD gains are scaled from the
 default robot's like the controller's (:data:`quadturn.controller.variables.SCALING`).
 """
@@ -52,7 +53,7 @@ def bench_robots(names: list[str], steps: int, repeats: int) -> None:
         robot = models.resolve(name)
         gains = params.defaults(robot)
         KP, KD = gains["kp"][0], gains["kd"][0]
-        for collision in ("all", "feet_and_trunk"):
+        for collision in ("all", "feet_and_trunk", "primitives"):
             p, q0 = _settled("dart", TerrainSpec.flat(), robot=robot, collision=collision)
             us = min(bench_plant(p, q0, steps) for _ in range(repeats))
             n = sum(sn.hasCollisionAspect() for i in range(p.skeleton.getNumBodyNodes())

@@ -338,3 +338,28 @@ def test_a_named_robot_travels_with_its_meshes(tmp_path):
     urdf, roots = _local_robot(sent, blobs)
     copy = describe(urdf, tuple(sorted(roots.items())))
     assert copy.sha256 == desc.sha256 and copy.key() == desc.key().replace(repr(desc.name), repr(copy.name))
+
+
+@needs_erd
+@pytest.mark.parametrize("name, collision, shapes", [("a1", "feet_and_trunk", {"SphereShape": 4, "BoxShape": 2}),
+                                                     ("solo12", "primitives", {"SphereShape": 4, "BoxShape": 1})])
+def test_collision_options_keep_what_they_say_and_the_robot_stands(name, collision, shapes):
+    from quadturn.controller import params
+    from quadturn.plant import Plant
+
+    robot = models.resolve(name)
+    plant = Plant(robot=robot, collision=collision)
+    kinds: dict[str, int] = {}
+    for i in range(plant.skeleton.getNumBodyNodes()):
+        for sn in plant.skeleton.getBodyNode(i).getShapeNodes():
+            if sn.hasCollisionAspect():
+                kinds[sn.getShape().getType()] = kinds.get(sn.getShape().getType(), 0) + 1
+    assert kinds == shapes
+    gains = params.defaults(robot)
+    kp, kd = np.tile(gains["kp"], 4), np.tile(gains["kd"], 4)
+    q0 = plant.read("q").copy()
+    for _ in range(1000):
+        plant.set_tau(kp * (q0 - plant.read("q")) - kd * plant.read("dq"))
+        assert plant.step() == 0
+    assert plant.read("f_n").sum() == pytest.approx(plant.mass * 9.81, rel=0.02)
+    assert plant.read("contact").tolist() == [1.0] * 4

@@ -108,7 +108,7 @@ def run_robot(summary: dict[str, Any]) -> Any:
     if not isinstance(geo, dict):
         return default()
     return SimpleNamespace(**{k: geo[k] for k in ("hip_x", "hip_y", "abd_offset", "thigh", "shank", "foot_radius")},
-                           trunk_size=tuple(geo["trunk_size"]))
+                           trunk_size=tuple(geo["trunk_size"]), trunk_centre=tuple(geo.get("trunk_centre", (0, 0, 0))))
 
 
 def _run_config(label: str, color: str, summary: dict[str, Any], frames: dict[str, Any]) -> dict[str, Any]:
@@ -121,7 +121,8 @@ def _run_config(label: str, color: str, summary: dict[str, Any], frames: dict[st
     end = summary.get("end_reason") or summary.get("status") or ""
     return {"label": label, "color": color, "rate": float(frames["meta"].get("rate_hz", 0)), "frames": len(a),
             "status": str(summary.get("status") or ""), "end": str(end), "end_s": frames["meta"].get("end_s"),
-            "circle": circle, "trunk": list(robot.trunk_size), "foot_radius": robot.foot_radius,
+            "circle": circle, "trunk": list(robot.trunk_size), "trunk_centre": list(robot.trunk_centre),
+            "foot_radius": robot.foot_radius,
             "terrain": frames["meta"].get("terrain") or {},
             "data": base64.b64encode(a.tobytes()).decode("ascii")}
 

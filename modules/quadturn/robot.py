@@ -115,6 +115,8 @@ class RobotDescription:
     """(body, DART shape type) of every collision shape."""
     meshes: tuple[str, ...] = ()
     """Every mesh file the model refers to, resolved."""
+    trunk_centre: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """Centre of the box of :attr:`trunk_size` in the trunk frame."""
 
     @property
     def body_length(self) -> float:
@@ -169,7 +171,7 @@ class RobotDescription:
         """What a report draws and names: the robot, its file's hash and the leg and trunk geometry."""
         return {"name": self.name, "file": str(self.urdf_path), "sha256": self.sha256, "hip_x": self.hip_x,
                 "hip_y": self.hip_y, "hip_z": self.hip_z, "abd_offset": self.abd_offset, "thigh": self.thigh,
-                "shank": self.shank, "foot_radius": self.foot_radius, "trunk_size": list(self.trunk_size),
+                "shank": self.shank, "foot_radius": self.foot_radius, "trunk_size": list(self.trunk_size), "trunk_centre": list(self.trunk_centre),
                 "knees": list(self.knees), "mass_kg": self.total_mass}
 
     def key(self) -> str:
@@ -436,11 +438,12 @@ def describe(model: str | Path, packages: tuple[tuple[str, str], ...] = (),
     shapes = tuple((skel.getBodyNode(i).getName(), sn.getShape().getType())
                    for i in range(skel.getNumBodyNodes()) for sn in skel.getBodyNode(i).getShapeNodes()
                    if sn.hasCollisionAspect())
+    trunk_box = _trunk_box(trunk_group, pose)
     desc = RobotDescription(
         urdf_path=path, hip_x=ref["hip_x"], hip_y=ref["hip_y"], abd_offset=ref["d"], thigh=ref["l1"],
         shank=ref["l2"], foot_radius=ref["r"], total_mass=sum(masses[n] for n in order),
         trunk_mass=sum(float(b.getMass()) for b in trunk_group),
-        trunk_size=_trunk_size(trunk_group, pose), joint_lower=lower, joint_upper=upper,
+        trunk_size=trunk_box[0], trunk_centre=trunk_box[1], joint_lower=lower, joint_upper=upper,
         effort_limit=tuple(v for c in LEGS for v in geo[c]["eff"]),
         velocity_limit=tuple(v for c in LEGS for v in geo[c]["vel"]),
         name=name or ET.fromstring(data).get("name", path.stem), sha256=hashlib.sha256(data).hexdigest(),
@@ -487,11 +490,13 @@ def _foot(path: Path, group: list, pose) -> tuple[str, tuple[float, float, float
     return last.getName(), (0.0, 0.0, 0.0), max(depth, 0.0)
 
 
-def _trunk_size(group: list, pose) -> tuple[float, float, float]:
-    """Size of the box around the trunk's collision shapes (the first box itself when it is the only one)."""
+def _trunk_box(group: list, pose) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+    """Size and centre of the box around the trunk's collision shapes (the box itself when it is the only one)."""
     shapes = [(bn, sn) for bn in group for sn in bn.getShapeNodes() if sn.hasCollisionAspect()]
     if len(shapes) == 1 and shapes[0][1].getShape().getType() == "BoxShape":
-        return tuple(float(v) for v in shapes[0][1].getShape().getSize())
+        t = pose(shapes[0][0].getName()) @ _transform(shapes[0][1].getRelativeTransform())
+        return (tuple(float(v) for v in shapes[0][1].getShape().getSize()),
+                tuple(_zero(float(v)) for v in t[:3, 3]))
     pts = []
     for bn, sn in shapes:
         box = sn.getShape().getBoundingBox()
@@ -500,9 +505,10 @@ def _trunk_size(group: list, pose) -> tuple[float, float, float]:
         pts += [(t @ np.array([x, y, z, 1.0]))[:3] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
                 for z in (lo[2], hi[2])]
     if not pts:
-        return (0.1, 0.1, 0.05)
+        return (0.1, 0.1, 0.05), (0.0, 0.0, 0.0)
     arr = np.array(pts)
-    return tuple(float(v) for v in arr.max(axis=0) - arr.min(axis=0))
+    return (tuple(float(v) for v in arr.max(axis=0) - arr.min(axis=0)),
+            tuple(float(v) for v in (arr.max(axis=0) + arr.min(axis=0)) / 2))
 
 
 def _check_inertia(path: Path, skel, desc_legs, found) -> None:

@@ -184,8 +184,9 @@ class Robot(_Strict):
     """Roots of the URDF's package:// URIs: package name -> folder (relative to the scenario's folder)."""
     legs: dict[Literal["LF", "RF", "LH", "RH"], list[str]] | None = None
     """Optional: the file's joint names of a leg (abduction, hip, knee), where the structure is ambiguous."""
-    collision: Literal["all", "feet_and_trunk"] = "all"
-    """The file's collision shapes the plant keeps: all, or the feet's and the trunk's only (faster with mesh legs)."""
+    collision: Literal["all", "feet_and_trunk", "primitives"] = "all"
+    """The file's collision shapes the plant keeps: all, the feet's and the trunk's only (faster with mesh legs), or
+    the description's foot spheres and trunk box instead (fastest with mesh feet)."""
     detector: Literal["dart", "fcl", "bullet", "ode"] = "dart"
     yaw0: float = 0.0
     base_xyz: list[float] | None = Field(default=None, min_length=3, max_length=3)

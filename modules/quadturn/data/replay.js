@@ -76,12 +76,14 @@
       for (let i = 0; i < n; i++) times[i] = a[i * S];
       const color = new THREE.Color(r.color), g = new THREE.Group();
       const [tx, ty, tz] = r.trunk || cfg.trunk, fr = r.foot_radius || cfg.foot_radius;
-      const trunk = new THREE.Mesh(new THREE.BoxGeometry(tx, ty, tz), new THREE.MeshLambertMaterial({color}));
+      const [cx, cy, cz] = r.trunk_centre || [0, 0, 0];
+      const trunk = new THREE.Mesh(new THREE.BoxGeometry(tx, ty, tz).translate(cx, cy, cz),
+                                   new THREE.MeshLambertMaterial({color}));
       trunk.add(new THREE.LineSegments(new THREE.EdgesGeometry(trunk.geometry),
                                        new THREE.LineBasicMaterial({color: 0x222222})));
       const nose = new THREE.Mesh(new THREE.BoxGeometry(0.07, ty * 0.6, 0.004),
                                   new THREE.MeshBasicMaterial({color: 0xffffff}));
-      nose.position.set(tx / 2 - 0.05, 0, tz / 2 + 0.002);
+      nose.position.set(cx + tx / 2 - 0.05, cy, cz + tz / 2 + 0.002);
       trunk.add(nose);
       g.add(trunk);
       const linkMat = new THREE.MeshLambertMaterial({color: LINK});

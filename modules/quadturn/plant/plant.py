@@ -44,7 +44,7 @@ DEFAULT_DETECTOR = "dart"
 """Chosen with ``benchmarks/bench_plant.py``: all four cost the same within noise (31-35 µs per bare 1 ms step for
 this robot on flat and paper terrain); DART's own detector handles exactly our shapes (spheres, boxes) and, unlike
 FCL, gives bitwise-repeatable steps after :meth:`Plant.restore_state`."""
-COLLISION = ("all", "feet_and_trunk")
+COLLISION = ("all", "feet_and_trunk", "primitives")
 """Which of the file's collision shapes the plant keeps (:class:`Plant`'s ``collision``)."""
 DEFAULT_STANCE_HEIGHT = 0.36
 """Default foot depth below the hip pitch joint in the standing crouch (m); the controller's nominal stance."""
@@ -142,7 +142,8 @@ class Plant:
         robot: the robot's :class:`~quadturn.robot.RobotDescription` (None: the default robot).
         collision: ``"all"`` keeps every collision shape of the file; ``"feet_and_trunk"`` only the feet's and the
             trunk's (its welded bodies included): thighs and shanks then pass through the terrain, and a robot with
-            mesh legs steps faster.
+            mesh legs steps faster; ``"primitives"`` only the description's foot spheres and trunk box in place of
+            the file's shapes (a robot with mesh feet steps fastest so).
 
     Attributes:
         outputs: flat float64 array of all :data:`SIGNALS`, refreshed in place by :meth:`step`.
@@ -200,8 +201,8 @@ class Plant:
         self._canonical_joints()
         if collision not in COLLISION:
             raise ValueError(f"collision: must be one of {', '.join(COLLISION)}, got {collision!r}")
-        if collision == "feet_and_trunk":
-            self._feet_and_trunk_only()
+        if collision != "all":
+            self._feet_and_trunk_only(collision == "primitives")
         self.world.addSkeleton(self.terrain.skeleton)
         self.world.addSkeleton(self.skeleton)
         self.world.getConstraintSolver().setCollisionDetector(DETECTORS[detector]())
@@ -395,14 +396,24 @@ class Plant:
             raise _native.NativeUnavailable(self.native_reason)
         return _cplant.library(), ctypes.cast(ctypes.pointer(self._st), ctypes.c_void_p)
 
-    def _feet_and_trunk_only(self) -> None:
-        keep = {leg.foot_body for leg in self.robot.legs} | set(self.robot.trunk_bodies or (self.robot.trunk_body,))
+    def _feet_and_trunk_only(self, primitives: bool) -> None:
+        robot = self.robot
+        keep = set() if primitives else {leg.foot_body for leg in robot.legs} | set(robot.trunk_bodies)
         for i in range(self.skeleton.getNumBodyNodes()):
             bn = self.skeleton.getBodyNode(i)
             if bn.getName() not in keep:
                 for sn in bn.getShapeNodes():
                     if sn.hasCollisionAspect():
                         sn.removeCollisionAspect()
+        if not primitives:
+            return
+        shapes = [(leg.foot_body, dart.dynamics.SphereShape(robot.foot_radius), leg.foot_point) for leg in robot.legs]
+        shapes.append((robot.trunk_body, dart.dynamics.BoxShape(np.array(robot.trunk_size)), robot.trunk_centre))
+        for body, shape, at in shapes:
+            sn = self.skeleton.getBodyNode(body).createShapeNode(shape)
+            sn.setRelativeTranslation(np.array(at, dtype=float))
+            sn.createCollisionAspect()
+            sn.createDynamicsAspect()
 
     def _canonical_joints(self) -> None:
         """Turn each leg joint of the file onto quadturn's convention (q = sign q_file + offset): flip its axis where
