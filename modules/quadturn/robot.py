@@ -171,7 +171,8 @@ class RobotDescription:
         """What a report draws and names: the robot, its file's hash and the leg and trunk geometry."""
         return {"name": self.name, "file": str(self.urdf_path), "sha256": self.sha256, "hip_x": self.hip_x,
                 "hip_y": self.hip_y, "hip_z": self.hip_z, "abd_offset": self.abd_offset, "thigh": self.thigh,
-                "shank": self.shank, "foot_radius": self.foot_radius, "trunk_size": list(self.trunk_size), "trunk_centre": list(self.trunk_centre),
+                "shank": self.shank, "foot_radius": self.foot_radius, "trunk_size": list(self.trunk_size),
+                "trunk_centre": list(self.trunk_centre),
                 "knees": list(self.knees), "mass_kg": self.total_mass}
 
     def key(self) -> str:
