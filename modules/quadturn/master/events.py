@@ -108,11 +108,13 @@ def plan(events: list[Event], resolver: Resolver, h: float, n_steps: int,
     return planned, warnings
 
 
-def check_controller(planned: list[Planned], base: dict[str, object]) -> None:
+def check_controller(planned: list[Planned], base: dict[str, object], robot=None) -> None:
     """Replay parameter events of the default controller through its own rules
-    (:func:`quadturn.controller.params.validate`), e.g. r > b/2 after a change of radius."""
+    (:func:`quadturn.controller.params.validate`, with ``robot``'s defaults), e.g. r > b/2 after a change of
+    radius."""
     from quadturn.controller import params
 
+    defaults = params.defaults(robot)
     values = dict(base)
     for p in planned:
         if p.owner != CTRL or not any(s.causality == "parameter" for s in p.scalars):
@@ -120,16 +122,16 @@ def check_controller(planned: list[Planned], base: dict[str, object]) -> None:
         for s, v in zip(p.scalars, p.values, strict=True):
             name, _, idx = s.name.partition("[")
             if name not in values:
-                values[name] = params.defaults()[name]
+                values[name] = defaults[name]
             cur = values[name]
             if idx:
                 j = int(idx.rstrip("]")) - 1
-                vec = list(cur) if isinstance(cur, list | tuple) else [cur] * len(params.defaults()[name])
+                vec = list(cur) if isinstance(cur, list | tuple) else [cur] * len(defaults[name])
                 vec[j] = v if p.event.action == "set" else vec[j] + v
                 values[name] = vec
             else:
                 values[name] = v if p.event.action == "set" else float(cur) + v
         try:
-            params.validate(values)
+            params.validate(values, robot)
         except ValueError as e:
             raise ConnectionError_(f"{p.field}.value", str(e)) from None

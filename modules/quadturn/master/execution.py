@@ -231,7 +231,7 @@ class Execution:
             self.events, warns = _events.plan(sc.events, self.resolver, self.h, self.n_steps, start)
             rules = controller_rule_values(sc)
             if rules is not None:
-                _events.check_controller(self.events, rules)
+                _events.check_controller(self.events, rules, self.robot)
         except ConnectionError_ as e:
             raise ScenarioError(sc.file, e.field, e.message) from None
         self.warnings += warns
