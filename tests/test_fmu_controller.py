@@ -1,4 +1,5 @@
-"""The controller FMU quadturn_ctrl against the CasADi evaluation of ctrl_step."""
+"""The controller FMU quadturn_ctrl against the CasADi evaluation of ctrl_step: HUNTER's, and each
+example-robot-data robot's (its own geometry, defaults and knee directions) when that package is installed."""
 
 import math
 
@@ -6,6 +7,7 @@ import numpy as np
 import pytest
 from fmu_models import Slave
 
+from quadturn import models
 from quadturn.controller import params
 from quadturn.controller.step import TABLE, ctrl_init, ctrl_step
 from quadturn.controller.variables import DT
@@ -15,9 +17,19 @@ from quadturn.fmu.validation import validate
 NU = TABLE.size("input")
 
 
+ROBOTS = ["hunter", *(pytest.param(n, marks=pytest.mark.skipif(not models.example_robot_data(),
+                                                                 reason=f"needs {models.INSTALL}"))
+                      for n in ("a1", "solo12", "anymal_c"))]
+
+
+@pytest.fixture(scope="module", params=ROBOTS)
+def robot(request):
+    return None if request.param == models.DEFAULT else models.resolve(request.param)
+
+
 @pytest.fixture(scope="module")
-def fmu(tmp_path_factory):
-    return build_controller_fmu(tmp_path_factory.mktemp("ctrl"))
+def fmu(tmp_path_factory, robot):
+    return build_controller_fmu(tmp_path_factory.mktemp("ctrl"), robot=robot)
 
 
 def _sl(name):
@@ -40,17 +52,17 @@ def ctrl_inputs(t):
     return u
 
 
-def test_controller_fmu_validates_and_builds_deterministically(fmu, tmp_path):
+def test_controller_fmu_validates_and_builds_deterministically(fmu, robot, tmp_path):
     assert fmu.name == f"{CONTROLLER_ID}.fmu"
     assert validate(fmu) == []
-    assert build_controller_fmu(tmp_path).read_bytes() == fmu.read_bytes()
+    assert build_controller_fmu(tmp_path, robot=robot).read_bytes() == fmu.read_bytes()
 
 
 @pytest.mark.parametrize("mode", [0, 1, 2])
-def test_outputs_equal_casadi_over_10_s_in_each_mode(fmu, mode):
-    n = int(round(10.0 / DT))
-    p = params.vector({"mode": mode})
-    step = ctrl_step()
+def test_outputs_equal_casadi_over_10_s_in_each_mode(fmu, robot, mode):
+    n = int(round((10.0 if robot is None else 2.0) / DT))  # another robot: 2 s (its FMU differs only in data)
+    p = params.vector({"mode": mode}, robot)
+    step = ctrl_step() if robot is None else ctrl_step(robot.knees)
     x = np.array(ctrl_init()(p)).ravel()
     s = Slave(fmu, f"ctrl{mode}")
     try:

@@ -23,12 +23,29 @@ def _is_controller_fmu(path: Path) -> bool:
     return f'modelName="{CONTROLLER_ID}"'.encode() in md and b'generationTool="quadturn' in md
 
 
+def _robot(args: argparse.Namespace):
+    """The description of ``--robot`` (None: the default robot; False after printing why it cannot be read)."""
+    from quadturn import models
+    from quadturn.robot import RobotError
+
+    if getattr(args, "robot", None) in (None, models.DEFAULT):
+        return None
+    try:
+        return models.resolve(args.robot)
+    except RobotError as e:
+        print(f"quadturn: error: {e}", file=sys.stderr)
+        return False
+
+
 def _build(args: argparse.Namespace) -> int:
     """Build (or reuse) the cached FMU; with ``--out`` copy it there (replacing only a controller FMU quadturn
     built; checked before building). The path used is printed last."""
     from quadturn.fmu.controller_fmu import CONTROLLER_ID, controller_fmu
     from quadturn.master.outputs import OutputError, file_refusal, staged_file
 
+    robot = _robot(args)
+    if robot is False:
+        return 2
     out = None
     if args.out is not None:
         name = f"{CONTROLLER_ID}.fmu" if args.fmi == 2 else f"{CONTROLLER_ID}-fmi3.fmu"
@@ -37,7 +54,7 @@ def _build(args: argparse.Namespace) -> int:
         if why is not None:
             print(f"quadturn: error: --out {out}: {why}", file=sys.stderr)
             return 2
-    path = controller_fmu(stop_time=args.stop_time, fmi_version=args.fmi)
+    path = controller_fmu(stop_time=args.stop_time, fmi_version=args.fmi, robot=robot)
     if out is not None:
         try:
             out.parent.mkdir(parents=True, exist_ok=True)
@@ -74,7 +91,10 @@ def _checked(args: argparse.Namespace) -> Path | None:
     """The FMU a command names (default: the controller FMU), or None after printing why it cannot be read."""
     from quadturn.fmu.controller_fmu import controller_fmu
 
-    path = args.path or controller_fmu(fmi_version=args.fmi)
+    robot = _robot(args)
+    if robot is False:
+        return None
+    path = args.path or controller_fmu(fmi_version=args.fmi, robot=robot)
     problem = _fmu_problem(path)
     if problem is not None:
         print(f"quadturn: error: {path}: {problem}", file=sys.stderr)
@@ -119,12 +139,14 @@ def add_fmu_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentP
                         "in the per-user cache, keyed by the sources that made it")
     b.add_argument("--stop-time", type=float, default=10.0, help="DefaultExperiment stopTime (s)")
     _fmi_option(b, "the FMI version to build (--out DIR names the FMI 3.0 one quadturn_ctrl-fmi3.fmu)")
+    b.add_argument("--robot", default=None, metavar="MODEL", help="the robot (a name or a URDF file; default hunter)")
     b.set_defaults(func=_build)
     for name, func, text in (("validate", _validate, "check an FMU with fmpy and archive checks"),
                              ("info", _info, "describe an FMU")):
         p = sub.add_parser(name, help=text)
         p.add_argument("path", nargs="?", type=Path, default=None, help="FMU (default: the built controller FMU)")
         _fmi_option(p, "the FMI version of the default controller FMU (a given FMU says its own)")
+        p.add_argument("--robot", default=None, metavar="MODEL", help="the robot of the default controller FMU")
         p.set_defaults(func=func)
     return fmu
 
