@@ -1,4 +1,4 @@
-"""DART plant: the HUNTER-like quadruped on configurable terrain (physics only, no control logic).
+"""DART plant: a quadruped from its URDF on configurable terrain (physics only, no control logic).
 
 ``Plant`` simulates the robot, ``TerrainSpec`` describes the ground, ``PlantStatus`` is what ``Plant.step`` returns.
 """
