@@ -86,10 +86,12 @@ def writing_cache():
 
 @functools.cache
 def package_fingerprint() -> str:
-    """Hash of this installation's plant, master, metrics and robot description sources: what decides a run's
-    numbers besides the scenario and the FMUs (sweep workers and checkpoints are checked against it)."""
+    """Hash of this installation's plant, master, metrics and robot description sources (the URDF and the code
+    that derives a description from one): what decides a run's numbers besides the scenario and the FMUs (sweep
+    workers and checkpoints are checked against it)."""
     files = [*sorted(PACKAGE.glob("plant/*.[pc]*")), *sorted(PACKAGE.glob("master/*.[pc]*")),
-             PACKAGE / "metrics.py", *sorted(PACKAGE.glob("data/*.urdf"))]
+             PACKAGE / "metrics.py", PACKAGE / "robot.py", PACKAGE / "models.py",
+             *sorted(PACKAGE.glob("data/*.urdf"))]
     h = hashlib.sha1()
     for f in files:
         if f.is_file():
