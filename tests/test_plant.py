@@ -32,7 +32,7 @@ def hold(plant: Plant, q_ref: np.ndarray, seconds: float, each=None) -> PlantSta
 def test_signal_layout_matches_contract():
     p = Plant()
     sizes = {"pos": 3, "rpy": 3, "rpy_rate": 3, "vel": 3, "omega": 3, "q": 12, "dq": 12, "f_n": 4, "f_t": 4,
-             "contact": 4, "foot_pos": 12, "tau": 12}
+             "contact": 4, "foot_pos": 12, "tau": 12, "slip": 4}
     assert {k: v[0] for k, v in SIGNALS.items()} == sizes
     assert list(SIGNALS) == list(sizes)
     assert p.outputs.dtype == np.float64 and p.outputs.size == sum(sizes.values())
@@ -198,7 +198,11 @@ def test_non_finite_torque_refused_naming_the_joint(bad):
 
 @pytest.mark.parametrize("detector", list(DETECTORS))
 def test_save_step_restore_step_bitwise(detector):
-    p = Plant(terrain=TerrainSpec.paper(), detector=detector)
+    """With the default NSGS solver the dart and ode detectors replay bit for bit; fcl and bullet do so only with
+    DART's Dantzig solver (their contacts differ at 1e-15 between restores, which NSGS's iterations amplify to
+    1e-4: README, Plant fidelity)."""
+    solver = "dantzig" if detector in ("fcl", "bullet") else "nsgs"
+    p = Plant(terrain=TerrainSpec.paper(contact_solver=solver), detector=detector)
     q0 = p.read("q").copy()
     hold(p, q0, 0.2)
     p.push([30.0, -20.0, 0.0], 0.05)

@@ -77,22 +77,23 @@ typedef struct {
     double act_speed[NJ];              /* no-load speed of the torque-speed line (0: none) */
     double act_cmd[NJ], act_state[NJ]; /* the held, saturated command; the lag's output */
     double act_ring[(ACT_MAX_DELAY + 1) * NJ];
-    /* static/dynamic friction (Plant._slip, Plant._apply_friction), off unless fric_on */
+    /* foot slip (Plant._slip), and static/dynamic friction (Plant._apply_friction), off unless fric_on */
     int fric_on;
     double mu_static, mu_dynamic, stick_speed2; /* stick while the slip speed squared is below stick_speed2 */
     double fric_mu[NFEET];                      /* the coefficient of each foot's next step */
     double fric_applied[NFEET];                 /* the coefficient each foot's shapes hold */
-    double slip[NFEET];                         /* contact point's tangential speed after the last step (-1: none) */
+    double slip[NFEET];                         /* tangential speed of the judged point after the last step */
     const void *foot_frames[NFEET];             /* the feet as dart::dynamics::Frame */
     size_t contact_point;
     /* NSGS contact solver (Plant._cold_start), off unless lcp_reset */
     int lcp_reset;
     void *lcp_group;       /* the constraint solver's collision group */
     const void *lcp_frame; /* a terrain shape frame in it */
+    double foot_radius;    /* a foot without contact is judged at its sphere's lowest point */
 } qt_plant;
 
 enum { O_POS = 0, O_RPY = 3, O_RATE = 6, O_VEL = 9, O_OMEGA = 12, O_Q = 15, O_DQ = 27, O_FN = 39, O_FT = 43,
-       O_CONTACT = 47, O_FOOT = 51, O_TAU = 63, O_END = 75 };
+       O_CONTACT = 47, O_FOOT = 51, O_TAU = 63, O_SLIP = 75, O_END = 79 };
 
 /* Plant.set_tau: 0, or -(1 + i) for a non-finite torque of joint i (nothing changed). */
 int qt_plant_set_tau(qt_plant *p, const double *tau)
@@ -188,8 +189,9 @@ static bool contacts(qt_plant *p, double acc[16])
     return trunk;
 }
 
-/* Plant._slip: per foot, the tangential speed of its first contact's point, and the coefficient of its next step
- * (static below the stick speed, dynamic above it or without a contact). Needs the outputs' foot_pos. */
+/* Plant._slip: per foot, the tangential speed of its first contact's point (without one, of its sphere's lowest
+ * point, normal +z); the output is 0 where contact is 0 and, with fric_on, the coefficient of its next step (static below the
+ * stick speed, dynamic above it). Needs the outputs' foot_pos. */
 static void slip(qt_plant *p)
 {
     const void *first[NFEET] = {NULL, NULL, NULL, NULL};
@@ -201,15 +203,21 @@ static void slip(qt_plant *p)
         if (b == 5) b = code_of(p, *(const void *const *)(c + p->contact_obj1));
         if (b < 4 && first[b] == NULL) first[b] = c;
     }
+    static const double up[3] = {0.0, 0.0, 1.0};
     for (int b = 0; b < NFEET; ++b) {
-        if (first[b] == NULL) {
-            p->slip[b] = -1.0;
-            p->fric_mu[b] = p->mu_dynamic;
-            continue;
-        }
-        const char *c = (const char *)first[b];
-        const double *pt = (const double *)(c + p->contact_point), *nrm = (const double *)(c + p->contact_normal);
         const double *com = p->outputs + O_FOOT + 3 * b;
+        const double *pt, *nrm;
+        double low[3];
+        if (first[b] == NULL) {
+            low[0] = com[0];
+            low[1] = com[1];
+            low[2] = com[2] - p->foot_radius;
+            pt = low;
+            nrm = up;
+        } else {
+            pt = (const double *)((const char *)first[b] + p->contact_point);
+            nrm = (const double *)((const char *)first[b] + p->contact_normal);
+        }
         double v[3], w[3];
         p->api.com_velocity(v, p->feet[b], p->world_frame, p->world_frame);
         p->api.angular_velocity(w, p->foot_frames[b], p->world_frame, p->world_frame);
@@ -218,9 +226,10 @@ static void slip(qt_plant *p)
                uz = v[2] + (w[0] * ry - w[1] * rx);
         double un = ux * nrm[0] + uy * nrm[1] + uz * nrm[2];
         double tx = ux - un * nrm[0], ty = uy - un * nrm[1], tz = uz - un * nrm[2];
-        double s2 = tx * tx + ty * ty + tz * tz;
-        p->slip[b] = sqrt(s2);
-        p->fric_mu[b] = s2 < p->stick_speed2 ? p->mu_static : p->mu_dynamic;
+        double s2 = tx * tx + ty * ty + tz * tz, speed = sqrt(s2);
+        p->slip[b] = speed;
+        p->outputs[O_SLIP + b] = p->outputs[O_CONTACT + b] > 0.0 ? speed : 0.0;
+        if (p->fric_on) p->fric_mu[b] = s2 < p->stick_speed2 ? p->mu_static : p->mu_dynamic;
     }
 }
 
@@ -283,6 +292,7 @@ int qt_plant_refresh(qt_plant *p, int with_contacts)
     if (!isfinite(sp + sv)) {
         p->diverged = 1;
         for (int i = 0; i < O_TAU; ++i) o[i] = NAN;
+        for (int i = O_SLIP; i < O_END; ++i) o[i] = NAN;
         return DIVERGED;
     }
     double rpy[3], rate[3], acc[16];
@@ -310,7 +320,7 @@ int qt_plant_refresh(qt_plant *p, int with_contacts)
         o[O_CONTACT + b] = nf > 0.0 ? 1.0 : 0.0;
         p->api.com(o + O_FOOT + 3 * b, p->feet[b], p->world_frame);
     }
-    if (with_contacts && p->fric_on) slip(p);
+    if (with_contacts) slip(p);
     if (pl[5] < p->fall_height || fabs(rpy[0]) > p->fall_angle || fabs(rpy[1]) > p->fall_angle
         || (trunk && p->fall_on_trunk_contact))
         return FELL;
@@ -338,11 +348,11 @@ int qt_plant_step(qt_plant *p)
 }
 
 /* Where each signal starts in Plant.outputs (and the end), so that plant.py can check them against SIGNALS. */
-void qt_plant_layout(long out[13])
+void qt_plant_layout(long out[14])
 {
-    static const long starts[13] = {O_POS, O_RPY, O_RATE, O_VEL, O_OMEGA, O_Q, O_DQ, O_FN, O_FT, O_CONTACT,
-                                    O_FOOT, O_TAU, O_END};
-    for (int i = 0; i < 13; ++i) out[i] = starts[i];
+    static const long starts[14] = {O_POS, O_RPY, O_RATE, O_VEL, O_OMEGA, O_Q, O_DQ, O_FN, O_FT, O_CONTACT,
+                                    O_FOOT, O_TAU, O_SLIP, O_END};
+    for (int i = 0; i < 14; ++i) out[i] = starts[i];
 }
 
 /* The struct's size, so that native.py can check its ctypes mirror. */

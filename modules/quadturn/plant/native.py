@@ -97,7 +97,7 @@ class QtPlant(ctypes.Structure):
         ("stick_speed2", ctypes.c_double), ("fric_mu", ctypes.c_double * N_FEET),
         ("fric_applied", ctypes.c_double * N_FEET), ("slip", ctypes.c_double * N_FEET),
         ("foot_frames", _vp * N_FEET), ("contact_point", ctypes.c_size_t),
-        ("lcp_reset", ctypes.c_int), ("lcp_group", _vp), ("lcp_frame", _vp),
+        ("lcp_reset", ctypes.c_int), ("lcp_group", _vp), ("lcp_frame", _vp), ("foot_radius", ctypes.c_double),
     ]
 
 

@@ -65,6 +65,7 @@ SIGNALS: dict[str, tuple[int, str, str]] = {
     "contact": (4, "1", "1 where the foot touched the terrain in the last step"),
     "foot_pos": (12, "m", "Foot sphere centres in the world (x, y, z per leg)"),
     "tau": (12, "N.m", "Joint torques applied in the last step (after saturation)"),
+    "slip": (4, "m/s", "Per-foot tangential speed of its first contact's point in the last step (0 without contact)"),
 }
 """Readable signals: name -> (size, unit, description), in the order they sit in :attr:`Plant.outputs`."""
 INPUTS: dict[str, tuple[int, str, str]] = {
@@ -231,6 +232,7 @@ class Plant:
         self._views = {k: self.outputs[s] for k, s in self.slices.items()}
         self._head = self.outputs[: self.slices["tau"].start]
         self._tau_view = self._views["tau"]
+        self._slip_view = self._views["slip"]
         self._pick = operator.itemgetter(*self._idx.tolist())
         self._forces = np.ctypeslib.as_array(st.forces)
         self._push_force = np.ctypeslib.as_array(st.push_force)
@@ -328,7 +330,11 @@ class Plant:
         self._slip_speed = np.ctypeslib.as_array(st.slip)
         self._foot_dynamics = [[sn.getDynamicsAspect() for sn in bn.getShapeNodes() if sn.hasDynamicsAspect()]
                                for bn in self._feet]
-        self._slip_speed[:] = -1.0
+        self._slip_speed[:] = 0.0
+        st.foot_radius = self.robot.foot_radius
+        self._world_frame = dart.dynamics.Frame.World()
+        self._com_velocities = tuple(bn.getCOMLinearVelocity for bn in self._feet)
+        self._angular_velocities = tuple(bn.getAngularVelocity for bn in self._feet)
         if spec.friction_static is None:
             return
         mu_d = spec.friction
@@ -343,9 +349,6 @@ class Plant:
                 a.setFrictionCoeff(mu_d)
         self._fric_mu[:] = mu_d
         self._fric_applied[:] = mu_d
-        self._world_frame = dart.dynamics.Frame.World()
-        self._com_velocities = tuple(bn.getCOMLinearVelocity for bn in self._feet)
-        self._angular_velocities = tuple(bn.getAngularVelocity for bn in self._feet)
 
     @property
     def static_friction(self) -> bool:
@@ -359,8 +362,8 @@ class Plant:
 
     @property
     def foot_slip(self) -> np.ndarray:
-        """Static/dynamic friction: each foot's contact point tangential speed after the last step (m/s; -1: no
-        contact)."""
+        """Each foot's tangential speed after the last step (m/s) at its first contact's point, or without a contact
+        at its sphere's lowest point (what the static/dynamic switch judges; the ``slip`` signal is 0 there)."""
         return self._slip_speed
 
     @property
@@ -371,10 +374,10 @@ class Plant:
     def _use_native(self, required: bool | None) -> None:
         try:
             reason = native_self_test()
-            if reason is None and self._st.fric_on:
-                reason = native_friction_self_test()
-            if reason is None and self._st.lcp_reset:
-                reason = native_nsgs_self_test()
+            if reason is None and not self._st.fric_on:
+                reason = native_one_coefficient_self_test()
+            if reason is None and not self._st.lcp_reset:
+                reason = native_dantzig_self_test()
             if reason is not None:
                 raise _native.NativeUnavailable(reason)
             _cplant.bind(self, self._st)
@@ -608,9 +611,11 @@ class Plant:
 
     def _slip(self) -> None:
         """Per foot, the tangential speed of its first contact's point (the foot body's COM velocity plus
-        omega x (point - COM), less its part along the contact normal) and the coefficient of its next step:
-        static below :data:`~quadturn.plant.contact.STICK_SPEED`, dynamic above it or without a contact
-        (native.c's ``slip``; needs the refreshed foot_pos)."""
+        omega x (point - COM), less its part along the contact normal), into ``slip`` (0 where ``contact`` is 0), and
+        with the static/dynamic friction on, the coefficient of its next step: static below
+        :data:`~quadturn.plant.contact.STICK_SPEED`, dynamic above it. A foot without a contact is judged by its
+        sphere's lowest point (normal +z), so that a foot that the solver lifts for a step, or that lands at rest,
+        keeps sticking (native.c's ``slip``; needs the refreshed foot_pos)."""
         codes = self._obj_codes
         first: list[Any] = [None] * 4
         for c in self._last_collision().getContacts():
@@ -623,15 +628,16 @@ class Plant:
                     b = codes[c.collisionObject1] = self._code_of(c.collisionObject1)
             if b < 4 and first[b] is None:
                 first[b] = c
-        st, wf = self._st, self._world_frame
+        st, wf, view = self._st, self._world_frame, self._slip_view
         com = self._views["foot_pos"].tolist()
+        touching = self._views["contact"].tolist()
         for b, c in enumerate(first):
             if c is None:
-                st.slip[b] = -1.0
-                st.fric_mu[b] = st.mu_dynamic
-                continue
-            px, py, pz = c.point.tolist()
-            nx, ny, nz = c.normal.tolist()
+                px, py, pz = com[3 * b], com[3 * b + 1], com[3 * b + 2] - st.foot_radius
+                nx, ny, nz = 0.0, 0.0, 1.0
+            else:
+                px, py, pz = c.point.tolist()
+                nx, ny, nz = c.normal.tolist()
             vx, vy, vz = self._com_velocities[b](wf, wf).tolist()
             wx, wy, wz = self._angular_velocities[b](wf, wf).tolist()
             rx, ry, rz = px - com[3 * b], py - com[3 * b + 1], pz - com[3 * b + 2]
@@ -639,8 +645,11 @@ class Plant:
             un = ux * nx + uy * ny + uz * nz
             tx, ty, tz = ux - un * nx, uy - un * ny, uz - un * nz
             s2 = tx * tx + ty * ty + tz * tz
-            st.slip[b] = math.sqrt(s2)
-            st.fric_mu[b] = st.mu_static if s2 < st.stick_speed2 else st.mu_dynamic
+            speed = math.sqrt(s2)
+            st.slip[b] = speed
+            view[b] = speed if touching[b] > 0.0 else 0.0
+            if st.fric_on:
+                st.fric_mu[b] = st.mu_static if s2 < st.stick_speed2 else st.mu_dynamic
 
     def _refresh(self, contacts: bool = True) -> PlantStatus:
         pl = self._get_positions().tolist()
@@ -648,6 +657,7 @@ class Plant:
         if not math.isfinite(sum(pl) + sum(vl)):
             self._diverged = True
             self.outputs[: self.slices["tau"].start] = math.nan
+            self._slip_view[:] = math.nan
             return PlantStatus.DIVERGED
         roll, pitch, yaw = rpy_from_rotvec(pl[0], pl[1], pl[2])
         dr, dp, dy = rpy_rates(pitch, yaw, vl[0], vl[1], vl[2])
@@ -661,7 +671,7 @@ class Plant:
         self._head[:] = ((pl[3], pl[4], pl[5], roll, pitch, yaw, dr, dp, dy, vl[3], vl[4], vl[5], vl[0], vl[1], vl[2])
                          + pick(pl) + pick(vl) + forces
                          + tuple(c0().tolist() + c1().tolist() + c2().tolist() + c3().tolist()))
-        if contacts and self._st.fric_on:
+        if contacts:
             self._slip()
         if (pl[5] < self.fall_height or abs(roll) > self.fall_angle or abs(pitch) > self.fall_angle
                 or (trunk_hit and self.fall_on_trunk_contact)):
@@ -753,28 +763,28 @@ class Plant:
 def native_self_test() -> str | None:
     """None when ``native.c`` reproduces :meth:`Plant.python_step` bit for bit here, else the reason (once per
     process). Its output layout must be that of :data:`SIGNALS`; then a robot is dropped from 12 cm onto flat
-    ground under sinusoidal torques, pushed sideways from step 300 to 350, until it has collapsed onto its trunk
-    (:data:`_SELF_TEST_STEPS` = 600 steps), every output and status compared."""
+    ground (the default terrain: NSGS, static/dynamic friction 0.9 / 0.6) under sinusoidal torques, pushed
+    sideways from step 300 to 350, until it has collapsed onto its trunk (:data:`_SELF_TEST_STEPS` = 600 steps),
+    every output and status compared, each foot's coefficient and slip speed too."""
     return _self_test(TerrainSpec.flat())
 
 
 @functools.cache
-def native_friction_self_test() -> str | None:
-    """:func:`native_self_test` with the static/dynamic friction on (0.9 / 0.6): the feet stick and slide, and
-    each foot's coefficient and slip speed must match too."""
-    return _self_test(TerrainSpec.flat(friction_static=_contact.FRICTION_STATIC))
+def native_one_coefficient_self_test() -> str | None:
+    """:func:`native_self_test` with one friction coefficient (``terrain.friction_static: null``)."""
+    return _self_test(TerrainSpec.flat(friction_static=None))
 
 
 @functools.cache
-def native_nsgs_self_test() -> str | None:
-    """:func:`native_self_test` with the opt-in NSGS contact solver (``terrain.contact_solver``)."""
-    return _self_test(TerrainSpec.flat(contact_solver="nsgs"))
+def native_dantzig_self_test() -> str | None:
+    """:func:`native_self_test` with DART's Dantzig contact solver (``terrain.contact_solver: dantzig``)."""
+    return _self_test(TerrainSpec.flat(contact_solver="dantzig"))
 
 
 def _self_test(terrain: TerrainSpec) -> str | None:
     try:
         lib = _cplant.library()
-        starts = (ctypes.c_long * 13)()
+        starts = (ctypes.c_long * 14)()
         lib.qt_plant_layout(starts)
         expected = [sl.start for sl in _slices().values()] + [sum(n for n, _, _ in SIGNALS.values())]
         if list(starts) != expected:
