@@ -7,7 +7,26 @@ Definitions (angles in degrees in the summary):
 - ``turn_radius_m``: geometric least-squares circle fit (Gauss-Newton from the algebraic Kasa fit) of the trunk
   origin's xy path (``plant.pos[1]``, ``plant.pos[2]``) in the window; ``turn_radius_error_pct`` =
   100 (r_fit - r) / r against the controller's ``radius`` (``null`` for a straight trot);
-- ``distance_m``: length of the trunk's xy path over the whole run, sampled at the output interval;
+- ``path_length_m``: length of the trunk's xy path over the whole run, sampled at the output interval, the
+  in-step sway included; ``distance_m`` is the same number under its former name (kept for compatibility);
+- ``progress_m``: how far the trunk got along its route over the whole run, the paper's "distance traveled": for
+  a circle the angle swept about the desired circle's centre (``r`` to the commanded side of the trunk's pose at
+  t = 0) times ``r``, signed + in the commanded sense; for a straight trot the displacement along the initial
+  heading;
+- ``stuck_since_s``: the start of the last stretch, at least :data:`STUCK_PERIODS` periods long and reaching the
+  run's end, in which every :data:`STUCK_PERIODS`-period window after the first two periods gained less than
+  :data:`STUCK_FRACTION` of the commanded stride per period of progress (``null``: never stuck); the run's
+  status is then ``stuck`` instead of ``completed``;
+- ``yaw_rate_rms_error_deg_s``: RMS over the window's whole gait periods of the trunk's yaw rate against the rate
+  the commanded circle and the measured forward speed imply (``turn_dir`` v / r, v the trunk's displacement
+  along its mean heading over the period per second; 0 for a straight trot), each rate taken over one period
+  (the trot's own in-step yaw wobble cancels);
+- ``cost_of_transport``: positive mechanical joint power sum_i max(tau_i dq_i, 0), integrated over the window
+  (left Riemann sum at the output interval, from ``plant.tau`` and ``plant.dq``), over m g times the window's
+  progress (``null`` without those columns or without forward progress);
+- ``foot_slip_m_per_m``: distance the stance feet slid in the window (sum over the feet of ``plant.slip``, the
+  contact point's tangential speed, times the output interval: a left Riemann sum of the plant's per-step value)
+  per metre of the window's progress;
 - ``roll_rms_deg`` / ``roll_max_deg``: RMS / max |.| of the roll about the bank reference, ``roll - (-theta_b)``
   (``ctrl.theta_b`` is signed + into a left turn; the reference roll is -theta_b), in the window;
 - ``pitch_rms_deg`` / ``pitch_max_deg``: RMS / max |.| of the pitch in the window;
@@ -21,6 +40,13 @@ import math
 from collections.abc import Mapping
 
 import numpy as np
+
+STUCK_PERIODS = 5
+"""A trunk is stuck once it gains less than :data:`STUCK_FRACTION` of the stride per period over this many."""
+STUCK_FRACTION = 0.1
+ROUTE_KEYS = ("progress_m", "path_length_m", "stuck_since_s", "yaw_rate_rms_error_deg_s", "cost_of_transport",
+              "foot_slip_m_per_m")
+"""The route metrics, in the order the summary, sweep rows and reports list them."""
 
 
 def fit_circle(x: np.ndarray, y: np.ndarray, iterations: int = 50) -> tuple[float, float, float]:
@@ -65,9 +91,40 @@ def _clean(v: float) -> float | None:
     return None if v is None or not math.isfinite(v) else float(v)
 
 
-def summarize(cols: Mapping[str, np.ndarray], *, radius: float, turn_dir: int, period: float) -> dict[str, object]:
+def route_progress(t: np.ndarray, x: np.ndarray, y: np.ndarray, yaw: np.ndarray, *, radius: float,
+                   turn_dir: int) -> np.ndarray:
+    """Progress along the route at every sample (m, 0 at the first): the angle swept about the desired circle's
+    centre times ``radius`` (+ in the commanded sense), or for ``turn_dir`` 0 the displacement along the first
+    heading."""
+    if t.size == 0:
+        return np.zeros(0)
+    c, s = math.cos(yaw[0]), math.sin(yaw[0])
+    if turn_dir == 0 or not math.isfinite(radius):
+        return c * (x - x[0]) + s * (y - y[0])
+    cx, cy = x[0] - turn_dir * radius * s, y[0] + turn_dir * radius * c
+    ang = np.unwrap(np.arctan2(y - cy, x - cx))
+    return turn_dir * (ang - ang[0]) * radius
+
+
+def stuck_since(t: np.ndarray, s: np.ndarray, *, period: float, stride: float) -> float | None:
+    """:data:`STUCK_PERIODS`-period windows from ``2 period`` on: the start of the final run of windows, reaching
+    the last one, that each gained less than ``STUCK_FRACTION stride`` per period of progress ``s``."""
+    span = STUCK_PERIODS * period
+    if not (math.isfinite(stride) and stride > 0 and t.size) or t[-1] - 2.0 * period < span - 1e-9:
+        return None
+    starts = np.flatnonzero((t >= 2.0 * period - 1e-9) & (t <= t[-1] - span + 1e-9))
+    ends = np.searchsorted(t, t[starts] + span - 1e-9)
+    stalled = s[ends] - s[starts] < STUCK_FRACTION * stride * STUCK_PERIODS
+    if not stalled[-1]:
+        return None
+    moving = np.flatnonzero(~stalled)
+    return float(t[starts[moving[-1] + 1 if moving.size else 0]])
+
+
+def summarize(cols: Mapping[str, np.ndarray], *, radius: float, turn_dir: int, period: float,
+              stride: float = math.nan, mass: float = math.nan, gravity: float = 9.81) -> dict[str, object]:
     """Metrics from recorded columns keyed by column name (``time``, ``plant.pos[1]``, ``plant.rpy[1]``,
-    ``ctrl.theta_b``, ...)."""
+    ``ctrl.theta_b``, ...); ``stride`` (l_f) for ``stuck_since_s``, ``mass`` (kg) for ``cost_of_transport``."""
     t = np.asarray(cols["time"], dtype=float)
     x, y = np.asarray(cols["plant.pos[1]"]), np.asarray(cols["plant.pos[2]"])
     roll, pitch, yaw = (np.asarray(cols[f"plant.rpy[{i}]"]) for i in (1, 2, 3))
@@ -76,6 +133,12 @@ def summarize(cols: Mapping[str, np.ndarray], *, radius: float, turn_dir: int, p
     out: dict[str, object] = {"analysis_start_s": 2.0 * period, "samples": int(t.size),
                               "window_samples": int(w.sum())}
     out["distance_m"] = float(np.sum(np.hypot(np.diff(x), np.diff(y)))) if t.size > 1 else 0.0
+    prog = route_progress(t, x, y, yaw, radius=radius, turn_dir=turn_dir)
+    out["progress_m"] = float(prog[-1]) if t.size else 0.0
+    out["path_length_m"] = out["distance_m"]
+    out["stuck_since_s"] = stuck_since(t, prog, period=period, stride=stride)
+    out.update(_effort(cols, t, w, prog, x, y, yaw, radius=radius, turn_dir=turn_dir, period=period,
+                       mass=mass * gravity))
     desired = radius if turn_dir != 0 else math.inf
     out["desired_radius_m"] = _clean(desired)
     enough = int(w.sum()) >= 3
@@ -108,4 +171,40 @@ def summarize(cols: Mapping[str, np.ndarray], *, radius: float, turn_dir: int, p
         out["heading_drift_deg"] = None
         out["lateral_drift_m"] = None
         out["forward_distance_m"] = None
+    return out
+
+
+def _effort(cols: Mapping[str, np.ndarray], t: np.ndarray, w: np.ndarray, prog: np.ndarray, x: np.ndarray,
+            y: np.ndarray, yaw: np.ndarray, *, radius: float, turn_dir: int, period: float,
+            mass: float) -> dict[str, float | None]:
+    """Yaw-rate tracking, cost of transport and foot slip over the window ``w`` (``mass``: m g)."""
+    out: dict[str, float | None] = {"yaw_rate_rms_error_deg_s": None, "cost_of_transport": None,
+                                    "foot_slip_m_per_m": None}
+    idx = np.flatnonzero(w)
+    if idx.size < 3:
+        return out
+    tw = t[idx]
+    yw = np.unwrap(yaw[idx])
+    ends = np.unique(np.searchsorted(tw, np.arange(tw[0], tw[-1] + 1e-9, period) - 1e-9))
+    if ends.size >= 2:
+        a, b = ends[:-1], ends[1:]
+        span = tw[b] - tw[a]
+        head = 0.5 * (yw[a] + yw[b])
+        v = ((x[idx][b] - x[idx][a]) * np.cos(head) + (y[idx][b] - y[idx][a]) * np.sin(head)) / span
+        want = turn_dir * v / radius if turn_dir != 0 else np.zeros_like(v)
+        out["yaw_rate_rms_error_deg_s"] = _clean(math.degrees(_rms((yw[b] - yw[a]) / span - want)))
+    gain = float(prog[idx[-1]] - prog[idx[0]])
+    if gain <= 0:
+        return out
+    dt = np.diff(tw)
+    tau = [f"plant.tau[{i}]" for i in range(1, 13)]
+    dq = [f"plant.dq[{i}]" for i in range(1, 13)]
+    if all(k in cols for k in tau + dq) and math.isfinite(mass) and mass > 0:
+        power = sum(np.maximum(np.asarray(cols[a])[idx] * np.asarray(cols[b])[idx], 0.0)
+                    for a, b in zip(tau, dq, strict=True))
+        out["cost_of_transport"] = _clean(float(np.sum(power[:-1] * dt)) / (mass * gain))
+    slip = [f"plant.slip[{b}]" for b in range(1, 5)]
+    if all(k in cols for k in slip):
+        slid = sum(float(np.sum(np.asarray(cols[k])[idx][:-1] * dt)) for k in slip)
+        out["foot_slip_m_per_m"] = _clean(slid / gain)
     return out

@@ -32,12 +32,16 @@ MAX_POINTS = 4000
 """Per trace; longer series are decimated for the report (the CSV keeps every sample)."""
 
 METRICS = (
-    ("status", "status", ""), ("sim_time_s", "simulated time", "s"), ("distance_m", "distance travelled", "m"),
+    ("status", "status", ""), ("sim_time_s", "simulated time", "s"),
+    ("progress_m", "progress along the route", "m"), ("path_length_m", "path length (with sway)", "m"),
+    ("stuck_since_s", "stuck since", "s"),
     ("desired_radius_m", "desired radius", "m"), ("turn_radius_m", "fitted turning radius", "m"),
     ("turn_radius_error_pct", "radius error", "%"), ("roll_rms_deg", "roll about -θb, RMS", "deg"),
     ("roll_max_deg", "roll about -θb, max", "deg"), ("pitch_rms_deg", "pitch RMS", "deg"),
     ("pitch_max_deg", "pitch max", "deg"), ("yaw_rate_mean_deg_s", "mean yaw rate", "deg/s"),
-    ("heading_drift_deg", "heading drift", "deg"), ("lateral_drift_m", "lateral drift", "m"),
+    ("yaw_rate_rms_error_deg_s", "yaw-rate tracking RMS", "deg/s"), ("cost_of_transport", "cost of transport", ""),
+    ("foot_slip_m_per_m", "foot slip per m of progress", "m/m"), ("heading_drift_deg", "heading drift", "deg"),
+    ("lateral_drift_m", "lateral drift", "m"),
     ("mode", "controller mode", ""), ("wall_time_s", "wall time", "s"), ("real_time_factor", "real-time factor", ""),
 )
 

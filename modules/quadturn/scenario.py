@@ -56,7 +56,8 @@ CTRL = "ctrl"
 PLANT = "plant"
 
 DEFAULT_SIGNALS = (
-    "plant.pos", "plant.rpy", "plant.vel", "plant.foot_pos", "plant.f_n", "plant.contact",
+    "plant.pos", "plant.rpy", "plant.vel", "plant.foot_pos", "plant.f_n", "plant.contact", "plant.slip", "plant.dq",
+    "plant.tau",
     "ctrl.theta_b", "ctrl.K_imp", "ctrl.delta", "ctrl.O_geo", "ctrl.foot_ref", "ctrl.m_shift", "ctrl.r_est",
     "ctrl.comp_stage", "ctrl.kappa", "ctrl.stride_delta", "ctrl.phase",
 )

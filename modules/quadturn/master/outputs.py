@@ -59,14 +59,19 @@ def summary(result: RunResult) -> dict[str, Any]:
     cols = {c.name: data[:, j] for j, c in enumerate(rec.columns)}
     p = result.fmus.get(CTRL, {}).get("parameters", {})
     m = metrics.summarize(cols, radius=float(p.get("radius", math.nan)), turn_dir=int(p.get("turn_dir", 1)),
-                          period=float(p.get("period", 1.0)))
+                          period=float(p.get("period", 1.0)), stride=float(p.get("stride", math.nan)),
+                          mass=result.robot_mass)
+    status, reason = result.status, result.reason
+    if status == "completed" and m["stuck_since_s"] is not None:
+        status, reason = "stuck", (f"ran the full {result.sim_time:g} s, but from t = {m['stuck_since_s']:g} s the "
+                                   f"trunk gained less than {metrics.STUCK_FRACTION:.0%} of the stride per period")
     out: dict[str, Any] = {
         "schema_version": SCHEMA_VERSION,
         "scenario": sc.name,
         "scenario_file": sc.file,
         "description": sc.description,
-        "status": result.status,
-        "end_reason": result.reason,
+        "status": status,
+        "end_reason": reason,
         **summary_time_info(result),
         "steps": result.steps,
         "backend": result.backend,

@@ -14,14 +14,17 @@ from quadturn.resources import write_atomic
 from quadturn.sweep.results import MODE_NAMES, _cell, _f, _label
 
 COLORS = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b")
-STATUS_COLORS = {"completed": "#2ca02c", "fell": "#ff7f0e", "diverged": "#9467bd", "error": "#d62728"}
+STATUS_COLORS = {"completed": "#2ca02c", "stuck": "#bcbd22", "fell": "#ff7f0e", "diverged": "#9467bd",
+                 "error": "#d62728"}
 DIST_METRICS = (
     ("turn_radius_error_pct", "radius error (%)"), ("roll_rms_deg", "roll RMS about −θb (°)"),
-    ("roll_max_deg", "roll max (°)"), ("pitch_rms_deg", "pitch RMS (°)"), ("distance_m", "distance (m)"),
+    ("roll_max_deg", "roll max (°)"), ("pitch_rms_deg", "pitch RMS (°)"), ("progress_m", "progress (m)"),
+    ("path_length_m", "path length (m)"), ("yaw_rate_rms_error_deg_s", "yaw-rate tracking RMS (°/s)"),
+    ("cost_of_transport", "cost of transport"), ("foot_slip_m_per_m", "foot slip (m per m)"),
     ("task_time_s", "task wall time (s)"),
 )
 WORST = 15
-_BAD = {"error": 0, "diverged": 1, "fell": 2, "completed": 3}
+_BAD = {"error": 0, "diverged": 1, "fell": 2, "stuck": 3, "completed": 4}
 
 
 def _mode_label(v: Any) -> str:
@@ -164,7 +167,9 @@ def build(sweep, df, summary_df, by: list[str], path: Path, *, skipped_text: str
     worst_cols = ["id", "status", *axes, "seed", "mode", "turn_radius_error_pct", "roll_rms_deg", "sim_time_s",
                   "reason", "error", "command"]
     all_cols = ["id", "index", *axes, "seed", "status", "mode", "turn_radius_m", "turn_radius_error_pct",
-                "roll_rms_deg", "roll_max_deg", "pitch_rms_deg", "distance_m", "sim_time_s", "task_time_s", "error"]
+                "roll_rms_deg", "roll_max_deg", "pitch_rms_deg", "progress_m", "path_length_m", "stuck_since_s",
+                "yaw_rate_rms_error_deg_s", "cost_of_transport", "foot_slip_m_per_m", "sim_time_s", "task_time_s",
+                "error"]
     page = (
         HTML_HEAD +
         f"<title>{html.escape(title)}</title><style>{_CSS}</style>"

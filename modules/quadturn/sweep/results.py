@@ -1,7 +1,8 @@
 """Sweep results: ``runs.jsonl`` (append-only, one JSON object per finished run), ``results.csv`` and the
 grouped summary (success rate, |radius error| and roll RMS percentiles) as a markdown table.
 
-A row's ``status`` is ``completed``, ``fell``, ``diverged`` or ``error``; success means ``completed``. Percentiles
+A row's ``status`` is ``completed``, ``stuck`` (ran its duration, but the trunk stopped making progress:
+:mod:`quadturn.metrics`), ``fell``, ``diverged`` or ``error``; success means ``completed``. Percentiles
 are over the completed runs of a group (``—`` when it has none).
 """
 
@@ -15,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from quadturn.master.outputs import jsonable
+from quadturn.metrics import ROUTE_KEYS
 from quadturn.resources import write_atomic
 
 RUNS_FILE = "runs.jsonl"
@@ -23,7 +25,7 @@ RESULTS_FILE = "results.csv"
 METRIC_COLUMNS = (
     "turn_radius_m", "desired_radius_m", "turn_radius_error_pct", "roll_rms_deg", "roll_max_deg", "pitch_rms_deg",
     "pitch_max_deg", "distance_m", "yaw_rate_mean_deg_s", "heading_drift_deg", "lateral_drift_m", "sim_time_s",
-    "wall_time_s", "real_time_factor", "task_time_s",
+    "wall_time_s", "real_time_factor", "task_time_s", *ROUTE_KEYS,
 )
 
 MODE_NAMES = {0: "0 fixed impedance", 1: "1 variable impedance", 2: "2 proposed (variable + geometric)"}
@@ -137,11 +139,14 @@ def grouped(df, by: list[str]):
         pitch = ok["pitch_rms_deg"].dropna().to_numpy()
         rec = dict(zip(by, key, strict=True)) if keys != [None] else {}
         counts = g["status"].value_counts()
-        rec.update(runs=len(g), completed=int(counts.get("completed", 0)), fell=int(counts.get("fell", 0)),
+        prog = ok["progress_m"].dropna().to_numpy() if "progress_m" in ok.columns else []
+        rec.update(runs=len(g), completed=int(counts.get("completed", 0)), stuck=int(counts.get("stuck", 0)),
+                   fell=int(counts.get("fell", 0)),
                    diverged=int(counts.get("diverged", 0)), error=int(counts.get("error", 0)),
                    success_rate=float(counts.get("completed", 0)) / len(g),
                    radius_err_p50=_pct(err, 50), radius_err_p90=_pct(err, 90),
-                   roll_rms_p50=_pct(roll, 50), roll_rms_p90=_pct(roll, 90), pitch_rms_p50=_pct(pitch, 50))
+                   roll_rms_p50=_pct(roll, 50), roll_rms_p90=_pct(roll, 90), pitch_rms_p50=_pct(pitch, 50),
+                   progress_p50=_pct(prog, 50))
         out.append(rec)
     return pd.DataFrame(out)
 
@@ -169,15 +174,15 @@ def _f(v: float, digits: int = 2) -> str:
 
 def markdown(summary_df, by: list[str]) -> str:
     """The grouped summary as a GitHub markdown table."""
-    head = [*(_label(c) for c in by), "runs", "success", "fell", "diverged", "error", "abs. radius error p50 (%)",
-            "p90 (%)", "roll RMS p50 (°)", "p90 (°)"]
+    head = [*(_label(c) for c in by), "runs", "success", "stuck", "fell", "diverged", "error",
+            "abs. radius error p50 (%)", "p90 (%)", "roll RMS p50 (°)", "p90 (°)", "progress p50 (m)"]
     lines = ["| " + " | ".join(head) + " |", "|" + "|".join("---" if i < len(by) else "---:"
                                                          for i in range(len(head))) + "|"]
     for _, r in summary_df.iterrows():
         cells = [_cell(c, r[c]) for c in by]
-        cells += [str(int(r["runs"])), f"{100 * r['success_rate']:.1f} %", str(int(r["fell"])),
+        cells += [str(int(r["runs"])), f"{100 * r['success_rate']:.1f} %", str(int(r["stuck"])), str(int(r["fell"])),
                   str(int(r["diverged"])), str(int(r["error"])), _f(r["radius_err_p50"]), _f(r["radius_err_p90"]),
-                  _f(r["roll_rms_p50"]), _f(r["roll_rms_p90"])]
+                  _f(r["roll_rms_p50"]), _f(r["roll_rms_p90"]), _f(r["progress_p50"])]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 

@@ -38,16 +38,17 @@ from pathlib import Path
 from typing import Any
 
 from quadturn.files import scratch_dir
+from quadturn.metrics import ROUTE_KEYS
 from quadturn.resources import package_fingerprint, write_atomic
 from quadturn.sweep.results import RUNS_FILE, append_row, read_rows
 from quadturn.sweep.spec import Run, Sweep
 
-STATUSES = ("completed", "fell", "diverged", "error")
+STATUSES = ("completed", "stuck", "fell", "diverged", "error")
 
 SUMMARY_KEYS = (
     "turn_radius_m", "desired_radius_m", "turn_radius_error_pct", "roll_rms_deg", "roll_max_deg", "pitch_rms_deg",
     "pitch_max_deg", "distance_m", "yaw_rate_mean_deg_s", "heading_drift_deg", "lateral_drift_m", "sim_time_s",
-    "wall_time_s", "real_time_factor", "duration_s",
+    "wall_time_s", "real_time_factor", "duration_s", *ROUTE_KEYS,
 )
 """Copied from the master's run summary into each row."""
 
