@@ -1,17 +1,20 @@
 """Closed-loop cost per communication step against the bare DART ``world.step()`` of the same world, one run.
 
 Run: ``.venv/bin/python benchmarks/bench_closed_loop.py [--scenario FILE] [--warmup S] [--seconds S] [--chunk N]
-[--interval S] [--backend native|python|both]``.
+[--interval S] [--backend native|python|both] [--solver nsgs|dantzig|both]``.
 
-Each backend (``native``: the C algorithm over the C plant step; ``python``: the reference loop) is measured in its
-own run, with its own bare-DART probes, and gets its own ratio.
+Each backend (``native``: the C algorithm over the C plant step; ``python``: the reference loop) and contact
+solver (``terrain.contact_solver``: ``nsgs``, the default, or ``dantzig``; the friction as the scenario says) is
+measured in its own run, with its own bare-DART probes, and gets its own ratio; with both solvers the two bare
+steps are compared too (the same scenario, one process).
 
 One master run of the scenario (controller FMU through raw fmi2 calls + DART plant + observer), untouched except
 at chunk boundaries: after the warm-up, every ``chunk`` communication steps the master's progress callback (which
 it calls anyway, once per ``progress_every``) takes over and, from the current state,
 
-1. times ``BARE`` bare ``skeleton.setForces`` + ``world.step()`` calls with the held torques (``bare DART``),
-   then ``plant.restore_state``;
+1. times ``BARE`` bare ``skeleton.setForces`` + ``world.step()`` calls with the held torques (``bare DART``;
+   with NSGS each after the plant's drop of DART's contact warm start, part of that solver's set-up), then
+   ``plant.restore_state``;
 2. times ``BARE`` plant steps from the same state (``plant``: DART + sensor/contact refresh and status; the C
    ``qt_plant_step`` called directly for the native backend, ``plant.python_step`` for the Python one), then
    ``plant.restore_state``;
@@ -43,9 +46,10 @@ ROOT = Path(__file__).resolve().parents[1]
 BARE = 10
 
 
-def measure(args, backend: str) -> float:
-    """One probed run with ``backend``; prints its lines and returns its ratio."""
-    sets = [f"duration={args.warmup + args.seconds}", f"outputs.interval={args.interval}"]
+def measure(args, backend: str, solver: str) -> dict[str, float]:
+    """One probed run with ``backend`` and ``solver``; prints its lines and returns its medians (s per step)."""
+    sets = [f"duration={args.warmup + args.seconds}", f"outputs.interval={args.interval}",
+            f"terrain.contact_solver={solver}"]
     sc = scenario.load(args.scenario, sets)
     h = sc.steps.communication
     n_warm, n = round(args.warmup / h), round(args.seconds / h)
@@ -65,6 +69,7 @@ def measure(args, backend: str) -> float:
             c_step(ref)
     else:
         pstep = plant.python_step
+    cold = plant._cold_start if plant.contact_solver == "nsgs" else None
     clock, wall = time.thread_time, time.perf_counter
     bare, full, closed, closed_wall = [], [], [], []
     outs: list[np.ndarray] = []
@@ -84,6 +89,8 @@ def measure(args, backend: str) -> float:
         skel.setForces(st.forces)
         t0 = clock()
         for _ in range(BARE):
+            if cold:
+                cold()
             world.step()
         bare.append((clock() - t0) / BARE)
         plant.restore_state(st)
@@ -127,7 +134,8 @@ def measure(args, backend: str) -> float:
     med = {name: float(np.median(v)) for name, v in
            (("bare", bare), ("plant", full), ("closed", closed), ("wall", closed_wall), ("fmu", fmu))}
     us = 1e6
-    print(f"[{ex.backend} backend] scenario {args.scenario.name}: {len(closed)} chunks of {chunk} closed-loop "
+    print(f"[{ex.backend} backend, {solver}] scenario {args.scenario.name}: {len(closed)} chunks of {chunk} "
+          f"closed-loop "
           f"steps after {args.warmup:g} s warm-up, each preceded by {BARE} bare and {BARE} plant steps from the "
           f"same state "
           f"(h = {h * 1e3:g} ms; thread CPU time, medians over chunks)")
@@ -138,9 +146,8 @@ def measure(args, backend: str) -> float:
     print(f"  closed loop (master)            {med['closed'] * us:8.1f} µs/step  (FMUs, gathers, events, recording: "
           f"{(med['closed'] - med['plant']) * us:+.1f}; wall {med['wall'] * us:.1f})")
     print(f"  probes left the trajectory unchanged: {'yes' if same else 'NO'}")
-    ratio = med["closed"] / med["bare"]
-    print(f"  ratio closed loop / bare DART = {ratio:.2f}")
-    return ratio
+    print(f"  ratio closed loop / bare DART = {med['closed'] / med['bare']:.2f}")
+    return med
 
 
 def main() -> None:
@@ -151,11 +158,19 @@ def main() -> None:
     ap.add_argument("--chunk", type=int, default=50, help="closed-loop steps per chunk")
     ap.add_argument("--interval", type=float, default=0.01, help="output (recording) interval, s")
     ap.add_argument("--backend", choices=("native", "python", "both"), default="both")
+    ap.add_argument("--solver", choices=("nsgs", "dantzig", "both"), default="both")
     args = ap.parse_args()
     backends = ("native", "python") if args.backend == "both" else (args.backend,)
-    ratios = {b: measure(args, b) for b in backends}
-    print("ratio closed loop / bare DART: " + ", ".join(f"{b} {r:.2f}" for b, r in ratios.items())
-          + "  (goal <= 1.5, push toward 1.25)")
+    solvers = ("nsgs", "dantzig") if args.solver == "both" else (args.solver,)
+    meds = {(b, s): measure(args, b, s) for s in solvers for b in backends}
+    print("ratio closed loop / bare DART (same solver): "
+          + ", ".join(f"{b} {s} {m['closed'] / m['bare']:.2f}" for (b, s), m in meds.items())
+          + "  (goal <= 1.25)")
+    if len(solvers) == 2:
+        for b in backends:
+            n, d = meds[(b, "nsgs")], meds[(b, "dantzig")]
+            print(f"nsgs / dantzig [{b}]: bare DART {n['bare'] / d['bare']:.2f}x ({n['bare'] * 1e6:.1f} / "
+                  f"{d['bare'] * 1e6:.1f} µs), closed loop {n['closed'] / d['closed']:.2f}x")
 
 
 if __name__ == "__main__":

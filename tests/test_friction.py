@@ -484,3 +484,37 @@ def test_nsgs_runs_are_reproducible_and_resume_byte_for_byte():
     assert TerrainSpec.from_dict(ck.scenario().terrain).contact_solver == "nsgs"
     for resumed in (True, False):
         assert Execution(ck.scenario(), native=resumed, resume=ck).run().recorder.table().tobytes() == table
+
+
+# Contact stiffness (issue 26): the paper's ground is 2000 kN/m and 1 kN s/m. DART scales the LCP diagonal by
+# (1 + cfm) (a compliance relative to each contact's inverse effective mass), and its error reduction removes
+# ERP of the depth per step whatever the load: no constant spring or damper.
+def _standing(cfm: float, drop: float = 0.0) -> tuple[float, float, float]:
+    """The robot on its PD legs (300/6) standing 1.5 s, or dropped from ``drop`` m: (mean penetration of the feet
+    at the end, mean f_n at the end, the largest penetration on the way), m and N."""
+    from quadturn.plant.contact import ContactParameters
+
+    p = Plant(contact=ContactParameters.from_spring_damper(cfm=cfm), native=False)
+    q0, r = p.read("q").copy(), p.robot.foot_radius
+    if drop:
+        q = p.skeleton.getPositions()
+        q[5] += drop
+        p.skeleton.setPositions(q)
+    deepest = 0.0
+    for _ in range(1500):
+        p.set_tau(300.0 * (q0 - p.read("q")) - 6.0 * p.read("dq"))
+        p.step()
+        deepest = max(deepest, float((r - p.read("foot_pos")[2::3]).max()))
+    return float((r - p.read("foot_pos")[2::3]).mean()), float(p.read("f_n").mean()), deepest
+
+
+def test_the_default_contact_is_rigid_and_cfm_gives_a_pose_dependent_stiffness():
+    """The default (ERP 0.9995, cfm 1e-5) holds the standing robot with its feet < 0.1 um deep (the paper's spring:
+    m g / 4 / k = 29 um) and a 5 cm drop sinks them about 1 mm for a step. A relative cfm of 0.1 gives the
+    standing robot 2.28 MN/m per foot (2.28e5 / cfm N/m, this pose only: README, Plant fidelity)."""
+    pen, fn, _ = _standing(1e-5)
+    assert pen < 1e-7 and fn == pytest.approx(24.0 * 9.81 / 4, rel=0.05)
+    _, _, deepest = _standing(1e-5, drop=0.05)
+    assert 0.5e-3 < deepest < 2e-3
+    pen, fn, _ = _standing(0.1)
+    assert fn / pen == pytest.approx(2.28e6, rel=0.05)
