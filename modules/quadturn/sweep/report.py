@@ -66,7 +66,8 @@ def _fig_status(df):
 def _fig_distributions(df):
     from plotly.subplots import make_subplots
 
-    fig = make_subplots(rows=2, cols=3, subplot_titles=[t for _, t in DIST_METRICS])
+    rows = -(-len(DIST_METRICS) // 3)
+    fig = make_subplots(rows=rows, cols=3, subplot_titles=[t for _, t in DIST_METRICS])
     ok = df[df["status"] == "completed"]
     modes = sorted(ok["mode"].map(_mode_label).unique())
     for i, (key, _) in enumerate(DIST_METRICS):
@@ -74,7 +75,7 @@ def _fig_distributions(df):
             vals = ok.loc[ok["mode"].map(_mode_label) == m, key].dropna()
             fig.add_histogram(x=vals, name=m, legendgroup=m, showlegend=i == 0, opacity=0.6,
                               marker_color=COLORS[j % len(COLORS)], row=i // 3 + 1, col=i % 3 + 1)
-    fig.update_layout(barmode="overlay", height=620, title="Metric distributions of the completed runs, per mode")
+    fig.update_layout(barmode="overlay", height=310 * rows, title="Metric distributions of the completed runs, per mode")
     return fig
 
 
