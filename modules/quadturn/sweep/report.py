@@ -75,7 +75,8 @@ def _fig_distributions(df):
             vals = ok.loc[ok["mode"].map(_mode_label) == m, key].dropna()
             fig.add_histogram(x=vals, name=m, legendgroup=m, showlegend=i == 0, opacity=0.6,
                               marker_color=COLORS[j % len(COLORS)], row=i // 3 + 1, col=i % 3 + 1)
-    fig.update_layout(barmode="overlay", height=310 * rows, title="Metric distributions of the completed runs, per mode")
+    fig.update_layout(barmode="overlay", height=310 * rows,
+                      title="Metric distributions of the completed runs, per mode")
     return fig
 
 
