@@ -4,7 +4,7 @@ Run: ``.venv/bin/python benchmarks/bench_closed_loop.py [--scenario FILE] [--war
 [--interval S] [--backend native|python|both] [--solver nsgs|dantzig|both]``.
 
 Each backend (``native``: the C algorithm over the C plant step; ``python``: the reference loop) and contact
-solver (``terrain.contact_solver``: ``nsgs``, the default, or ``dantzig``; the friction as the scenario says) is
+solver (``terrain.contact_solver``: ``dantzig``, the default, or ``nsgs``; the friction as the scenario says) is
 measured in its own run, with its own bare-DART probes, and gets its own ratio; with both solvers the two bare
 steps are compared too (the same scenario, one process).
 

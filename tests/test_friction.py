@@ -1,8 +1,8 @@
 """Ground friction measured against its setting (issues 17 and 26): single bodies, the robot with rigid legs, a
-slope, and the robot on its PD legs, whose shortfall with DART's Dantzig solver (0.42 for 0.6, the option
-``terrain.contact_solver: dantzig``) is its friction bound, taken from the frictionless normal forces (the README's
-"Friction"); the default NSGS contact solver, which slides at the set coefficient and replays; the paper's
-static/dynamic pair 0.9 / 0.6, the default, with it."""
+slope, and the robot on its PD legs, whose shortfall with the default, DART's Dantzig solver (0.42 for 0.6), is its
+friction bound, taken from the frictionless normal forces (the README's "Friction"); the opt-in NSGS contact solver
+(terrain.contact_solver), which slides at the set coefficient and replays; the opt-in paper's static/dynamic pair
+0.9 / 0.6 with it; the contact's stiffness."""
 
 from __future__ import annotations
 
@@ -22,7 +22,7 @@ def _rigid_four_feet(mu: float = MU) -> float:
     """F_t / F_n of one rigid body on four 2 cm sphere feet (the robot's footprint) pushed at 0.9 m g along x."""
     feet = [(dart.dynamics.SphereShape(0.02), (x, y, -0.3)) for x, y in ((0.3, 0.175), (0.3, -0.175),
                                                                           (-0.3, 0.175), (-0.3, -0.175))]
-    _, f = push_block(feet, 24.0, 0.32, 0.9, 600, TerrainSpec.flat(friction=mu, friction_static=None))
+    _, f = push_block(feet, 24.0, 0.32, 0.9, 600, TerrainSpec.flat(friction=mu))
     return float(math.hypot(f[0], f[1]) / abs(f[2]))
 
 
@@ -40,7 +40,7 @@ def _pushed_robot(locked: bool, mu: float = MU, lcp: str | None = None, solver: 
     sum f_t / sum f_n and of the horizontal ground force from the momentum change / m g). ``lcp``: an iterative
     solver (dart_blocks.use_iterative_lcp) instead of DART's Dantzig; ``solver``: the plant's
     terrain.contact_solver."""
-    p = Plant(terrain=TerrainSpec.flat(friction=mu, friction_static=None, contact_solver=solver), native=native)
+    p = Plant(terrain=TerrainSpec.flat(friction=mu, contact_solver=solver), native=native)
     if lcp:
         use_iterative_lcp(p.world, lcp)
     q0 = p.read("q").copy()
@@ -117,17 +117,10 @@ def test_robot_with_rigid_legs_slides_at_the_set_coefficient():
     assert _robot_slide(locked=True) == pytest.approx(MU, rel=0.03)
 
 
+@pytest.mark.xfail(strict=True, reason="the default, DART's Dantzig LCP, bounds each foot's friction by mu times its "
+                   "frictionless normal force, which the PD legs make 0.70 of the final one: the robot slides at "
+                   "0.42 (README, Friction; the tests below); terrain.contact_solver: nsgs gives 0.6 (next test)")
 def test_robot_on_pd_legs_slides_at_the_set_coefficient():
-    """The default contact solver (NSGS): the robot on its PD legs slides at the set coefficient."""
-    assert Plant(native=False).contact_solver == "nsgs"
-    p, _, ratio, ground = _pushed_robot(locked=False, solver="nsgs")
-    assert ground == pytest.approx(MU, rel=0.03) and ratio == pytest.approx(MU, rel=0.03)
-
-
-@pytest.mark.xfail(strict=True, reason="DART's Dantzig LCP (terrain.contact_solver: dantzig, the solver before issue "
-                   "26) bounds each foot's friction by mu times its frictionless normal force, which the PD legs "
-                   "make 0.70 of the final one: the robot slides at 0.42 (README, Friction; the tests below)")
-def test_robot_on_pd_legs_slides_at_the_set_coefficient_with_dantzig():
     assert _robot_slide(locked=False) == pytest.approx(MU, rel=0.03)
 
 
@@ -138,7 +131,7 @@ def test_robot_on_pd_legs_slides_at_the_set_coefficient_with_nsgs(native):
     0.600 and 0.600), and each sliding foot's force lies on its cone."""
     from quadturn.plant import plant as plant_module
 
-    if native and plant_module.native_one_coefficient_self_test():
+    if native and plant_module.native_nsgs_self_test():
         pytest.skip("no native plant here")
     p, hold, ratio, ground = _pushed_robot(locked=False, solver="nsgs", native=native)
     assert p.contact_solver == "nsgs" and p.native is native
@@ -181,7 +174,7 @@ def test_dantzig_bounds_each_foots_friction_by_its_frictionless_normal_force():
 def test_on_the_rigid_robot_pushed_at_its_feet_the_same_bound_gives_more_than_mu():
     """Pushed at its feet, the locked robot's frictionless normals load two feet only: those two carry friction
     mu times that load, the other two none, so sum f_t / sum f_n exceeds mu (README, Static and dynamic friction)."""
-    p = Plant(terrain=TerrainSpec.flat(friction=MU, friction_static=None, contact_solver="dantzig"), native=False)
+    p = Plant(terrain=TerrainSpec.flat(friction=MU), native=False)
     _lock_legs(p)
     for _ in range(300):
         p.step()
@@ -218,7 +211,7 @@ def test_solvers_that_bound_by_the_current_normal_slide_at_mu(lcp):
 
 def _replays(lcp: str | None, solver: str = "dantzig") -> bool:
     """Whether 100 steps of the robot on PD legs (a varying torque) replay bit for bit after restore_state."""
-    p = Plant(TerrainSpec.flat(friction_static=None, contact_solver=solver), native=False)
+    p = Plant(TerrainSpec.flat(contact_solver=solver), native=False)
     if lcp:
         use_iterative_lcp(p.world, lcp)
     q0 = p.read("q").copy()
@@ -243,8 +236,8 @@ def test_the_iterative_solvers_do_not_replay_unless_cold_started():
     warm start, kept per constraint solver), which save_state cannot hold, so a checkpoint would not replay; Dantzig
     replays bit for bit, and so does the plant's terrain.contact_solver: nsgs, which drops the warm start before
     every step. (Should a DART update make the raw solvers replay, this fails: the cold start is then not needed.)"""
-    assert _replays(None, solver="dantzig")
-    assert not _replays("pgs", solver="dantzig") and not _replays("nsgs", solver="dantzig")
+    assert _replays(None)
+    assert not _replays("pgs") and not _replays("nsgs")
     assert _replays(None, solver="nsgs")
 
 
@@ -253,8 +246,8 @@ def test_with_nsgs_a_step_depends_on_the_state_alone():
     what a checkpoint resumed in a new process does."""
     from quadturn.plant import plant as plant_module
 
-    natives = (False,) if plant_module.native_self_test() else (False, True)
-    terrain = TerrainSpec.flat()
+    natives = (False,) if plant_module.native_nsgs_self_test() else (False, True)
+    terrain = TerrainSpec.flat(contact_solver="nsgs")
 
     def run(p: Plant, k0: int) -> bytes:
         out = []
@@ -299,20 +292,21 @@ def _on_a_slope(degrees: float, terrain: TerrainSpec) -> float:
 def test_robot_on_a_slope_slides_at_atan_mu(degrees, slides, solver):
     """Gravity tilted by the slope angle: the rigid-legged robot holds below atan(0.6) = 31.0 deg, slides above,
     with either contact solver."""
-    moved = _on_a_slope(degrees, TerrainSpec.flat(friction_static=None, contact_solver=solver))
+    moved = _on_a_slope(degrees, TerrainSpec.flat(contact_solver=solver))
     assert (moved > 0.05) if slides else (abs(moved) < 1e-3), moved
 
 
-# The paper's static/dynamic pair (terrain.friction_static 0.9, friction 0.6), the default, with the default NSGS
-# solver. The robot is crouched (feet 0.2 m below the hips, trunk origin 0.22 m up) so that it does not tip before
-# it slides: standing (0.38 m) it tips at about 0.79 m g pushed at the trunk or on a 38 deg slope, before 0.9 m g
+# The paper's static/dynamic pair (terrain.friction_static 0.9, friction 0.6) with the NSGS solver, both opt-in.
+# The robot is crouched (feet 0.2 m below the hips, trunk origin 0.22 m up) so that it does not tip before it
+# slides: standing (0.38 m) it tips at about 0.79 m g pushed at the trunk or on a 38 deg slope, before 0.9 m g
 # or atan 0.9 = 42 deg. It is pushed at its feet, split over the four: no tipping moment.
 MU_S, MU_D = 0.9, 0.6
 CROUCH = 0.2
+PAIR = TerrainSpec.flat(friction=MU_D, friction_static=MU_S, contact_solver="nsgs")
 
 
 def _crouched(native: bool = False) -> Plant:
-    p = Plant(stance_height=CROUCH, native=native)
+    p = Plant(terrain=PAIR, stance_height=CROUCH, native=native)
     assert p.static_friction and p.contact_solver == "nsgs"
     _lock_legs(p)
     for _ in range(300):
@@ -395,11 +389,11 @@ def test_both_backends_give_the_same_bytes_with_static_friction():
     coefficients too."""
     from quadturn.plant import plant as plant_module
 
-    if plant_module.native_self_test():
+    if plant_module.native_nsgs_self_test():
         pytest.skip("no native plant here")
     runs = []
     for native in (False, True):
-        p = Plant(stance_height=CROUCH, native=native)
+        p = Plant(terrain=PAIR, stance_height=CROUCH, native=native)
         assert p.native is native
         _lock_legs(p)
         runs.append(_stick_slip_run(p, 0, 1200))
@@ -414,15 +408,15 @@ def test_a_state_saved_while_sticking_or_sliding_resumes_byte_for_byte(at, state
     (dynamic), continues bit for bit (both backends): what a checkpoint resumed in a new process does."""
     from quadturn.plant import plant as plant_module
 
-    natives = (False,) if plant_module.native_self_test() else (False, True)
+    natives = (False,) if plant_module.native_nsgs_self_test() else (False, True)
     for native in natives:
-        a = Plant(stance_height=CROUCH, native=native)
+        a = Plant(terrain=PAIR, stance_height=CROUCH, native=native)
         _lock_legs(a)
         _stick_slip_run(a, 0, at)
         assert (a.foot_friction == (MU_S if state == "sticking" else MU_D)).all()
         s = a.save_state()
         first = _stick_slip_run(a, at, 900)
-        b = Plant(stance_height=CROUCH, native=native)
+        b = Plant(terrain=PAIR, stance_height=CROUCH, native=native)
         _lock_legs(b)
         _stick_slip_run(b, 300, 420)
         b.restore_state(s)
@@ -435,27 +429,27 @@ def test_friction_static_is_checked():
     for bad in (0.5, 0.0, -1.0, math.inf, math.nan, 10.5):
         with pytest.raises(TerrainError, match="terrain.friction_static"):
             TerrainSpec.from_dict({"kind": "flat", "friction": 0.6, "friction_static": bad})
-    with pytest.raises(TerrainError, match="terrain.friction_static"):  # the default 0.9 below a friction of 1
-        TerrainSpec.from_dict({"kind": "flat", "friction": 1.0})
-    assert TerrainSpec.flat().to_dict()["friction_static"] == 0.9 and TerrainSpec.flat().friction == 0.6
-    assert TerrainSpec.from_dict(TerrainSpec.flat(friction_static=None).to_dict()).friction_static is None
-    assert not Plant(TerrainSpec.flat(friction_static=None), native=False).static_friction
+    assert "friction_static" not in TerrainSpec.flat().to_dict()  # the default leaves every record as it was
+    assert TerrainSpec.from_dict({"friction_static": 0.9}).to_dict()["friction_static"] == 0.9
+    assert TerrainSpec.from_dict({"friction_static": None}).friction_static is None
+    assert not Plant(native=False).static_friction
 
 
-# The contact solver through scenarios: checked, same bytes for the same seed, checkpoints resume.
+# The opt-in NSGS contact solver through scenarios: checked, same bytes for the same seed, checkpoints resume.
 def test_contact_solver_is_checked():
     from quadturn.plant.terrain import TerrainError
 
     for bad in ("pgs", "NSGS", "", 1, None, True):
         with pytest.raises(TerrainError, match="terrain.contact_solver"):
             TerrainSpec.from_dict({"kind": "flat", "contact_solver": bad})
-    assert TerrainSpec.flat().to_dict()["contact_solver"] == "nsgs"
-    assert TerrainSpec.from_dict({"contact_solver": "dantzig"}).to_dict()["contact_solver"] == "dantzig"
-    assert Plant(native=False).contact_solver == "nsgs"
-    assert Plant(TerrainSpec.flat(contact_solver="dantzig"), native=False).contact_solver == "dantzig"
+    assert "contact_solver" not in TerrainSpec.flat().to_dict()  # the default leaves every record as it was
+    assert TerrainSpec.from_dict({"contact_solver": "nsgs"}).to_dict()["contact_solver"] == "nsgs"
+    assert Plant(native=False).contact_solver == "dantzig"
+    both = TerrainSpec.from_dict({"contact_solver": "nsgs", "friction_static": 0.9})  # the two options combine
+    assert Plant(both, native=False).contact_solver == "nsgs" and Plant(both, native=False).static_friction
 
 
-@pytest.mark.parametrize("text,words", [("terrain: {kind: flat, contact_solver: pgs}\n", ("'nsgs'", "'dantzig'")),
+@pytest.mark.parametrize("text,words", [("terrain: {kind: flat, contact_solver: pgs}\n", ("'dantzig'", "'nsgs'")),
                                         ("terrain: {kind: flat, contact_solver: 1}\n", ("a string",)),
                                         ("terrain: {kind: flat, contact_solver: null}\n", ("a string",))])
 def test_bad_contact_solver_exits_2_naming_the_field(capsys, tmp_path, text, words):
@@ -465,8 +459,8 @@ def test_bad_contact_solver_exits_2_naming_the_field(capsys, tmp_path, text, wor
 
 
 def test_nsgs_runs_are_reproducible_and_resume_byte_for_byte():
-    """A random terrain (seeded) with the default contact solver (NSGS) and friction pair: the same scenario gives
-    the same bytes, on both backends, and a run resumed from its checkpoint continues byte for byte."""
+    """A random terrain (seeded) with the opt-in NSGS solver and friction pair: the same scenario gives the same
+    bytes, on both backends, and a run resumed from its checkpoint continues byte for byte."""
     from test_cli import ROOT
 
     from quadturn import scenario
@@ -474,14 +468,15 @@ def test_nsgs_runs_are_reproducible_and_resume_byte_for_byte():
     from quadturn.master.checkpoint import Checkpoint
 
     sc = scenario.load(ROOT / "scenarios" / "flat_turn.yaml",
-                       ["duration=3", "seed=7", "terrain={kind: random, max_height: 0.01}"])
+                       ["duration=3", "seed=7",
+                        "terrain={kind: random, max_height: 0.01, contact_solver: nsgs, friction_static: 0.9}"])
     got = []
     full = Execution(sc, native=True, checkpoint_at=[1.5]).run(on_checkpoint=got.append)
     assert full.status == "completed"
     table = full.recorder.table().tobytes()
     assert Execution(sc, native=False).run().recorder.table().tobytes() == table
     ck = Checkpoint.from_bytes(got[0].to_bytes(), "m.ckpt")
-    assert TerrainSpec.from_dict(ck.scenario().terrain).contact_solver == "nsgs"
+    assert ck.scenario().terrain["contact_solver"] == "nsgs"
     for resumed in (True, False):
         assert Execution(ck.scenario(), native=resumed, resume=ck).run().recorder.table().tobytes() == table
 

@@ -198,11 +198,7 @@ def test_non_finite_torque_refused_naming_the_joint(bad):
 
 @pytest.mark.parametrize("detector", list(DETECTORS))
 def test_save_step_restore_step_bitwise(detector):
-    """With the default NSGS solver the dart and ode detectors replay bit for bit; fcl and bullet do so only with
-    DART's Dantzig solver (their contacts differ at 1e-15 between restores, which NSGS's iterations amplify to
-    1e-4: README, Plant fidelity)."""
-    solver = "dantzig" if detector in ("fcl", "bullet") else "nsgs"
-    p = Plant(terrain=TerrainSpec.paper(contact_solver=solver), detector=detector)
+    p = Plant(terrain=TerrainSpec.paper(), detector=detector)
     q0 = p.read("q").copy()
     hold(p, q0, 0.2)
     p.push([30.0, -20.0, 0.0], 0.05)

@@ -86,10 +86,7 @@ def test_random_terrain_keeps_start_clear_and_plant_stands_on_it():
 
 
 def test_friction_coefficients_in_dart():
-    """The terrain's shapes hold the static coefficient (0.9 by default; the feet choose per step), or the one
-    coefficient when ``friction_static`` is off."""
-    assert {b[4] for b in dart_boxes(Plant(terrain=TerrainSpec.paper()).terrain)} == {0.9}
-    p = Plant(terrain=TerrainSpec.paper(friction_static=None))
+    p = Plant(terrain=TerrainSpec.paper())
     assert {b[4] for b in dart_boxes(p.terrain)} == {0.6}
     for leg in ("LF", "RH"):
         sn = [s for s in p.skeleton.getBodyNode(f"{leg}_foot").getShapeNodes() if s.hasCollisionAspect()][0]
@@ -104,7 +101,7 @@ def test_box_on_terrain_sticks_below_and_slides_at_mu():
     out = {}
     for push in (0.5, 0.7):
         v, f = push_block([(dart.dynamics.BoxShape(np.array([0.1, 0.1, 0.04])), (0.0, 0.0, 0.0))], 10.0, 0.02, push,
-                          300, TerrainSpec.flat(friction_static=None))
+                          300)
         out[push] = (v[3], abs(f[0]) / abs(f[2]))
     assert abs(out[0.5][0]) < 1e-6 and out[0.5][1] == pytest.approx(0.5, abs=1e-4)
     assert out[0.7][0] == pytest.approx(0.1 * 9.81 * 0.3, rel=1e-3) and out[0.7][1] == pytest.approx(0.6, abs=1e-4)

@@ -287,7 +287,7 @@ class Plant:
         self._act_speed = speed.tolist()
 
     def _setup_contact_solver(self, spec: TerrainSpec) -> None:
-        """The NSGS boxed-LCP solver (the default) (``spec.contact_solver``), with DART's Dantzig as its fallback. DART
+        """The opt-in NSGS boxed-LCP solver (``spec.contact_solver``), with DART's Dantzig as its fallback. DART
         warm-starts it from the previous step's contact impulses, which :meth:`save_state` cannot hold: every step
         drops them first (:meth:`_cold_start`), so that a step depends on the state alone."""
         self._st.lcp_reset = 0
@@ -317,11 +317,11 @@ class Plant:
 
     @property
     def contact_solver(self) -> str:
-        """The boxed-LCP solver of the contacts: ``"nsgs"`` (the default) or ``"dantzig"``."""
+        """The boxed-LCP solver of the contacts: ``"dantzig"`` (DART's default) or ``"nsgs"`` (opt-in)."""
         return "nsgs" if self._st.lcp_reset else "dantzig"
 
     def _setup_friction(self, spec: TerrainSpec) -> None:
-        """The static/dynamic friction (the default) (``spec.friction_static``): the terrain's shapes hold the static
+        """The opt-in static/dynamic friction (``spec.friction_static``): the terrain's shapes hold the static
         coefficient (:class:`~quadturn.plant.terrain.Terrain`), the trunk's the dynamic one, and each foot's the one
         :meth:`_slip` chose for its next step, so that DART's ``min`` of the pair gives every foot contact its own."""
         st = self._st
@@ -352,7 +352,7 @@ class Plant:
 
     @property
     def static_friction(self) -> bool:
-        """Whether the static/dynamic friction is on (the default) (``terrain.friction_static``)."""
+        """Whether the opt-in static/dynamic friction is on (``terrain.friction_static``)."""
         return bool(self._st.fric_on)
 
     @property
@@ -374,10 +374,10 @@ class Plant:
     def _use_native(self, required: bool | None) -> None:
         try:
             reason = native_self_test()
-            if reason is None and not self._st.fric_on:
-                reason = native_one_coefficient_self_test()
-            if reason is None and not self._st.lcp_reset:
-                reason = native_dantzig_self_test()
+            if reason is None and self._st.fric_on:
+                reason = native_friction_self_test()
+            if reason is None and self._st.lcp_reset:
+                reason = native_nsgs_self_test()
             if reason is not None:
                 raise _native.NativeUnavailable(reason)
             _cplant.bind(self, self._st)
@@ -763,22 +763,24 @@ class Plant:
 def native_self_test() -> str | None:
     """None when ``native.c`` reproduces :meth:`Plant.python_step` bit for bit here, else the reason (once per
     process). Its output layout must be that of :data:`SIGNALS`; then a robot is dropped from 12 cm onto flat
-    ground (the default terrain: NSGS, static/dynamic friction 0.9 / 0.6) under sinusoidal torques, pushed
-    sideways from step 300 to 350, until it has collapsed onto its trunk (:data:`_SELF_TEST_STEPS` = 600 steps),
-    every output and status compared, each foot's coefficient and slip speed too."""
+    ground (the default terrain: Dantzig, one coefficient 0.6) under sinusoidal torques, pushed sideways from step
+    300 to 350, until it has collapsed onto its trunk (:data:`_SELF_TEST_STEPS` = 600 steps), every output and
+    status compared, each foot's slip speed too."""
     return _self_test(TerrainSpec.flat())
 
 
 @functools.cache
-def native_one_coefficient_self_test() -> str | None:
-    """:func:`native_self_test` with one friction coefficient (``terrain.friction_static: null``)."""
-    return _self_test(TerrainSpec.flat(friction_static=None))
+def native_friction_self_test() -> str | None:
+    """:func:`native_self_test` with the static/dynamic friction on (0.9 / 0.6): the feet stick and slide, and
+    each foot's coefficient must match too."""
+    return _self_test(TerrainSpec.flat(friction_static=_contact.FRICTION_STATIC))
 
 
 @functools.cache
-def native_dantzig_self_test() -> str | None:
-    """:func:`native_self_test` with DART's Dantzig contact solver (``terrain.contact_solver: dantzig``)."""
-    return _self_test(TerrainSpec.flat(contact_solver="dantzig"))
+def native_nsgs_self_test() -> str | None:
+    """:func:`native_self_test` with the opt-in NSGS contact solver (``terrain.contact_solver``) and the
+    static/dynamic friction (0.9 / 0.6), the two options together."""
+    return _self_test(TerrainSpec.flat(contact_solver="nsgs", friction_static=_contact.FRICTION_STATIC))
 
 
 def _self_test(terrain: TerrainSpec) -> str | None:

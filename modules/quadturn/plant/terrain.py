@@ -28,9 +28,7 @@ import numpy as np
 PAPER_BUMP_HEIGHTS = (0.017, 0.02, 0.015, 0.017)
 """Fig. 17 irregularity heights (m), in clockwise order around the circle."""
 FRICTION = 0.6
-"""The terrain's (dynamic) Coulomb coefficient: the paper's 0.6 (see :mod:`quadturn.plant.contact`)."""
-FRICTION_STATIC = 0.9
-"""The terrain's static Coulomb coefficient: the paper's 0.9."""
+"""Coulomb coefficient given to terrain shapes: the paper's dynamic coefficient (see :mod:`quadturn.plant.contact`)."""
 
 Box = tuple[tuple[float, float, float], tuple[float, float, float], float]
 """``(center_xyz, size_xyz, yaw)`` of a box in the world (m, m, rad)."""
@@ -39,10 +37,9 @@ MAX_LENGTH = 1000.0
 MAX_FRICTION = 10.0
 """Largest Coulomb coefficient accepted."""
 OPTIONAL = ("friction_static",)
-"""Fields that take None (off)."""
-CONTACT_SOLVERS = ("nsgs", "dantzig")
-"""DART boxed-LCP solvers ``contact_solver`` names: NSGS (the default) or Dantzig (the solver of the results before
-issue 26, see :class:`TerrainSpec`)."""
+"""Fields whose default None means off; :meth:`TerrainSpec.to_dict` leaves them out while off."""
+CONTACT_SOLVERS = ("dantzig", "nsgs")
+"""DART boxed-LCP solvers ``contact_solver`` names: Dantzig (the default) or NSGS (opt-in, see :class:`TerrainSpec`)."""
 
 
 class TerrainError(ValueError):
@@ -63,14 +60,15 @@ class TerrainSpec:
     first_angle; ``random``: seed, max_height, density (boxes per m² of the square), extent (half side of the
     square centred at the origin), min_size/max_size (box footprint side range), clear_radius (disc around the
     origin kept flat for the start).
-    ``ground_size`` is the side of the square ground box, ``friction`` the terrain's dynamic Coulomb coefficient
-    (default the paper's 0.6), ``friction_static`` its static one (default the paper's 0.9; None: one coefficient,
-    ``friction``): each foot contact uses ``friction_static`` while the foot sticks
-    (:class:`~quadturn.plant.Plant`, :data:`~quadturn.plant.contact.STICK_SPEED`).
-    ``contact_solver`` (default ``"nsgs"``) is the DART boxed-LCP solver of the contacts: NSGS bounds each foot's
-    friction by its final normal force, so the robot on its PD legs slides at ``friction``, cold-started every
-    step so that a restored state replays bit for bit; ``"dantzig"``, the solver before issue 26, bounds it by the
-    frictionless normal force (0.70 of it on the PD legs: README, Friction).
+    ``ground_size`` is the side of the square ground box, ``friction`` the terrain's Coulomb coefficient.
+    ``friction_static`` (opt-in, default None: off; the paper's is 0.9 with ``friction`` 0.6) turns ``friction``
+    into the dynamic coefficient of a static/dynamic pair: each foot contact then uses ``friction_static`` while the
+    foot sticks (:class:`~quadturn.plant.Plant`, :data:`~quadturn.plant.contact.STICK_SPEED`).
+    ``contact_solver`` (default ``"dantzig"``) is the DART boxed-LCP solver of the contacts: Dantzig bounds each
+    foot's friction by its frictionless normal force (the robot on its PD legs slides at 0.70 of ``friction``);
+    ``"nsgs"`` (opt-in) bounds it by the final normal force, so it slides at ``friction``, cold-started every step so
+    that a restored state replays bit for bit, but its result can depend on what ran before in the same process
+    (README, Friction).
     """
 
     kind: str = "flat"
@@ -90,7 +88,7 @@ class TerrainSpec:
     clear_radius: float = 0.6
     ground_size: float = 40.0
     friction: float = FRICTION
-    friction_static: float | None = FRICTION_STATIC
+    friction_static: float | None = None
     contact_solver: str = CONTACT_SOLVERS[0]
     _boxes: tuple[Box, ...] = field(default=(), init=False, repr=False, compare=False)
 
@@ -151,7 +149,9 @@ class TerrainSpec:
 
     def to_dict(self) -> dict[str, Any]:
         """The fields as a plain mapping (round-trips through :meth:`from_dict`)."""
-        return {f.name: getattr(self, f.name) for f in fields(self) if f.init}
+        return {f.name: getattr(self, f.name) for f in fields(self)
+                if f.init and not (f.name in OPTIONAL and getattr(self, f.name) is None)
+                and not (f.name == "contact_solver" and self.contact_solver == CONTACT_SOLVERS[0])}
 
     def boxes(self) -> list[Box]:
         """The irregularities this description asks for (the ground plane excluded)."""
@@ -177,10 +177,9 @@ def _check(s: TerrainSpec) -> None:
     mu_s = s.friction_static
     if mu_s is not None and not (math.isfinite(mu_s) and s.friction <= mu_s <= MAX_FRICTION):
         raise TerrainError("friction_static", f"must be a Coulomb coefficient in [friction = {s.friction:g}, "
-                                              f"{MAX_FRICTION:g}] (static >= dynamic; null: one coefficient), "
-                                              f"got {mu_s!r}")
+                                              f"{MAX_FRICTION:g}] (static >= dynamic), got {mu_s!r}")
     if s.contact_solver not in CONTACT_SOLVERS:
-        raise TerrainError("contact_solver", f"must be 'nsgs' (the default) or 'dantzig', got {s.contact_solver!r}")
+        raise TerrainError("contact_solver", f"must be 'dantzig' (the default) or 'nsgs', got {s.contact_solver!r}")
     if s.kind == "paper":
         for name in ("radius", "bump_length", "bump_width", "bump_run"):
             length(name)
