@@ -596,6 +596,7 @@ def main(argv: list[str] | None = None) -> int:
     from quadturn.files import OutputError
     from quadturn.resources import CacheUnwritable
     from quadturn.scenario import ScenarioError
+    from quadturn.sweep.cluster import ClusterError
 
     args = build_parser().parse_args(argv)
     debug = getattr(args, "debug", False)
@@ -608,6 +609,12 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_BROKEN_PIPE
     except (ScenarioError, InputError, OutputError, CacheUnwritable) as e:
         print(f"quadturn: error: {e}", file=sys.stderr)
+        return EXIT_INPUT
+    except ClusterError as e:  # the user's cluster or TLS settings; dask's exception only with --debug
+        if debug and e.__cause__ is not None:
+            traceback.print_exception(e.__cause__)
+        hint = " (--debug shows dask's exception)" if e.__cause__ is not None and not debug else ""
+        print(f"quadturn: error: {e}{hint}", file=sys.stderr)
         return EXIT_INPUT
     except KeyboardInterrupt:
         print("quadturn: interrupted (nothing written)", file=sys.stderr)

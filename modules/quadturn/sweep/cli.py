@@ -14,6 +14,8 @@ import json
 import sys
 from pathlib import Path
 
+from quadturn.sweep.cluster import DEFAULT_TIMEOUT
+
 
 def _common() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(add_help=False)
@@ -40,7 +42,17 @@ def add_sweep_parser(sub, common: argparse.ArgumentParser | None = None) -> argp
     p.add_argument("--workers", type=int, default=None,
                    help="process workers of the embedded LocalCluster (default: one per core)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="use the dask cluster at this scheduler address (e.g. tcp://host:8786) instead")
+                   help="use the dask cluster at this scheduler address (e.g. tls://host:8786) instead")
+    tls = p.add_argument_group("TLS (default: dask's own configuration, e.g. DASK_DISTRIBUTED__COMM__TLS__*)")
+    tls.add_argument("--tls-ca-file", default=None, metavar="PEM", help="the cluster's CA certificate")
+    tls.add_argument("--tls-cert", default=None, metavar="PEM", help="this client's certificate (signed by the CA)")
+    tls.add_argument("--tls-key", default=None, metavar="PEM",
+                     help="this client's private key (omit when it is in --tls-cert's file)")
+    tls.add_argument("--security", default=None, metavar="YAML",
+                     help="dask's distributed.comm.tls settings as a YAML file (ca-file, client: {cert, key}, "
+                          "...; optionally require-encryption); the --tls-* options win over it")
+    tls.add_argument("--connect-timeout", type=float, default=DEFAULT_TIMEOUT, metavar="SECONDS",
+                     help=f"how long to wait for the scheduler's answer (default {DEFAULT_TIMEOUT:g})")
     p.add_argument("--timeseries", action="store_true", help="also write each run's folder under runs/<id>/")
     p.add_argument("--limit", type=int, default=None, help="run only the first N planned runs (overrides limit:)")
     p.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
@@ -77,6 +89,22 @@ def _check_out(out: Path, file: Path) -> None:
                         "(nothing was written)")
 
 
+def _security(args: argparse.Namespace):
+    """The TLS settings of the command (None: dask's configuration), checked, and the scheduler reached once,
+    before anything is written (a security loader configured in dask is left to dask)."""
+    import dask
+
+    from quadturn.sweep.cluster import check, probe, security_from
+
+    security = security_from(args.tls_ca_file, args.tls_cert, args.tls_key, args.security,
+                             local=not args.scheduler)
+    if security is not None or not dask.config.get("distributed.client.security-loader"):
+        check(security, args.scheduler)
+        if args.scheduler:
+            probe(args.scheduler, security, args.connect_timeout)
+    return security
+
+
 def cmd_sweep(args: argparse.Namespace) -> int:
     from quadturn.master.outputs import mark
     from quadturn.resources import write_atomic
@@ -91,6 +119,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         raise ScenarioError(args.file, "--workers", "not with --scheduler (the cluster has its own workers)")
     if args.limit is not None and args.limit < 1:
         raise ScenarioError(args.file, "--limit", f"needs a positive number, got {args.limit}")
+    if not args.connect_timeout > 0:
+        raise ScenarioError(args.file, "--connect-timeout", f"needs a positive number, got {args.connect_timeout}")
     sweep = load_sweep(args.file, args.sets, args.limit)
     if args.list:
         for run in sweep.runs:
@@ -98,6 +128,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         return 0
     out = args.out if args.out is not None else Path("reports") / "sweeps" / sweep.name
     _check_out(out, args.file)
+    security = _security(args)
     if args.summary_md is not None:
         from quadturn.master.outputs import file_refusal
 
@@ -116,10 +147,12 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         from quadturn.sweep.runner import default_workers
 
         n = min(args.workers or default_workers(), len(sweep.runs))
-        where = args.scheduler or f"a LocalCluster of {n} process worker{'s' if n != 1 else ''}"
+        where = args.scheduler or f"a LocalCluster of {n} process worker{'s' if n != 1 else ''}" + (
+            " over TLS" if security is not None and security.require_encryption else "")
         print(f"sweep {sweep.name}: {len(sweep.runs)} runs{limited} on {where} -> {out}/", file=sys.stderr)
-    outcome = run_sweep(sweep, out, workers=args.workers, scheduler=args.scheduler, timeseries=args.timeseries,
-                        progress=not args.quiet, retry_errors=args.retry_errors)
+    outcome = run_sweep(sweep, out, workers=args.workers, scheduler=args.scheduler, security=security,
+                        connect_timeout=args.connect_timeout, timeseries=args.timeseries, progress=not args.quiet,
+                        retry_errors=args.retry_errors)
     skipped = f"; {outcome.skipped} skipped (already in {RUNS_FILE})" if outcome.skipped else ""
     res = write_outputs(sweep, out, summary_md=args.summary_md, group_by=args.group_by, skipped_text=skipped)
     mark(out, SWEEP_KIND)

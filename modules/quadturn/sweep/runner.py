@@ -40,6 +40,7 @@ from typing import Any
 from quadturn.files import scratch_dir
 from quadturn.metrics import ROUTE_KEYS
 from quadturn.resources import package_fingerprint, write_atomic
+from quadturn.sweep.cluster import DEFAULT_TIMEOUT, explain, probe
 from quadturn.sweep.results import RUNS_FILE, append_row, read_rows
 from quadturn.sweep.spec import Run, Sweep
 
@@ -357,9 +358,13 @@ def default_workers() -> int:
     return max(1, int(CPU_COUNT))
 
 
-def connect(workers: int | None = None, scheduler: str | None = None):
+def connect(workers: int | None = None, scheduler: str | None = None, security=None,
+            timeout: float = DEFAULT_TIMEOUT):
     """A (client, cluster) pair: an embedded LocalCluster of ``workers`` single-threaded process workers, or a
-    client of the scheduler at ``scheduler`` (cluster None). The LocalCluster's processes ignore SIGINT, so a
+    client of the scheduler at ``scheduler`` (cluster None), both with ``security`` (a
+    :class:`distributed.Security`; None: dask's configuration decides, see :mod:`quadturn.sweep.cluster`). A
+    scheduler that cannot be reached within ``timeout`` seconds or refuses the client raises
+    :class:`~quadturn.sweep.cluster.ClusterError`. The LocalCluster's processes ignore SIGINT, so a
     Ctrl-C reaches only this process, which stops the sweep (no traceback from each worker).
 
     The cluster is built in a thread of its own: SIGINT is ignored (so that the workers are born ignoring it)
@@ -370,17 +375,25 @@ def connect(workers: int | None = None, scheduler: str | None = None):
     import multiprocessing
     import threading
 
+    import dask
     from distributed import Client, LocalCluster
+    from distributed.security import Security
 
     if scheduler:
-        return Client(scheduler, timeout="20s"), None
+        if security is not None or not dask.config.get("distributed.client.security-loader"):
+            probe(scheduler, security, timeout)
+        try:
+            return Client(scheduler, security=security, timeout=f"{timeout}s"), None
+        except (OSError, TypeError, RuntimeError, AssertionError) as e:
+            raise explain(e, scheduler, security if security is not None else Security(), timeout) from e
     n = workers or default_workers()
     built: dict[str, Any] = {}
 
     def build() -> None:
         try:
             built["cluster"] = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                            dashboard_address=":0", silence_logs=logging.CRITICAL)
+                                            dashboard_address=":0", silence_logs=logging.CRITICAL,
+                                            security=security)
         except BaseException as e:  # handed to the caller
             built["error"] = e
 
@@ -427,7 +440,8 @@ def _quiet_shutdown() -> None:
 
 
 def run_sweep(sweep: Sweep, out: Path, *, client=None, workers: int | None = None, scheduler: str | None = None,
-              timeseries: bool = False, progress: bool = True, retry_errors: bool = False,
+              security=None, connect_timeout: float = DEFAULT_TIMEOUT, timeseries: bool = False,
+              progress: bool = True, retry_errors: bool = False,
               on_row: Callable[[dict[str, Any]], None] | None = None) -> Outcome:
     """Run the sweep's runs missing from ``out/runs.jsonl`` and append their rows (and, with ``timeseries``,
     write ``out/runs/<id>/``); only this process writes ``out``.
@@ -477,7 +491,8 @@ def run_sweep(sweep: Sweep, out: Path, *, client=None, workers: int | None = Non
             if prepared.tasks:
                 if client is None:
                     n = workers or default_workers()
-                    client, cluster = connect(min(n, len(prepared.tasks)) if not scheduler else None, scheduler)
+                    local_n = min(n, len(prepared.tasks)) if not scheduler else None
+                    client, cluster = connect(local_n, scheduler, security, connect_timeout)
                     opened = (client, cluster)
                 futures = _submit(client, prepared, by_id)
                 _collect(futures, by_id, prepared, record, bar)
