@@ -154,7 +154,7 @@ def test_smoke_sweep_over_tls_gives_the_bytes_of_a_local_cluster(cluster, tmp_pa
     for k in [k for k in os.environ if k.startswith("DASK_")]:
         monkeypatch.delenv(k)
     tls_out, local_out = tmp_path / "tls", tmp_path / "local"
-    short = ["--set", "duration=1.5"]  # the smoke sweep's six runs, shorter (the tests' time budget)
+    short = ["--set", "duration=1"]  # the smoke sweep's six runs, shorter (the tests' time budget)
     code = cli.main(["sweep", str(SMOKE), "--scheduler", cluster.address, "--out", str(tls_out), "--timeseries",
                      "-q", *short, *_tls(cluster.ca, cluster.client)])
     assert code == 0
@@ -201,7 +201,7 @@ def test_clients_the_cluster_does_not_trust_are_refused_with_one_line(cluster, t
     _refused(capfd, [*base, "--scheduler", tcp, *_tls(cluster.ca, cluster.client)], out, tcp, "tls://")
     # ... and without: the scheduler drops the plain connection
     line = _refused(capfd, [*base, "--scheduler", tcp], out, tcp, "tls://")
-    assert line.endswith("(--debug shows dask's exception)")
+    assert line.endswith("(--debug shows the underlying exception)")
     assert cli.main([*base, "--scheduler", tcp, "--debug"]) == 2
     err = capfd.readouterr().err
     assert "Traceback" in err and "ConnectionResetError" in err and not out.exists()
@@ -268,3 +268,25 @@ def test_security_file_and_dask_config_reach_the_client(cluster, tmp_path, monke
         assert cli.main([*args, "--out", str(tmp_path / "config")]) == 0
     for name in ("file", "config"):
         assert (_table(tmp_path / name)["status"] == "completed").all()
+
+
+def test_the_options_make_the_local_cluster_speak_tls(tmp_path):
+    """Without --scheduler the same options give an embedded LocalCluster whose scheduler, workers and client
+    use them (the client's certificate serving all three), so that even a local sweep is encrypted."""
+    from quadturn.sweep.cluster import security_from
+    from quadturn.sweep.runner import connect
+
+    certs = tmp_path / "certs"
+    ca = tls_certs.authority(certs, "ca")
+    pair = ca.issue(certs, "local")
+    security = security_from(str(ca.cert), str(pair.cert), str(pair.key), local=True)
+    assert security.tls_worker_cert == security.tls_scheduler_cert == str(pair.cert)
+    client, cluster = connect(1, None, security)
+    try:
+        assert cluster.scheduler_address.startswith("tls://127.0.0.1:")
+        workers = client.scheduler_info()["workers"]
+        assert len(workers) == 1 and all(w.startswith("tls://") for w in workers)
+        assert client.submit(sum, [1, 2]).result() == 3
+    finally:
+        client.close()
+        cluster.close()

@@ -613,7 +613,7 @@ def main(argv: list[str] | None = None) -> int:
     except ClusterError as e:  # the user's cluster or TLS settings; dask's exception only with --debug
         if debug and e.__cause__ is not None:
             traceback.print_exception(e.__cause__)
-        hint = " (--debug shows dask's exception)" if e.__cause__ is not None and not debug else ""
+        hint = " (--debug shows the underlying exception)" if e.__cause__ is not None and not debug else ""
         print(f"quadturn: error: {e}{hint}", file=sys.stderr)
         return EXIT_INPUT
     except KeyboardInterrupt:

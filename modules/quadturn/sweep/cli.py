@@ -4,7 +4,8 @@ The client alone writes into ``--out`` (default ``reports/sweeps/<sweep name>/``
 runs finish), ``sweep.json`` (the plan: ids, overrides, commands), ``results.csv``, ``summary.md`` and
 ``report.html``, and with ``--timeseries`` one ``runs/<id>/`` folder per run (sent back by the workers). A
 non-empty ``--out`` must be a sweep's own folder; rerunning into it skips the runs done.
-Exit 0 when the sweep ran (whatever the runs did), 2 for a bad sweep file or option, 130 when interrupted.
+Exit 0 when the sweep ran (whatever the runs did), 2 for a bad sweep file or option or a cluster that cannot be
+used as configured (TLS files, address, no answer: see :mod:`quadturn.sweep.cluster`), 130 when interrupted.
 """
 
 from __future__ import annotations

@@ -134,7 +134,6 @@ def check(security, address: str | None) -> None:
     from distributed.security import Security
 
     sec = security if security is not None else Security()
-    source = "--tls-*/--security" if security is not None else _CONFIG
     roles = ("client",) if address else ROLES
     for attr, name in (("tls_ca_file", "ca-file"),
                        *((f"tls_{r}_{k}", f"{r}.{k}") for r in roles for k in ("cert", "key"))):
@@ -154,7 +153,7 @@ def check(security, address: str | None) -> None:
             raise ClusterError(f"{where}: TLS needs the cluster's CA and {what} certificate and key: give "
                                "--tls-ca-file, --tls-cert and --tls-key (or --security FILE, or dask's "
                                "distributed.comm.tls settings)")
-    _load(sec, security, source, roles)
+    _load(sec, security, roles)
 
 
 def _scheme(address: str) -> str:
@@ -175,7 +174,7 @@ def _label(security, name: str) -> str:
         name, f"TLS {name}")
 
 
-def _load(sec, security, source: str, roles: tuple[str, ...]) -> None:
+def _load(sec, security, roles: tuple[str, ...]) -> None:
     """Build the TLS contexts as dask will; an unusable CA, certificate or key is named."""
     ca = sec.tls_ca_file
     try:
@@ -270,8 +269,9 @@ def _raised_in(error: BaseException, package: str) -> bool:
 
 
 def _timed_out(error: BaseException) -> bool:
-    return isinstance(error, OSError) and error.errno is None and not error.args[1:] and \
-        str(error).startswith("Timed out")
+    """distributed's own bare OSError, raised when its connect's retries ran out of time."""
+    return type(error) is OSError and error.errno is None and error.__cause__ is None and \
+        _raised_in(error, "distributed")
 
 
 def _chain(error: BaseException) -> list[BaseException]:
