@@ -207,6 +207,15 @@ def test_clients_the_cluster_does_not_trust_are_refused_with_one_line(cluster, t
     assert "Traceback" in err and "ConnectionResetError" in err and not out.exists()
 
 
+def test_a_port_where_nothing_listens_is_named(tmp_path, capfd):
+    out = tmp_path / "out"
+    address = f"tcp://127.0.0.1:{_free_port()}"
+    t0 = time.monotonic()
+    _refused(capfd, ["sweep", str(SMOKE), "--out", str(out), "-q", "--scheduler", address, "--connect-timeout", "1"],
+             out, address, "nothing listens there")
+    assert time.monotonic() - t0 < 1 + 10  # distributed retries a refused connection until the timeout
+
+
 def test_a_scheduler_that_does_not_answer_is_an_error_within_the_timeout(tmp_path):
     """The installed command against a peer that accepts and stays silent (distributed alone waits forever
     for its handshake on tcp://)."""
@@ -243,6 +252,8 @@ def test_tls_files_are_checked_before_anything_runs(tmp_path, capfd):
     sec = tmp_path / "security.yaml"
     sec.write_text("ca-file: certs/ca-ca.crt\nclient: {cert: certs/ca-a.crt, key: certs/ca-a.key}\nkey-file: x\n")
     _refused(capfd, [*base, "--security", str(sec)], out, str(sec), "'key-file'")
+    sec.write_text("ca-file: certs/ca-ca.crt\nmin-version: 1.1\n")  # dask knows 1.2 and 1.3 only
+    _refused(capfd, [*base, "--security", str(sec)], out, str(sec), "min-version", "1.2, 1.3")
     sec.write_text("ca-file: certs/ca-ca.crt\nclient: {cert: certs/ca-a.crt, key: certs/nothing.key}\n")
     _refused(capfd, [*base, "--security", str(sec)], out, str(certs / "nothing.key"), "no such file")
     # plain tcp:// while --security requires encryption: found before any connection

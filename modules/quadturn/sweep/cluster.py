@@ -59,8 +59,8 @@ def security_from(ca_file: str | None = None, cert: str | None = None, key: str 
     with dask.config.set({**settings, "distributed.comm.require-encryption": require}):
         try:
             return Security()
-        except ValueError as e:  # e.g. a min-version dask does not know
-            raise ClusterError(f"{file}: {e}") from e
+        except ValueError as e:  # a min-version or max-version dask does not know
+            raise ClusterError(f"--security {file}: min-version and max-version: expected 1.2, 1.3 or null") from e
 
 
 def _read_file(path: Path) -> tuple[dict[str, Any], bool]:
@@ -76,9 +76,14 @@ def _read_file(path: Path) -> tuple[dict[str, Any], bool]:
     except (yaml.YAMLError, UnicodeDecodeError) as e:
         raise ClusterError(f"--security {path}: not a YAML file ({type(e).__name__})") from e
     if isinstance(data, dict) and "distributed" in data:
-        comm = (data.get("distributed") or {}).get("comm") or {}
-        data = {**(comm.get("tls") or {}), **({"require-encryption": comm["require-encryption"]}
-                                              if "require-encryption" in comm else {})}
+        dist = data["distributed"]
+        comm = dist.get("comm") if isinstance(dist, dict) else None
+        tls = comm.get("tls", {}) if isinstance(comm, dict) else None
+        if not isinstance(tls, dict):
+            raise ClusterError(f"--security {path}: expected distributed: comm: tls: (a mapping of dask's TLS "
+                               "settings)")
+        data = {**tls, **({"require-encryption": comm["require-encryption"]} if "require-encryption" in comm
+                          else {})}
     if not isinstance(data, dict) or not data:
         raise ClusterError(f"--security {path}: expected a mapping of dask's distributed.comm.tls settings "
                            "(ca-file, client: {cert, key}, ...)")
