@@ -101,8 +101,9 @@ def test_value_references_are_one_table_with_the_fmi2_fmu(ctrl2, ctrl3):
     assert len(md2.modelVariables) == sum(v.size for v in TABLE.variables)
 
 
-def _run(fmu, version, mode, n_steps):
-    """Outputs (n_steps x ny) of the controller FMU under ctrl_inputs, through fmpy."""
+def _run(fmu, version, mode, n_steps, scalar=False):
+    """Outputs (n_steps x ny) of the controller FMU under ctrl_inputs, through fmpy (``scalar``: the FMI 3.0 FMU
+    whose variables are the FMI 2.0 scalars)."""
     from fmpy import extract, read_model_description
     from fmpy.fmi2 import FMU2Slave
     from fmpy.fmi3 import FMU3Slave
@@ -112,15 +113,17 @@ def _run(fmu, version, mode, n_steps):
     s = cls(guid=md.guid, unzipDirectory=extract(str(fmu)), modelIdentifier="quadturn_ctrl", instanceName="c")
     s.instantiate()
     vr = {v.name: v.valueReference for v in md.modelVariables}
-    if version == 2:
+    if version == 2 or scalar:
         ins = [vr[n] for v in TABLE.of("input") for n in v.scalar_names()]
         outs = [vr[n] for v in TABLE.of("output") for n in v.scalar_names()]
+    else:
+        ins = [vr[v.name] for v in TABLE.of("input")]
+        outs = [vr[v.name] for v in TABLE.of("output")]
+    if version == 2:
         s.setInteger([vr["mode"]], [mode])
         s.setupExperiment(startTime=0.0)
         s.enterInitializationMode()
     else:
-        ins = [vr[v.name] for v in TABLE.of("input")]
-        outs = [vr[v.name] for v in TABLE.of("output")]
         s.setInt32([vr["mode"]], [mode])
         s.enterInitializationMode(startTime=0.0)
     s.exitInitializationMode()
@@ -148,6 +151,40 @@ def test_fmi3_outputs_equal_fmi2_bit_for_bit_over_10_s(ctrl2, ctrl3, mode):
     a, b = _run(ctrl2, 2, mode, n), _run(ctrl3, 3, mode, n)
     assert a.tobytes() == b.tobytes()
     assert np.ptp(a[:, 0]) > 0  # the torques move
+
+
+@pytest.fixture(scope="module")
+def ctrl3s():
+    return controller_fmu(fmi_version=3, scalar=True)
+
+
+def test_scalar_fmi3_fmu_declares_the_fmi2_scalars(ctrl2, ctrl3, ctrl3s):
+    """``--scalar``: one FMI 3.0 scalar per array element, with the FMI 2.0 FMU's names, types' FMI 3.0
+    spelling, units, ranges and starts; value references 1, 2, ... in FMI 2.0 order (0 is time); no Dimension."""
+    from fmpy import read_model_description
+
+    assert validate(ctrl3s) == []
+    md2, md3 = read_model_description(str(ctrl2)), read_model_description(str(ctrl3s))
+    assert md3.fmiVersion == "3.0" and md3.guid not in (md2.guid, read_model_description(str(ctrl3)).guid)
+    assert md3.modelVariables[0].name == "time" and md3.modelVariables[0].unit == "s"
+    v3 = [v for v in md3.modelVariables if v.name != "time"]
+    assert [v.name for v in v3] == [v.name for v in md2.modelVariables]
+    assert [v.valueReference for v in v3] == [v.valueReference + 1 for v in md2.modelVariables]
+    fmi3_type = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"}
+    for a, b in zip(md2.modelVariables, v3, strict=True):
+        assert (b.type, b.unit, b.min, b.max, b.start, b.causality, b.variability, b.dimensions) == (
+            fmi3_type[a.type], a.unit, a.min, a.max, a.start, a.causality, a.variability, [])
+    deps2 = {o.variable.name: sorted(d.name for d in o.dependencies) for o in md2.outputs}
+    deps3 = {o.variable.name: sorted(d.name for d in o.dependencies) for o in md3.outputs}
+    assert deps3 == deps2 and sum(map(len, deps3.values())) > 0
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_scalar_fmi3_outputs_equal_the_array_fmu_bit_for_bit_over_10_s(ctrl3, ctrl3s, mode):
+    n = round(10.0 / DT)
+    a, b = _run(ctrl3, 3, mode, n), _run(ctrl3s, 3, mode, n, scalar=True)
+    assert a.tobytes() == b.tobytes()
+    assert np.ptp(a[:, 0]) > 0
 
 
 def test_simulate_fmu_runs_both_versions_with_equal_results(ctrl2, ctrl3):
@@ -452,7 +489,10 @@ def test_cli_builds_validates_and_describes_both_versions(tmp_path):
 
     assert main(["build", "--fmi", "3", "--out", str(tmp_path)]) == 0
     assert main(["build", "--out", str(tmp_path)]) == 0
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["quadturn_ctrl-fmi3.fmu", "quadturn_ctrl.fmu"]
+    assert main(["build", "--fmi", "3", "--scalar", "--out", str(tmp_path)]) == 0
+    assert main(["build", "--scalar", "--out", str(tmp_path)]) == 2  # FMI 2.0 is scalar already
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["quadturn_ctrl-fmi3-scalar.fmu", "quadturn_ctrl-fmi3.fmu",
+                                                          "quadturn_ctrl.fmu"]
     for path in tmp_path.iterdir():
         assert main(["validate", str(path)]) == 0
         assert main(["info", str(path)]) == 0

@@ -99,12 +99,22 @@ def package_fingerprint() -> str:
     return h.hexdigest()[:12]
 
 
+def default_mode(folder: bool = False) -> int:
+    """The mode a new file (0666) or folder (0777) gets under the process's umask (0644 / 0755 under 022);
+    ``tempfile.mkstemp`` and ``mkdtemp`` make 0600 / 0700 instead."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return (0o777 if folder else 0o666) & ~mask
+
+
 def write_atomic(path: Path, data: bytes) -> None:
     """Write ``data`` to ``path`` through a unique temporary file beside it, renamed into place: readers (other
-    processes, Dask workers) see the old file or the whole new one, and a failed write leaves nothing behind."""
+    processes, Dask workers) see the old file or the whole new one, and a failed write leaves nothing behind. The
+    file gets the mode of a new file (:func:`default_mode`), not mkstemp's 0600."""
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
     try:
+        os.fchmod(fd, default_mode())
         with os.fdopen(fd, "wb") as f:
             f.write(data)
         os.replace(tmp, path)

@@ -29,8 +29,8 @@ def _inp(name, unit, size, desc, lo=-math.inf, hi=math.inf, disp=None):
     return Variable(name, "input", unit, desc, size=size, min=lo, max=hi, display_unit=disp)
 
 
-def _out(name, unit, size, desc, disp=None):
-    return Variable(name, "output", unit, desc, size=size, display_unit=disp)
+def _out(name, unit, size, desc, disp=None, lo=-math.inf, hi=math.inf):
+    return Variable(name, "output", unit, desc, size=size, min=lo, max=hi, display_unit=disp)
 
 
 def _par(name, unit, start, desc, lo=-math.inf, hi=math.inf, size=1, type="Real", variability="fixed", disp=None):
@@ -47,7 +47,8 @@ INPUTS = (
     _inp("q", "rad", 12, "Measured joint angles, leg-major (abd, hip_pitch, knee) in LF, RF, LH, RH order",
          -2 * _PI, 2 * _PI, "deg"),
     _inp("dq", "rad/s", 12, "Measured joint velocities", -200.0, 200.0, "deg/s"),
-    _inp("f_n", "N", 4, "Measured foot normal contact force per leg (>= 0)", -1e5, 1e5),
+    _inp("f_n", "N", 4, "Measured foot normal contact force per leg, the admittance's input (eq. 11): >= 0 from "
+         "the plant; a sensor's noise or bias may take it below 0, accepted down to -1e5", -1e5, 1e5),
 )
 
 PARAMETERS = (
@@ -160,19 +161,21 @@ OUTPUTS = (
     _out("q_ref", "rad", 12, "Joint angle targets from the inverse kinematics", "deg"),
     _out("foot_ref", "m", 12, "Desired foot positions in the trunk frame (x, y, z per leg)"),
     _out("delta", "m", 4, "Admittance offset delta per leg added to the desired z (eqs. 11, 13)"),
-    _out("K_imp", "N/m", 4, "Stiffness K_i per leg (eq. 13)"),
+    _out("K_imp", "N/m", 4, "Stiffness K_i per leg (eq. 13), clipped to [imp_K_min, imp_K_max]", lo=1e-3, hi=1e9),
     _out("theta_b", "rad", 1, "Banked roll angle (eq. 10), signed into the turn", "deg"),
     _out("O_geo", "m", 1, "Geometric roll compensation gain*O_i, + on left legs, - on right (eq. 12)"),
     _out("r_est", "m", 1, "Estimated actual turning radius over the last 4 step periods (0 until the end of "
-         "period 5; display only)"),
-    _out("comp_stage", "1", 1, "Stepwise compensation stage: 0 off/settling, 1 stride+steering, 2 lateral shift"),
+         "period 5, at most 1e4 for a straight path; display only)", lo=0.0, hi=1e4),
+    _out("comp_stage", "1", 1, "Stepwise compensation stage: 0 off/settling, 1 stride+steering, 2 lateral shift",
+         lo=0.0, hi=2.0),
     _out("radial_error", "m", 1, "Distance of the trunk outside the anchored desired circle at the last update of "
          "the compensation (r_a - r_d of Fig. 16; 0 while it is off)"),
     _out("m_shift", "m", 1, "Lateral foot shift m (eq. 14), + to the left"),
-    _out("phase", "1", 1, "Gait phase in [0, 1): fraction of the step period T"),
+    _out("phase", "1", 1, "Gait phase in [0, 1): fraction of the step period T", lo=0.0, hi=1.0),
     _out("kappa", "1/m", 1, "Curvature in use (dir/r after the cubic ramp and the stage-1 correction)"),
     _out("stride_delta", "m", 1, "Differential stride lbar_f (eq. 7), + on outer legs"),
     _out("steer", "rad", 4, "Steering rotation phi_alpha_beta per leg (eq. 4)", "deg"),
-    _out("ik_clamped", "1", 4, "1 where the foot target lay outside the leg workspace and was projected"),
+    _out("ik_clamped", "1", 4, "1 where the foot target lay outside the leg workspace and was projected (else 0)",
+         lo=0.0, hi=1.0),
     _out("lift", "m", 4, "Stumble reflex's extra swing height per leg (0 unless a swinging foot was obstructed)"),
 )

@@ -37,24 +37,39 @@ def _robot(args: argparse.Namespace):
         return False
 
 
+def out_name(fmi_version: int, scalar: bool = False) -> str:
+    """The file name ``--out DIR`` gives the controller FMU of this FMI version and layout."""
+    from quadturn.fmu.controller_fmu import CONTROLLER_ID
+
+    return CONTROLLER_ID + ("" if fmi_version == 2 else "-fmi3") + ("-scalar" if scalar else "") + ".fmu"
+
+
 def _build(args: argparse.Namespace) -> int:
     """Build (or reuse) the cached FMU; with ``--out`` copy it there (replacing only a controller FMU quadturn
     built; checked before building). The path used is printed last."""
-    from quadturn.fmu.controller_fmu import CONTROLLER_ID, controller_fmu
+    from quadturn.fmu.controller_fmu import controller_fmu
     from quadturn.master.outputs import OutputError, file_refusal, staged_file
 
     robot = _robot(args)
     if robot is False:
         return 2
+    if args.scalar and args.fmi != 3:
+        print("quadturn: error: --scalar: only with --fmi 3 (FMI 2.0 variables are scalars already)",
+              file=sys.stderr)
+        return 2
+    platforms = _platform_names(args.platforms)
+    if platforms is None:
+        return 2
     out = None
     if args.out is not None:
-        name = f"{CONTROLLER_ID}.fmu" if args.fmi == 2 else f"{CONTROLLER_ID}-fmi3.fmu"
+        name = out_name(args.fmi, args.scalar)
         out = args.out / name if args.out.is_dir() or args.out.suffix != ".fmu" else args.out
         why = file_refusal(out, _is_controller_fmu)
         if why is not None:
             print(f"quadturn: error: --out {out}: {why}", file=sys.stderr)
             return 2
-    path = controller_fmu(stop_time=args.stop_time, fmi_version=args.fmi, robot=robot)
+    path = controller_fmu(stop_time=args.stop_time, fmi_version=args.fmi, robot=robot, scalar=args.scalar,
+                          platforms=platforms)
     if out is not None:
         try:
             out.parent.mkdir(parents=True, exist_ok=True)
@@ -68,6 +83,42 @@ def _build(args: argparse.Namespace) -> int:
             return 2
         path = out
     print(path.resolve())
+    return 0
+
+
+def _platform_names(text: str | None) -> tuple[str, ...] | None:
+    """The platforms ``--platforms`` names (None after printing why not: an unknown name or a missing compiler)."""
+    from quadturn.fmu.build import DEFAULT_PLATFORMS, missing_compilers, resolve_platforms
+
+    names = DEFAULT_PLATFORMS if text is None else [x.strip() for x in text.split(",")]
+    try:
+        platforms = resolve_platforms(x for x in names if x)
+    except ValueError as e:
+        print(f"quadturn: error: --platforms {text!r}: {e}", file=sys.stderr)
+        return None
+    missing = missing_compilers(platforms)
+    if missing:
+        print(f"quadturn: error: --platforms: no compiler for {'; '.join(missing)}", file=sys.stderr)
+        return None
+    return tuple(p.name for p in platforms)
+
+
+def _crosscheck(args: argparse.Namespace) -> int:
+    """Write the FMI cross-check kit into ``--out`` (a new folder or an earlier kit, replaced whole)."""
+    from quadturn.fmu.crosscheck import write_kit
+    from quadturn.master.outputs import OutputError, staging
+
+    platforms = _platform_names(args.platforms)
+    if platforms is None:
+        return 2
+    try:
+        with staging(args.out, kind="crosscheck", replaces=("crosscheck",)) as tmp:
+            folders = [f.relative_to(tmp) for f in write_kit(tmp, platforms)]
+    except OutputError as e:
+        print(f"quadturn: error: --out {e}", file=sys.stderr)
+        return 2
+    for folder in folders:
+        print(args.out.resolve() / folder)
     return 0
 
 
@@ -125,12 +176,21 @@ def _info(args: argparse.Namespace) -> int:
     return 0
 
 
+def _platforms_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--platforms", default=None, metavar="LIST",
+                        help="comma-separated binaries to build: linux64 (gcc), win64 (Debian's "
+                             "gcc-mingw-w64-x86-64), aarch64-linux (Debian's gcc-aarch64-linux-gnu); FMI 3.0 tuples "
+                             "(x86_64-linux, x86_64-windows) are accepted too (default linux64; sources/ are always "
+                             "in the FMU)")
+
+
 def _fmi_option(parser: argparse.ArgumentParser, text: str) -> None:
     parser.add_argument("--fmi", type=int, choices=(2, 3), default=2, help=f"{text} (default 2)")
 
 
 def add_fmu_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    """Add the ``fmu`` command with ``build``, ``validate`` and ``info`` to an argparse subparsers object."""
+    """Add the ``fmu`` command with ``build``, ``crosscheck``, ``validate`` and ``info`` to an argparse subparsers
+    object."""
     fmu = subparsers.add_parser("fmu", help="build and check the controller FMU (FMI 2.0 or 3.0 Co-Simulation)")
     sub = fmu.add_subparsers(dest="fmu_command", required=True)
     b = sub.add_parser("build", help="build quadturn_ctrl.fmu; prints its path as the last line")
@@ -139,8 +199,18 @@ def add_fmu_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentP
                         "in the per-user cache, keyed by the sources that made it")
     b.add_argument("--stop-time", type=float, default=10.0, help="DefaultExperiment stopTime (s)")
     _fmi_option(b, "the FMI version to build (--out DIR names the FMI 3.0 one quadturn_ctrl-fmi3.fmu)")
+    b.add_argument("--scalar", action="store_true",
+                   help="FMI 3.0 with every array element its own scalar variable under its FMI 2.0 name, for "
+                        "importers without arrays (--out DIR names it quadturn_ctrl-fmi3-scalar.fmu)")
+    _platforms_option(b)
     b.add_argument("--robot", default=None, metavar="MODEL", help="the robot (a name or a URDF file; default hunter)")
     b.set_defaults(func=_build)
+    c = sub.add_parser("crosscheck", help="write an FMI cross-check kit (fmus/2.0/cs/<platform>/quadturn/<version>/"
+                                          "<model>/) for three experiments; prints each model folder")
+    c.add_argument("--out", type=Path, required=True, metavar="DIR",
+                   help="a new folder (or an earlier kit, replaced whole)")
+    _platforms_option(c)
+    c.set_defaults(func=_crosscheck)
     for name, func, text in (("validate", _validate, "check an FMU with fmpy and archive checks"),
                              ("info", _info, "describe an FMU")):
         p = sub.add_parser(name, help=text)

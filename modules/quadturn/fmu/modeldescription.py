@@ -11,7 +11,7 @@ import uuid
 
 from lxml import etree
 
-from quadturn.fmu.codegen import scalars
+from quadturn.fmu.codegen import Scalar, scalars
 from quadturn.varspec import Variable, VariableTable
 
 BASE_UNITS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
@@ -118,13 +118,15 @@ def _value_attrs(v: Variable, starts: list[float] | tuple[float, ...]) -> dict[s
     return attrs
 
 
-def interface_guid(table: VariableTable, model_identifier: str, dt: float, fmi_version: int = 2) -> str:
+def interface_guid(table: VariableTable, model_identifier: str, dt: float, fmi_version: int = 2,
+                   scalar: bool = False) -> str:
     """A GUID that is a pure function of the interface: it changes iff a variable, unit, bound, start,
-    the state size, the sample time or the FMI version changes."""
+    the state size, the sample time, the FMI version or (FMI 3.0) the scalar layout changes."""
     items = [[s.vr, s.name, s.var.type, s.var.causality, s.var.fmi_variability, s.var.unit, s.var.display_unit,
               repr(s.var.min), repr(s.var.max), repr(s.start) if s.var.causality != "output" else None]
              for s in scalars(table)]
-    blob = json.dumps({"fmi": f"{fmi_version}.0-cs", "id": model_identifier, "dt": repr(dt), "nx": table.n_state,
+    layout = f"{fmi_version}.0-cs" + ("-scalar" if scalar else "")
+    blob = json.dumps({"fmi": layout, "id": model_identifier, "dt": repr(dt), "nx": table.n_state,
                        "vars": items}, sort_keys=True)
     digest = hashlib.sha256(blob.encode()).digest()
     return "{" + str(uuid.UUID(bytes=digest[:16], version=5)) + "}"
@@ -155,15 +157,7 @@ def model_description(table: VariableTable, model_identifier: str, guid: str, dt
     input_index: dict[int, int] = {}
     for s in scalars(table):
         v = s.var
-        attrs = {"name": s.name, "valueReference": str(s.vr), "causality": v.causality,
-                 "variability": v.fmi_variability}
-        if v.description:
-            attrs["description"] = v.description if v.size == 1 else f"{v.description} [{s.element + 1}]"
-        if v.causality == "parameter":
-            attrs["initial"] = "exact"
-        elif v.causality == "output":
-            attrs["initial"] = "calculated"
-        sv = etree.SubElement(mv, "ScalarVariable", **attrs)
+        sv = etree.SubElement(mv, "ScalarVariable", **_variable_attrs(v, s.name, s.vr, _element_description(s)))
         t_attrs = _value_attrs(v, [s.start])
         etree.SubElement(sv, v.type, **t_attrs)
         position = len(mv)  # 1-based ScalarVariable index
@@ -184,9 +178,13 @@ def model_description(table: VariableTable, model_identifier: str, guid: str, dt
     return etree.tostring(root, pretty_print=True, xml_declaration=True, encoding="UTF-8")
 
 
-def _unit_definitions(root: etree._Element, table: VariableTable) -> None:
+def _unit_definitions(root: etree._Element, table: VariableTable, extra: tuple[str, ...] = ()) -> None:
+    """UnitDefinitions of the table's Real units and ``extra`` units (e.g. ``s`` of FMI 3.0's ``time``)."""
     units_el = etree.SubElement(root, "UnitDefinitions")
-    for unit, displays in sorted(_real_units(table).items()):
+    units = _real_units(table)
+    for unit in extra:
+        units.setdefault(unit, set())
+    for unit, displays in sorted(units.items()):
         factor, exps = parse_unit(unit)
         u_el = etree.SubElement(units_el, "Unit", name=unit)
         base = {k: str(exps[k]) for k in BASE_UNITS if k in exps}
@@ -209,17 +207,38 @@ def _common_tail(root: etree._Element, prefix: str, dt: float, stop_time: float)
                      stepSize=repr(float(dt)))
 
 
-def fmi3_value_references(table: VariableTable) -> dict[str, int]:
-    """FMI 3.0 value reference of each table variable (a whole array): 1, 2, ... in table order; 0 is time."""
+def fmi3_value_references(table: VariableTable, scalar: bool = False) -> dict[str, int]:
+    """FMI 3.0 value reference of each table variable (a whole array): 1, 2, ... in table order; 0 is time. With
+    ``scalar`` each element is its own variable under its FMI 2.0 name (``q[1]``), 1, 2, ... in FMI 2.0 order."""
+    if scalar:
+        return {s.name: k + 1 for k, s in enumerate(scalars(table))}
     return {v.name: k + 1 for k, v in enumerate(table.variables)}
+
+
+def _element_description(s: Scalar) -> str:
+    """A scalar's description: its variable's, with the 1-based element number of a vector."""
+    v = s.var
+    return v.description if v.size == 1 or not v.description else f"{v.description} [{s.element + 1}]"
+
+
+def _variable_attrs(v: Variable, name: str, vr: int, description: str) -> dict[str, str]:
+    attrs = {"name": name, "valueReference": str(vr), "causality": v.causality, "variability": v.fmi_variability}
+    if description:
+        attrs["description"] = description
+    if v.causality == "parameter":
+        attrs["initial"] = "exact"
+    elif v.causality == "output":
+        attrs["initial"] = "calculated"
+    return attrs
 
 
 def model_description3(table: VariableTable, model_identifier: str, token: str, dt: float, *,
                        dependencies: list[list[int]], description: str = "", stop_time: float = 10.0,
-                       generation_tool: str = "quadturn.fmu") -> bytes:
-    """The FMI 3.0 Co-Simulation modelDescription.xml bytes: vector variables as arrays (``<Dimension>``),
-    Integer as Int32, value references from :func:`fmi3_value_references`. ``dependencies[j]``: 0-based input
-    indices output element j depends on (merged per array)."""
+                       generation_tool: str = "quadturn.fmu", scalar: bool = False) -> bytes:
+    """The FMI 3.0 Co-Simulation modelDescription.xml bytes: vector variables as arrays (``<Dimension>``), or with
+    ``scalar`` one scalar variable per element under its FMI 2.0 name (for importers without arrays); Integer as
+    Int32, value references from :func:`fmi3_value_references`. ``dependencies[j]``: 0-based input indices output
+    element j depends on (merged per array)."""
     root = etree.Element("fmiModelDescription", fmiVersion="3.0", modelName=model_identifier,
                          instantiationToken=token, description=description, generationTool=generation_tool,
                          variableNamingConvention="structured")
@@ -231,40 +250,42 @@ def model_description3(table: VariableTable, model_identifier: str, token: str, 
                      maxOutputDerivativeOrder="0", providesIntermediateUpdate="false",
                      mightReturnEarlyFromDoStep="false", canReturnEarlyAfterIntermediateUpdate="false",
                      hasEventMode="false", providesEvaluateDiscreteStates="false")
-    _unit_definitions(root, table)
+    _unit_definitions(root, table, extra=("s",))
     _common_tail(root, "fmi3", dt, stop_time)
 
-    vrs = fmi3_value_references(table)
-    input_vr: dict[int, int] = {}
-    for s in scalars(table):
-        if s.var.causality == "input":
-            input_vr[s.index] = vrs[s.var.name]
+    vrs = fmi3_value_references(table, scalar)
+    all_scalars = scalars(table)
+    input_vr = {s.index: vrs[s.name if scalar else s.var.name] for s in all_scalars if s.var.causality == "input"}
     mv = etree.SubElement(root, "ModelVariables")
     etree.SubElement(mv, "Float64", name="time", valueReference="0", causality="independent",
-                     variability="continuous", description="Simulation time")
-    for v in table.variables:
-        attrs = {"name": v.name, "valueReference": str(vrs[v.name]), "causality": v.causality,
-                 "variability": v.fmi_variability}
-        if v.description:
-            attrs["description"] = v.description
-        if v.causality == "parameter":
-            attrs["initial"] = "exact"
-        elif v.causality == "output":
-            attrs["initial"] = "calculated"
-        attrs.update(_value_attrs(v, v.starts))
-        el = etree.SubElement(mv, FMI3_TYPES[v.type], **attrs)
-        if v.size > 1:
-            etree.SubElement(el, "Dimension", start=str(v.size))
+                     variability="continuous", description="Simulation time", unit="s")
+    outputs: list[tuple[int, list[int]]] = []  # (vr, 0-based y indices)
+    if scalar:
+        for s in all_scalars:
+            v = s.var
+            attrs = _variable_attrs(v, s.name, vrs[s.name], _element_description(s))
+            attrs.update(_value_attrs(v, [s.start]))
+            etree.SubElement(mv, FMI3_TYPES[v.type], **attrs)
+            if v.causality == "output":
+                outputs.append((vrs[s.name], [s.index]))
+    else:
+        for v in table.variables:
+            attrs = _variable_attrs(v, v.name, vrs[v.name], v.description)
+            attrs.update(_value_attrs(v, v.starts))
+            el = etree.SubElement(mv, FMI3_TYPES[v.type], **attrs)
+            if v.size > 1:
+                etree.SubElement(el, "Dimension", start=str(v.size))
+            if v.causality == "output":
+                _, first, size = table.offset(v.name)
+                outputs.append((vrs[v.name], list(range(first, first + size))))
 
     ms = etree.SubElement(root, "ModelStructure")
-    outputs = table.of("output")
-    for v in outputs:
-        _, first, size = table.offset(v.name)
-        deps = sorted({input_vr[i] for j in range(first, first + size) for i in dependencies[j]})
-        etree.SubElement(ms, "Output", valueReference=str(vrs[v.name]), dependencies=" ".join(map(str, deps)),
+    for vr, rows in outputs:
+        deps = sorted({input_vr[i] for j in rows for i in dependencies[j]})
+        etree.SubElement(ms, "Output", valueReference=str(vr), dependencies=" ".join(map(str, deps)),
                          dependenciesKind=" ".join(["dependent"] * len(deps)))
-    for v in outputs:
-        etree.SubElement(ms, "InitialUnknown", valueReference=str(vrs[v.name]))
+    for vr, _ in outputs:
+        etree.SubElement(ms, "InitialUnknown", valueReference=str(vr))
     return etree.tostring(root, pretty_print=True, xml_declaration=True, encoding="UTF-8")
 
 

@@ -10,18 +10,25 @@ from fmpy.validation import validate_fmu
 
 
 def validate(path: str | Path) -> list[str]:
-    """fmpy's problems with the FMU plus archive checks (binary and every listed source file present)."""
+    """fmpy's problems with the FMU plus archive checks: every file in ``binaries/`` is the model's binary in a
+    folder of this FMI version (at least one, named for the model), every listed source file present."""
+    from quadturn.fmu.build import PLATFORMS
+
     path = Path(path).resolve()
     problems = list(validate_fmu(str(path)))
     if problems:
         return problems
     md = read_model_description(str(path))
     with zipfile.ZipFile(path) as zf:
-        names = set(zf.namelist())
+        names = {n for n in zf.namelist() if not n.endswith("/")}
     mid = md.coSimulation.modelIdentifier
-    platform = "binaries/linux64" if md.fmiVersion == "2.0" else "binaries/x86_64-linux"
-    if f"{platform}/{mid}.so" not in names:
-        problems.append(f"{platform}/{mid}.so is missing")
+    version = 2 if md.fmiVersion == "2.0" else 3
+    expected = {f"{p.folder(version)}/{mid}{p.suffix}" for p in PLATFORMS.values()}
+    binaries = {n for n in names if n.startswith("binaries/")}
+    problems += [f"{n}: not a binary of this FMU (expected one of {', '.join(sorted(expected))})"
+                 for n in sorted(binaries - expected)]
+    if not binaries & expected:
+        problems.append(f"no binary: none of {', '.join(sorted(expected))}")
     for build in md.buildConfigurations:
         for file_set in build.sourceFileSets:
             for f in file_set.sourceFiles:

@@ -41,6 +41,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from quadturn.files import named
+from quadturn.resources import default_mode
 from quadturn.scenario import ScenarioError, apply_override, from_dict
 
 MAGIC = b"QTCKPT\r\n"
@@ -201,9 +202,7 @@ class Checkpoint:
     def _write(self, path: Path) -> None:
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
         try:
-            umask = os.umask(0)
-            os.umask(umask)
-            os.fchmod(fd, 0o666 & ~umask)
+            os.fchmod(fd, default_mode())
             h = hashlib.sha256()
             with os.fdopen(fd, "wb") as f:
                 for part in self._parts():
