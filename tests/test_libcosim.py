@@ -1,6 +1,9 @@
-"""libcosim (the Open Simulation Platform's co-simulation library, through ``libcosimpy``) as a third-party FMI 2.0
-master: it runs the controller FMU for 10 s with outputs equal to fmpy's bit for bit, and a two-FMU system
-(controller -> the probe FMU of tests/test_master.py) whose connections carry the controller's outputs exactly."""
+"""Third-party FMI 2.0 masters. libcosim (the Open Simulation Platform's co-simulation library, through
+``libcosimpy``) runs the controller FMU for 10 s with outputs equal to fmpy's bit for bit, and a two-FMU system
+(controller -> the probe FMU of tests/test_master.py) whose connections carry the controller's outputs exactly;
+ecos (``ecospy``) runs it for 10 s bit-equal to fmpy too."""
+
+import importlib.util
 
 import numpy as np
 import pytest
@@ -10,7 +13,20 @@ from test_master import build_probe
 from quadturn.controller.variables import DT
 from quadturn.fmu.controller_fmu import controller_fmu
 
-libcosim = pytest.importorskip("libcosimpy", reason="libcosimpy (PyPI, the test extra) not installed")
+
+def _ecos():
+    """ecospy's classes, or the reason it cannot be used here."""
+    try:
+        from ecospy import EcosSimulation, EcosSimulationStructure
+    except ImportError:
+        return "ecospy (PyPI, the test extra) not installed"
+    except OSError as e:  # its library loads at import: libtbb.so.12 (Debian libtbb12) missing, say
+        return f"ecospy's library cannot be loaded ({e})"
+    return EcosSimulation, EcosSimulationStructure
+
+
+needs_libcosim = pytest.mark.skipif(importlib.util.find_spec("libcosimpy") is None,
+                                    reason="libcosimpy (PyPI, the test extra) not installed")
 
 STEPS = round(10.0 / DT)
 
@@ -71,6 +87,7 @@ def _run(execution, ctrl, n, probe=None):
     return np.array(ys), np.array(ps)
 
 
+@needs_libcosim
 def test_libcosim_runs_the_controller_fmu_for_10_s_bit_equal_to_fmpy():
     from fmpy import read_model_description
     from libcosimpy.CosimSlave import CosimLocalSlave
@@ -86,6 +103,7 @@ def test_libcosim_runs_the_controller_fmu_for_10_s_bit_equal_to_fmpy():
     assert np.ptp(want[:, 0]) > 1.0
 
 
+@needs_libcosim
 def test_libcosim_two_fmu_system_controller_into_the_probe(tmp_path):
     """ctrl.q_ref[1..3] -> probe.u, ctrl.theta_b -> probe.w, probe gain 2: the controller still gives fmpy's bits,
     and the probe's y = 2 q_ref, z = theta_b of the previous step (libcosim's fixed-step algorithm transfers
@@ -115,3 +133,28 @@ def test_libcosim_two_fmu_system_controller_into_the_probe(tmp_path):
     assert np.array_equal(seen[1:, :3], 2.0 * q_ref[:-1]) and np.array_equal(seen[1:, 3], theta_b[:-1])
     assert np.array_equal(seen[:, 4], np.arange(n))  # the probe counts the steps it took before this one
     assert np.ptp(seen[:, 3]) > 0
+
+
+@pytest.mark.skipif(isinstance(_ecos(), str), reason=str(_ecos()))
+def test_ecos_runs_the_controller_fmu_for_10_s_bit_equal_to_fmpy():
+    """Inputs set by name before each 1 ms step, outputs read after it."""
+    from fmpy import read_model_description
+
+    simulation, structure = _ecos()
+    fmu = controller_fmu()
+    md = read_model_description(str(fmu))
+    ins = [v.name for v in md.modelVariables if v.causality == "input"]
+    outs = [v.name for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
+    ss = structure()
+    ss.add_model("ctrl", str(fmu))
+    rows = []
+    with simulation(structure=ss, step_size=DT) as sim:
+        sim.init()
+        for k in range(STEPS):
+            for name, value in zip(ins, ctrl_inputs(k * DT), strict=True):
+                sim.set_real(f"ctrl::{name}", float(value))
+            sim.step()
+            rows.append([sim.get_real(f"ctrl::{name}") for name in outs])
+        sim.terminate()
+    got, want = np.array(rows), _fmpy_outputs(fmu, STEPS)
+    assert got.shape == want.shape and got.tobytes() == want.tobytes()
