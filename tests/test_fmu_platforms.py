@@ -154,7 +154,7 @@ def test_cli_platforms_names_and_refusals(tmp_path):
 
 
 def test_every_platform_binary_is_in_its_folder_and_the_fmu_validates(fmu):
-    from quadturn.fmu.validation import validate
+    from quadturn.fmu.validation import info, validate
 
     with zipfile.ZipFile(fmu) as zf:
         names = set(zf.namelist())
@@ -164,6 +164,9 @@ def test_every_platform_binary_is_in_its_folder_and_the_fmu_validates(fmu):
         assert f"{p.folder(2)}/quadturn_ctrl{p.suffix}" in names
         assert compiler_version(p.compiler()) in page  # the compiler of each binary is stated in the FMU
     assert validate(fmu) == []
+    binaries = next(line for line in info(fmu).splitlines() if line.startswith("binaries"))
+    assert binaries.split(None, 1)[1] == ", ".join(sorted(f"{PLATFORMS[p].name}/quadturn_ctrl{PLATFORMS[p].suffix}"
+                                                          for p in _available()))
 
 
 def test_scalar_fmi3_gives_the_fmi2_bits_on_linux64(runs):

@@ -52,8 +52,15 @@ def _capabilities(path: Path) -> list[str]:
     return [name for name in CAPABILITIES if cs is not None and cs.get(name) in ("true", "1")]
 
 
+def _binaries(path: Path) -> list[str]:
+    """The files under ``binaries/`` (platform folder and file name)."""
+    with zipfile.ZipFile(path) as zf:
+        return sorted(n.removeprefix("binaries/") for n in zf.namelist()
+                      if n.startswith("binaries/") and not n.endswith("/"))
+
+
 def info(path: str | Path) -> str:
-    """A summary: identity, capabilities, default experiment and the variables by causality (with the
+    """A summary: identity, capabilities, binaries, default experiment and the variables by causality (with the
     dimensions of FMI 3.0 arrays)."""
     path = Path(path).resolve()
     md = read_model_description(str(path))
@@ -67,6 +74,7 @@ def info(path: str | Path) -> str:
         f"experiment   start {md.defaultExperiment.startTime}, stop {md.defaultExperiment.stopTime}, "
         f"step {md.defaultExperiment.stepSize}",
         "capabilities " + ", ".join(_capabilities(path)),
+        "binaries     " + (", ".join(_binaries(path)) or "none (sources only)"),
     ]
     for causality in ("input", "parameter", "output"):
         vs = [v for v in md.modelVariables if v.causality == causality]
