@@ -8,6 +8,7 @@ interrupted (the first Ctrl-C or SIGTERM stops the run and keeps what it compute
 from __future__ import annotations
 
 import argparse
+import csv
 import errno
 import json
 import os
@@ -257,6 +258,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     if args.workers < 1:
         raise InputError(f"--workers: expected a whole number >= 1, got {args.workers}")
     scs = [scenario.load(p, args.sets) for p in args.scenarios]
+    captions = compare_labels(scs)
     names: list[str] = []
     for sc in scs:
         name, i = sc.name, 2
@@ -278,7 +280,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
         def done(name: str, s: dict, view) -> None:
             summaries[name] = s
-            view.label = name
+            view.label, view.caption = name, captions[names.index(name)]
             views[name] = view
             _warn(s)
             if not args.quiet:
@@ -303,11 +305,13 @@ def cmd_compare(args: argparse.Namespace) -> int:
             (tmp / name).rmdir()
         report.build([views[n] for n in ran], tmp / "report.html", title="quadturn compare: " + ", ".join(ran))
         keys = [k for k, _, _ in report.METRICS]
-        with open(tmp / "summary.csv", "w") as f:
-            f.write(",".join(["scenario", *keys]) + "\n")
+        with open(tmp / "summary.csv", "w", newline="") as f:
+            rows = csv.writer(f, lineterminator="\n")
+            rows.writerow(["scenario", "label", *keys])
             for name in ran:
                 s = summaries[name]
-                f.write(",".join([name, *("" if s.get(k) is None else str(s.get(k)) for k in keys)]) + "\n")
+                rows.writerow([name, captions[names.index(name)],
+                               *("" if s.get(k) is None else str(s.get(k)) for k in keys)])
         (tmp / "summary.json").write_text(json.dumps({n: summaries[n] for n in ran}, indent=2) + "\n")
     print(f"wrote {out}/report.html (and {', '.join(ran)} folders, summary.csv, summary.json)")
     partial = [n for n in ran if summaries[n]["status"] == "interrupted"]
@@ -315,6 +319,15 @@ def cmd_compare(args: argparse.Namespace) -> int:
     return _interrupted(stop, f"kept {', '.join(ran)} in {out}/" + (f" ({', '.join(partial)} partial)" if partial
                                                                       else "")
                         + (f"; not run: {', '.join(skipped)}" if skipped else ""))
+
+
+def compare_labels(scs: list) -> list[str]:
+    """Each compared scenario's label: what differs between them, in words (:func:`quadturn.labels.label`; the
+    description aside); empty when they do not differ."""
+    from quadturn import labels
+
+    dumps = [sc.model_dump() for sc in scs]
+    return [labels.label(d, dump) if d else "" for d, dump in zip(labels.differences(dumps), dumps, strict=True)]
 
 
 def _compare_parallel(args: argparse.Namespace, names: list[str], tmp: Path, workers: int, state, done) -> None:

@@ -6,7 +6,11 @@ Definitions (angles in degrees in the summary):
   periods; metrics that need it are ``null`` when the run ended before;
 - ``turn_radius_m``: geometric least-squares circle fit (Gauss-Newton from the algebraic Kasa fit) of the trunk
   origin's xy path (``plant.pos[1]``, ``plant.pos[2]``) in the window; ``turn_radius_error_pct`` =
-  100 (r_fit - r) / r against the controller's ``radius`` (``null`` for a straight trot);
+  100 (r_fit - r) / r against the controller's ``radius`` (``null`` for a straight trot). Both are ``null`` unless
+  the window is at least :data:`MIN_WINDOW_PERIODS` periods long and the trunk's heading turned by at least
+  :data:`MIN_ARC_DEG` in it (``swept_arc_deg``, the unwrapped yaw's change over the window);
+- ``not_measured``: {metric: why} for every metric that is ``null`` because the run cannot support it (shown as
+  "n/a (why)" in tables and reports; a sweep's percentiles leave such runs out and count the others);
 - ``path_length_m``: length of the trunk's xy path over the whole run, sampled at the output interval, the
   in-step sway included; ``distance_m`` is the same number under its former name (kept for compatibility);
 - ``progress_m``: how far the trunk got along its route over the whole run, the paper's "distance traveled": for
@@ -31,7 +35,8 @@ Definitions (angles in degrees in the summary):
   (``ctrl.theta_b`` is signed + into a left turn; the reference roll is -theta_b), in the window;
 - ``pitch_rms_deg`` / ``pitch_max_deg``: RMS / max |.| of the pitch in the window;
 - straight runs (``turn_dir`` 0): ``heading_drift_deg`` = unwrapped yaw at the end minus yaw at the window start;
-  ``lateral_drift_m`` = displacement over the window perpendicular to the heading at the window start.
+  ``lateral_drift_m`` = displacement over the window perpendicular to the heading at the window start (``null``
+  for a turn, and for a window shorter than :data:`MIN_WINDOW_PERIODS` periods).
 """
 
 from __future__ import annotations
@@ -44,6 +49,15 @@ import numpy as np
 STUCK_PERIODS = 5
 """A trunk is stuck once it gains less than :data:`STUCK_FRACTION` of the stride per period over this many."""
 STUCK_FRACTION = 0.1
+MIN_WINDOW_PERIODS = 4
+"""Shortest analysis window (gait periods) of a radius fit and of the drifts: in a 1 s window (a 3 s run) the trot's
+in-step sway is larger than the arc's sagitta, so a fit gives any radius (flat_turn: 0.18 m for r = 1.5 m)."""
+MIN_ARC_DEG = 60.0
+"""Least heading change (deg) over the window for a radius fit. Measured on flat_turn (60 s): the fit of the window
+up to t against the whole window's is at 45 deg of swept heading -9.9 % (r = 1.5 m) / -2.5 % (r = 8 m), at 60 deg
+-5.0 % / -0.8 %, at 75 deg +0.6 % (r = 1.5 m), part of it the controller's own settling; a quarter circle would
+refuse the envelope's r = 8 m runs at the paper's stride, which turn 93 deg in their 58 s window. A falling trot
+may trace any curve without turning (paper_fixed_impedance: 6 deg before its fall at 9.3 s)."""
 ROUTE_KEYS = ("progress_m", "path_length_m", "stuck_since_s", "yaw_rate_rms_error_deg_s", "cost_of_transport",
               "foot_slip_m_per_m")
 """The route metrics, in the order the summary, sweep rows and reports list them."""
@@ -142,8 +156,12 @@ def summarize(cols: Mapping[str, np.ndarray], *, radius: float, turn_dir: int, p
     desired = radius if turn_dir != 0 else math.inf
     out["desired_radius_m"] = _clean(desired)
     enough = int(w.sum()) >= 3
+    span = float(t[w][-1] - t[w][0]) if enough else 0.0
+    arc = float(np.degrees(abs(np.unwrap(yaw[w])[-1] - np.unwrap(yaw[w])[0]))) if enough else 0.0
+    out["analysis_window_s"], out["swept_arc_deg"] = span, arc
+    why = unmeasurable(span, arc, period=period, samples=int(w.sum()))
     if enough:
-        xc, yc, r = fit_circle(x[w], y[w])
+        xc, yc, r = fit_circle(x[w], y[w]) if why["radius"] is None else (math.nan, math.nan, math.nan)
         out["turn_radius_m"] = _clean(r)
         out["circle_center_xy"] = [xc, yc] if math.isfinite(r) else None
         out["turn_radius_error_pct"] = _clean(100.0 * (r - radius) / radius) if turn_dir != 0 else None
@@ -160,7 +178,7 @@ def summarize(cols: Mapping[str, np.ndarray], *, radius: float, turn_dir: int, p
         for key in ("turn_radius_m", "circle_center_xy", "turn_radius_error_pct", "roll_rms_deg", "roll_max_deg",
                     "pitch_rms_deg", "pitch_max_deg", "yaw_rate_mean_deg_s"):
             out[key] = None
-    if turn_dir == 0 and enough:
+    if turn_dir == 0 and why["drift"] is None:
         yw = np.unwrap(yaw[w])
         out["heading_drift_deg"] = float(np.degrees(yw[-1] - yw[0]))
         h0 = yw[0]
@@ -171,7 +189,38 @@ def summarize(cols: Mapping[str, np.ndarray], *, radius: float, turn_dir: int, p
         out["heading_drift_deg"] = None
         out["lateral_drift_m"] = None
         out["forward_distance_m"] = None
+    out["not_measured"] = _reasons(out, why, cols, turn_dir=turn_dir)
     return out
+
+
+def unmeasurable(window_s: float, arc_deg: float, *, period: float, samples: int) -> dict[str, str | None]:
+    """Why a window of ``window_s`` seconds (``samples`` samples) in which the heading turned ``arc_deg`` cannot
+    support a radius fit (``radius``), the drifts (``drift``) or any windowed metric (``window``); None: it can.
+    The thresholds: :data:`MIN_WINDOW_PERIODS`, :data:`MIN_ARC_DEG`."""
+    need = MIN_WINDOW_PERIODS * period
+    window = None if samples >= 3 else f"no samples after {2 * period:g} s"
+    short = window or (f"window {window_s:.3g} s < {need:g} s" if window_s < need - 1e-9 else None)
+    arc = None if arc_deg >= MIN_ARC_DEG else f"turned {arc_deg:.0f}° < {MIN_ARC_DEG:g}°"
+    return {"window": window, "drift": short, "radius": short or arc}
+
+
+def _reasons(out: dict[str, object], why: dict[str, str | None], cols: Mapping[str, np.ndarray], *,
+             turn_dir: int) -> dict[str, str]:
+    """{metric: why it is null} for the metrics the run cannot support."""
+    straight = "straight trot: no desired radius"
+    reasons = {"turn_radius_m": why["radius"], "circle_center_xy": why["radius"],
+               "turn_radius_error_pct": straight if turn_dir == 0 else why["radius"],
+               **dict.fromkeys(("heading_drift_deg", "lateral_drift_m", "forward_distance_m"),
+                               "not a straight trot" if turn_dir != 0 else why["drift"]),
+               **dict.fromkeys(("roll_rms_deg", "roll_max_deg", "pitch_rms_deg", "pitch_max_deg",
+                                "yaw_rate_mean_deg_s"), why["window"]),
+               "yaw_rate_rms_error_deg_s": why["window"] or "window < 1 gait period"}
+    for key, need in (("cost_of_transport", ("plant.tau[1]", "plant.dq[1]")),
+                      ("foot_slip_m_per_m", ("plant.slip[1]",))):
+        missing = [c.split("[")[0] for c in need if c not in cols]
+        reasons[key] = why["window"] or (f"no {', '.join(missing)} recorded" if missing else
+                                         "no progress in the window")
+    return {k: v for k, v in reasons.items() if v is not None and out.get(k) is None}
 
 
 def _effort(cols: Mapping[str, np.ndarray], t: np.ndarray, w: np.ndarray, prog: np.ndarray, x: np.ndarray,

@@ -22,7 +22,7 @@ import numpy as np
 import pandas as pd
 from pydantic import BaseModel, ConfigDict, ValidationError
 
-from quadturn import replay
+from quadturn import metrics, replay
 from quadturn.files import HTML_HEAD
 
 COLORS = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2", "#17becf")
@@ -55,6 +55,8 @@ class Run:
     frames: dict[str, Any] | None = None
     """The replay's frames (:func:`quadturn.master.observer.read_frames`), None without ``replay.npz``."""
     notes: list[str] = field(default_factory=list)
+    caption: str = ""
+    """What this run differs in from the others of the report, in words (``quadturn compare``)."""
 
     def col(self, name: str) -> np.ndarray | None:
         return self.data[name].to_numpy() if name in self.data.columns else None
@@ -346,26 +348,31 @@ def fig_lateral_shift(runs: list[Run]):
     return fig
 
 
-def _fmt(v: Any, unit: str) -> str:
+def _fmt(v: Any, unit: str, why: str | None = None) -> str:
     if v is None:
-        return "—"
+        return f"<span class='na'>n/a ({html.escape(why)})</span>" if why else "—"
     if isinstance(v, float):
         return f"{v:.4g}" + (f" {unit}" if unit else "")
     return html.escape(str(v)) + (f" {unit}" if unit and not isinstance(v, str) else "")
 
 
 def metrics_table(runs: list[Run]) -> str:
-    head = "".join(f"<th>{html.escape(r.label)}</th>" for r in runs)
+    """The metrics, one column per run (headed by its name and label); a metric the run cannot support is
+    ``n/a (why)`` (the summary's ``not_measured``, :mod:`quadturn.metrics`)."""
+    head = "".join(f"<th>{html.escape(r.label)}" + (f"<br><span class='cap'>{html.escape(r.caption)}</span>"
+                                                     if r.caption else "") + "</th>" for r in runs)
     rows = []
     for key, label, unit in METRICS:
-        cells = "".join(f"<td>{_fmt(r.summary.get(key), unit)}</td>" for r in runs)
+        cells = "".join(f"<td>{_fmt(r.summary.get(key), unit, (r.summary.get('not_measured') or {}).get(key))}"
+                        "</td>" for r in runs)
         rows.append(f"<tr><th scope='row'>{html.escape(label)}</th>{cells}</tr>")
     return f"<table class='metrics'><thead><tr><th>metric</th>{head}</tr></thead><tbody>{''.join(rows)}</tbody></table>"
 
 
 _CSS = """body{font-family:system-ui,sans-serif;margin:1.5em;color:#222}table.metrics{border-collapse:collapse;
 margin:1em 0}table.metrics td,table.metrics th{border:1px solid #ccc;padding:.25em .6em;text-align:right}
-table.metrics th[scope=row]{text-align:left;font-weight:normal}.note{color:#555;font-size:.9em}
+table.metrics th[scope=row]{text-align:left;font-weight:normal}table.metrics th{max-width:16em}
+.cap{font-weight:normal;font-size:.9em;color:#444}.na{color:#666}.note{color:#555;font-size:.9em}
 .fig{margin:1.5em 0;border-top:1px solid #eee}"""
 
 FIGURES = (fig_top_view, fig_body_angles, fig_stiffness, fig_foot_trace, fig_lateral_shift)
@@ -397,7 +404,8 @@ def build(runs: list[Run], path: str | Path, title: str | None = None) -> Path:
     notes = []
     for r in runs:
         s = r.summary
-        notes.append(f"<li><b>{html.escape(r.label)}</b>: {html.escape(s.get('description') or '')} — "
+        cap = f" ({html.escape(r.caption)})" if r.caption else ""
+        notes.append(f"<li><b>{html.escape(r.label)}</b>{cap}: {html.escape(s.get('description') or '')} — "
                      f"{html.escape(str(s.get('end_reason', '')))}; seed {s.get('seed')}, "
                      f"file {html.escape(str(s.get('scenario_file')))}</li>")
         for w in [*s.get("warnings", []), *r.notes]:
@@ -412,8 +420,9 @@ def build(runs: list[Run], path: str | Path, title: str | None = None) -> Path:
         f"<title>{html.escape(title)}</title><style>{_CSS}{replay.CSS}</style>"
         f"<script type='text/javascript'>{plotly.offline.get_plotlyjs()}</script></head><body>"
         f"<h1>{html.escape(title)}</h1><ul>{''.join(notes)}</ul><h2>Metrics</h2>{metrics_table(runs)}"
-        "<p class='note'>Metrics after the first two gait periods; roll is measured about the bank reference −θb. "
-        "Definitions: quadturn.metrics.</p>"
+        "<p class='note'>Metrics after the first two gait periods; roll is measured about the bank reference −θb; "
+        f"a turning radius needs a window of at least {metrics.MIN_WINDOW_PERIODS} gait periods in which the heading "
+        f"turned at least {metrics.MIN_ARC_DEG:g}°, the drifts a straight trot. Definitions: quadturn.metrics.</p>"
         f"{panel}{''.join(divs)}</body></html>\n"
     )
     path.write_text(page, encoding="utf-8")

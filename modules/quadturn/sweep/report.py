@@ -1,6 +1,10 @@
 """The sweep's self-contained ``report.html`` (plotly.js inlined once, opens offline): status counts and success
 rate per controller mode, metric distributions per mode, metrics against each varied parameter, the grouped
-summary, the worst runs with the command that reruns each alone, and every run."""
+summary, the worst runs with the command that reruns each alone, and every run.
+
+Made to be read in a 1280 px window: runs and groups are labelled in words (:mod:`quadturn.labels`, the full values
+in the label's tooltip), labels and "n/a (why)" cells wrap, the columns that are the same in every row are one line
+above their table, and a metric no run measured is left out of the figures with the reason."""
 
 from __future__ import annotations
 
@@ -9,9 +13,10 @@ import math
 from pathlib import Path
 from typing import Any
 
+from quadturn import labels, metrics
 from quadturn.files import HTML_HEAD
 from quadturn.resources import write_atomic
-from quadturn.sweep.results import MODE_NAMES, _cell, _f, _label
+from quadturn.sweep.results import context, fold, summary_cells, why_not
 
 COLORS = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b")
 STATUS_COLORS = {"completed": "#2ca02c", "stuck": "#bcbd22", "fell": "#ff7f0e", "diverged": "#9467bd",
@@ -23,23 +28,30 @@ DIST_METRICS = (
     ("cost_of_transport", "cost of transport"), ("foot_slip_m_per_m", "foot slip (m per m)"),
     ("task_time_s", "task wall time (s)"),
 )
+RUN_METRICS = (
+    ("turn_radius_m", "fitted r (m)"), ("turn_radius_error_pct", "radius error (%)"), ("roll_rms_deg", "roll RMS (°)"),
+    ("roll_max_deg", "roll max (°)"), ("pitch_rms_deg", "pitch RMS (°)"), ("progress_m", "progress (m)"),
+    ("path_length_m", "path length (m)"), ("stuck_since_s", "stuck since (s)"),
+    ("yaw_rate_rms_error_deg_s", "yaw-rate RMS (°/s)"), ("cost_of_transport", "cost of transport"),
+    ("foot_slip_m_per_m", "foot slip (m/m)"), ("sim_time_s", "simulated (s)"), ("task_time_s", "task time (s)"),
+)
+"""The metrics columns of the run tables (metric, heading)."""
+WORST_METRICS = ("turn_radius_error_pct", "roll_rms_deg", "progress_m", "sim_time_s")
 WORST = 15
 _BAD = {"error": 0, "diverged": 1, "fell": 2, "stuck": 3, "completed": 4}
 
 
 def _mode_label(v: Any) -> str:
-    try:
-        return MODE_NAMES.get(int(v), str(v))
-    except (TypeError, ValueError):
-        return "unknown"
+    return labels.mode_name(v)
 
 
 def worst_runs(df, n: int = WORST):
-    """Runs that failed first (error, diverged, fell; earliest end first), then the largest |radius error|."""
+    """Runs that failed first (error, diverged, fell; earliest end first), then the largest |radius error| (runs
+    whose radius was not measured after those that were)."""
     if df.empty:
         return df
-    d = df.assign(_bad=df["status"].map(_BAD).fillna(-1), _err=-df["turn_radius_error_pct"].abs().fillna(math.inf),
-                  _t=df["sim_time_s"].fillna(0.0))
+    d = df.assign(_bad=df["status"].map(_BAD).fillna(-1),
+                  _err=-df["turn_radius_error_pct"].abs().fillna(-math.inf), _t=df["sim_time_s"].fillna(0.0))
     return d.sort_values(["_bad", "_t", "_err"]).head(n).drop(columns=["_bad", "_err", "_t"])
 
 
@@ -63,14 +75,29 @@ def _fig_status(df):
     return fig
 
 
+def unmeasured(df, keys) -> dict[str, str]:
+    """{metric: why} of the ``keys`` no completed run of ``df`` has (why: the most common reason of its runs)."""
+    ok = df[df["status"] == "completed"]
+    out = {}
+    for key in keys:
+        if key in ok.columns and not ok[key].notna().any():
+            reasons = [w for _, r in ok.iterrows() if (w := why_not(r, key))]
+            out[key] = max(set(reasons), key=reasons.count) if reasons else "no completed run"
+    return out
+
+
 def _fig_distributions(df):
     from plotly.subplots import make_subplots
 
-    rows = -(-len(DIST_METRICS) // 3)
-    fig = make_subplots(rows=rows, cols=3, subplot_titles=[t for _, t in DIST_METRICS])
+    missing = unmeasured(df, [k for k, _ in DIST_METRICS])
+    shown = [(k, t) for k, t in DIST_METRICS if k not in missing]
+    if not shown:
+        return None
+    rows = -(-len(shown) // 3)
+    fig = make_subplots(rows=rows, cols=3, subplot_titles=[t for _, t in shown])
     ok = df[df["status"] == "completed"]
     modes = sorted(ok["mode"].map(_mode_label).unique())
-    for i, (key, _) in enumerate(DIST_METRICS):
+    for i, (key, _) in enumerate(shown):
         for j, m in enumerate(modes):
             vals = ok.loc[ok["mode"].map(_mode_label) == m, key].dropna()
             fig.add_histogram(x=vals, name=m, legendgroup=m, showlegend=i == 0, opacity=0.6,
@@ -90,63 +117,104 @@ def _fig_parameters(df, axes: list[str]):
     if not numeric:
         return None
     ok = df[df["status"] == "completed"]
-    fig = make_subplots(rows=2, cols=len(numeric), shared_yaxes="rows",
+    keys = [(k, t) for k, t in (("turn_radius_error_pct", "radius error (%)"), ("roll_rms_deg", "roll RMS (°)"))
+            if k not in unmeasured(df, [k])]
+    if not keys:
+        return None
+    fig = make_subplots(rows=len(keys), cols=len(numeric), shared_yaxes="rows",
                         subplot_titles=[a.rsplit(".", 1)[-1] for a in numeric])
     modes = sorted(df["mode"].map(_mode_label).unique())
     for c, a in enumerate(numeric, start=1):
         for j, m in enumerate(modes):
             g = ok[ok["mode"].map(_mode_label) == m]
             x = pd.to_numeric(g[a], errors="coerce")
-            for r, key in ((1, "turn_radius_error_pct"), (2, "roll_rms_deg")):
+            for r, (key, _) in enumerate(keys, start=1):
                 fig.add_scatter(x=x, y=g[key], mode="markers", name=m, legendgroup=m,
                                 showlegend=c == 1 and r == 1, marker={"color": COLORS[j % len(COLORS)], "size": 5},
-                                text=g["id"], row=r, col=c)
-    fig.update_yaxes(title_text="radius error (%)", row=1, col=1)
-    fig.update_yaxes(title_text="roll RMS (°)", row=2, col=1)
-    fig.update_layout(height=560, title="Metrics against the varied parameters (completed runs)")
+                                text=g["label"] if "label" in g.columns else g["id"], row=r, col=c)
+    for r, (_, title) in enumerate(keys, start=1):
+        fig.update_yaxes(title_text=title, row=r, col=1)
+    fig.update_layout(height=280 * len(keys) + 100, title="Metrics against the varied parameters (completed runs)")
     return fig
 
 
-def _table(df, cols: list[str], code: tuple[str, ...] = ("command",)) -> str:
-    head = "".join(f"<th>{html.escape(c)}</th>" for c in cols)
+def _metric_cell(r, key: str) -> tuple[str, str]:
+    """(text, css class) of a run's metric: the number, ``n/a (why)`` or ``—`` (``stuck since``: never)."""
+    v = r.get(key)
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        why = why_not(r, key)
+        return (f"n/a ({why})", "na") if why else ("never" if key == "stuck_since_s" else "—", "")
+    return (f"{v:.4g}" if isinstance(v, float) else str(v)), ""
+
+
+def _tooltip(r, axes: list[str]) -> str:
+    """A run's full values: id, index, each varied value as the sweep file writes it, the seed."""
+    lines = [f"run {r.get('id')} (#{r.get('index')})"]
+    lines += [f"{a} = {r.get(a)}" for a in axes if a in r]
+    if r.get("seed") is not None and not (isinstance(r.get("seed"), float) and math.isnan(r.get("seed"))):
+        lines.append(f"seed = {r.get('seed')}")
+    return "\n".join(lines)
+
+
+def _html_table(head: list[str], rows: list[list[tuple[str, str]]], notes: list[str], *,
+                titles: list[str] | None = None, after: list[str] | None = None, what: str = "row") -> str:
+    """A table of text cells ((text, css class); the first column is the label, ``titles`` its tooltips), the
+    ``notes`` (columns the same in every row) on a line above it, ``after`` a full-width row after each row."""
+    status = head.index("status") if "status" in head else -1
     body = []
-    for _, r in df.iterrows():
-        cells = []
-        for c in cols:
-            v = r[c]
-            if c in code:
-                cells.append(f"<td class='cmd'><code>{html.escape(str(v))}</code></td>")
-            elif c == "status":
-                color = STATUS_COLORS.get(str(v), "#222")
-                cells.append(f"<td style='color:{color}'><b>{html.escape(str(v))}</b></td>")
-            elif c in ("reason", "error"):
-                cells.append(f"<td class='text'>{html.escape('' if v is None else str(v))}</td>")
-            elif isinstance(v, float):
-                cells.append(f"<td>{'—' if math.isnan(v) else f'{v:.4g}'}</td>")
+    for i, cells in enumerate(rows):
+        tds = []
+        for j, (text, cls) in enumerate(cells):
+            attrs = f" class='{cls}'" if cls else ""
+            if j == 0:
+                attrs = " class='label'" + (f" title='{html.escape(titles[i])}'" if titles else "")
+            if j == status:
+                text = f"<b style='color:{STATUS_COLORS.get(text, '#222')}'>{html.escape(text)}</b>"
             else:
-                cells.append(f"<td>{html.escape('' if v is None else str(v))}</td>")
-        body.append("<tr>" + "".join(cells) + "</tr>")
-    return f"<table><thead><tr>{head}</tr></thead><tbody>{''.join(body)}</tbody></table>"
+                text = html.escape(text)
+            tds.append(f"<td{attrs}>{text}</td>")
+        body.append("<tr>" + "".join(tds) + "</tr>")
+        if after:
+            body.append(f"<tr class='cmd'><td colspan='{len(head)}'><code>{html.escape(after[i])}</code></td></tr>")
+    line = f"<p class='const'>Same in every {what}: {html.escape('; '.join(notes))}.</p>" if notes else ""
+    return (f"{line}<table><thead><tr>{''.join(f'<th>{html.escape(h)}</th>' for h in head)}</tr></thead>"
+            f"<tbody>{''.join(body)}</tbody></table>")
 
 
-def _summary_html(summary_df, by: list[str]) -> str:
-    head = [*(_label(c) for c in by), "runs", "success", "fell", "diverged", "error", "abs. radius error p50 (%)",
-            "p90 (%)", "roll RMS p50 (°)", "p90 (°)", "pitch RMS p50 (°)"]
-    rows = []
-    for _, r in summary_df.iterrows():
-        cells = [_cell(c, r[c]) for c in by]
-        cells += [str(int(r["runs"])), f"{100 * r['success_rate']:.1f} %", str(int(r["fell"])),
-                  str(int(r["diverged"])), str(int(r["error"])), _f(r["radius_err_p50"]), _f(r["radius_err_p90"]),
-                  _f(r["roll_rms_p50"]), _f(r["roll_rms_p90"]), _f(r["pitch_rms_p50"])]
-        rows.append("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in cells) + "</tr>")
-    return ("<table><thead><tr>" + "".join(f"<th>{html.escape(h)}</th>" for h in head) + "</tr></thead><tbody>"
-            + "".join(rows) + "</tbody></table>")
+def runs_table(df, axes: list[str], keys: tuple[str, ...], *, text: tuple[str, ...] = ("error",),
+               commands: bool = False) -> str:
+    """The runs of ``df`` as a table: label (tooltip: the full values), status, the metrics ``keys``, the ``text``
+    columns; the columns the same in every run on a line above; ``commands``: each run's rerun command below it."""
+    names = dict(RUN_METRICS)
+    head = ["run", "status", *(names.get(k, k) for k in keys), *text]
+    rows, titles = [], []
+    for _, r in df.iterrows():
+        cells = [(str(r.get("label") or r.get("id")), ""), (str(r.get("status")), "")]
+        cells += [_metric_cell(r, k) for k in keys]
+        cells += [("" if r.get(c) is None or (isinstance(r.get(c), float) and math.isnan(r.get(c))) else
+                   str(r.get(c)), "text") for c in text]
+        rows.append(cells)
+        titles.append(_tooltip(r, axes))
+    plain = [[c for c, _ in cells] for cells in rows]
+    head2, _, notes = fold(head, plain, keep=(0,))
+    cols = [head.index(h) for h in head2]
+    rows = [[cells[i] for i in cols] for cells in rows]
+    after = [str(r.get("command")) for _, r in df.iterrows()] if commands else None
+    return _html_table(head2, rows, notes, titles=titles, after=after, what="run")
 
 
-_CSS = """body{font-family:system-ui,sans-serif;margin:1.5em;color:#222}table{border-collapse:collapse;margin:1em 0;
-font-size:.9em}td,th{border:1px solid #ccc;padding:.2em .5em;text-align:right;vertical-align:top;white-space:nowrap}
-th{white-space:normal}td.cmd,td.text{text-align:left;white-space:normal;min-width:16em}
-td.cmd{font-size:.85em;min-width:48em;overflow-wrap:anywhere}.note{color:#555;font-size:.9em}
+def _summary_html(summary_df, by: list[str], base: dict[str, Any] | None = None) -> str:
+    head, rows, full, notes = summary_cells(summary_df, by, base)
+    cells = [[(c, "na" if c.startswith("n/a") else "") for c in row] for row in rows]
+    return _html_table(head, cells, notes, titles=full, what="group")
+
+
+_CSS = """body{font-family:system-ui,sans-serif;margin:1.5em;color:#222;max-width:100%}table{border-collapse:collapse;
+margin:.5em 0 1em;font-size:.85em}td,th{border:1px solid #ccc;padding:.2em .4em;text-align:right;vertical-align:top;
+white-space:nowrap}th{white-space:normal;max-width:9em}th:first-child{text-align:left}td.label{text-align:left;white-space:normal;min-width:12em;
+max-width:26em}td.text{text-align:left;white-space:normal;max-width:22em;overflow-wrap:anywhere}td.na{color:#666;
+white-space:normal;max-width:10em}tr.cmd td{text-align:left;white-space:normal;overflow-wrap:anywhere;border-top:0;
+font-size:.9em;color:#444}.note,.const{color:#555;font-size:.9em}.const{margin:.3em 0}
 .fig{margin:1.5em 0;border-top:1px solid #eee}"""
 
 
@@ -156,6 +224,7 @@ def build(sweep, df, summary_df, by: list[str], path: Path, *, skipped_text: str
 
     path = Path(path)
     title = f"quadturn sweep: {sweep.name}"
+    base = context(sweep)
     divs = []
     if not df.empty:
         figs = [_fig_status(df), _fig_distributions(df), _fig_parameters(df, sweep.axes)]
@@ -163,15 +232,16 @@ def build(sweep, df, summary_df, by: list[str], path: Path, *, skipped_text: str
             fig.update_layout(template="plotly_white", margin={"l": 60, "r": 20, "t": 70, "b": 50})
             divs.append(f"<div class='fig'>{fig.to_html(full_html=False, include_plotlyjs=False, div_id=f'fig{i}')}"
                         "</div>")
+        missing = unmeasured(df, [k for k, _ in DIST_METRICS])
+        if missing:
+            names = dict(DIST_METRICS)
+            divs.append("<p class='note'>Not in the figures, as no completed run measured them: "
+                        + html.escape("; ".join(f"{names[k]}: n/a ({w})" for k, w in missing.items())) + ".</p>")
     counts = df["status"].value_counts().to_dict() if not df.empty else {}
     status_line = ", ".join(f"{n} {s}" for s, n in counts.items())
     axes = sweep.axes
-    worst_cols = ["id", "status", *axes, "seed", "mode", "turn_radius_error_pct", "roll_rms_deg", "sim_time_s",
-                  "reason", "error", "command"]
-    all_cols = ["id", "index", *axes, "seed", "status", "mode", "turn_radius_m", "turn_radius_error_pct",
-                "roll_rms_deg", "roll_max_deg", "pitch_rms_deg", "progress_m", "path_length_m", "stuck_since_s",
-                "yaw_rate_rms_error_deg_s", "cost_of_transport", "foot_slip_m_per_m", "sim_time_s", "task_time_s",
-                "error"]
+    keys = tuple(k for k, _ in RUN_METRICS if k in df.columns)
+    need = metrics.MIN_WINDOW_PERIODS
     page = (
         HTML_HEAD +
         f"<title>{html.escape(title)}</title><style>{_CSS}</style>"
@@ -184,15 +254,18 @@ def build(sweep, df, summary_df, by: list[str], path: Path, *, skipped_text: str
         f"<p>{len(df)} of {len(sweep.runs)} planned runs have results ({html.escape(status_line or 'none')})"
         f"{html.escape(skipped_text)}.</p>"
         "<h2>Summary per group</h2>"
-        f"{_summary_html(summary_df, by) if not summary_df.empty else '<p>no runs</p>'}"
+        f"{_summary_html(summary_df, by, base) if not summary_df.empty else '<p>no runs</p>'}"
         "<p class='note'>Success = the run completed its duration without falling or diverging. Percentiles over "
-        "the completed runs; metrics after the first two gait periods (quadturn.metrics).</p>"
+        "the completed runs where the metric exists (n = how many of the group's completed runs); metrics after the "
+        f"first two gait periods; a turning radius needs a window of at least {need} gait periods in which the "
+        f"heading turned at least {metrics.MIN_ARC_DEG:g}°, else it is n/a (quadturn.metrics). Labels: what differs "
+        "from the sweep's base; the full values are in each label's tooltip.</p>"
         f"{''.join(divs)}"
         f"<h2>Worst runs</h2><p class='note'>Failed runs first (error, diverged, fell; earliest end first), then the "
-        f"largest |radius error|. Each command reruns that run alone.</p>"
-        f"{_table(worst_runs(df), [c for c in worst_cols if c in df.columns])}"
+        f"largest |radius error|. Below each, the command that reruns it alone.</p>"
+        f"{runs_table(worst_runs(df), axes, WORST_METRICS, text=('reason', 'error'), commands=True)}"
         f"<details><summary><b>All runs</b> ({len(df)})</summary>"
-        f"{_table(df, [c for c in all_cols if c in df.columns])}</details>"
+        f"{runs_table(df, axes, keys)}</details>"
         "</body></html>\n"
     )
     write_atomic(path, page.encode("utf-8"))

@@ -3,7 +3,10 @@ grouped summary (success rate, |radius error| and roll RMS percentiles) as a mar
 
 A row's ``status`` is ``completed``, ``stuck`` (ran its duration, but the trunk stopped making progress:
 :mod:`quadturn.metrics`), ``fell``, ``diverged`` or ``error``; success means ``completed``. Percentiles
-are over the completed runs of a group (``—`` when it has none).
+are over the completed runs of a group where the metric exists, and say how many (``n = k of N``); a metric no
+completed run of a group supports is ``n/a (why)`` (:data:`quadturn.metrics.MIN_ARC_DEG`, ...). Runs and groups are
+labelled by what differs from the sweep's base (:func:`quadturn.labels.label`); the tables' columns that are the
+same in every row are one line above the table.
 """
 
 from __future__ import annotations
@@ -15,6 +18,7 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
+from quadturn import labels
 from quadturn.master.outputs import jsonable
 from quadturn.metrics import ROUTE_KEYS
 from quadturn.resources import write_atomic
@@ -25,10 +29,13 @@ RESULTS_FILE = "results.csv"
 METRIC_COLUMNS = (
     "turn_radius_m", "desired_radius_m", "turn_radius_error_pct", "roll_rms_deg", "roll_max_deg", "pitch_rms_deg",
     "pitch_max_deg", "distance_m", "yaw_rate_mean_deg_s", "heading_drift_deg", "lateral_drift_m", "sim_time_s",
-    "wall_time_s", "real_time_factor", "task_time_s", *ROUTE_KEYS,
+    "wall_time_s", "real_time_factor", "task_time_s", *ROUTE_KEYS, "analysis_window_s", "swept_arc_deg",
 )
-
-MODE_NAMES = {0: "0 fixed impedance", 1: "1 variable impedance", 2: "2 proposed (variable + geometric)"}
+PERCENTILES = (("radius_err", "turn_radius_error_pct", "abs. radius error p50 / p90 (%)", True),
+               ("roll_rms", "roll_rms_deg", "roll RMS p50 / p90 (°)", True),
+               ("pitch_rms", "pitch_rms_deg", "pitch RMS p50 (°)", False),
+               ("progress", "progress_m", "progress p50 (m)", False))
+"""The grouped summary's percentiles: (prefix, metric, heading, with p90); |.| of the radius error."""
 
 
 def append_row(path: Path, row: dict[str, Any]) -> None:
@@ -65,19 +72,37 @@ def column_name(path: str, seed_path: str) -> str:
     return "seed" if path == seed_path else path
 
 
+def context(sweep) -> dict[str, Any]:
+    """The sweep's base: its scenario's mapping with the fixed overrides (what a label differs from)."""
+    from quadturn.scenario import apply_override
+
+    raw = sweep.raw()
+    for s in sweep.fixed:
+        apply_override(raw, s)
+    return raw
+
+
+def run_label(sweep, run, base: dict[str, Any] | None = None) -> str:
+    """A run's label: its varied values and seed in words (:func:`quadturn.labels.label`)."""
+    seed = {sweep.spec.seed_path: run.seed} if run.seed is not None else {}
+    return labels.label({**run.values, **seed}, context(sweep) if base is None else base)
+
+
 def table(sweep, rows: Iterable[dict[str, Any]]):
-    """One pandas row per planned run that has a result, in plan order: id, index, the varied values, seed,
-    status, reason, error, mode, the summary metrics, worker, finished_at, command."""
+    """One pandas row per planned run that has a result, in plan order: id, index, label (what the run varies,
+    in words), the varied values, seed, status, reason, error, mode, the summary metrics, not_measured (JSON
+    {metric: why}, empty when all were measured), worker, finished_at, command."""
     import pandas as pd
 
     by_id = {r["id"]: r for r in rows}
     axes = sweep.axes
+    base = context(sweep)
     records = []
     for run in sweep.runs:
         r = by_id.get(run.id)
         if r is None:
             continue
-        rec: dict[str, Any] = {"id": run.id, "index": run.index}
+        rec: dict[str, Any] = {"id": run.id, "index": run.index, "label": run_label(sweep, run, base)}
         for a in axes:
             v = run.values.get(a)
             rec[a] = json.dumps(v) if isinstance(v, list | dict) else v
@@ -89,12 +114,13 @@ def table(sweep, rows: Iterable[dict[str, Any]]):
         rec["mode"] = r.get("mode")
         for k in METRIC_COLUMNS:
             rec[k] = r.get(k)
+        rec["not_measured"] = json.dumps(r["not_measured"], ensure_ascii=False) if r.get("not_measured") else ""
         rec["worker"] = r.get("worker", "")
         rec["finished_at"] = r.get("finished_at", "")
         rec["command"] = run.command
         records.append(rec)
-    cols = ["id", "index", *axes, "seed", "status", "reason", "error", "mode", *METRIC_COLUMNS, "worker",
-            "finished_at", "command"]
+    cols = ["id", "index", "label", *axes, "seed", "status", "reason", "error", "mode", *METRIC_COLUMNS,
+            "not_measured", "worker", "finished_at", "command"]
     df = pd.DataFrame.from_records(records, columns=cols)
     for k in METRIC_COLUMNS:
         df[k] = pd.to_numeric(df[k], errors="coerce")
@@ -121,9 +147,22 @@ def _pct(values, q: float) -> float:
     return float(np.percentile(values, q)) if len(values) else math.nan
 
 
+def why_not(row: dict[str, Any] | Any, key: str) -> str | None:
+    """Why a run's metric ``key`` is null (its ``not_measured``, a mapping or the CSV's JSON text), or None."""
+    got = row.get("not_measured") if hasattr(row, "get") else None
+    if isinstance(got, str):
+        try:
+            got = json.loads(got) if got else {}
+        except ValueError:
+            got = {}
+    return got.get(key) if isinstance(got, dict) else None
+
+
 def grouped(df, by: list[str]):
-    """Per group: runs, completed, success rate, |radius error| p50/p90 (%), roll RMS p50/p90 (deg), pitch RMS
-    p50 (deg), over the completed runs."""
+    """Per group: runs, completed, stuck, fell, diverged, error, success rate and, over the completed runs where
+    the metric exists, |radius error| p50/p90 (%), roll RMS p50/p90 (deg), pitch RMS p50 (deg), progress p50 (m),
+    each with ``<prefix>_n`` (how many runs it counted) and ``<prefix>_why`` (why the others have none: the most
+    common reason)."""
     import pandas as pd
 
     out = []
@@ -134,56 +173,91 @@ def grouped(df, by: list[str]):
     for key, g in groups:
         key = key if isinstance(key, tuple) else (key,)
         ok = g[g["status"] == "completed"]
-        err = ok["turn_radius_error_pct"].abs().dropna().to_numpy()
-        roll = ok["roll_rms_deg"].dropna().to_numpy()
-        pitch = ok["pitch_rms_deg"].dropna().to_numpy()
         rec = dict(zip(by, key, strict=True)) if keys != [None] else {}
         counts = g["status"].value_counts()
-        prog = ok["progress_m"].dropna().to_numpy() if "progress_m" in ok.columns else []
         rec.update(runs=len(g), completed=int(counts.get("completed", 0)), stuck=int(counts.get("stuck", 0)),
                    fell=int(counts.get("fell", 0)),
                    diverged=int(counts.get("diverged", 0)), error=int(counts.get("error", 0)),
-                   success_rate=float(counts.get("completed", 0)) / len(g),
-                   radius_err_p50=_pct(err, 50), radius_err_p90=_pct(err, 90),
-                   roll_rms_p50=_pct(roll, 50), roll_rms_p90=_pct(roll, 90), pitch_rms_p50=_pct(pitch, 50),
-                   progress_p50=_pct(prog, 50))
+                   success_rate=float(counts.get("completed", 0)) / len(g))
+        for prefix, metric, _, p90 in PERCENTILES:
+            col = ok[metric] if metric in ok.columns else pd.Series([math.nan] * len(ok), index=ok.index)
+            col = pd.to_numeric(col, errors="coerce")
+            vals = (col.abs() if prefix == "radius_err" else col).dropna().to_numpy()
+            rec[f"{prefix}_p50"] = _pct(vals, 50)
+            if p90:
+                rec[f"{prefix}_p90"] = _pct(vals, 90)
+            rec[f"{prefix}_n"] = len(vals)
+            reasons = [why_not(r, metric) for _, r in ok[col.isna()].iterrows()]
+            reasons = [w for w in reasons if w]
+            rec[f"{prefix}_why"] = max(set(reasons), key=reasons.count) if reasons else ""
         out.append(rec)
     return pd.DataFrame(out)
 
 
-def _label(col: str) -> str:
-    return {"mode": "mode", "terrain.max_height": "bumps up to (cm)"}.get(col, col)
-
-
-def _cell(col: str, v: Any) -> str:
-    if v is None or (isinstance(v, float) and math.isnan(v)):
-        return "—"
-    if col == "mode":
-        try:
-            return MODE_NAMES.get(int(v), str(v))
-        except (TypeError, ValueError):
-            return str(v)
-    if col == "terrain.max_height":
-        return f"{100 * float(v):g}"
-    return f"{v:g}" if isinstance(v, float) else str(v)
+def _path(col: str) -> str:
+    """The scenario path of a group column (``mode`` is the controller's)."""
+    return labels.CTRL + "mode" if col == "mode" else col
 
 
 def _f(v: float, digits: int = 2) -> str:
     return "—" if v is None or not math.isfinite(v) else f"{v:.{digits}f}"
 
 
-def markdown(summary_df, by: list[str]) -> str:
-    """The grouped summary as a GitHub markdown table."""
-    head = [*(_label(c) for c in by), "runs", "success", "stuck", "fell", "diverged", "error",
-            "abs. radius error p50 (%)", "p90 (%)", "roll RMS p50 (°)", "p90 (°)", "progress p50 (m)"]
-    lines = ["| " + " | ".join(head) + " |", "|" + "|".join("---" if i < len(by) else "---:"
-                                                         for i in range(len(head))) + "|"]
+def percentile_cell(r, prefix: str, p90: bool) -> str:
+    """``p50 / p90 (n = k of N)`` over a group's completed runs, or ``n/a (why; n = 0 of N)``."""
+    n, total = int(r[f"{prefix}_n"]), int(r["completed"])
+    if total == 0:
+        return "n/a (no completed run)"
+    if n == 0:
+        why = r.get(f"{prefix}_why") or "not measured"
+        return f"n/a ({why}; n = 0 of {total})"
+    value = f"{_f(r[f'{prefix}_p50'])} / {_f(r[f'{prefix}_p90'])}" if p90 else _f(r[f"{prefix}_p50"])
+    return f"{value} (n = {n} of {total})"
+
+
+def fold(head: list[str], rows: list[list[str]], keep: tuple[int, ...] = ()) -> tuple[list[str], list[list[str]],
+                                                                                          list[str]]:
+    """Columns whose cells are the same in every row (of two or more) out of the table: (head, rows, ``"head:
+    cell"`` of each column taken out); the columns at ``keep`` stay."""
+    if len(rows) < 2:
+        return head, rows, []
+    same = [i for i in range(len(head)) if i not in keep and len({r[i] for r in rows}) == 1]
+    notes = [f"{head[i]}: {rows[0][i]}" for i in same if rows[0][i] != ""]
+    cols = [i for i in range(len(head)) if i not in same]
+    return [head[i] for i in cols], [[r[i] for i in cols] for r in rows], notes
+
+
+def summary_cells(summary_df, by: list[str], base: dict[str, Any] | None = None) \
+        -> tuple[list[str], list[list[str]], list[str], list[str]]:
+    """The grouped summary as text cells: (head, rows, each row's full values as ``path = value`` text, the notes
+    of the columns that are the same in every group). A group is labelled by the ``by`` values that differ between
+    groups (:func:`quadturn.labels.label`); the ones that do not are the first note."""
+    varying = [c for c in by if summary_df[c].astype(str).nunique() > 1] if len(summary_df) > 1 else list(by)
+    fixed = [c for c in by if c not in varying]
+    head = ["group", "runs", "success", "stuck", "fell", "diverged", "error", *(h for _, _, h, _ in PERCENTILES)]
+    rows, full = [], []
     for _, r in summary_df.iterrows():
-        cells = [_cell(c, r[c]) for c in by]
+        cells = [labels.label({_path(c): r[c] for c in varying}, base) if varying else "all runs"]
         cells += [str(int(r["runs"])), f"{100 * r['success_rate']:.1f} %", str(int(r["stuck"])), str(int(r["fell"])),
-                  str(int(r["diverged"])), str(int(r["error"])), _f(r["radius_err_p50"]), _f(r["radius_err_p90"]),
-                  _f(r["roll_rms_p50"]), _f(r["roll_rms_p90"]), _f(r["progress_p50"])]
-        lines.append("| " + " | ".join(cells) + " |")
+                  str(int(r["diverged"])), str(int(r["error"]))]
+        cells += [percentile_cell(r, prefix, p90) for prefix, _, _, p90 in PERCENTILES]
+        rows.append(cells)
+        full.append("; ".join(f"{_path(c)} = {r[c]}" for c in by))
+    head, rows, notes = fold(head, rows, keep=(0,))
+    if fixed:
+        first = summary_df.iloc[0]
+        notes.insert(0, labels.label({_path(c): first[c] for c in fixed}, base))
+    return head, rows, full, notes
+
+
+def markdown(summary_df, by: list[str], base: dict[str, Any] | None = None) -> str:
+    """The grouped summary as a GitHub markdown table (:func:`summary_cells`), the columns that are the same in
+    every group on one line above it."""
+    head, rows, _, notes = summary_cells(summary_df, by, base)
+    lines = [f"Same in every group: {'; '.join(notes)}.", ""] if notes else []
+    lines += ["| " + " | ".join(head) + " |",
+              "|" + "|".join("---" if h == "group" else "---:" for h in head) + "|"]
+    lines += ["| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |" for cells in rows]
     return "\n".join(lines) + "\n"
 
 
@@ -202,7 +276,8 @@ def envelope(df, by: tuple[str, ...] = ENVELOPE_CELL, *, comp: str = "fmus.ctrl.
     """The turning envelope per cell (``by``: any of radius, turn_dir, stride and bumps, the terrain class): runs and
     completed runs with the compensation on, |radius error| p50/p90 (%) with it on and off, and the median of
     |error on| - |error off| (percentage points) over the cell, each run against the same run with ``comp`` = 0.
-    A run that did not complete counts as a 100 % error."""
+    A run that did not complete counts as a 100 % error; a completed run whose radius was not measured
+    (:data:`quadturn.metrics.MIN_ARC_DEG`) is left out."""
     import pandas as pd
 
     par = "fmus.ctrl.parameters."
@@ -216,7 +291,8 @@ def envelope(df, by: tuple[str, ...] = ENVELOPE_CELL, *, comp: str = "fmus.ctrl.
     for k, g in both.groupby(list(by), sort=False):
         k = k if isinstance(k, tuple) else (k,)
         out.append(dict(zip(by, k, strict=True), runs=len(g), completed=int((g["status"] == "completed").sum()),
-                        p50=_pct(g["err"], 50), p90=_pct(g["err"], 90), off_p50=_pct(g["err_off"].dropna(), 50),
+                        p50=_pct(g["err"].dropna(), 50), p90=_pct(g["err"].dropna(), 90),
+                        off_p50=_pct(g["err_off"].dropna(), 50),
                         off_p90=_pct(g["err_off"].dropna(), 90), vs_off=_pct((g["err"] - g["err_off"]).dropna(), 50)))
     res = pd.DataFrame(out)
     order = {"turn_dir": lambda c: -c, "bumps": lambda c: c.map(lambda b: 0.0 if b == "flat" else float(b[:-3]))}
@@ -261,7 +337,7 @@ def write_outputs(sweep, out: Path, *, summary_md: Path | None = None, group_by:
 
             raise ScenarioError(sweep.file, "--group-by", f"unknown column {col!r} (columns: {', '.join(df.columns)})")
     summary_df = grouped(df, by)
-    md = markdown(summary_df, by) if not df.empty else "(no runs)\n"
+    md = markdown(summary_df, by, context(sweep)) if not df.empty else "(no runs)\n"
     (out / "summary.md").write_text(md, encoding="utf-8")
     if summary_md is not None:
         from quadturn.files import TEXT_MARKER

@@ -49,7 +49,7 @@ STATUSES = ("completed", "stuck", "fell", "diverged", "error")
 SUMMARY_KEYS = (
     "turn_radius_m", "desired_radius_m", "turn_radius_error_pct", "roll_rms_deg", "roll_max_deg", "pitch_rms_deg",
     "pitch_max_deg", "distance_m", "yaw_rate_mean_deg_s", "heading_drift_deg", "lateral_drift_m", "sim_time_s",
-    "wall_time_s", "real_time_factor", "duration_s", *ROUTE_KEYS,
+    "wall_time_s", "real_time_factor", "duration_s", *ROUTE_KEYS, "analysis_window_s", "swept_arc_deg", "not_measured",
 )
 """Copied from the master's run summary into each row."""
 
