@@ -12,6 +12,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from quadturn import metrics
+
 ROOT = Path(__file__).resolve().parents[1]
 QUADTURN = str(Path(sys.executable).parent / "quadturn")
 SCEN = ROOT / "scenarios" / "paper_proposed.yaml"
@@ -77,9 +79,15 @@ def test_summary_agrees_with_values_recomputed_from_the_csv(two_runs):
     assert s["roll_max_deg"] == pytest.approx(np.abs(rel).max(), rel=1e-6)
     pitch = np.degrees(df["plant.rpy[2]"].to_numpy())[w]
     assert s["pitch_rms_deg"] == pytest.approx(np.sqrt(np.mean(pitch ** 2)), rel=1e-6)
-    # geometric least squares: r is the mean distance to the centre, and no nearby centre does better
-    xc, yc = s["circle_center_xy"]
-    r = s["turn_radius_m"]
+    # a 3 s run's 1 s window cannot support a radius: null, with the reason (quadturn.metrics thresholds)
+    span = df["time"].to_numpy()[w][-1] - df["time"].to_numpy()[w][0]
+    assert span < metrics.MIN_WINDOW_PERIODS * s["parameters"]["period"]
+    assert s["analysis_window_s"] == pytest.approx(span)
+    for key in ("turn_radius_m", "circle_center_xy", "turn_radius_error_pct"):
+        assert s[key] is None and s["not_measured"][key] == f"window {span:.3g} s < {metrics.MIN_WINDOW_PERIODS} s"
+    # geometric least squares of the window (what a long enough run reports): r is the mean distance to the
+    # centre, and no nearby centre does better
+    xc, yc, r = metrics.fit_circle(x[w], y[w])
 
     def cost(cx, cy):
         d = np.hypot(x[w] - cx, y[w] - cy)
@@ -89,7 +97,6 @@ def test_summary_agrees_with_values_recomputed_from_the_csv(two_runs):
     best = cost(xc, yc)
     for dx, dy in ((1e-3, 0), (-1e-3, 0), (0, 1e-3), (0, -1e-3)):
         assert cost(xc + dx, yc + dy) >= best
-    assert s["turn_radius_error_pct"] == pytest.approx(100 * (s["turn_radius_m"] - 1.5) / 1.5, rel=1e-9)
     assert (df["ctrl.theta_b"] >= 0).all()  # left turn: bank reference signed + into the turn
 
 
@@ -116,6 +123,7 @@ def test_compare_overlays_runs(tmp_path):
     table = pd.read_csv(out / "summary.csv")
     assert list(table["scenario"]) == ["paper_fixed_impedance", "paper_proposed"]
     assert list(table["mode"]) == [0, 1 * 2]
+    assert list(table["label"]) == ["fixed impedance (mode 0)", "proposed (mode 2)"]  # what differs, in words
     html = (out / "report.html").read_text()
     assert html.count("paper_fixed_impedance") > 3 and "<script src=" not in html
 

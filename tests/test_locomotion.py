@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from quadturn import scenario
+from quadturn import metrics, scenario
 from quadturn.controller import params
 from quadturn.master import Execution
 from quadturn.master.outputs import summary
@@ -99,7 +99,9 @@ def test_paper_variants_rank_as_in_the_paper():
     # Fig. 18-19: fixed impedance worst (leaves the route), variable impedance in between, proposed best
     assert fixed["roll_rms_deg"] > variable["roll_rms_deg"] > 2 * proposed["roll_rms_deg"]
     assert fixed["status"] == "fell" and fixed["sim_time_s"] < variable["sim_time_s"]
-    assert abs(fixed["turn_radius_error_pct"]) > 3 * abs(proposed["turn_radius_error_pct"])
+    # fixed impedance falls before its heading turned enough for a radius (quadturn.metrics.MIN_ARC_DEG)
+    assert fixed["turn_radius_error_pct"] is None and fixed["swept_arc_deg"] < metrics.MIN_ARC_DEG
+    assert fixed["not_measured"]["turn_radius_error_pct"].startswith("turned ")
     assert abs(variable["turn_radius_error_pct"]) > 3 * abs(proposed["turn_radius_error_pct"])
 
 

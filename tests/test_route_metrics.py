@@ -182,3 +182,69 @@ def test_the_report_and_compare_list_the_route_metrics():
     for k in metrics.ROUTE_KEYS:
         assert k in keys
     assert (ROOT / "scenarios").is_dir()
+
+
+@pytest.mark.parametrize("duration", [3.0, 10.0, 17.0, 18.0, 30.0])
+def test_a_radius_needs_the_window_and_the_arc_or_says_why(duration):
+    """The trunk turns V / R rad/s: after the 2 s before the window, 60 deg take 15.7 s of window."""
+    cols = _circle(duration=duration)
+    s = _summ(cols)
+    window = duration - 2 * T
+    arc = math.degrees(V * window / R)
+    assert s["analysis_window_s"] == pytest.approx(window) and s["swept_arc_deg"] == pytest.approx(arc, rel=1e-6)
+    w = cols["time"] >= 2 * T - 1e-9
+    if window < metrics.MIN_WINDOW_PERIODS * T:
+        why = f"window {window:.3g} s < {metrics.MIN_WINDOW_PERIODS} s"
+    elif arc < metrics.MIN_ARC_DEG:
+        why = f"turned {arc:.0f}° < {metrics.MIN_ARC_DEG:g}°"
+    else:
+        why = None
+    assert (duration >= 18.0) == (why is None)
+    if why is None:
+        assert s["turn_radius_m"] == metrics.fit_circle(cols["plant.pos[1]"][w], cols["plant.pos[2]"][w])[2]
+        assert s["turn_radius_m"] == pytest.approx(R, rel=0.01)
+        assert "turn_radius_m" not in s["not_measured"]
+    else:
+        assert s["turn_radius_m"] is None and s["turn_radius_error_pct"] is None and s["circle_center_xy"] is None
+        assert s["not_measured"]["turn_radius_m"] == s["not_measured"]["turn_radius_error_pct"] == why
+    assert s["not_measured"]["heading_drift_deg"] == "not a straight trot" and s["lateral_drift_m"] is None
+    assert s["roll_rms_deg"] is not None  # the window's other metrics stay
+
+
+@pytest.mark.parametrize("duration", [3.0, 8.0])
+def test_drifts_need_a_straight_trot_and_the_window(duration):
+    t = np.arange(0.0, duration + 1e-9, DT)
+    cols = {"time": t, "plant.pos[1]": V * t, "plant.pos[2]": 0.01 * t, "plant.rpy[1]": 0 * t,
+            "plant.rpy[2]": 0 * t, "plant.rpy[3]": 0.002 * t}
+    s = metrics.summarize(cols, radius=R, turn_dir=0, period=T, stride=STRIDE, mass=MASS)
+    assert s["not_measured"]["turn_radius_error_pct"] == "straight trot: no desired radius"
+    if duration - 2 * T < metrics.MIN_WINDOW_PERIODS * T:
+        assert s["heading_drift_deg"] is None and s["not_measured"]["lateral_drift_m"].startswith("window ")
+    else:
+        assert s["heading_drift_deg"] == pytest.approx(math.degrees(0.002 * (duration - 2 * T)))
+        h0, span = 0.002 * 2 * T, duration - 2 * T  # perpendicular to the heading at the window start
+        assert s["lateral_drift_m"] == pytest.approx(-math.sin(h0) * V * span + math.cos(h0) * 0.01 * span)
+        assert "lateral_drift_m" not in s["not_measured"]
+
+
+def test_sweep_percentiles_count_only_the_runs_that_have_the_metric():
+    from quadturn.sweep.results import grouped, markdown
+
+    why = json.dumps({"turn_radius_error_pct": "turned 9° < 60°"})
+    err = [1.0, -3.0, None, 2.0, None, None, 5.0]
+    df = pd.DataFrame({"mode": [2, 2, 2, 2, 1, 1, 1], "status": ["completed"] * 6 + ["fell"],
+                       "turn_radius_error_pct": err, "roll_rms_deg": [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0],
+                       "pitch_rms_deg": [1.0] * 7, "progress_m": [10.0, 11.0, 12.0, 13.0, 1.0, 2.0, 3.0],
+                       "not_measured": ["", "", why, "", why, why, ""]})
+    g = grouped(df, ["mode"]).set_index("mode")
+    assert (g.loc[2, "radius_err_n"], g.loc[2, "completed"]) == (3, 4)
+    assert g.loc[2, "radius_err_p50"] == pytest.approx(np.percentile([1.0, 3.0, 2.0], 50))
+    assert g.loc[2, "radius_err_p90"] == pytest.approx(np.percentile([1.0, 3.0, 2.0], 90))
+    assert (g.loc[1, "radius_err_n"], g.loc[1, "radius_err_why"]) == (0, "turned 9° < 60°")  # the fall's 5 % aside
+    assert g.loc[1, "roll_rms_n"] == 2 and g.loc[1, "roll_rms_p50"] == pytest.approx(5.5)
+    md = markdown(g.reset_index(), ["mode"])
+    rows = {line.split(" | ")[0].lstrip("| "): line for line in md.splitlines() if line.startswith("| ")}
+    assert "2.00 / 2.80 (n = 3 of 4)" in rows["proposed (mode 2)"]
+    assert "n/a (turned 9° < 60°; n = 0 of 2)" in rows["variable impedance (mode 1)"]
+    assert "pitch RMS p50 (°): 1.00" not in md  # differs in n between the groups: stays a column
+    assert md.startswith("Same in every group: stuck: 0; diverged: 0; error: 0.")

@@ -17,7 +17,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from quadturn import cli
+from quadturn import cli, metrics
 from quadturn.sweep.results import METRIC_COLUMNS, read_rows
 from quadturn.sweep.runner import code_fingerprint
 from quadturn.sweep.spec import load_sweep
@@ -57,9 +57,15 @@ def test_smoke_sweep_on_a_local_cluster(tmp_path, capsys):
         assert col in df.columns
     assert set(df["status"]) <= STATUSES
     assert (df["status"] == "completed").all(), df[["id", "status", "reason", "error"]]
-    for k in ("turn_radius_m", "turn_radius_error_pct", "roll_rms_deg", "roll_max_deg", "pitch_rms_deg",
-              "distance_m", "sim_time_s", "wall_time_s"):
+    for k in ("roll_rms_deg", "roll_max_deg", "pitch_rms_deg", "distance_m", "sim_time_s", "wall_time_s"):
         assert df[k].map(math.isfinite).all(), k
+    # 3 s runs: a 1 s window, too short for a radius; the table says why (quadturn.metrics)
+    assert df["turn_radius_m"].isna().all() and df["turn_radius_error_pct"].isna().all()
+    why = [json.loads(n)["turn_radius_error_pct"] for n in df["not_measured"]]
+    assert why == [f"window {w:.3g} s < {metrics.MIN_WINDOW_PERIODS} s" for w in df["analysis_window_s"]]
+    assert list(df["label"][:2]) == ["fixed impedance (mode 0), flat",
+                                     "fixed impedance (mode 0), random, seed 5, bumps ≤ 3 cm, 4 boxes/m², flat "
+                                     "within 0.3 m"]
     assert (df["sim_time_s"] == 3.0).all()
     assert sorted(df["mode"].unique()) == [0, 1, 2]
     assert df["worker"].nunique() == 2  # both process workers ran runs
@@ -72,7 +78,8 @@ def test_smoke_sweep_on_a_local_cluster(tmp_path, capsys):
     assert not re.search(r"<script[^>]*\bsrc=", html) and len(html) > 1_000_000  # plotly.js inlined, no CDN
     assert "Worst runs" in html and "quadturn run " in html and "success" in html
     md = (out / "summary.md").read_text().splitlines()
-    assert len(md) == 2 + 6 and md[0].startswith("| mode |") and "100.0 %" in md[2]
+    assert len(md) == 2 + 2 + 6 and md[2].startswith("| group |") and md[4].startswith("| fixed impedance (mode 0)")
+    assert "success: 100.0 %" in md[0] and "n/a (window" in md[0]  # the same in every group: above the table
     assert "ran 6 runs, skipped 0" in stdout
 
 
