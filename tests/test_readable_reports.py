@@ -1,7 +1,8 @@
 """Issue 32's acceptance: the reports a person reads at a glance. Headless Chromium at 1280 x 900 on the report of
 the ``smoke`` sweep, of ``robustness --limit 24`` (3 s runs: ``--set duration=3``, the cheapest run that still
 goes through the whole sweep, its 24 runs and 6 groups) and of a ``compare`` of the three paper scenarios (60 s):
-no horizontal scrolling and every metrics column in the window. Plus what the tables say: labels in words,
+no horizontal scrolling and every metrics column in the window; the same for the shipped sweeps with the longest
+labels and the most runs, on made-up rows. Plus what the tables say: labels in words,
 radius n/a with the reason for 3 s runs, unchanged for 60 s runs, the percentiles' counts."""
 
 from __future__ import annotations
@@ -18,6 +19,8 @@ import pandas as pd
 import pytest
 
 from quadturn import cli, metrics
+from quadturn.sweep.results import METRIC_COLUMNS, write_outputs
+from quadturn.sweep.spec import load_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = [ROOT / "scenarios" / f"paper_{m}.yaml" for m in ("fixed_impedance", "variable_impedance", "proposed")]
@@ -132,3 +135,35 @@ def test_compare_keeps_a_60_s_runs_radius_and_says_why_a_fall_has_none(compare):
     html = (compare / "report.html").read_text()
     assert f"n/a (turned {summaries['paper_fixed_impedance']['swept_arc_deg']:.0f}° &lt; 60°)" in html
     assert "n/a (not a straight trot)" in html
+
+
+def _fake_rows(sweep, path: Path) -> None:
+    """A results row for every planned run (no simulation): mixed statuses, an error, radii measured or not."""
+    rng = np.random.default_rng(0)
+    with open(path, "w") as f:
+        for i, run in enumerate(sweep.runs):
+            status = ["completed", "completed", "completed", "fell", "stuck", "error"][i % 6]
+            row = {"id": run.id, "status": status, "reason": "ran the full 60 s", "mode": i % 3,
+                   "error": "RuntimeError: a worker's long message " * 4 if status == "error" else "",
+                   **{k: float(rng.uniform(-60, 60)) for k in METRIC_COLUMNS}}
+            if i % 4 == 0:
+                why = "turned 39° < 60°"
+                row.update(turn_radius_m=None, turn_radius_error_pct=None,
+                           not_measured={"turn_radius_m": why, "turn_radius_error_pct": why})
+            f.write(json.dumps(row) + "\n")
+
+
+@needs_browser
+@pytest.mark.parametrize("name", ["sensing", "envelope"])
+def test_the_longest_shipped_sweeps_tables_fit_too(name, tmp_path):
+    """The sweeps with the longest labels (sensing: motor and sensor models) and the most varied paths (envelope:
+    terrain, r, direction, stride, compensation; its first 112 runs, flat and one random terrain), with made-up
+    rows: the tables' layout, not the runs, is under test."""
+    sweep = load_sweep(ROOT / "scenarios" / "sweeps" / f"{name}.yaml", limit=112)
+    _fake_rows(sweep, tmp_path / "runs.jsonl")
+    write_outputs(sweep, tmp_path)
+    with browser.chromium(tmp_path / "profile", window="1280,900") as s:
+        s.open(tmp_path / "report.html")
+        s.wait("return document.readyState === 'complete'")
+        got = s.js(LAYOUT)
+    assert got["doc"] <= got["win"] and got["outside"] == [], got

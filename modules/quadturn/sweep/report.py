@@ -16,7 +16,7 @@ from typing import Any
 from quadturn import labels, metrics
 from quadturn.files import HTML_HEAD
 from quadturn.resources import write_atomic
-from quadturn.sweep.results import context, fold, summary_cells, why_not
+from quadturn.sweep.results import common_reason, context, fold, summary_cells, why_not
 
 COLORS = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b")
 STATUS_COLORS = {"completed": "#2ca02c", "stuck": "#bcbd22", "fell": "#ff7f0e", "diverged": "#9467bd",
@@ -81,8 +81,7 @@ def unmeasured(df, keys) -> dict[str, str]:
     out = {}
     for key in keys:
         if key in ok.columns and not ok[key].notna().any():
-            reasons = [w for _, r in ok.iterrows() if (w := why_not(r, key))]
-            out[key] = max(set(reasons), key=reasons.count) if reasons else "no completed run"
+            out[key] = common_reason(ok, key) or "no completed run"
     return out
 
 
@@ -159,7 +158,8 @@ def _tooltip(r, axes: list[str]) -> str:
 def _html_table(head: list[str], rows: list[list[tuple[str, str]]], notes: list[str], *,
                 titles: list[str] | None = None, after: list[str] | None = None, what: str = "row") -> str:
     """A table of text cells ((text, css class); the first column is the label, ``titles`` its tooltips), the
-    ``notes`` (columns the same in every row) on a line above it, ``after`` a full-width row after each row."""
+    ``notes`` (columns the same in every row) on a line above it, ``after`` a full-width row after each row (HTML;
+    none where it is empty)."""
     status = head.index("status") if "status" in head else -1
     body = []
     for i, cells in enumerate(rows):
@@ -174,17 +174,27 @@ def _html_table(head: list[str], rows: list[list[tuple[str, str]]], notes: list[
                 text = html.escape(text)
             tds.append(f"<td{attrs}>{text}</td>")
         body.append("<tr>" + "".join(tds) + "</tr>")
-        if after:
-            body.append(f"<tr class='cmd'><td colspan='{len(head)}'><code>{html.escape(after[i])}</code></td></tr>")
+        if after and after[i]:
+            body.append(f"<tr class='cmd'><td colspan='{len(head)}'>{after[i]}</td></tr>")
     line = f"<p class='const'>Same in every {what}: {html.escape('; '.join(notes))}.</p>" if notes else ""
     return (f"{line}<table><thead><tr>{''.join(f'<th>{html.escape(h)}</th>' for h in head)}</tr></thead>"
             f"<tbody>{''.join(body)}</tbody></table>")
 
 
-def runs_table(df, axes: list[str], keys: tuple[str, ...], *, text: tuple[str, ...] = ("error",),
+def _below(r, commands: bool) -> str:
+    """The full-width row under a run: its error, then (``commands``) the command that reruns it."""
+    error = r.get("error")
+    parts = [f"<span class='err'>{html.escape(str(error))}</span>"] if isinstance(error, str) and error else []
+    if commands:
+        parts.append(f"<code>{html.escape(str(r.get('command')))}</code>")
+    return "<br>".join(parts)
+
+
+def runs_table(df, axes: list[str], keys: tuple[str, ...], *, text: tuple[str, ...] = (),
                commands: bool = False) -> str:
     """The runs of ``df`` as a table: label (tooltip: the full values), status, the metrics ``keys``, the ``text``
-    columns; the columns the same in every run on a line above; ``commands``: each run's rerun command below it."""
+    columns; the columns the same in every run on a line above; below a run, its error and (``commands``) the
+    command that reruns it alone."""
     names = dict(RUN_METRICS)
     head = ["run", "status", *(names.get(k, k) for k in keys), *text]
     rows, titles = [], []
@@ -199,7 +209,7 @@ def runs_table(df, axes: list[str], keys: tuple[str, ...], *, text: tuple[str, .
     head2, _, notes = fold(head, plain, keep=(0,))
     cols = [head.index(h) for h in head2]
     rows = [[cells[i] for i in cols] for cells in rows]
-    after = [str(r.get("command")) for _, r in df.iterrows()] if commands else None
+    after = [_below(r, commands) for _, r in df.iterrows()]
     return _html_table(head2, rows, notes, titles=titles, after=after, what="run")
 
 
@@ -214,7 +224,7 @@ margin:.5em 0 1em;font-size:.85em}td,th{border:1px solid #ccc;padding:.2em .4em;
 white-space:nowrap}th{white-space:normal;max-width:9em}th:first-child{text-align:left}td.label{text-align:left;white-space:normal;min-width:12em;
 max-width:26em}td.text{text-align:left;white-space:normal;max-width:22em;overflow-wrap:anywhere}td.na{color:#666;
 white-space:normal;max-width:10em}tr.cmd td{text-align:left;white-space:normal;overflow-wrap:anywhere;border-top:0;
-font-size:.9em;color:#444}.note,.const{color:#555;font-size:.9em}.const{margin:.3em 0}
+font-size:.9em;color:#444}.err{color:#d62728}.note,.const{color:#555;font-size:.9em}.const{margin:.3em 0}
 .fig{margin:1.5em 0;border-top:1px solid #eee}"""
 
 
@@ -263,7 +273,7 @@ def build(sweep, df, summary_df, by: list[str], path: Path, *, skipped_text: str
         f"{''.join(divs)}"
         f"<h2>Worst runs</h2><p class='note'>Failed runs first (error, diverged, fell; earliest end first), then the "
         f"largest |radius error|. Below each, the command that reruns it alone.</p>"
-        f"{runs_table(worst_runs(df), axes, WORST_METRICS, text=('reason', 'error'), commands=True)}"
+        f"{runs_table(worst_runs(df), axes, WORST_METRICS, text=('reason',), commands=True)}"
         f"<details><summary><b>All runs</b> ({len(df)})</summary>"
         f"{runs_table(df, axes, keys)}</details>"
         "</body></html>\n"

@@ -14,6 +14,7 @@ from __future__ import annotations
 import json
 import math
 import os
+from collections import Counter
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
@@ -158,6 +159,16 @@ def why_not(row: dict[str, Any] | Any, key: str) -> str | None:
     return got.get(key) if isinstance(got, dict) else None
 
 
+def common_reason(df, key: str) -> str:
+    """The most common reason (``not_measured``; the first seen of a tie) among the rows of ``df`` whose ``key``
+    is null, or ``""``."""
+    import pandas as pd
+
+    rows = df[pd.to_numeric(df[key], errors="coerce").isna()] if key in df.columns else df
+    reasons = [w for _, r in rows.iterrows() if (w := why_not(r, key))]
+    return Counter(reasons).most_common(1)[0][0] if reasons else ""
+
+
 def grouped(df, by: list[str]):
     """Per group: runs, completed, stuck, fell, diverged, error, success rate and, over the completed runs where
     the metric exists, |radius error| p50/p90 (%), roll RMS p50/p90 (deg), pitch RMS p50 (deg), progress p50 (m),
@@ -187,9 +198,7 @@ def grouped(df, by: list[str]):
             if p90:
                 rec[f"{prefix}_p90"] = _pct(vals, 90)
             rec[f"{prefix}_n"] = len(vals)
-            reasons = [why_not(r, metric) for _, r in ok[col.isna()].iterrows()]
-            reasons = [w for w in reasons if w]
-            rec[f"{prefix}_why"] = max(set(reasons), key=reasons.count) if reasons else ""
+            rec[f"{prefix}_why"] = common_reason(ok, metric)
         out.append(rec)
     return pd.DataFrame(out)
 
