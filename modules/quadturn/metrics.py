@@ -3,12 +3,14 @@
 Definitions (angles in degrees in the summary):
 
 - analysis window: samples with ``t >= 2 T`` (T = the controller's step period), i.e. after the first two gait
-  periods; metrics that need it are ``null`` when the run ended before;
+  periods; metrics that need it are ``null`` when the run ended before; ``analysis_window_s`` is its length (first
+  to last sample);
 - ``turn_radius_m``: geometric least-squares circle fit (Gauss-Newton from the algebraic Kasa fit) of the trunk
   origin's xy path (``plant.pos[1]``, ``plant.pos[2]``) in the window; ``turn_radius_error_pct`` =
   100 (r_fit - r) / r against the controller's ``radius`` (``null`` for a straight trot). Both are ``null`` unless
   the window is at least :data:`MIN_WINDOW_PERIODS` periods long and the trunk's heading turned by at least
-  :data:`MIN_ARC_DEG` in it (``swept_arc_deg``, the unwrapped yaw's change over the window);
+  :data:`MIN_ARC_DEG` in it (``swept_arc_deg``, |the unwrapped yaw's change| over the window): the thresholds of
+  :func:`unmeasurable`;
 - ``not_measured``: {metric: why} for every metric that is ``null`` because the run cannot support it (shown as
   "n/a (why)" in tables and reports; a sweep's percentiles leave such runs out and count the others);
 - ``path_length_m``: length of the trunk's xy path over the whole run, sampled at the output interval, the
