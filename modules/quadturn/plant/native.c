@@ -87,8 +87,9 @@ typedef struct {
     size_t contact_point;
     /* NSGS contact solver (Plant._cold_start), off unless lcp_reset */
     int lcp_reset;
-    void *lcp_group;       /* the constraint solver's collision group */
-    const void *lcp_frame; /* a terrain shape frame in it */
+    void *lcp_group;                /* the constraint solver's collision group */
+    const void *const *lcp_frames;  /* the terrain's shape frames in it */
+    long n_lcp_frames;
     double foot_radius;    /* a foot without contact is judged at its sphere's lowest point */
 } qt_plant;
 
@@ -339,9 +340,9 @@ int qt_plant_step(qt_plant *p)
         p->api.set_ext_force(p->trunk, p->push_force, zero, false, true);
         p->push_steps -= 1;
     }
-    if (p->lcp_reset) { /* Plant._cold_start: a new group content drops DART's contact warm start */
-        p->api.group_remove_frame(p->lcp_group, p->lcp_frame);
-        p->api.group_add_frame(p->lcp_group, p->lcp_frame);
+    if (p->lcp_reset) { /* Plant._cold_start: new terrain collision objects drop DART's contact warm starts */
+        for (long i = 0; i < p->n_lcp_frames; ++i) p->api.group_remove_frame(p->lcp_group, p->lcp_frames[i]);
+        for (long i = 0; i < p->n_lcp_frames; ++i) p->api.group_add_frame(p->lcp_group, p->lcp_frames[i]);
     }
     p->api.world_step(p->world, true);
     return qt_plant_refresh(p, 1);

@@ -97,7 +97,8 @@ class QtPlant(ctypes.Structure):
         ("stick_speed2", ctypes.c_double), ("fric_mu", ctypes.c_double * N_FEET),
         ("fric_applied", ctypes.c_double * N_FEET), ("slip", ctypes.c_double * N_FEET),
         ("foot_frames", _vp * N_FEET), ("contact_point", ctypes.c_size_t),
-        ("lcp_reset", ctypes.c_int), ("lcp_group", _vp), ("lcp_frame", _vp), ("foot_radius", ctypes.c_double),
+        ("lcp_reset", ctypes.c_int), ("lcp_group", _vp), ("lcp_frames", ctypes.POINTER(_vp)),
+        ("n_lcp_frames", ctypes.c_long), ("foot_radius", ctypes.c_double),
     ]
 
 
@@ -200,7 +201,7 @@ def bind(plant, st: QtPlant) -> None:
     st.n_shapes = n
     st.n_cache = 0
     if plant._st.lcp_reset:
-        group, frame = plant._lcp_group, plant._lcp_frame
+        group, frames = plant._lcp_group, plant._lcp_frames
         cls = type(group).__name__
         if cls not in _GROUP_TYPEINFO:
             raise native.NativeUnavailable(f"no typeinfo for the collision group {cls}")
@@ -210,7 +211,10 @@ def bind(plant, st: QtPlant) -> None:
         except AttributeError as e:
             raise native.NativeUnavailable(f"dartpy lacks a symbol native.c needs: {e}") from None
         size.restype, size.argtypes = ctypes.c_size_t, [_vp]
-        st.lcp_group, st.lcp_frame = dart.pointer(group, cls), dart.pointer(frame, "ShapeFrame")
+        st.lcp_group = dart.pointer(group, cls)
+        plant._c_lcp_frames = (_vp * len(frames))(*[dart.pointer(f, "ShapeFrame") for f in frames])
+        st.lcp_frames = ctypes.cast(plant._c_lcp_frames, ctypes.POINTER(_vp))
+        st.n_lcp_frames = len(frames)
         if size(st.lcp_group) != group.getNumShapeFrames():
             raise native.NativeUnavailable(f"{cls} is not a CollisionGroup at the same address")
     lay = CONTACT_LAYOUT

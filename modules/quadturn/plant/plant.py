@@ -304,16 +304,23 @@ class Plant:
         cs.setSecondaryBoxedLcpSolver(dantzig)
         self._lcp_group = cs.getCollisionGroup()
         ground = self.terrain.skeleton
-        self._lcp_frame = next(sn for b in range(ground.getNumBodyNodes())
-                               for sn in ground.getBodyNode(b).getShapeNodes() if sn.hasCollisionAspect())
+        self._lcp_frames = [sn for b in range(ground.getNumBodyNodes())
+                            for sn in ground.getBodyNode(b).getShapeNodes() if sn.hasCollisionAspect()]
         self._st.lcp_reset = 1
 
     def _cold_start(self) -> None:
-        """Drop DART's contact warm start (native.c's too): it keeps the last step's impulses per constraint solver
-        and forgets them when its collision group's content changes, here one terrain shape frame taken out and put
-        back (the group's order is the same from the first step on)."""
-        self._lcp_group.removeShapeFrame(self._lcp_frame)
-        self._lcp_group.addShapeFrame(self._lcp_frame)
+        """Drop DART's contact warm starts (native.c's too). DART seeds NSGS from the last step's impulses twice
+        over: per constraint solver (forgotten when its collision group's content changes) and per pair of
+        collision objects in the DART detector's persistent contact manifolds (forgotten with the object). Every
+        terrain shape frame is taken out and put back, so that all of the terrain's collision objects are new and
+        no contact of this step starts from an impulse of the last (the group's order is the same from the first
+        step on). Keeping any of them made a run depend on what ran before in the process (README, "Friction and
+        the contact solver")."""
+        group = self._lcp_group
+        for frame in self._lcp_frames:
+            group.removeShapeFrame(frame)
+        for frame in self._lcp_frames:
+            group.addShapeFrame(frame)
 
     @property
     def contact_solver(self) -> str:
