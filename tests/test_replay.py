@@ -248,12 +248,85 @@ def test_replay_draws_another_robot_with_its_own_geometry(name, tmp_path):
     local = replay.leg_points(f["q"][:1], robot)[0]
     np.testing.assert_allclose(local[:, 0, 0], [robot.hip_x, robot.hip_x, -robot.hip_x, -robot.hip_x], atol=1e-12)
     np.testing.assert_allclose(np.linalg.norm(local[:, 3] - local[:, 2], axis=1), robot.shank, atol=1e-9)
+    own = replay.robot_shapes(robot)
+    _check_own_shapes(robot, own, f)
     with browser.chromium(tmp_path / "profile") as s:
         s.open(out / "report.html")
         s.wait("return window.quadturnReplay && window.quadturnReplay.ready")
         s.js("document.getElementById('replay').scrollIntoView(); window.quadturnReplay.setCamera('fixed');")
-        cfg = s.js("return JSON.parse(document.querySelector('.qt-replay-data').textContent).runs[0];")
-        assert cfg["trunk"] == pytest.approx(list(robot.trunk_size)) and cfg["foot_radius"] == robot.foot_radius
+        cfg = s.js("return JSON.parse(document.querySelector('.qt-replay-data').textContent);")
+        run = cfg["runs"][0]
+        assert run["trunk"] == pytest.approx(list(robot.trunk_size)) and run["foot_radius"] == robot.foot_radius
+        assert run["robot"] == robot.sha256 and len(cfg["robots"][robot.sha256]["shapes"]) == len(own["shapes"])
+        assert s.js("return window.quadturnReplay.shapes(0);") == len(own["shapes"])  # each one drawn
         p, img = _show(s, f, 20)
         assert not s.errors(), s.errors()
         assert _bluish(img[round(p["y"]), round(p["x"])]), (p, img[round(p["y"]), round(p["x"])])
+
+
+def _urdf_counts(robot) -> tuple[int, int]:
+    """(collision primitives, visual meshes) of the robot's file, read from its XML."""
+    import xml.etree.ElementTree as ET
+
+    root = ET.parse(robot.urdf_path).getroot()
+    prims = sum(1 for c in root.iter("collision") for g in c.iter("geometry")
+                for k in g if k.tag in ("box", "sphere", "cylinder", "capsule"))
+    meshes = sum(1 for v in root.iter("visual") for g in v.iter("geometry") for k in g if k.tag == "mesh")
+    return prims, meshes
+
+
+def _check_own_shapes(robot, own, frames) -> None:
+    """The file's shapes, each once (counted from its XML), the meshes decimated to the budget, and every foot sphere
+    where the leg FK puts the foot: body pose (trunk frame) composed with the sphere's place on its body."""
+    prims, meshes = _urdf_counts(robot)
+    kinds = [s["kind"] for s in own["shapes"]]
+    assert len(kinds) - kinds.count("mesh") == prims and kinds.count("mesh") == meshes and not own["note"]
+    assert sum(m["faces"] for m in own["meshes"]) <= replay.MESH_FACES
+    assert {s["mesh"] for s in own["shapes"] if s["kind"] == "mesh"} == set(range(len(own["meshes"])))
+    q = frames["q"][::5]
+    poses = replay.body_poses(robot, q).reshape(len(q), 12, replay.POSE_FLOATS).astype(float)
+    feet = replay.leg_points(q, robot)[:, :, 3]
+    spheres = [s for s in own["shapes"] if s["kind"] == "sphere" and s["size"] == [robot.foot_radius]]
+    for s in spheres:
+        leg = (s["body"] - 1) // 3
+        assert s["body"] == 3 * leg + 3  # on the body the knee moves
+        for k in range(len(q)):
+            x, y, z, w = poses[k, s["body"] - 1, 3:]
+            rot = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+            np.testing.assert_allclose(poses[k, s["body"] - 1, :3] + rot @ np.array(s["pose"][:3]), feet[k, leg],
+                                       atol=2e-6)
+    assert len(spheres) in (0, 4)
+
+
+def test_the_default_robot_is_drawn_as_before_and_meshes_need_trimesh(monkeypatch):
+    """HUNTER's file has only its trunk box and foot spheres: the player's own drawing, nothing added to a report.
+    Without trimesh a robot's visual meshes are left out with a note, its collision primitives stay."""
+    from quadturn.robot import default
+
+    assert replay.robot_shapes(default()) is None
+    if not models.example_robot_data():
+        pytest.skip(f"example-robot-data is not installed ({models.INSTALL})")
+    robot = models.resolve("a1")
+    with_meshes = replay.robot_shapes(robot)
+    replay.robot_shapes.cache_clear()
+    monkeypatch.setitem(sys.modules, "trimesh", None)
+    try:
+        without = replay.robot_shapes(robot)
+    finally:
+        replay.robot_shapes.cache_clear()
+    assert "trimesh is not installed" in without["note"] and not without["meshes"]
+    assert [s for s in with_meshes["shapes"] if s["kind"] != "mesh"] == without["shapes"]
+
+
+@pytest.mark.skipif(not models.example_robot_data(), reason=f"example-robot-data is not installed ({models.INSTALL})")
+@pytest.mark.parametrize("name", ROBOTS)
+def test_a_robots_shapes_add_at_most_5_mb_to_a_60_s_report(name):
+    """What a robot adds to a report: its shapes once and its 12 body poses per frame, for 60 s at the default 30
+    frames/s (base64, as the page holds them)."""
+    robot = models.resolve(name)
+    shapes = len(json.dumps(replay.robot_shapes(robot), separators=(",", ":")))
+    frames = 60 * 30 + 1
+    poses = 4 * -(-frames * 12 * replay.POSE_FLOATS * 4 // 3)
+    assert shapes + poses < 5_000_000, (shapes, poses)

@@ -365,3 +365,47 @@ def test_collision_options_keep_what_they_say_and_the_robot_stands(name, collisi
         assert plant.step() == 0
     assert plant.read("f_n").sum() == pytest.approx(plant.mass * 9.81, rel=0.02)
     assert plant.read("contact").tolist() == [1.0] * 4
+
+
+@needs_erd
+@pytest.mark.parametrize("name", ["anymal_c", "solo12"])
+def test_foot_pos_is_the_foot_point_and_the_native_step_reproduces_it(name):
+    """``plant.foot_pos`` is the description's foot point (ANYmal C's contact sphere centre, 12 cm below its foot
+    link's centre of mass), the point the controller's leg FK places: DART's transform of it, and the leg FK of the
+    plant's joint angles from the trunk pose. The C step reproduces the Python step bit for bit on such a robot,
+    with the static/dynamic friction on (the slip is judged at the foot's sphere, with the body's velocity)."""
+    from quadturn.controller import params
+    from quadturn.controller.kinematics import leg_functions
+    from quadturn.plant import Plant, TerrainSpec
+
+    robot = models.resolve(name)
+    terrain = TerrainSpec.flat(friction_static=0.9)
+    ref, nat = Plant(terrain, robot=robot, native=False), Plant(terrain, robot=robot, native=True)
+    gains = params.defaults(robot)
+    kp, kd = np.tile(gains["kp"], 4), np.tile(gains["kd"], 4)
+    q0 = ref.read("q").copy()
+    touched, states = 0, set()
+    for k in range(600):
+        tau = kp * (q0 - ref.read("q") + 0.3 * math.sin(0.05 * k)) - kd * ref.read("dq")  # legs swaying 0.3 rad
+        ref.set_tau(tau)
+        nat.set_tau(tau)
+        assert ref.step() == nat.step()
+        assert np.array_equal(ref.outputs, nat.outputs) and np.array_equal(ref.foot_slip, nat.foot_slip), k
+        assert np.array_equal(ref.foot_friction, nat.foot_friction), k
+        touched = max(touched, int(ref.read("contact").sum()))
+        states |= set(ref.foot_friction.tolist())
+    assert touched >= 2 and states == {0.6, 0.9}  # on the ground, feet sticking and sliding
+    feet = ref.read("foot_pos").reshape(4, 3)
+    dart_feet = [bn.getWorldTransform().multiply(np.array(leg.foot_point)) for bn, leg in zip(ref._feet, robot.legs,
+                                                                                              strict=True)]
+    np.testing.assert_allclose(feet, dart_feet, atol=1e-12, rtol=0)
+    trunk = ref._trunk.getWorldTransform()
+    q = ref.read("q")
+    for j, leg in enumerate(robot.legs):
+        fk = leg_functions(robot.thigh, robot.shank, robot.abd_offset, SIDE[leg.name], leg.knee)[0]
+        hip = np.array([FORE[leg.name] * robot.hip_x, SIDE[leg.name] * robot.hip_y, robot.hip_z])
+        np.testing.assert_allclose(trunk.multiply(np.asarray(fk(q[3 * j: 3 * j + 3])).ravel() + hip), feet[j],
+                                   atol=1e-9, rtol=0)
+    coms = np.array([bn.getCOM() for bn in ref._feet])
+    if name == "anymal_c":
+        assert np.linalg.norm(coms - feet, axis=1).min() > 0.1  # what foot_pos was before

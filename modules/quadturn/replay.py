@@ -9,6 +9,11 @@ leg kinematics (:func:`quadturn.controller.kinematics.leg_fk`) with the URDF's g
 checks it against DART's body positions. The browser only draws what Python computed: per frame the trunk pose
 and 16 link end points, float32, base64 (:data:`FLOATS_PER_FRAME`).
 
+A robot whose file has shapes beyond its trunk box and foot spheres is also drawn with them (:func:`robot_shapes`):
+its collision primitives and its visual meshes (STL, DAE, OBJ; loaded and decimated with trimesh and
+fast-simplification, the ``robots`` extra, to :data:`MESH_FACES` faces per robot), each on its body, placed per frame
+by :func:`body_poses` (DART's forward kinematics of the recorded joint angles, the plant's skeleton).
+
 The viewer is three.js 0.147.0 from npm, vendored in ``data/`` (see ``data/three.md``) and inlined with a small
 player (``data/replay.js``), so a report stays one file that opens offline.
 """
@@ -21,6 +26,7 @@ import json
 import math
 from functools import cache
 from importlib import resources
+from pathlib import Path
 from types import SimpleNamespace
 from typing import Any
 
@@ -36,6 +42,13 @@ MAX_FRAMES = 4000
 """Frames per run put into a report at most (a longer run is shown at a lower frame rate)."""
 SPEEDS = (0.25, 0.5, 1.0, 2.0, 4.0)
 VENDOR = ("three.min.js", "OrbitControls.js")
+MESH_FACES = 60000
+"""Triangles of all of a robot's visual meshes together in a report at most (each mesh file once, decimated in
+proportion to its size): about 1.1 MB of a report's bytes."""
+MESH_MIN_FACES = 100
+"""A mesh is not decimated below this."""
+POSE_FLOATS = 7
+"""Per leg body and frame: position (3) and orientation quaternion (x, y, z, w) in the trunk frame."""
 
 
 def rotation(rpy: np.ndarray) -> np.ndarray:
@@ -80,6 +93,143 @@ def link_points(pos: np.ndarray, rpy: np.ndarray, q: np.ndarray, robot: RobotDes
     return np.asarray(pos, dtype=float)[:, None, None, :] + np.einsum("nij,nlmj->nlmi", rotation(rpy), local)
 
 
+def _leg_bodies(skel, robot: RobotDescription) -> list:
+    """The 12 bodies the leg joints move (quadturn order), each with the bodies welded to it."""
+    from quadturn.robot import _welded_group
+
+    return [_welded_group(skel.getJoint(name).getChildBodyNode()) for leg in robot.legs for name in leg.joints]
+
+
+def _pose(m: np.ndarray) -> list[float]:
+    import dartpy as dart
+
+    qt = dart.math.Quaternion(np.ascontiguousarray(m[:3, :3]))
+    return [*(float(v) for v in m[:3, 3]), qt.x(), qt.y(), qt.z(), qt.w()]
+
+
+def _shape(shape) -> dict[str, Any] | None:
+    kind = shape.getType()
+    if kind == "BoxShape":
+        return {"kind": "box", "size": [float(v) for v in shape.getSize()]}
+    if kind == "SphereShape":
+        return {"kind": "sphere", "size": [float(shape.getRadius())]}
+    if kind == "CylinderShape":
+        return {"kind": "cylinder", "size": [float(shape.getRadius()), float(shape.getHeight())]}
+    if kind == "CapsuleShape":
+        return {"kind": "capsule", "size": [float(shape.getRadius()), float(shape.getHeight())]}
+    if kind == "EllipsoidShape":
+        return {"kind": "ellipsoid", "size": [float(v) / 2 for v in shape.getDiameters()]}
+    return None
+
+
+def _decimated(path: str, faces: int) -> dict[str, Any]:
+    """One mesh file as float32 vertices and uint32 faces (base64), decimated to about ``faces`` triangles."""
+    import trimesh
+
+    mesh = trimesh.load(path, force="mesh", process=False)
+    if len(mesh.faces) > faces:
+        mesh = mesh.simplify_quadric_decimation(face_count=faces)
+    v = np.asarray(mesh.vertices, dtype=np.float32)
+    f = np.asarray(mesh.faces, dtype=np.uint32)
+    return {"v": base64.b64encode(v.tobytes()).decode("ascii"), "f": base64.b64encode(f.tobytes()).decode("ascii"),
+            "faces": int(len(f))}
+
+
+def _primitives_only(robot: RobotDescription, shapes: list[dict[str, Any]]) -> bool:
+    """Whether ``shapes`` are what the player draws anyway: the trunk box and the foot spheres."""
+    want = sorted([("box", tuple(robot.trunk_size))] + [("sphere", (robot.foot_radius,))] * 4)
+    return sorted((s["kind"], tuple(s["size"])) for s in shapes) == want
+
+
+@cache
+def robot_shapes(robot: RobotDescription) -> dict[str, Any] | None:
+    """The shapes of ``robot``'s file for the player, None when they are only its trunk box and foot spheres (what
+    the player draws for every robot). ``shapes``: each collision primitive and visual mesh on its body (0 the
+    trunk, 1-12 the leg bodies of :func:`body_poses`), its pose in that body's frame (position, quaternion x y z
+    w), a mesh by index into ``meshes`` with its scale; ``meshes``: each mesh file once, decimated
+    (:data:`MESH_FACES` for all together); ``note``: what was left out (no trimesh: the meshes)."""
+    from quadturn.plant.plant import robot_skeleton
+
+    skel = robot_skeleton(robot)
+    skel.setPositions(np.zeros(skel.getNumDofs()))
+    groups = [[skel.getBodyNode(n) for n in robot.trunk_bodies or (robot.trunk_body,)], *_leg_bodies(skel, robot)]
+    shapes, mesh_files = [], {}
+    for k, group in enumerate(groups):
+        inv = np.linalg.inv(np.asarray(group[0].getWorldTransform().matrix()))
+        for bn in group:
+            for sn in bn.getShapeNodes():
+                shape = sn.getShape()
+                at = _pose(inv @ np.asarray(sn.getWorldTransform().matrix()))
+                if sn.hasCollisionAspect() and (d := _shape(shape)) is not None:
+                    shapes.append({**d, "body": k, "pose": at, "visual": False})
+                if sn.hasVisualAspect() and shape.getType() == "MeshShape":
+                    path = shape.getMeshPath()
+                    if Path(path).suffix.lower() in (".stl", ".dae", ".obj"):
+                        idx = mesh_files.setdefault(path, len(mesh_files))
+                        shapes.append({"kind": "mesh", "mesh": idx, "scale": [float(v) for v in shape.getScale()],
+                                       "body": k, "pose": at, "visual": True})
+    if not mesh_files and _primitives_only(robot, shapes):
+        return None
+    meshes, note = [], ""
+    if mesh_files:
+        try:
+            import trimesh
+        except ImportError:
+            trimesh = None
+        if trimesh is None:
+            shapes = [s for s in shapes if s["kind"] != "mesh"]
+            from quadturn.models import INSTALL
+
+            note = f"visual meshes not drawn: trimesh is not installed ({INSTALL})"
+        else:
+            sizes = {path: len(trimesh.load(path, force="mesh", process=False).faces) for path in mesh_files}
+            total = sum(sizes.values())
+            for path in mesh_files:
+                faces = max(MESH_MIN_FACES, int(MESH_FACES * sizes[path] / total)) if total > MESH_FACES else total
+                meshes.append(_decimated(path, faces))
+    return {"shapes": shapes, "meshes": meshes, "note": note}
+
+
+def body_poses(robot: RobotDescription, q: np.ndarray) -> np.ndarray:
+    """(n, 12 x :data:`POSE_FLOATS`) float32: per frame, each leg body's pose in the trunk frame (position, then
+    quaternion x, y, z, w) for (n, 12) joint angles, from DART's forward kinematics of the plant's skeleton."""
+    from quadturn.plant.plant import robot_skeleton
+
+    skel = robot_skeleton(robot)
+    bodies = [g[0] for g in _leg_bodies(skel, robot)]
+    root = skel.getRootBodyNode()
+    dofs = [skel.getDof(i).getName() for i in range(skel.getNumDofs())]
+    idx = np.array([dofs.index(n) for n in robot.file_joint_names])
+    pos = np.zeros(skel.getNumDofs())
+    out = np.zeros((len(q), 12 * POSE_FLOATS), dtype=np.float32)
+    for i, row in enumerate(np.asarray(q, dtype=float)):
+        pos[idx] = row
+        skel.setPositions(pos)
+        inv = np.linalg.inv(np.asarray(root.getWorldTransform().matrix()))
+        out[i] = [v for bn in bodies for v in _pose(inv @ np.asarray(bn.getWorldTransform().matrix()))]
+    return out
+
+
+def run_description(summary: dict[str, Any]) -> RobotDescription | None:
+    """The description of the robot a run's summary names, None when it cannot be had again (a file that moved
+    or changed since: its SHA-256 is not the summary's)."""
+    from quadturn import models
+
+    rob = summary.get("robot") or {}
+    geo = rob.get("description")
+    if not isinstance(geo, dict) or not rob.get("model"):
+        return None
+    base = Path(summary["scenario_file"]).parent if summary.get("scenario_file") else None
+    try:
+        robot = models.resolve(rob["model"], rob.get("packages") or None, rob.get("legs") or None, base)
+    except (ValueError, OSError):
+        try:
+            robot = models.resolve(geo["file"], rob.get("packages") or None, rob.get("legs") or None, base)
+        except (ValueError, OSError, KeyError):
+            return None
+    return robot if robot.sha256 == geo.get("sha256") else None
+
+
 def desired_circle(summary: dict[str, Any], x0: float, y0: float, yaw0: float) -> tuple[float, float, float] | None:
     """(cx, cy, r) of the circle a run starting at (x0, y0) heading ``yaw0`` is asked to trot (None: no turn)."""
     r, tdir = summary.get("desired_radius_m"), summary.get("turn_dir") or 0
@@ -88,14 +238,21 @@ def desired_circle(summary: dict[str, Any], x0: float, y0: float, yaw0: float) -
     return x0 - tdir * r * math.sin(yaw0), y0 + tdir * r * math.cos(yaw0), float(r)
 
 
+def frame_index(frames: dict[str, Any]) -> np.ndarray:
+    """Indices of the frames put into a report: every finite one, at most :data:`MAX_FRAMES` (the last kept)."""
+    keep = np.isfinite(np.column_stack([np.asarray(frames[k], dtype=float) for k in
+                                        ("time", "pos", "rpy", "q", "contact")])).all(axis=1)
+    idx = np.flatnonzero(keep)
+    if len(idx) > MAX_FRAMES:
+        idx = np.unique(np.append(idx[:: math.ceil(len(idx) / MAX_FRAMES)], idx[-1]))
+    return idx
+
+
 def frame_array(frames: dict[str, Any], robot: RobotDescription | None = None) -> np.ndarray:
     """(n, :data:`FLOATS_PER_FRAME`) float32 rows the player reads, at most :data:`MAX_FRAMES` (the last kept),
     rows with a non-finite value left out."""
     t, pos, rpy, q, contact = (np.asarray(frames[k], dtype=float) for k in ("time", "pos", "rpy", "q", "contact"))
-    keep = np.isfinite(np.column_stack([t, pos, rpy, q, contact])).all(axis=1)
-    idx = np.flatnonzero(keep)
-    if len(idx) > MAX_FRAMES:
-        idx = np.unique(np.append(idx[:: math.ceil(len(idx) / MAX_FRAMES)], idx[-1]))
+    idx = frame_index(frames)
     t, pos, rpy, q, contact = t[idx], pos[idx], rpy[idx], q[idx], contact[idx]
     pts = link_points(pos, rpy, q, robot).reshape(len(idx), 48)
     return np.column_stack([t, pos, quaternion(rpy), pts, contact]).astype(np.float32)
@@ -111,9 +268,17 @@ def run_robot(summary: dict[str, Any]) -> Any:
                            trunk_size=tuple(geo["trunk_size"]), trunk_centre=tuple(geo.get("trunk_centre", (0, 0, 0))))
 
 
-def _run_config(label: str, color: str, summary: dict[str, Any], frames: dict[str, Any]) -> dict[str, Any]:
+def _run_config(label: str, color: str, summary: dict[str, Any], frames: dict[str, Any],
+                robots: dict[str, Any]) -> dict[str, Any]:
+    """One run for the player; the shapes of its robot go into ``robots`` (by the file's SHA-256, once per robot)."""
     robot = run_robot(summary)
     a = frame_array(frames, robot)
+    own: dict[str, Any] = {}
+    desc = run_description(summary) if len(a) else None
+    if desc is not None and (shapes := robot_shapes(desc)) is not None:
+        robots.setdefault(desc.sha256, shapes)
+        q = np.asarray(frames["q"], dtype=float)[frame_index(frames)]
+        own = {"robot": desc.sha256, "bodies": base64.b64encode(body_poses(desc, q).tobytes()).decode("ascii")}
     circle = None
     if len(a):
         x0, y0 = float(frames["pos"][0][0]), float(frames["pos"][0][1])
@@ -123,7 +288,7 @@ def _run_config(label: str, color: str, summary: dict[str, Any], frames: dict[st
             "status": str(summary.get("status") or ""), "end": str(end), "end_s": frames["meta"].get("end_s"),
             "circle": circle, "trunk": list(robot.trunk_size), "trunk_centre": list(robot.trunk_centre),
             "foot_radius": robot.foot_radius,
-            "terrain": frames["meta"].get("terrain") or {},
+            "terrain": frames["meta"].get("terrain") or {}, **own,
             "data": base64.b64encode(a.tobytes()).decode("ascii")}
 
 
@@ -133,7 +298,8 @@ def config(runs: list[tuple[str, str, dict[str, Any], dict[str, Any]]], plots: l
     figures to link (``{"id": div id, "kind": "time" | "top"}``: a line at the replay's time on a plot over time,
     a dot per run on the top view; a click on them moves the replay)."""
     robot = robot or default()
-    cfg_runs = [_run_config(*r) for r in runs]
+    robots: dict[str, Any] = {}
+    cfg_runs = [_run_config(*r, robots) for r in runs]
     terrains: list[dict[str, Any]] = []
     for k, r in enumerate(cfg_runs):
         t = r.pop("terrain")
@@ -144,7 +310,7 @@ def config(runs: list[tuple[str, str, dict[str, Any], dict[str, Any]]], plots: l
         else:
             terrains.append({**t, "runs": [k]})
     return {"runs": cfg_runs, "terrains": terrains, "trunk": list(robot.trunk_size),
-            "foot_radius": robot.foot_radius, "speeds": list(SPEEDS), "plots": plots or []}
+            "foot_radius": robot.foot_radius, "speeds": list(SPEEDS), "plots": plots or [], "robots": robots}
 
 
 @cache
@@ -189,7 +355,10 @@ def panel(runs: list[tuple[str, str, dict[str, Any], dict[str, Any]]], plots: li
         "arrow keys step one frame. Trunk and legs from the recorded trunk pose "
         "and joint angles; a foot in contact is orange and ringed on the ground, in swing grey; dashed: the desired "
         "circle; the line on the ground: the trunk's path so far"
-        + ("; click a time plot below to jump there, the plots show the replay's time" if plots else "") + ".</p>"
+        + ("; click a time plot below to jump there, the plots show the replay's time" if plots else "") + "."
+        + (" A robot of its own file is drawn with its shapes: visual meshes (decimated), collision primitives "
+           "(see-through where it has meshes)." if cfg["robots"] else "")
+        + "".join(f" {html.escape(r['note'])}." for r in cfg["robots"].values() if r["note"]) + "</p>"
         f"<script type='application/json' class='qt-replay-data'>{data}</script></section>"
     )
 

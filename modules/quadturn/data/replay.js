@@ -24,6 +24,56 @@
     return new THREE.LineSegments(geo, new THREE.LineBasicMaterial({color: 0x8f9a8f}));
   }
 
+  function decodeU32(b64) {
+    const bin = atob(b64), bytes = new Uint8Array(bin.length);
+    for (let i = 0; i < bin.length; i++) bytes[i] = bin.charCodeAt(i);
+    return new Uint32Array(bytes.buffer);
+  }
+
+  const POSE = 7, SHAPE_OPACITY = 0.35, LEG_MESH = 0x8d939a;
+
+  function shapeGeometry(s, meshes) {
+    // One shape of the file (replay.py robot_shapes) in its body's frame; DART's cylinders and capsules lie along z.
+    const [a, b, c] = s.size || [];
+    if (s.kind === 'box') return new THREE.BoxGeometry(a, b, c);
+    if (s.kind === 'sphere') return new THREE.SphereGeometry(a, 16, 12);
+    if (s.kind === 'ellipsoid') return new THREE.SphereGeometry(1, 16, 12).scale(a, b, c);
+    if (s.kind === 'cylinder') return new THREE.CylinderGeometry(a, a, b, 16).rotateX(Math.PI / 2);
+    if (s.kind === 'capsule') return new THREE.CapsuleGeometry(a, b, 6, 16).rotateX(Math.PI / 2);
+    if (s.kind === 'mesh') return meshes[s.mesh];
+    return null;
+  }
+
+  function robotShapes(own, color) {
+    // The file's shapes per body (0: the trunk, 1-12: the leg bodies): visual meshes opaque, collision primitives
+    // opaque too without meshes, else see-through over them.
+    const meshes = (own.meshes || []).map(m => {
+      const g = new THREE.BufferGeometry();
+      g.setAttribute('position', new THREE.BufferAttribute(decode(m.v), 3));
+      g.setIndex(new THREE.BufferAttribute(decodeU32(m.f), 1));
+      g.computeVertexNormals();
+      return g;
+    });
+    const hasMesh = own.shapes.some(s => s.kind === 'mesh');
+    const bodies = [];
+    for (let k = 0; k < 13; k++) bodies.push(new THREE.Group());
+    for (const s of own.shapes) {
+      const geo = shapeGeometry(s, meshes);
+      if (!geo) continue;
+      const see = hasMesh && !s.visual;
+      const mat = new THREE.MeshLambertMaterial({color: s.body === 0 ? color : (s.visual ? LEG_MESH : LINK),
+                                                 side: THREE.DoubleSide, transparent: see,
+                                                 opacity: see ? SHAPE_OPACITY : 1, depthWrite: !see});
+      const m = new THREE.Mesh(geo, mat);
+      const [x, y, z, qx, qy, qz, qw] = s.pose;
+      m.position.set(x, y, z);
+      m.quaternion.set(qx, qy, qz, qw);
+      if (s.scale) m.scale.set(...s.scale);
+      bodies[s.body].add(m);
+    }
+    return bodies;
+  }
+
   function setLayer(obj, layer) {
     obj.traverse(o => o.layers.set(layer));
   }
@@ -86,6 +136,12 @@
       nose.position.set(cx + tx / 2 - 0.05, cy, cz + tz / 2 + 0.002);
       trunk.add(nose);
       g.add(trunk);
+      const own = r.robot && cfg.robots && cfg.robots[r.robot];
+      const bodyObjs = own ? robotShapes(own, color) : null, bodies = own ? decode(r.bodies) : null;
+      if (bodyObjs) {
+        trunk.material.visible = false;  // the file's own trunk shapes instead of the box (its edges stay)
+        bodyObjs.forEach(b => trunk.add(b));
+      }
       const linkMat = new THREE.MeshLambertMaterial({color: LINK});
       const padMat = new THREE.MeshBasicMaterial({color: CONTACT, transparent: true, opacity: 0.8});
       const links = [], joints = [], feet = [], pads = [];
@@ -131,7 +187,7 @@
       setLayer(g, k + 1);
       scene.add(g);
       const end = n ? times[n - 1] : 0;
-      return {cfg: r, a, n, times, trunk, fr, links, joints, feet, pads, trail, index: 0, end,
+      return {cfg: r, a, n, times, trunk, fr, bodyObjs, bodies, links, joints, feet, pads, trail, index: 0, end,
               endRun: typeof r.end_s === 'number' ? r.end_s : end, target: new THREE.Vector3()};
     });
     lights.forEach(l => runs.forEach((r, k) => l.layers.enable(k + 1)));
@@ -170,6 +226,17 @@
       qa.set(a[o + QUAT], a[o + QUAT + 1], a[o + QUAT + 2], a[o + QUAT + 3]);
       qb.set(a[p + QUAT], a[p + QUAT + 1], a[p + QUAT + 2], a[p + QUAT + 3]);
       run.trunk.quaternion.slerpQuaternions(qa, qb, u);
+      if (run.bodyObjs) {
+        const b = run.bodies, bo = i * 12 * POSE, bp = (u > 0 ? i + 1 : i) * 12 * POSE;
+        for (let k = 0; k < 12; k++) {
+          const o1 = bo + k * POSE, o2 = bp + k * POSE, obj = run.bodyObjs[k + 1];
+          obj.position.set(b[o1] + u * (b[o2] - b[o1]), b[o1 + 1] + u * (b[o2 + 1] - b[o1 + 1]),
+                           b[o1 + 2] + u * (b[o2 + 2] - b[o1 + 2]));
+          qa.set(b[o1 + 3], b[o1 + 4], b[o1 + 5], b[o1 + 6]);
+          qb.set(b[o2 + 3], b[o2 + 4], b[o2 + 5], b[o2 + 6]);
+          obj.quaternion.slerpQuaternions(qa, qb, u);
+        }
+      }
       for (let j = 0; j < 48; j++) pts[j] = a[o + PTS + j] + u * (a[p + PTS + j] - a[o + PTS + j]);
       for (let l = 0; l < 4; l++) {
         for (let m = 0; m < 3; m++) {
@@ -430,6 +497,7 @@
         return {x: rect.left + (v.x + 1) / 2 * rect.width, y: rect.top + (1 - v.y) / 2 * rect.height, z: v.z,
                 left: rect.left, top: rect.top, width: rect.width, height: rect.height};
       },
+      shapes: k => (runs[k].bodyObjs ? runs[k].bodyObjs.reduce((n, b) => n + b.children.length, 0) : 0),
       canvas: renderer.domElement, scene, camera,
       ready: true,
     };

@@ -41,6 +41,7 @@ typedef struct {
                              const void *in_coordinates_of);
     void (*group_remove_frame)(void *group, const void *shape_frame);
     void (*group_add_frame)(void *group, const void *shape_frame);
+    const double *(*world_transform)(const void *frame); /* Eigen::Isometry3d: 4 x 4, column-major */
 } qt_dart_api;
 
 /* The plant as C sees it; the Python Plant owns this struct (ctypes) and is the only writer outside a step. */
@@ -91,6 +92,10 @@ typedef struct {
     const void *const *lcp_frames;  /* the terrain's shape frames in it */
     long n_lcp_frames;
     double foot_radius;    /* a foot without contact is judged at its sphere's lowest point */
+    /* the feet's points (Plant._feet_at): where foot_at_com, the body's centre of mass, else foot_point (body frame) */
+    int foot_at_com[NFEET];
+    double foot_point[3 * NFEET];
+    double foot_com[3 * NFEET]; /* each foot body's centre of mass (world), refreshed before slip reads it */
 } qt_plant;
 
 enum { O_POS = 0, O_RPY = 3, O_RATE = 6, O_VEL = 9, O_OMEGA = 12, O_Q = 15, O_DQ = 27, O_FN = 39, O_FT = 43,
@@ -192,7 +197,7 @@ static bool contacts(qt_plant *p, double acc[16])
 
 /* Plant._slip: per foot, the tangential speed of its first contact's point (without one, of its sphere's lowest
  * point, normal +z); the output is 0 where contact is 0 and, with fric_on, the coefficient of its next step (static below the
- * stick speed, dynamic above it). Needs the outputs' foot_pos. */
+ * stick speed, dynamic above it). Needs the outputs' foot_pos and foot_com. */
 static void slip(qt_plant *p)
 {
     const void *first[NFEET] = {NULL, NULL, NULL, NULL};
@@ -206,13 +211,13 @@ static void slip(qt_plant *p)
     }
     static const double up[3] = {0.0, 0.0, 1.0};
     for (int b = 0; b < NFEET; ++b) {
-        const double *com = p->outputs + O_FOOT + 3 * b;
+        const double *com = p->foot_com + 3 * b, *foot = p->outputs + O_FOOT + 3 * b;
         const double *pt, *nrm;
         double low[3];
         if (first[b] == NULL) {
-            low[0] = com[0];
-            low[1] = com[1];
-            low[2] = com[2] - p->foot_radius;
+            low[0] = foot[0];
+            low[1] = foot[1];
+            low[2] = foot[2] - p->foot_radius;
             pt = low;
             nrm = up;
         } else {
@@ -319,7 +324,14 @@ int qt_plant_refresh(qt_plant *p, int with_contacts)
         o[O_FN + b] = nf;
         o[O_FT + b] = t > 0.0 ? sqrt(t) : 0.0;
         o[O_CONTACT + b] = nf > 0.0 ? 1.0 : 0.0;
-        p->api.com(o + O_FOOT + 3 * b, p->feet[b], p->world_frame);
+        double *foot = o + O_FOOT + 3 * b, *com = p->foot_com + 3 * b;
+        p->api.com(com, p->feet[b], p->world_frame);
+        if (p->foot_at_com[b]) {
+            for (int i = 0; i < 3; ++i) foot[i] = com[i];
+        } else {
+            const double *m = p->api.world_transform(p->foot_frames[b]), *f = p->foot_point + 3 * b;
+            for (int i = 0; i < 3; ++i) foot[i] = m[i] * f[0] + m[4 + i] * f[1] + m[8 + i] * f[2] + m[12 + i];
+        }
     }
     if (with_contacts) slip(p);
     if (pl[5] < p->fall_height || fabs(rpy[0]) > p->fall_angle || fabs(rpy[1]) > p->fall_angle

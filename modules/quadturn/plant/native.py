@@ -46,6 +46,7 @@ _SYMBOLS = {
     "angular_velocity": "_ZNK4dart8dynamics5Frame18getAngularVelocityEPKS1_S3_",
     "group_remove_frame": "_ZN4dart9collision14CollisionGroup16removeShapeFrameEPKNS_8dynamics10ShapeFrameE",
     "group_add_frame": "_ZN4dart9collision14CollisionGroup13addShapeFrameEPKNS_8dynamics10ShapeFrameE",
+    "world_transform": "_ZNK4dart8dynamics5Frame17getWorldTransformEv",
 }
 """qt_dart_api's members, in order, and the dartpy symbols behind them."""
 _WORLD_FRAME = "_ZN4dart8dynamics5Frame5WorldEv"
@@ -99,6 +100,7 @@ class QtPlant(ctypes.Structure):
         ("foot_frames", _vp * N_FEET), ("contact_point", ctypes.c_size_t),
         ("lcp_reset", ctypes.c_int), ("lcp_group", _vp), ("lcp_frames", ctypes.POINTER(_vp)),
         ("n_lcp_frames", ctypes.c_long), ("foot_radius", ctypes.c_double),
+        ("foot_at_com", ctypes.c_int * 4), ("foot_point", ctypes.c_double * 12), ("foot_com", ctypes.c_double * 12),
     ]
 
 

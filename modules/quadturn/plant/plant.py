@@ -63,7 +63,8 @@ SIGNALS: dict[str, tuple[int, str, str]] = {
     "f_n": (4, "N", "Per-foot normal contact force (>= 0) from the last step's contacts"),
     "f_t": (4, "N", "Per-foot tangential contact force magnitude"),
     "contact": (4, "1", "1 where the foot touched the terrain in the last step"),
-    "foot_pos": (12, "m", "Foot sphere centres in the world (x, y, z per leg)"),
+    "foot_pos": (12, "m", "Foot points in the world (x, y, z per leg): the description's foot centre (the contact "
+                 "sphere's centre), the point the controller's leg kinematics places"),
     "tau": (12, "N.m", "Joint torques applied in the last step (after saturation)"),
     "slip": (4, "m/s", "Per-foot tangential speed of its first contact's point in the last step (0 without contact)"),
 }
@@ -193,13 +194,7 @@ class Plant:
         sleep.mEnabled = False  # DART 6.20 puts slow bodies to sleep by default: never for a controlled robot
         self.world.setDeactivationOptions(sleep)
         self.terrain = Terrain(terrain)
-        loader = dart.utils.DartLoader()
-        for name, folder in self.robot.packages:
-            loader.addPackageDirectory(name, folder)
-        self.skeleton = loader.parseSkeleton(str(Path(self.robot.urdf_path).resolve()))
-        if self.skeleton is None or self.skeleton.getNumDofs() != 18:
-            raise RuntimeError(f"{self.robot.urdf_path}: expected a floating base with 12 joints")
-        self._canonical_joints()
+        self.skeleton = robot_skeleton(self.robot)
         if collision not in COLLISION:
             raise ValueError(f"collision: must be one of {', '.join(COLLISION)}, got {collision!r}")
         if collision != "all":
@@ -243,6 +238,13 @@ class Plant:
         self._set_forces, self._world_step = skel.setForces, self.world.step
         self._last_collision = self.world.getLastCollisionResult
         self._coms = tuple(bn.getCOM for bn in self._feet)
+        # A foot whose point is its body's centre of mass (HUNTER's) is read as getCOM, else through its transform.
+        self._foot_points = tuple(tuple(float(v) for v in leg.foot_point) for leg in self.robot.legs)
+        self._at_com = tuple(np.array_equal(np.asarray(bn.getLocalCOM(), dtype=float), np.array(fp)) for bn, fp in
+                             zip(self._feet, self._foot_points, strict=True))
+        self._foot_com: list[float] = []
+        st.foot_at_com[:] = [int(a) for a in self._at_com]
+        st.foot_point[:] = [v for fp in self._foot_points for v in fp]
         # _contacts relies on every contact pairing one robot shape with one terrain shape.
         skel.disableSelfCollisionCheck()
         self._place(q0, base_xyz, yaw0, stance_height)
@@ -424,27 +426,6 @@ class Plant:
             sn.setRelativeTranslation(np.array(at, dtype=float))
             sn.createCollisionAspect()
             sn.createDynamicsAspect()
-
-    def _canonical_joints(self) -> None:
-        """Turn each leg joint of the file onto quadturn's convention (q = sign q_file + offset): flip its axis where
-        the sign is -1 and turn its parent-side frame by -offset about the axis, so the bodies move as the file's
-        do; the position limits follow."""
-        robot = self.robot
-        for leg in robot.legs:
-            for k, (name, sign, offset) in enumerate(zip(leg.joints, leg.signs, leg.offsets, strict=True)):
-                if sign == 1.0 and offset == 0.0:
-                    continue
-                joint = self.skeleton.getJoint(name)
-                axis = np.asarray(joint.getAxis(), dtype=float) * sign
-                joint.setAxis(axis)
-                if offset:
-                    t = joint.getTransformFromParentBodyNode()
-                    turn = dart.math.Isometry3()
-                    turn.set_rotation(dart.math.expMapRot(-offset * axis))
-                    joint.setTransformFromParentBodyNode(t.multiply(turn))
-                i = 3 * robot.legs.index(leg) + k
-                joint.setPositionLowerLimit(0, robot.joint_lower[i])
-                joint.setPositionUpperLimit(0, robot.joint_upper[i])
 
     def _collision_shape_codes(self) -> dict[str, int]:
         codes: dict[str, int] = {}
@@ -636,11 +617,11 @@ class Plant:
             if b < 4 and first[b] is None:
                 first[b] = c
         st, wf, view = self._st, self._world_frame, self._slip_view
-        com = self._views["foot_pos"].tolist()
+        com, foot = self._foot_com, self._views["foot_pos"].tolist()
         touching = self._views["contact"].tolist()
         for b, c in enumerate(first):
             if c is None:
-                px, py, pz = com[3 * b], com[3 * b + 1], com[3 * b + 2] - st.foot_radius
+                px, py, pz = foot[3 * b], foot[3 * b + 1], foot[3 * b + 2] - st.foot_radius
                 nx, ny, nz = 0.0, 0.0, 1.0
             else:
                 px, py, pz = c.point.tolist()
@@ -674,16 +655,28 @@ class Plant:
             forces, trunk_hit = _NO_CONTACT, False
         c0, c1, c2, c3 = self._coms
         pick = self._pick
+        coms = self._foot_com = c0().tolist() + c1().tolist() + c2().tolist() + c3().tolist()
         # One write for every signal but tau (the layout of SIGNALS makes them contiguous).
         self._head[:] = ((pl[3], pl[4], pl[5], roll, pitch, yaw, dr, dp, dy, vl[3], vl[4], vl[5], vl[0], vl[1], vl[2])
-                         + pick(pl) + pick(vl) + forces
-                         + tuple(c0().tolist() + c1().tolist() + c2().tolist() + c3().tolist()))
+                         + pick(pl) + pick(vl) + forces + tuple(coms if all(self._at_com) else self._feet_at(coms)))
         if contacts:
             self._slip()
         if (pl[5] < self.fall_height or abs(roll) > self.fall_angle or abs(pitch) > self.fall_angle
                 or (trunk_hit and self.fall_on_trunk_contact)):
             return PlantStatus.FELL
         return PlantStatus.OK
+
+    def _feet_at(self, coms: list[float]) -> list[float]:
+        """The feet's points in the world (native.c's, operation for operation): R p + t of the foot body's world
+        transform, or its centre of mass where the point is that."""
+        out = []
+        for b, (bn, (px, py, pz)) in enumerate(zip(self._feet, self._foot_points, strict=True)):
+            if self._at_com[b]:
+                out += coms[3 * b: 3 * b + 3]
+                continue
+            m = bn.getWorldTransform().matrix().tolist()
+            out += [m[i][0] * px + m[i][1] * py + m[i][2] * pz + m[i][3] for i in range(3)]
+        return out
 
     def _contacts(self) -> tuple[tuple[float, ...], bool]:
         """(f_n[4], f_t[4], contact[4]) from the last collision result, and whether the trunk touched the terrain.
@@ -764,6 +757,34 @@ class Plant:
             self._st.act_pos = s.actuator[3]
         if s.friction is not None:
             self._fric_mu[:], self._slip_speed[:] = s.friction
+
+
+def robot_skeleton(robot: RobotDescription) -> Any:
+    """The robot's DART skeleton from its URDF, each leg joint turned onto quadturn's convention (q = sign q_file +
+    offset): its axis flipped where the sign is -1 and its parent-side frame turned by -offset about the axis, so the
+    bodies move as the file's do; the position limits follow."""
+    loader = dart.utils.DartLoader()
+    for name, folder in robot.packages:
+        loader.addPackageDirectory(name, folder)
+    skeleton = loader.parseSkeleton(str(Path(robot.urdf_path).resolve()))
+    if skeleton is None or skeleton.getNumDofs() != 18:
+        raise RuntimeError(f"{robot.urdf_path}: expected a floating base with 12 joints")
+    for leg in robot.legs:
+        for k, (name, sign, offset) in enumerate(zip(leg.joints, leg.signs, leg.offsets, strict=True)):
+            if sign == 1.0 and offset == 0.0:
+                continue
+            joint = skeleton.getJoint(name)
+            axis = np.asarray(joint.getAxis(), dtype=float) * sign
+            joint.setAxis(axis)
+            if offset:
+                t = joint.getTransformFromParentBodyNode()
+                turn = dart.math.Isometry3()
+                turn.set_rotation(dart.math.expMapRot(-offset * axis))
+                joint.setTransformFromParentBodyNode(t.multiply(turn))
+            i = 3 * robot.legs.index(leg) + k
+            joint.setPositionLowerLimit(0, robot.joint_lower[i])
+            joint.setPositionUpperLimit(0, robot.joint_upper[i])
+    return skeleton
 
 
 @functools.cache
