@@ -409,3 +409,31 @@ def test_foot_pos_is_the_foot_point_and_the_native_step_reproduces_it(name):
     coms = np.array([bn.getCOM() for bn in ref._feet])
     if name == "anymal_c":
         assert np.linalg.norm(coms - feet, axis=1).min() > 0.1  # what foot_pos was before
+
+
+@pytest.mark.parametrize("name", ["hunter", *(["a1", "anymal_c", "go2"] if HAVE_ERD else [])])
+def test_welded_bodies_merged_are_the_same_rigid_bodies(name):
+    """``collision: feet_and_trunk`` merges every welded body into its parent (ANYmal C: 78 bodies -> 13): the mass
+    matrix, the gravity forces and the foot points of the merged skeleton equal the file's at random joint angles and
+    trunk poses (the DOFs matched by name)."""
+    from quadturn.plant import Plant
+
+    robot = models.resolve(name)
+    full, merged = Plant(robot=robot, native=False), Plant(robot=robot, collision="feet_and_trunk", native=False)
+    assert merged.bodies == 13 and full.bodies > 13 and merged.mass == pytest.approx(full.mass, rel=1e-14)
+    names = [full.skeleton.getDof(i).getName() for i in range(18)]
+    perm = [[merged.skeleton.getDof(i).getName() for i in range(18)].index(n) for n in names]
+    rng = np.random.default_rng(5)
+    for _ in range(5):
+        q = rng.uniform(-0.6, 0.6, 18)
+        full.skeleton.setPositions(q)
+        qm = np.zeros(18)
+        qm[perm] = q
+        merged.skeleton.setPositions(qm)
+        m_full, m_merged = full.skeleton.getMassMatrix(), merged.skeleton.getMassMatrix()[np.ix_(perm, perm)]
+        np.testing.assert_allclose(m_merged, m_full, rtol=0, atol=1e-13 * np.abs(m_full).max())
+        g_full, g_merged = full.skeleton.getGravityForces(), merged.skeleton.getGravityForces()[perm]
+        np.testing.assert_allclose(g_merged, g_full, rtol=0, atol=1e-13 * np.abs(g_full).max())
+        feet = [[bn.getWorldTransform().multiply(np.array(fp)) for bn, fp in zip(p._feet, p._foot_points,
+                                                                                 strict=True)] for p in (full, merged)]
+        np.testing.assert_allclose(feet[1], feet[0], rtol=0, atol=1e-12)

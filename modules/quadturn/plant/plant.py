@@ -145,13 +145,15 @@ class Plant:
         collision: ``"all"`` keeps every collision shape of the file; ``"feet_and_trunk"`` only the feet's and the
             trunk's (its welded bodies included): thighs and shanks then pass through the terrain, and a robot with
             mesh legs steps faster; ``"primitives"`` only the description's foot spheres and trunk box in place of
-            the file's shapes (a robot with mesh feet steps fastest so).
+            the file's shapes (a robot with mesh feet steps fastest so). Both also merge every body welded to
+            another into it (:func:`merge_welded`: the same rigid bodies, fewer for DART to step).
 
     Attributes:
         outputs: flat float64 array of all :data:`SIGNALS`, refreshed in place by :meth:`step`.
         slices: signal name -> slice into ``outputs``.
         terrain: the built :class:`~quadturn.plant.terrain.Terrain` (``boxes()``, ``height_at(x, y)``).
         mass: total robot mass (kg).
+        bodies: the number of bodies DART steps for the robot.
         time: simulated time (s).
         native: whether :meth:`step` runs in C; ``native_reason`` says why not when it does not.
     """
@@ -197,8 +199,11 @@ class Plant:
         self.skeleton = robot_skeleton(self.robot)
         if collision not in COLLISION:
             raise ValueError(f"collision: must be one of {', '.join(COLLISION)}, got {collision!r}")
+        merged: dict[str, tuple[str, np.ndarray]] = {}
         if collision != "all":
             self._feet_and_trunk_only(collision == "primitives")
+            merged = merge_welded(self.skeleton)
+        self.bodies = self.skeleton.getNumBodyNodes()
         self.world.addSkeleton(self.terrain.skeleton)
         self.world.addSkeleton(self.skeleton)
         self.world.getConstraintSolver().setCollisionDetector(DETECTORS[detector]())
@@ -209,8 +214,13 @@ class Plant:
         dof_names = [self.skeleton.getDof(i).getName() for i in range(18)]
         self._idx = np.array([dof_names.index(n) for n in self.robot.file_joint_names], dtype=np.intp)
         self._trunk = self.skeleton.getBodyNode(self.robot.trunk_body)
-        self._trunk_group = [self.skeleton.getBodyNode(n) for n in self.robot.trunk_bodies or (self.robot.trunk_body,)]
-        self._feet = [self.skeleton.getBodyNode(leg.foot_body) for leg in self.robot.legs]
+        self._trunk_group = [self.skeleton.getBodyNode(n) for n in self.robot.trunk_bodies or (self.robot.trunk_body,)
+                             if n not in merged]
+        feet = [merged.get(leg.foot_body, (leg.foot_body, None)) for leg in self.robot.legs]
+        self._feet = [self.skeleton.getBodyNode(body) for body, _ in feet]
+        self._foot_points = tuple(tuple(float(v) for v in (leg.foot_point if pose is None else
+                                                           (pose @ np.array([*leg.foot_point, 1.0]))[:3]))
+                                  for leg, (_, pose) in zip(self.robot.legs, feet, strict=True))
         self._tau_max = np.array(self.robot.effort_limit, dtype=float)
         self._tau_min = -self._tau_max
         st.tau_max[:] = self._tau_max.tolist()
@@ -239,7 +249,6 @@ class Plant:
         self._last_collision = self.world.getLastCollisionResult
         self._coms = tuple(bn.getCOM for bn in self._feet)
         # A foot whose point is its body's centre of mass (HUNTER's) is read as getCOM, else through its transform.
-        self._foot_points = tuple(tuple(float(v) for v in leg.foot_point) for leg in self.robot.legs)
         self._at_com = tuple(np.array_equal(np.asarray(bn.getLocalCOM(), dtype=float), np.array(fp)) for bn, fp in
                              zip(self._feet, self._foot_points, strict=True))
         self._foot_com: list[float] = []
@@ -460,8 +469,8 @@ class Plant:
             self.skeleton.setPositions(pos)
             r = self.robot.foot_radius
             z = 0.0
-            for bn, leg in zip(self._feet, self.robot.legs, strict=True):
-                x, y, fz = bn.getWorldTransform().multiply(np.array(leg.foot_point, dtype=float))
+            for bn, fp in zip(self._feet, self._foot_points, strict=True):
+                x, y, fz = bn.getWorldTransform().multiply(np.array(fp, dtype=float))
                 z = max(z, self.terrain.height_at(x, y) + r - fz)
             pos[3:6] = (0.0, 0.0, z)
         else:
@@ -785,6 +794,50 @@ def robot_skeleton(robot: RobotDescription) -> Any:
             joint.setPositionLowerLimit(0, robot.joint_lower[i])
             joint.setPositionUpperLimit(0, robot.joint_upper[i])
     return skeleton
+
+
+def merge_welded(skeleton) -> dict[str, tuple[str, np.ndarray]]:
+    """Merge every body welded to another into that one (deepest first), as one rigid body: the spatial inertias
+    summed in the surviving body's frame (DART's :meth:`Inertia.transformed`), the shape nodes and the moving
+    children carried over with their transforms composed. The skeleton's degrees of freedom, mass and motion are the
+    same; DART steps fewer bodies (ANYmal C's file: 78 -> 13). Returns each merged body's name -> (the body it is in
+    now, its pose in that body's frame)."""
+    into: dict[str, tuple[str, np.ndarray]] = {}
+    names = [skeleton.getBodyNode(i).getName() for i in range(skeleton.getNumBodyNodes())]
+    for name in reversed(names):  # DART numbers a parent before its children
+        bn = skeleton.getBodyNode(name)
+        parent = bn.getParentBodyNode()
+        if parent is None or bn.getParentJoint().getType() != "WeldJoint":
+            continue
+        weld = bn.getParentJoint()
+        rel = weld.getTransformFromParentBodyNode().multiply(weld.getTransformFromChildBodyNode().inverse())
+        g = parent.getInertia().getSpatialTensor() + bn.getInertia().transformed(rel).getSpatialTensor()
+        inertia = dart.dynamics.Inertia()
+        inertia.setSpatialTensor(g)
+        parent.setInertia(inertia)
+        for sn in bn.getShapeNodes():
+            copy = parent.createShapeNode(sn.getShape())
+            copy.setRelativeTransform(rel.multiply(sn.getRelativeTransform()))
+            if sn.hasVisualAspect():
+                copy.createVisualAspect().setRGBA(sn.getVisualAspect().getRGBA())
+            if sn.hasCollisionAspect():
+                copy.createCollisionAspect()
+            if sn.hasDynamicsAspect():
+                d = copy.createDynamicsAspect()
+                d.setFrictionCoeff(sn.getDynamicsAspect().getFrictionCoeff())
+                d.setRestitutionCoeff(sn.getDynamicsAspect().getRestitutionCoeff())
+        for k in reversed(range(bn.getNumChildBodyNodes())):
+            child = bn.getChildBodyNode(k)
+            joint = child.getParentJoint()
+            joint.setTransformFromParentBodyNode(rel.multiply(joint.getTransformFromParentBodyNode()))
+            child.moveTo(parent)
+        m = np.asarray(rel.matrix(), dtype=float)
+        for merged, (body, pose) in list(into.items()):
+            if body == name:
+                into[merged] = (parent.getName(), m @ pose)
+        into[name] = (parent.getName(), m)
+        bn.remove()
+    return into
 
 
 @functools.cache
