@@ -13,10 +13,11 @@ a shared machine hits both alike; the minimum is the least disturbed chunk). Tim
 Also compares time steps (0.5, 1, 2 ms) for the chosen detector: penetration and force error while standing.
 
 ``--robot NAME`` (repeatable: a robot name or a URDF file) instead times each robot standing on flat ground with the
-default detector, every collision shape of its file against ``collision="feet_and_trunk"`` and ``"primitives"``,
-and prints the plant
-step in µs and the plant's real-time factor on one core (1 ms / step time); its PD gains are scaled from the
-default robot's like the controller's (:data:`quadturn.controller.variables.SCALING`).
+default detector, every collision shape and body of its file against ``collision="feet_and_trunk"`` and
+``"primitives"`` (which also merge the welded bodies: :func:`quadturn.plant.plant.merge_welded`), and prints the
+plant step in µs, the plant's real-time factor on one core (1 ms / step time), the robot's collision shapes and the
+bodies DART steps; its PD gains are scaled from the default robot's like the controller's
+(:data:`quadturn.controller.variables.SCALING`).
 """
 
 from __future__ import annotations
@@ -48,7 +49,7 @@ def bench_robots(names: list[str], steps: int, repeats: int) -> None:
     from quadturn.controller import params
 
     kp0, kd0 = KP, KD
-    print(f"{'robot':10} {'collision':15} {'plant µs':>9} {'RTF':>6} {'shapes':>6}")
+    print(f"{'robot':10} {'collision':15} {'plant µs':>9} {'RTF':>6} {'shapes':>6} {'bodies':>6}")
     for name in names:
         robot = models.resolve(name)
         gains = params.defaults(robot)
@@ -58,7 +59,7 @@ def bench_robots(names: list[str], steps: int, repeats: int) -> None:
             us = min(bench_plant(p, q0, steps) for _ in range(repeats))
             n = sum(sn.hasCollisionAspect() for i in range(p.skeleton.getNumBodyNodes())
                     for sn in p.skeleton.getBodyNode(i).getShapeNodes())
-            print(f"{name:10} {collision:15} {us:9.1f} {1000.0 / us:6.1f} {n:6d}")
+            print(f"{name:10} {collision:15} {us:9.1f} {1000.0 / us:6.1f} {n:6d} {p.bodies:6d}")
     KP, KD = kp0, kd0
 
 

@@ -228,6 +228,29 @@ def _check_file(path: Path, packages: dict[str, str]) -> tuple[bytes, list[str]]
     return data, meshes
 
 
+def loader(packages: tuple[tuple[str, str], ...] = ()):
+    """DART's URDF loader for a robot's file (:func:`describe` and the plant's skeleton): the package:// roots
+    ``packages``, and a link without ``<inertial>`` massless, as the URDF means it (DART's own default gives such a
+    link 1 kg and a moment of inertia of 1 kg m^2 about each axis: A1's and ANYmal C's root frame ``base``, welded
+    to the trunk, had 22-63 times the trunk's own moments so)."""
+    import dartpy as dart
+
+    out = dart.utils.DartLoader()
+    for name, folder in packages:
+        out.addPackageDirectory(name, str(folder))
+    options = out.getOptions()
+    options.mDefaultInertia = _MASSLESS()
+    out.setOptions(options)
+    return out
+
+
+@cache
+def _MASSLESS():
+    import dartpy as dart
+
+    return dart.dynamics.Inertia(0.0, np.zeros(3), np.zeros((3, 3)))
+
+
 def _transform(t) -> np.ndarray:
     return np.asarray(t.matrix(), dtype=float)
 
@@ -318,15 +341,11 @@ def describe(model: str | Path, packages: tuple[tuple[str, str], ...] = (),
     """Derive the description of the URDF ``model`` (package:// roots in ``packages``; ``legs`` names the
     joints of a leg where the structure alone is ambiguous). Raises :class:`RobotError` naming the file and why
     quadturn cannot run it."""
-    import dartpy as dart
 
     path = Path(model)
     pk = dict(packages)
     data, meshes = _check_file(path, pk)
-    loader = dart.utils.DartLoader()
-    for pname, folder in pk.items():
-        loader.addPackageDirectory(pname, str(folder))
-    skel = loader.parseSkeleton(str(path.resolve()))
+    skel = loader(tuple(pk.items())).parseSkeleton(str(path.resolve()))
     if skel is None:
         raise RobotError(path, "DART could not build a robot from it (see its log above)")
     fail = lambda msg: RobotError(path, msg)  # noqa: E731

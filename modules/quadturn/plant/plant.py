@@ -31,7 +31,7 @@ from quadturn.plant import contact as _contact
 from quadturn.plant import native as _cplant
 from quadturn.plant.sensors import rotvec_from_rpy, rpy_from_rotvec, rpy_rates
 from quadturn.plant.terrain import Terrain, TerrainSpec
-from quadturn.robot import NOMINAL_STANCE, RobotDescription, default, joint_names
+from quadturn.robot import NOMINAL_STANCE, RobotDescription, default, joint_names, loader
 
 DETECTORS = {
     "dart": dart.collision.DARTCollisionDetector,
@@ -772,10 +772,7 @@ def robot_skeleton(robot: RobotDescription) -> Any:
     """The robot's DART skeleton from its URDF, each leg joint turned onto quadturn's convention (q = sign q_file +
     offset): its axis flipped where the sign is -1 and its parent-side frame turned by -offset about the axis, so the
     bodies move as the file's do; the position limits follow."""
-    loader = dart.utils.DartLoader()
-    for name, folder in robot.packages:
-        loader.addPackageDirectory(name, folder)
-    skeleton = loader.parseSkeleton(str(Path(robot.urdf_path).resolve()))
+    skeleton = loader(robot.packages).parseSkeleton(str(Path(robot.urdf_path).resolve()))
     if skeleton is None or skeleton.getNumDofs() != 18:
         raise RuntimeError(f"{robot.urdf_path}: expected a floating base with 12 joints")
     for leg in robot.legs:
