@@ -808,10 +808,15 @@ def merge_welded(skeleton) -> dict[str, tuple[str, np.ndarray]]:
             continue
         weld = bn.getParentJoint()
         rel = weld.getTransformFromParentBodyNode().multiply(weld.getTransformFromChildBodyNode().inverse())
-        g = parent.getInertia().getSpatialTensor() + bn.getInertia().transformed(rel).getSpatialTensor()
-        inertia = dart.dynamics.Inertia()
-        inertia.setSpatialTensor(g)
-        parent.setInertia(inertia)
+        if bn.getMass() > 0.0:  # a massless frame adds nothing
+            g = parent.getInertia().getSpatialTensor() + bn.getInertia().transformed(rel).getSpatialTensor()
+            g = (g + g.T) / 2  # the structure DART checks, exact: symmetric, m [c]x with a zero diagonal, m 1
+            np.fill_diagonal(g[:3, 3:], 0.0)
+            np.fill_diagonal(g[3:, :3], 0.0)
+            g[3:, 3:] = np.eye(3) * g[3, 3]
+            inertia = dart.dynamics.Inertia()
+            inertia.setSpatialTensor(g)
+            parent.setInertia(inertia)
         for sn in bn.getShapeNodes():
             copy = parent.createShapeNode(sn.getShape())
             copy.setRelativeTransform(rel.multiply(sn.getRelativeTransform()))
