@@ -437,3 +437,26 @@ def test_welded_bodies_merged_are_the_same_rigid_bodies(name):
         feet = [[bn.getWorldTransform().multiply(np.array(fp)) for bn, fp in zip(p._feet, p._foot_points,
                                                                                  strict=True)] for p in (full, merged)]
         np.testing.assert_allclose(feet[1], feet[0], rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("name", ["hunter", *(["a1", "anymal_c"] if HAVE_ERD else [])])
+def test_mass_is_the_files_inertials_and_a_link_without_one_is_massless(name):
+    """The total mass is the sum of the file's ``<mass>`` values (read from its XML), in the description and in the
+    plant with every option; A1's and ANYmal C's root frame ``base`` has no ``<inertial>`` and weighs nothing (DART's
+    own default would give it 1 kg and 1 kg m^2 about each axis)."""
+    from quadturn.plant import Plant
+
+    robot = models.resolve(name)
+    root = ET.parse(robot.urdf_path).getroot()
+    total = sum(float(link.find("inertial/mass").get("value")) for link in root.findall("link")
+                if link.find("inertial") is not None)
+    assert robot.total_mass == pytest.approx(total, rel=1e-12)
+    for collision in ("all", "feet_and_trunk"):
+        plant = Plant(robot=robot, collision=collision, native=False)
+        assert plant.mass == pytest.approx(total, rel=1e-12), collision
+    bare = [link.get("name") for link in root.findall("link") if link.find("inertial") is None]
+    assert bare == ([] if name == "hunter" else ["base"])
+    plant = Plant(robot=robot, native=False)
+    for body in bare:
+        bn = plant.skeleton.getBodyNode(body)
+        assert bn.getMass() == 0.0 and not np.asarray(bn.getInertia().getMoment()).any()
