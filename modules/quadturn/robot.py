@@ -17,7 +17,9 @@ from __future__ import annotations
 
 import hashlib
 import math
+import os
 import re
+import sys
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from functools import cache
@@ -246,9 +248,19 @@ def loader(packages: tuple[tuple[str, str], ...] = ()):
 
 @cache
 def _MASSLESS():
+    """A zero mass and moment (once per process), made with the process's stderr closed for the moment: DART warns
+    there that a zero moment of inertia is not positive, the only way it takes one."""
     import dartpy as dart
 
-    return dart.dynamics.Inertia(0.0, np.zeros(3), np.zeros((3, 3)))
+    sys.stderr.flush()
+    saved = os.dup(2)
+    try:
+        with open(os.devnull, "wb") as null:
+            os.dup2(null.fileno(), 2)
+            return dart.dynamics.Inertia(0.0, np.zeros(3), np.zeros((3, 3)))
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
 
 
 def _transform(t) -> np.ndarray:
