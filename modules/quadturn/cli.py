@@ -124,13 +124,10 @@ def _interrupted(stop, what: str) -> int:
 
 
 def _run_view(result, summary):
-    import pandas as pd
-
     from quadturn.report import Run
 
-    rec = result.recorder
-    df = pd.DataFrame(rec.table(), columns=[c.name for c in rec.columns])
-    return Run(result.scenario.name, summary, df, result.frames.frames() if result.frames is not None else None)
+    return Run(result.scenario.name, summary, result.recorder.view(),
+               result.frames.frames() if result.frames is not None else None)
 
 
 def _execute(ex, folder: Path, progress: _Progress, report: bool = True, stop=None, on_checkpoint=None):
@@ -336,10 +333,8 @@ def _compare_parallel(args: argparse.Namespace, names: list[str], tmp: Path, wor
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
-    import pandas as pd
-
     from quadturn.master.interrupts import blocked
-    from quadturn.report import Run, attach_frames
+    from quadturn.report import Run, attach_frames, columns
 
     ctx = multiprocessing.get_context("spawn")  # no fork of a process holding DART and FMU libraries
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_compare_worker,
@@ -351,8 +346,8 @@ def _compare_parallel(args: argparse.Namespace, names: list[str], tmp: Path, wor
         for fut in as_completed(futures):
             got = fut.result()
             if got is not None:
-                s, columns, table = got
-                view = Run(s["scenario"], s, pd.DataFrame(table, columns=columns))
+                s, names_, table = got
+                view = Run(s["scenario"], s, columns(names_, table))
                 done(futures[fut], s, attach_frames(view, tmp / futures[fut]))
     except BaseException:  # an abort: end the workers now (SIGTERM), not after their set-up or writing
         for proc in list((getattr(pool, "_processes", None) or {}).values()):

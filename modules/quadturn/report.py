@@ -10,16 +10,17 @@ on one clock (:mod:`quadturn.replay`), linked to the time plots. Built from run 
 
 from __future__ import annotations
 
+import functools
 import html
 import io
 import json
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pandas as pd
 from pydantic import BaseModel, ConfigDict, ValidationError
 
 from quadturn import metrics, replay
@@ -50,8 +51,9 @@ METRICS = (
 class Run:
     label: str
     summary: dict[str, Any]
-    data: pd.DataFrame
-    """Columns named without units (``plant.rpy[1]``)."""
+    data: Mapping[str, np.ndarray]
+    """Columns by name without units (``plant.rpy[1]``): :func:`columns`, a recorder's
+    :meth:`~quadturn.master.observer.Recorder.view`."""
     frames: dict[str, Any] | None = None
     """The replay's frames (:func:`quadturn.master.observer.read_frames`), None without ``replay.npz``."""
     notes: list[str] = field(default_factory=list)
@@ -59,7 +61,12 @@ class Run:
     """What this run differs in from the others of the report, in words (``quadturn compare``)."""
 
     def col(self, name: str) -> np.ndarray | None:
-        return self.data[name].to_numpy() if name in self.data.columns else None
+        return self.data.get(name)
+
+
+def columns(names: list[str], table: np.ndarray) -> dict[str, np.ndarray]:
+    """:attr:`Run.data` of a (rows x columns) ``table`` whose columns are ``names`` (views, no copy)."""
+    return dict(zip(names, table.T, strict=True))
 
 
 class RunFolderError(ValueError):
@@ -115,8 +122,11 @@ def _summary(path: Path) -> dict[str, Any]:
     return s
 
 
-def _series(path: Path, samples: int | None) -> pd.DataFrame:
-    """``timeseries.csv`` as written by a run: a header, whole rows of numbers, as many as the summary says."""
+def _series(path: Path, samples: int | None):
+    """``timeseries.csv`` as written by a run (a DataFrame): a header, whole rows of numbers, as many as the
+    summary says."""
+    import pandas as pd
+
     raw = _read(path)
     lines = raw.count(b"\n")
     if raw and not raw.endswith(b"\n"):
@@ -162,7 +172,8 @@ def load_run(folder: str | Path, label: str | None = None) -> Run:
     s = _summary(folder / "summary.json")
     samples = s.get("samples")
     df = _series(folder / "timeseries.csv", samples if isinstance(samples, int) else None)
-    run = attach_frames(Run(label or s.get("scenario") or folder.name, s, df), folder)
+    data = {c: df[c].to_numpy() for c in df.columns}
+    run = attach_frames(Run(label or s.get("scenario") or folder.name, s, data), folder)
     note = _columns_note(folder / "columns.json", list(df.columns))
     if note is not None:
         run.notes.append(note)
@@ -386,8 +397,18 @@ def _replayed(runs: list[Run]) -> list[tuple[str, str, dict[str, Any], dict[str,
             if r.frames is not None and len(r.frames["time"])]
 
 
+@functools.cache
+def _template() -> dict[str, Any]:
+    """plotly's ``plotly_white`` template as the figures' JSON holds it, built once per process (validating it
+    into each figure cost 19 ms a figure)."""
+    import plotly.io
+
+    return plotly.io.templates["plotly_white"].to_plotly_json()
+
+
 def build(runs: list[Run], path: str | Path, title: str | None = None) -> Path:
     """Write the self-contained report of ``runs`` to ``path``."""
+    import plotly.io
     import plotly.offline
 
     path = Path(path)
@@ -396,11 +417,13 @@ def build(runs: list[Run], path: str | Path, title: str | None = None) -> Path:
     divs, plots = [], []
     for i, make in enumerate(FIGURES):
         fig = make(runs)
-        fig.update_layout(template="plotly_white", margin={"l": 60, "r": 20, "t": 60, "b": 50})
+        fig.update_layout(template={}, margin={"l": 60, "r": 20, "t": 60, "b": 50})
+        spec = fig.to_dict()
+        spec["layout"]["template"] = _template()
         if replayed and (make in TIME_FIGURES or make is fig_top_view):
             plots.append({"id": f"fig{i}", "kind": "time" if make in TIME_FIGURES else "top"})
-        divs.append(f"<div class='fig'>{fig.to_html(full_html=False, include_plotlyjs=False, div_id=f'fig{i}')}"
-                    "</div>")
+        div = plotly.io.to_html(spec, full_html=False, include_plotlyjs=False, div_id=f"fig{i}", validate=False)
+        divs.append(f"<div class='fig'>{div}</div>")
     notes = []
     for r in runs:
         s = r.summary

@@ -121,7 +121,8 @@ class NativeAlgorithm:
         data = recorder.data
         if not (data.flags.c_contiguous and data.dtype == np.float64):
             raise ValueError("the recorder's table must be a C-contiguous float64 array")
-        r.next, r.every, r.rows, r.max_rows = recorder.rows * every, int(every), recorder.rows, data.shape[0]
+        r.next, r.every, r.rows, r.max_rows = (recorder.rows * every, int(every), recorder.rows - recorder.flushed,
+                                               data.shape[0])
         r.data, r.ncols = data.ctypes.data, data.shape[1] - 1
         cols: list[tuple[np.ndarray, int]] = [None] * (data.shape[1] - 1)
         for src, idx, sl in recorder.groups:
@@ -143,8 +144,14 @@ class NativeAlgorithm:
         self._recorder = recorder
 
     def sync(self) -> None:
-        """Bring the Python recorder's row count up to what C recorded."""
-        self._recorder.rows = self.struct.rec.rows
+        """Bring the Python recorder's row count up to what C recorded (into its block)."""
+        self._recorder.rows = self._recorder.flushed + self.struct.rec.rows
+
+    def flush(self) -> None:
+        """:meth:`~quadturn.master.observer.Recorder.flush` the recorder's full block; C fills the new one."""
+        self.sync()
+        self._recorder.flush()
+        self.struct.rec.rows = 0
 
     def _keep_array(self, a: np.ndarray) -> int:
         a = np.ascontiguousarray(a, dtype=np.intp)

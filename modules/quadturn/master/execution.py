@@ -454,9 +454,7 @@ class Execution:
         self.plant.restore_state(_checkpoint.plant_state(ck))
         for name, sense in self.sensing.items():
             _checkpoint.restore_sensing(ck, name, sense)
-        rows = ck.sections["recorder/rows"]
-        self.recorder.data[: rows.shape[0]] = rows
-        self.recorder.rows = rows.shape[0]
+        self.recorder.restore(ck.sections["recorder/rows"])
         if self.frames is not None:
             frames = ck.sections["frames/rows"]
             self.frames.data[: frames.shape[0]] = frames
@@ -542,15 +540,20 @@ class Execution:
         k = self.resume.step if self.resume is not None else 0
         if self.resume is not None:
             self._restore_master(adjust, arrays)
+        rec = self.recorder
         if native:  # C records too: Python records only a row due at an event's step, before the event
             record, steps = self._native_backend(slaves, fmus, arrays, tau_groups, n_tau)
             next_rec = -1
+            flush = self._algorithm.flush
         else:
             steps = self._python_backend(slaves, fmus, arrays, tau_groups, n_tau)
-            next_rec = self.recorder.rows * decim
+            next_rec = rec.rows * decim
+            flush = rec.flush
 
             def record(k: int) -> None:
-                self.recorder.record(k * h)
+                rec.record(k * h)
+        block = rec.data.shape[0]
+        next_flush = (rec.flushed + block) * decim  # the step of the first row the block has no room for
         frames = self.frames
         next_frame = frames.rows * frames.every if frames is not None else -1
         events = self.events
@@ -571,6 +574,9 @@ class Execution:
                 if k == next_frame:
                     frames.record(k * h)
                     next_frame += frames.every
+                if k == next_flush:
+                    flush()
+                    next_flush += block * decim
                 if k == next_rec or (native and k == next_ev):  # the row at t_k: before t_k's events
                     record(k)
                     next_rec += decim if k == next_rec else 0
@@ -583,7 +589,7 @@ class Execution:
                     progress(k * h)
                     next_prog += progress_steps
                 k0, t0 = k, clock()
-                due = (n, next_ev, next_rec, next_prog, next_frame, next_ck)
+                due = (n, next_ev, next_rec, next_prog, next_frame, next_ck, next_flush)
                 k, ps = steps(k, min(k + stretch, *(x for x in due if x > k)))
                 if stop is not None:
                     rate = (k - k0) / max(clock() - t0, 1e-6)

@@ -1,4 +1,6 @@
-"""The observer: records chosen signals every ``interval`` into one preallocated array; CSV written at the end.
+"""The observer: records chosen signals every ``interval`` into a block of :data:`CHUNK_ROWS` rows; full blocks go
+to a scratch file (an unlinked temporary file, column by column), so that a run's memory does not grow with its
+duration; CSV written at the end from the file and the block.
 
 Signal names: ``plant.<signal>`` (vector or ``[i]`` element, 1-based), ``<fmu>.<variable>`` (any causality:
 outputs, inputs, parameters of a numeric type; vectors expand to their elements), ``plant.*`` (every plant
@@ -18,8 +20,11 @@ from __future__ import annotations
 import ctypes
 import json
 import math
+import os
+import tempfile
 import zipfile
 import zlib
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -31,6 +36,8 @@ from quadturn.scenario import PLANT
 
 FLOAT_FMT = "%.9g"
 TIME_FMT = "%.6f"
+CHUNK_ROWS = 4096
+"""Rows the recorder holds in memory at most (86 columns: 2.8 MB); the rows before are in its scratch file."""
 
 
 @dataclass(frozen=True)
@@ -86,8 +93,13 @@ class Recorder:
     def __init__(self, endpoints: list[Endpoint], n_rows: int, plant_outputs: np.ndarray,
                  describe: dict[str, str]):
         self.columns: list[Column] = [Column("time", "s", "Simulation time")]
-        self.data = np.zeros((n_rows, 1 + sum(ep.size for ep in endpoints)))
+        self.data = np.zeros((max(1, min(n_rows, CHUNK_ROWS)), 1 + sum(ep.size for ep in endpoints)))
+        """The block being filled: rows ``flushed`` .. ``rows - 1`` (C writes into it too)."""
         self.rows = 0
+        """Rows recorded in all."""
+        self.flushed = 0
+        """Rows of them in the scratch file, in blocks of ``len(data)`` rows."""
+        self._spill = None
         self.fmu_buffers: dict[str, tuple[RealBuffer, RealBuffer | None, list[Scalar]]] = {}
         col_sources: list[tuple[object, int]] = []  # (source key, index in source)
         fmu_scalars: dict[str, list[Scalar]] = {}
@@ -147,26 +159,99 @@ class Recorder:
                 getter = slave.get_integer if typ == "Integer" else slave.get_boolean
                 slave.check(getter(slave.c, vrs, len(order), vals), f"fmi2Get{typ}")
                 merged[order] = view
-        row = self.data[self.rows]
+        row = self.data[self.rows - self.flushed]
         row[0] = t
         for src, idx, sl in self.groups:
             np.take(src, idx, out=row[sl])
         self.rows += 1
 
+    @property
+    def full(self) -> bool:
+        """Whether the block is full: :meth:`flush` before the next row."""
+        return self.rows - self.flushed == self.data.shape[0]
+
+    def flush(self) -> None:
+        """Move the full block to the scratch file (column by column) and start a new one."""
+        if not self.full:
+            raise RuntimeError("the recorder's block is not full")
+        if self._spill is None:
+            from quadturn.files import scratch_dir
+
+            self._spill = tempfile.TemporaryFile(dir=scratch_dir(), buffering=0)  # unbuffered: read with pread
+        block = memoryview(np.ascontiguousarray(self.data.T)).cast("B")
+        end = self.flushed * self.data.shape[1] * 8
+        while block:
+            n = os.pwrite(self._spill.fileno(), block, end)
+            block, end = block[n:], end + n
+        self.flushed = self.rows
+
+    def restore(self, rows: np.ndarray) -> None:
+        """Start again from the rows ``rows`` (a checkpoint's), as if they had been recorded."""
+        if self._spill is not None:
+            self._spill.close()
+        self._spill, self.rows, self.flushed = None, 0, 0
+        n = self.data.shape[0]
+        for a in range(0, rows.shape[0], n):
+            piece = rows[a:a + n]
+            self.data[: piece.shape[0]] = piece
+            self.rows += piece.shape[0]
+            if self.full:
+                self.flush()
+
+    def _blocks(self) -> Iterator[np.ndarray]:
+        """The rows recorded, as (rows x columns) blocks in order."""
+        n, width = self.data.shape
+        for b in range(self.flushed // n):
+            raw = os.pread(self._spill.fileno(), n * width * 8, b * n * width * 8)
+            yield np.frombuffer(raw, dtype=np.float64).reshape(width, n).T
+        yield self.data[: self.rows - self.flushed]
+
+    def column(self, j: int) -> np.ndarray:
+        """Column ``j`` (0: the time) of every row recorded, read from the scratch file and the block."""
+        n, width = self.data.shape
+        parts = [np.frombuffer(os.pread(self._spill.fileno(), n * 8, (b * width + j) * n * 8), dtype=np.float64)
+                 for b in range(self.flushed // n)]
+        return np.concatenate([*parts, self.data[: self.rows - self.flushed, j]])
+
+    def view(self) -> Mapping[str, np.ndarray]:
+        """The columns by name (``time``, ``plant.rpy[1]``...), each read when asked for (:meth:`column`)."""
+        return _Columns(self)
+
     def table(self) -> np.ndarray:
-        return self.data[: self.rows]
+        """Every row recorded, one (rows x columns) array (in memory: checkpoints and tests)."""
+        if self.flushed == 0:
+            return self.data[: self.rows]
+        return np.concatenate(list(self._blocks()))
 
     def write_csv(self, path: Path) -> None:
-        data = self.table()
         header = ",".join(c.header for c in self.columns)
         fmt = [TIME_FMT] + [FLOAT_FMT] * (len(self.columns) - 1)
         with open(path, "w", newline="\n") as f:
-            np.savetxt(f, data, fmt=fmt, delimiter=",", header=header, comments="")
+            f.write(header + "\n")
+            for block in self._blocks():
+                np.savetxt(f, block, fmt=fmt, delimiter=",")
 
     def write_columns(self, path: Path) -> None:
         cols = [{"column": c.header, "name": c.name, "unit": c.unit or "1", "description": c.description}
                 for c in self.columns]
         path.write_text(json.dumps(cols, indent=1) + "\n")
+
+
+class _Columns(Mapping):
+    """:meth:`Recorder.view`."""
+
+    def __init__(self, rec: Recorder):
+        self._rec = rec
+        self._index = {c.name: j for j, c in enumerate(rec.columns)}
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self._rec.column(self._index[name])
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._index)
+
+    def __len__(self) -> int:
+        return len(self._index)
 
 
 FRAMES_FILE = "replay.npz"

@@ -54,9 +54,7 @@ def jsonable(v: Any) -> Any:
 def summary(result: RunResult) -> dict[str, Any]:
     """The summary of a run: status, timing, metrics (:mod:`quadturn.metrics`) and what was run."""
     sc = result.scenario
-    rec = result.recorder
-    data = rec.table()
-    cols = {c.name: data[:, j] for j, c in enumerate(rec.columns)}
+    cols = result.recorder.view()
     p = result.fmus.get(CTRL, {}).get("parameters", {})
     m = metrics.summarize(cols, radius=float(p.get("radius", math.nan)), turn_dir=int(p.get("turn_dir", 1)),
                           period=float(p.get("period", 1.0)), stride=float(p.get("stride", math.nan)),

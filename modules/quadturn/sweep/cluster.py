@@ -9,7 +9,6 @@ one line naming the address or file and what to check (exit 2); dask's own excep
 
 from __future__ import annotations
 
-import asyncio
 import ssl
 from pathlib import Path
 from typing import Any
@@ -206,6 +205,8 @@ def probe(address: str, security, timeout: float) -> None:
     """Connect to the scheduler at ``address`` once (TLS and dask's handshake included) within ``timeout``
     seconds, and close again; a failure is a :class:`ClusterError` saying what to check. (distributed bounds
     its connect's retries but not the handshake read: a tcp:// client of a silent peer would wait forever.)"""
+    import asyncio  # here, not at the top: the CLI imports this module at start-up (60 ms)
+
     from distributed.comm import connect
     from distributed.security import Security
 
@@ -254,7 +255,7 @@ def explain(error: BaseException, address: str, sec, timeout: float) -> ClusterE
     if isinstance(error, TypeError) and _raised_in(error, "distributed"):  # no TLS context (check() guards it)
         return ClusterError(f"{address}: a tls:// scheduler needs the client's certificates: give --tls-ca-file, "
                             "--tls-cert and --tls-key")
-    if any(isinstance(x, TimeoutError | asyncio.TimeoutError) for x in chain) or _timed_out(error):
+    if any(isinstance(x, TimeoutError) for x in chain) or _timed_out(error):
         hint = "" if tls else "; a TLS scheduler reached over tcp:// may also stay silent"
         return ClusterError(f"{address}: no answer within {timeout:g} s (check host, port and firewall{hint}; "
                             "--connect-timeout sets the wait)")
