@@ -13,6 +13,7 @@ older checkout's venv) with the same options, for before/after figures measured 
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import subprocess
 import sys
@@ -24,14 +25,18 @@ from installed import INSTALLED, add_option
 from installed import commands as installed_commands
 
 
-def wall(argv: list[str]) -> float:
-    """Wall time of one run of ``argv`` (its output discarded); exits when the command fails."""
+def timed(argv: list[str]) -> tuple[float, float]:
+    """(wall time, CPU time: user + system) of one run of ``argv`` (its output discarded); exits when it fails."""
     t0 = time.perf_counter()
-    res = subprocess.run(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    _, status, usage = os.wait4(proc.pid, 0)
     dt = time.perf_counter() - t0
-    if res.returncode != 0:
-        sys.exit(f"bench_cli: {' '.join(argv)} exited {res.returncode}: {res.stderr.strip()[-500:]}")
-    return dt
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    err = proc.stderr.read().decode(errors="replace")
+    proc.stderr.close()
+    if proc.returncode != 0:
+        sys.exit(f"bench_cli: {' '.join(argv)} exited {proc.returncode}: {err.strip()[-500:]}")
+    return dt, usage.ru_utime + usage.ru_stime
 
 
 def cases(command: Path, scenario: str, out: Path) -> dict[str, list[str]]:
@@ -49,22 +54,26 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         table = {c: cases(c, args.scenario, Path(tmp) / f"run{i}") for i, c in enumerate(commands)}
         for argv in table.values():  # warm the FMU cache and the file cache
-            wall(argv["run 1 s"])
-        times: dict[tuple[Path, str], list[float]] = {}
+            timed(argv["run 1 s"])
+        times: dict[tuple[Path, str], list[tuple[float, float]]] = {}
         for _ in range(args.repeat):  # interleaved, so that the machine's load falls on every command alike
             for c, argvs in table.items():
                 for name, argv in argvs.items():
-                    times.setdefault((c, name), []).append(wall(argv))
-    print(f"quadturn CLI wall time, {args.repeat} calls each (median, best), scenario {args.scenario}:")
+                    times.setdefault((c, name), []).append(timed(argv))
+    print(f"quadturn CLI, {args.repeat} calls each, scenario {args.scenario}, wall time (median, best) and CPU "
+          f"time (median; differs from the wall time when the machine is busy):")
+    if os.environ.get("PYTHONDONTWRITEBYTECODE"):
+        print("  (PYTHONDONTWRITEBYTECODE is set: every call compiles quadturn's modules from source)")
     for c in commands:
         print(f"  {c}")
         for name in table[c]:
-            t = times[(c, name)]
-            print(f"    {name:10s} median {statistics.median(t):.3f} s  best {min(t):.3f} s")
-    base = statistics.median(times[(INSTALLED, "run 1 s")])
+            wall, cpu = zip(*times[(c, name)], strict=True)
+            print(f"    {name:10s} median {statistics.median(wall):.3f} s  best {min(wall):.3f} s  "
+                  f"CPU {statistics.median(cpu):.3f} s")
+    base = statistics.median(w for w, _ in times[(INSTALLED, "run 1 s")])
     print(f"1 s run: median {base:.3f} s (goal < 0.6 s)")
     for c in commands[1:]:
-        other = statistics.median(times[(c, "run 1 s")])
+        other = statistics.median(w for w, _ in times[(c, "run 1 s")])
         print(f"  {c}: {other:.3f} s, the installed command takes {base / other:.2f}x its time")
 
 

@@ -9,7 +9,6 @@ one line naming the address or file and what to check (exit 2); dask's own excep
 
 from __future__ import annotations
 
-import ssl
 from pathlib import Path
 from typing import Any
 
@@ -180,6 +179,8 @@ def _label(security, name: str) -> str:
 
 def _load(sec, security, roles: tuple[str, ...]) -> None:
     """Build the TLS contexts as dask will; an unusable CA, certificate or key is named."""
+    import ssl
+
     ca = sec.tls_ca_file
     try:
         ssl.create_default_context(**({"cadata": ca} if "\n" in ca else {"cafile": ca}))
@@ -205,7 +206,7 @@ def probe(address: str, security, timeout: float) -> None:
     """Connect to the scheduler at ``address`` once (TLS and dask's handshake included) within ``timeout``
     seconds, and close again; a failure is a :class:`ClusterError` saying what to check. (distributed bounds
     its connect's retries but not the handshake read: a tcp:// client of a silent peer would wait forever.)"""
-    import asyncio  # here, not at the top: the CLI imports this module at start-up (60 ms)
+    import asyncio  # here, as ssl below: the CLI imports this module at start-up (asyncio and ssl: 100 ms)
 
     from distributed.comm import connect
     from distributed.security import Security
@@ -225,6 +226,8 @@ def probe(address: str, security, timeout: float) -> None:
 
 def explain(error: BaseException, address: str, sec, timeout: float) -> ClusterError:
     """What a failed connection to ``address`` means for the user, from the exception types in its chain."""
+    import ssl
+
     chain = _chain(error)
     tls = _scheme(address) == "tls"
     cert = _shown(sec.tls_client_cert or "")
