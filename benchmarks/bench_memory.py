@@ -6,13 +6,14 @@ Not a test. Goal (issue 30): the 600 s run within 1.2x of the 60 s run. A 600 s 
 ``--command`` measures another install of quadturn (e.g. an older checkout's) with the same options, in the same
 run.
 
-    .venv/bin/python benchmarks/bench_memory.py [--scenario straight_trot] [--short 60] [--long 600]
+    .venv/bin/python benchmarks/bench_memory.py [--scenario flat_turn] [--short 60] [--long 600]
         [--no-report] [--command PATH ...]
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import subprocess
 import sys
@@ -37,7 +38,7 @@ def peak_rss_mb(argv: list[str]) -> float:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--scenario", default="straight_trot", help="the shipped scenario run")
+    ap.add_argument("--scenario", default="flat_turn", help="the shipped scenario run (it must not fall before --long)")
     ap.add_argument("--short", type=float, default=60.0, help="duration of the short run (s)")
     ap.add_argument("--long", type=float, default=600.0, help="duration of the long run (s)")
     ap.add_argument("--no-report", action="store_true", help="runs without report.html (the run and its files)")
@@ -54,6 +55,9 @@ def main() -> None:
                 out = Path(tmp) / f"run{i}-{d:g}"
                 mb[d] = peak_rss_mb([str(c), "run", args.scenario, "--set", f"duration={d!r}", "--quiet",
                                      "--out", str(out), *extra])
+                sim = json.loads((out / "summary.json").read_text())["sim_time_s"]
+                if sim < d - 1e-6:
+                    print(f"  warning: {c}: the {d:g} s run ended at {sim:g} s (choose a scenario that lasts)")
             print(f"  {c}: {mb[args.short]:.0f} MB / {mb[args.long]:.0f} MB, ratio "
                   f"{mb[args.long] / mb[args.short]:.2f}x (goal <= 1.2x)")
 
