@@ -12,6 +12,9 @@ a shared machine hits both alike; the minimum is the least disturbed chunk). Tim
 
 Also compares time steps (0.5, 1, 2 ms) for the chosen detector: penetration and force error while standing.
 
+``--renewal`` instead times the NSGS plant step standing on flat ground, the paper terrain and the turning
+envelope's 12 m random field, renewing the side of the contact pairs with fewer shapes against all the terrain's.
+
 ``--robot NAME`` (repeatable: a robot name or a URDF file) instead times each robot standing on flat ground with the
 default detector, every collision shape and body of its file against ``collision="feet_and_trunk"`` and
 ``"primitives"`` (which also merge the welded bodies: :func:`quadturn.plant.plant.merge_welded`), and prints the
@@ -143,12 +146,44 @@ def standing_quality(det: str, dt: float) -> tuple[float, float, float]:
     return pen * 1e3, err * 100, us
 
 
+RENEWAL_TERRAINS = {
+    "flat": {"kind": "flat"},
+    "paper": {"kind": "paper"},
+    "random 12 m": {"kind": "random", "extent": 6, "density": 1.0, "max_height": 0.03, "seed": 0},
+}
+"""The NSGS renewal's terrains: flat ground, the paper's and the turning envelope's 12 m random field."""
+
+
+def bench_renewal(steps: int, repeats: int) -> None:
+    """Plant step (µs, standing) with NSGS per terrain: every shape frame of the side with fewer renewed each step
+    (the plant's choice, :meth:`~quadturn.plant.Plant._cold_start`), against the terrain's all renewed (the
+    Python backend for both, the renewal being the same DART calls on either), and Dantzig's step for scale."""
+    print(f"{'terrain':12} {'shapes':>6} {'dantzig':>8} {'nsgs: fewer':>11} {'all terrain':>11} {'native fewer':>12}")
+    for tname, spec in RENEWAL_TERRAINS.items():
+        row = []
+        for solver, native, side in (("dantzig", False, None), ("nsgs", False, "fewer"),
+                                     ("nsgs", False, "terrain"), ("nsgs", True, "fewer")):
+            p, q0 = _settled("dart", TerrainSpec.from_dict({**spec, "contact_solver": solver}), native=native)
+            ground = p.terrain.skeleton
+            frames = [sn for b in range(ground.getNumBodyNodes())
+                      for sn in ground.getBodyNode(b).getShapeNodes() if sn.hasCollisionAspect()]
+            if side == "terrain":
+                p._lcp_frames = frames
+            row.append(min(bench_plant(p, q0, steps) for _ in range(repeats)))
+        cells = " ".join(f"{us:{w}.1f}" for us, w in zip(row, (8, 11, 11, 12), strict=True))
+        print(f"{tname:12} {len(frames):6d} {cells}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=1000, help="steps per chunk")
     ap.add_argument("--repeats", type=int, default=10, help="interleaved chunks")
     ap.add_argument("--robot", action="append", help="time this robot (a name or a URDF file) instead")
+    ap.add_argument("--renewal", action="store_true", help="time NSGS's per-step renewal per terrain instead")
     a = ap.parse_args()
+    if a.renewal:
+        bench_renewal(a.steps, a.repeats)
+        return
     if a.robot:
         bench_robots(a.robot, a.steps, a.repeats)
         return

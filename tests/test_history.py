@@ -76,6 +76,8 @@ def test_with_nsgs_a_state_restored_beside_a_box_continues_bit_for_bit(native):
 
     a = make()
     assert a.native == native
+    # The side renewed each step: the robot's five shapes (a tie with the paper terrain's five goes to the robot).
+    assert [f.getBodyNodePtr().getSkeleton().getName() for f in a._lcp_frames] == [a.skeleton.getName()] * 5
     q0 = a.default_q0()
     _hold(a, q0, 0, 300, [])
     pairs = sorted((c.collisionObject1.getShapeFrame().getName(), c.collisionObject2.getShapeFrame().getName())

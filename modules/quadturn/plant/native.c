@@ -89,7 +89,7 @@ typedef struct {
     /* NSGS contact solver (Plant._cold_start), off unless lcp_reset */
     int lcp_reset;
     void *lcp_group;                /* the constraint solver's collision group */
-    const void *const *lcp_frames;  /* the terrain's shape frames in it */
+    const void *const *lcp_frames;  /* the shape frames renewed each step (the side with fewer) */
     long n_lcp_frames;
     double foot_radius;    /* a foot without contact is judged at its sphere's lowest point */
     /* the feet's points (Plant._feet_at): where foot_at_com, the body's centre of mass, else foot_point (body frame) */
@@ -352,9 +352,10 @@ int qt_plant_step(qt_plant *p)
         p->api.set_ext_force(p->trunk, p->push_force, zero, false, true);
         p->push_steps -= 1;
     }
-    if (p->lcp_reset) { /* Plant._cold_start: new terrain collision objects drop DART's contact warm starts */
+    if (p->lcp_reset) { /* Plant._cold_start: new collision objects on one side of every pair drop DART's warm starts */
         for (long i = 0; i < p->n_lcp_frames; ++i) p->api.group_remove_frame(p->lcp_group, p->lcp_frames[i]);
         for (long i = 0; i < p->n_lcp_frames; ++i) p->api.group_add_frame(p->lcp_group, p->lcp_frames[i]);
+        p->n_cache = 0; /* a new object may sit at a freed one's address */
     }
     p->api.world_step(p->world, true);
     return qt_plant_refresh(p, 1);

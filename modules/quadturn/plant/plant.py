@@ -314,19 +314,24 @@ class Plant:
         cs.setBoxedLcpSolver(nsgs)
         cs.setSecondaryBoxedLcpSolver(dantzig)
         self._lcp_group = cs.getCollisionGroup()
-        ground = self.terrain.skeleton
-        self._lcp_frames = [sn for b in range(ground.getNumBodyNodes())
-                            for sn in ground.getBodyNode(b).getShapeNodes() if sn.hasCollisionAspect()]
+        sides = [[sn for b in range(skel.getNumBodyNodes())
+                  for sn in skel.getBodyNode(b).getShapeNodes() if sn.hasCollisionAspect()]
+                 for skel in (self.skeleton, self.terrain.skeleton)]
+        self._lcp_frames = min(sides, key=len)  # the robot's on a tie
         self._st.lcp_reset = 1
 
     def _cold_start(self) -> None:
         """Drop DART's contact warm starts (native.c's too). DART seeds NSGS from the last step's impulses twice
         over: per constraint solver (forgotten when its collision group's content changes) and per pair of
         collision objects in the DART detector's persistent contact manifolds (forgotten with the object). Every
-        terrain shape frame is taken out and put back, so that all of the terrain's collision objects are new and
-        no contact of this step starts from an impulse of the last (the group's order is the same from the first
-        step on). Keeping any of them made a run depend on what ran before in the process (README, "Friction and
-        the contact solver")."""
+        contact pairs a robot shape with a terrain shape (one immobile terrain skeleton, no self-collision), so
+        renewing one side of every pair suffices: each step every shape frame of the side with fewer (chosen once
+        in :meth:`_setup_contact_solver`, the robot's on a tie: HUNTER's four feet and trunk unless the terrain
+        has fewer than 5 shapes, e.g. bare ground) is taken out and put back, so that no contact of this step
+        starts from an impulse of the last (the group's order is the same from the first step on). The codes'
+        cache goes too: its keys would keep the old objects alive. Keeping any pair's manifold made a run depend
+        on what ran before in the process (README, "Friction and the contact solver")."""
+        self._obj_codes.clear()
         group = self._lcp_group
         for frame in self._lcp_frames:
             group.removeShapeFrame(frame)
