@@ -17,8 +17,8 @@ from quadturn.fmu.validation import validate
 NU = TABLE.size("input")
 
 
-ROBOTS = ["hunter", *(pytest.param(n, marks=pytest.mark.skipif(not models.example_robot_data(),
-                                                                 reason=f"needs {models.INSTALL}"))
+ROBOTS = ["hunter", *(pytest.param(n, marks=[pytest.mark.slow, pytest.mark.skipif(not models.example_robot_data(),
+                                                                                   reason=f"needs {models.INSTALL}")])
                       for n in ("a1", "solo12", "anymal_c"))]
 
 

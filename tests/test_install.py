@@ -25,6 +25,8 @@ from setuptools import find_packages
 
 from quadturn.sweep.spec import load_sweep
 
+pytestmark = pytest.mark.slow  # wheels built and installed into fresh venvs: scripts/test.sh --all, .ci/run
+
 ROOT = Path(__file__).resolve().parents[1]
 SMOKE = ROOT / "scenarios" / "sweeps" / "smoke.yaml"
 METRICS = ["id", "status", "turn_radius_m", "turn_radius_error_pct", "roll_rms_deg", "pitch_rms_deg", "distance_m",

@@ -16,6 +16,8 @@ from quadturn.controller import params
 from quadturn.master import Execution
 from quadturn.master.outputs import summary
 
+pytestmark = pytest.mark.slow  # full-length runs: scripts/test.sh --all, .ci/run
+
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 
 

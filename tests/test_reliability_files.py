@@ -43,6 +43,7 @@ def _refused(res, *words) -> str:
 
 
 # ----------------------------------------------------------------------------------------- single files
+@pytest.mark.slow
 def test_report_out_replaces_only_a_file_quadturn_wrote(tmp_path, run_dir):
     notes = tmp_path / "notes.txt"
     notes.write_text("my notes\n")

@@ -305,6 +305,7 @@ needs_unshare = pytest.mark.skipif(not _can_unshare(), reason="needs root and un
 @needs_unshare
 @pytest.mark.parametrize("options,words", [("ro", "Read-only file system"), ("size=64k", "No space left")],
                          ids=["read-only", "full"])
+@pytest.mark.slow
 def test_an_unusable_cache_folder_is_bad_input_naming_it(tmp_path, options, words):
     cache = tmp_path / "cache"
     cache.mkdir()

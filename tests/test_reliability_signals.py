@@ -121,6 +121,7 @@ def test_a_signal_stops_a_sweep_with_one_line(tmp_path, built_fmu, sig):  # noqa
                                                                   "summary.md", "sweep.json"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_a_signal_while_a_sweeps_local_cluster_starts_is_one_line(tmp_path, built_fmu, sig):  # noqa: F811
     """Sent when the worker processes exist but are still starting: not lost (SIGINT was ignored while they were

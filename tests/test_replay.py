@@ -190,6 +190,7 @@ def test_replay_and_plots_share_a_time_cursor(folders, tmp_path):
         assert not s.errors(), s.errors()
 
 
+@pytest.mark.slow
 @chromium
 def test_compare_overlays_runs_on_one_clock_and_replay_only(folders, tmp_path):
     both = tmp_path / "both.html"
@@ -228,6 +229,7 @@ def test_compare_overlays_runs_on_one_clock_and_replay_only(folders, tmp_path):
 ROBOTS = ("a1", "solo12", "anymal_c")
 
 
+@pytest.mark.slow
 @chromium
 @pytest.mark.skipif(not models.example_robot_data(), reason=f"example-robot-data is not installed ({models.INSTALL})")
 @pytest.mark.parametrize("name", ROBOTS)

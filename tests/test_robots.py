@@ -130,6 +130,7 @@ def _trot(tmp_path, model: str, name: str = "trot") -> dict:
     return summary, ts
 
 
+@pytest.mark.slow
 @needs_erd
 @pytest.mark.parametrize("name", sorted(BY_HAND))
 def test_straight_trot_20s_without_falling(tmp_path, name):
@@ -171,6 +172,7 @@ def _own_robot(folder: Path) -> Path:
     return path
 
 
+@pytest.mark.slow
 def test_a_robot_of_ones_own_runs_with_no_code_change(tmp_path):
     path = _own_robot(tmp_path)
     r = describe(path)

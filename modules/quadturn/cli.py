@@ -555,6 +555,24 @@ def add_list_parser(sub, common) -> None:
     p.set_defaults(func=cmd_list)
 
 
+def cmd_schema(args: argparse.Namespace) -> int:
+    import json
+
+    from quadturn import schema
+
+    print(json.dumps(schema.sweep_schema() if args.sweep else schema.scenario_schema(), indent=2))
+    return EXIT_OK
+
+
+def add_schema_parser(sub, common) -> None:
+    p = sub.add_parser("schema", parents=[common], help="print the JSON Schema of scenario files (for editors)",
+                       description="Print the JSON Schema of scenario files (or, with --sweep, of sweep files) on "
+                                   "stdout, e.g. `quadturn schema > scenario.schema.json`, for an editor's YAML "
+                                   "support (a `# yaml-language-server: $schema=scenario.schema.json` line).")
+    p.add_argument("--sweep", action="store_true", help="the schema of sweep files instead")
+    p.set_defaults(func=cmd_schema)
+
+
 def _add_fmu(sub, common) -> None:
     add_fmu_parser(sub)
 
@@ -568,7 +586,8 @@ def add_robot_parser(sub, common) -> None:
     show.set_defaults(func=cmd_robot_show)
 
 
-SUBCOMMANDS = [add_run_parser, add_compare_parser, add_report_parser, add_list_parser, _add_fmu, add_robot_parser]
+SUBCOMMANDS = [add_run_parser, add_compare_parser, add_report_parser, add_list_parser, _add_fmu, add_robot_parser,
+               add_schema_parser]
 """Each adds one subcommand: ``add(subparsers, common_parent_parser)``. A ``sweep`` command appends its adder."""
 SUBCOMMANDS.append(add_sweep_parser)
 

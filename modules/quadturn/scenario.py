@@ -103,7 +103,8 @@ class ScenarioError(ValueError):
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False, validate_default=True)
+    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False, validate_default=True,
+                              use_attribute_docstrings=True)
 
 
 def _file_name(text: str) -> str:
@@ -170,8 +171,11 @@ class SensorModel(_Strict):
     ``delay`` the source's value from value whole communication steps before. Seeded by the scenario's ``seed``."""
 
     connection: str
+    """The connection's target, an FMU input or one element (``ctrl.rpy``, ``ctrl.q[3]``)."""
     kind: Literal["noise", "bias", "random_walk", "quantization", "delay"]
+    """The model: noise, bias, random_walk, quantization or delay (see the class description)."""
     value: float | list[float]
+    """The model's figure, one for every element or a list (unit of the signal; delay: communication steps)."""
     note: str = ""
     """Where the figure comes from (a datasheet, a paper)."""
 
@@ -189,21 +193,31 @@ class Robot(_Strict):
     """The file's collision shapes the plant keeps: all, the feet's and the trunk's only (faster with mesh legs), or
     the description's foot spheres and trunk box instead (fastest with mesh feet)."""
     detector: Literal["dart", "fcl", "bullet", "ode"] = "dart"
+    """DART's collision detector."""
     yaw0: float = 0.0
+    """Initial heading (rad); roll and pitch start at 0."""
     base_xyz: list[float] | None = Field(default=None, min_length=3, max_length=3)
+    """Initial trunk origin (m); null: x = y = 0 and z such that the lowest foot just touches the terrain."""
     q0: list[float] | None = Field(default=None, min_length=12, max_length=12)
+    """Initial joint angles (rad, leg-major LF, RF, LH, RH; abduction, hip, knee); null: the crouch of
+    ``stance_height``."""
     stance_height: float | None = Field(default=None, gt=0)
     """Foot depth of the initial crouch (m); default the controller's ``stance_height`` parameter."""
     fall_height: float = Field(default=0.15, ge=0)
+    """The run is a fall once the trunk origin's height is below this (m)."""
     fall_angle: float = Field(default=0.8, gt=0, le=math.pi)
+    """The run is a fall once |roll| or |pitch| exceeds this (rad)."""
     actuator: Actuator = Field(default_factory=Actuator)
+    """Motor model between the commanded and the applied torque (default: ideal)."""
 
 
 class Steps(_Strict):
     """Fixed step sizes (s)."""
 
     communication: float = Field(default=0.001, ge=1e-6, le=1.0)
+    """Communication step: the FMUs' doStep and the signal exchange (s)."""
     plant: float = Field(default=0.001, ge=1e-6, le=0.01)
+    """Physics step of the plant (s); a whole divisor of the communication step."""
 
     @model_validator(mode="after")
     def _divides(self) -> Steps:
@@ -222,7 +236,10 @@ class FmuConfig(_Strict):
     """One FMU: its file (``None`` for the controller: the built ``quadturn_ctrl.fmu``) and start parameters."""
 
     path: str | None = None
+    """The .fmu file (relative to the scenario's folder, then the working directory); null for the controller:
+    the built one."""
     parameters: dict[str, Any] = Field(default_factory=dict)
+    """Start values of the FMU's parameters by name (the controller's: ``quadturn fmu info``)."""
 
     _path = field_validator("path")(lambda v: v if v is None else _file_name(v))
 
@@ -231,7 +248,9 @@ class Outputs(_Strict):
     """What the observer records, every ``interval`` s (a whole multiple of the communication step)."""
 
     interval: float = Field(default=0.01, gt=0, le=MAX_DURATION)
+    """Recording interval (s), a whole multiple of the communication step."""
     signals: list[str] = Field(default_factory=lambda: list(DEFAULT_SIGNALS), min_length=1)
+    """Signals recorded: ``plant.NAME``, ``FMU.VARIABLE`` or ``FMU.*``; default what the metrics and figures need."""
     replay_rate: float = Field(default=30.0, ge=0, le=1000)
     """Frames per second of simulated time of the report's 3D replay (``replay.npz``; 0: none)."""
 
@@ -245,11 +264,17 @@ class Event(_Strict):
     ``plant``)."""
 
     time: float = Field(ge=0, le=MAX_DURATION)
+    """When (s): applied at the first communication point at or after it."""
     target: str
+    """``FMU.VARIABLE`` (an input or a tunable parameter; ``name[i]`` one element) or ``plant`` for a push."""
     action: Literal["set", "bias", "push"]
+    """``set`` a value, ``bias`` add to it, ``push`` the trunk."""
     value: Any = None
+    """``set``/``bias``: one value for all elements or a list."""
     force: list[float] | None = Field(default=None, min_length=3, max_length=3)
+    """``push``: force at the trunk (N, world frame)."""
     duration: float | None = Field(default=None, ge=0)
+    """``push``: how long it acts (s)."""
 
     @model_validator(mode="after")
     def _shape(self) -> Event:
@@ -272,17 +297,29 @@ class Scenario(_Strict):
     """A whole co-simulation run. ``name`` and ``file`` are filled in by :func:`load`."""
 
     description: str = ""
+    """One line shown by ``quadturn list`` and in the report."""
     duration: float = Field(gt=0, le=MAX_DURATION)
+    """Simulated time (s); required (here or in the base)."""
     seed: int = Field(default=0, ge=0)
+    """Seeds what is random in the run (random terrain unless ``terrain.seed``, sensor models)."""
     robot: Robot = Field(default_factory=Robot)
+    """The robot and the plant's options."""
     terrain: dict[str, Any] = Field(default_factory=lambda: {"kind": "flat"})
+    """The ground (fields of ``quadturn.plant.TerrainSpec``)."""
     steps: Steps = Field(default_factory=Steps)
+    """Fixed step sizes."""
     fmus: dict[str, FmuConfig] = Field(default_factory=lambda: {CTRL: FmuConfig()})
+    """FMUs stepped in this order, ``ctrl`` (the controller) always first."""
     auto_connect: bool = True
+    """Wire each unconnected controller input to the plant signal of the same name, and ``ctrl.tau -> plant.tau``."""
     connections: list[str] = Field(default_factory=list)
+    """``SOURCE -> TARGET`` connections, whole vectors or single elements (1-based: ``ctrl.q_ref[3]``)."""
     outputs: Outputs = Field(default_factory=Outputs)
+    """What is recorded, and how often."""
     events: list[Event] = Field(default_factory=list)
+    """Timed actions: set or bias a variable, push the trunk."""
     sensors: list[SensorModel] = Field(default_factory=list)
+    """Sensor models on connections into FMU inputs (default: exact signals)."""
     name: str = Field(default="scenario", exclude=True)
     file: str | None = Field(default=None, exclude=True)
 

@@ -38,6 +38,8 @@ MAX_FRICTION = 10.0
 """Largest Coulomb coefficient accepted."""
 OPTIONAL = ("friction_static",)
 """Fields whose default None means off; :meth:`TerrainSpec.to_dict` leaves them out while off."""
+KINDS = ("flat", "paper", "random")
+"""Terrain kinds (``kind``): a flat ground, the paper's bumps on the circle, random boxes."""
 CONTACT_SOLVERS = ("dantzig", "nsgs")
 """DART boxed-LCP solvers ``contact_solver`` names: Dantzig (the default) or NSGS (opt-in, see :class:`TerrainSpec`)."""
 
@@ -72,24 +74,44 @@ class TerrainSpec:
     """
 
     kind: str = "flat"
+    """The ground: ``flat``, ``paper`` (the paper's four bumps on the circle, Fig. 17) or ``random`` (seeded boxes)."""
     radius: float = 1.5
+    """``paper``: radius of the circle the bumps sit on (m); in a scenario, the controller's ``radius`` unless given."""
     direction: int = 1
+    """``paper``: +1 circle centre on the left (0, r), -1 on the right; in a scenario, the controller's
+    ``turn_dir`` unless given."""
     bump_length: float = 0.4
+    """``paper``: each bump's length along the path (m)."""
     bump_width: float = 0.7
+    """``paper``: each bump's width across the path (m)."""
     bump_steps: int = 1
+    """``paper``: boxes stacked per bump (1: one box with vertical faces; n: a stepped mound of n layers)."""
     bump_run: float = 0.03
+    """``paper``, ``bump_steps`` > 1: how much wider each layer is on every side than the one above (m)."""
     first_angle: float = math.pi / 4
+    """``paper``: travel angle of the first bump from the start (rad); the others follow at 90° steps."""
     seed: int = 0
+    """``random``: seed of the boxes; in a scenario, the scenario's ``seed`` unless given."""
     max_height: float = 0.02
+    """``random``: tallest box (m); heights are uniform in (0, max_height]."""
     density: float = 1.0
+    """``random``: boxes per m² of the square."""
     extent: float = 3.0
+    """``random``: half side of the square of boxes, centred at the origin (m)."""
     min_size: float = 0.1
+    """``random``: smallest box footprint side (m)."""
     max_size: float = 0.5
+    """``random``: largest box footprint side (m)."""
     clear_radius: float = 0.6
+    """``random``: disc around the origin kept flat for the start (m)."""
     ground_size: float = 40.0
+    """Side of the square ground box whose top face is z = 0 (m)."""
     friction: float = FRICTION
+    """Coulomb friction coefficient of the terrain (the dynamic one when ``friction_static`` is given)."""
     friction_static: float | None = None
+    """Static coefficient of a static/dynamic pair (null: one coefficient, ``friction``)."""
     contact_solver: str = CONTACT_SOLVERS[0]
+    """DART's boxed-LCP solver of the contacts: ``dantzig`` or ``nsgs`` (README, Friction and the contact solver)."""
     _boxes: tuple[Box, ...] = field(default=(), init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -169,8 +191,8 @@ def _check(s: TerrainSpec) -> None:
             bound = f"> {low:g}" if strict else f">= {low:g}"
             raise TerrainError(name, f"must be a finite length {bound} and <= {MAX_LENGTH:g} m, got {v!r}")
 
-    if s.kind not in ("flat", "paper", "random"):
-        raise TerrainError("kind", f"must be 'flat', 'paper' or 'random', got {s.kind!r}")
+    if s.kind not in KINDS:
+        raise TerrainError("kind", f"must be one of {', '.join(map(repr, KINDS))}, got {s.kind!r}")
     length("ground_size")
     if not (math.isfinite(s.friction) and 0 < s.friction <= MAX_FRICTION):
         raise TerrainError("friction", f"must be a Coulomb coefficient in (0, {MAX_FRICTION:g}], got {s.friction!r}")

@@ -71,23 +71,32 @@ MAX_RUNS = 100_000
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
+    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False, use_attribute_docstrings=True)
 
 
 class FromScenario(_Strict):
     """``from:`` a checkpoint made from ``scenario`` (relative to the sweep file) with ``set`` at time ``at``."""
 
     scenario: str
+    """The scenario the checkpoint is made from (relative to the sweep file)."""
     at: float = Field(ge=0)
+    """Simulated time of the checkpoint (s)."""
     set: dict[str, Any] = Field(default_factory=dict)
+    """Overrides of that scenario (dotted paths as ``--set``)."""
 
 
 class Distribution(_Strict):
     """Exactly one of ``uniform: [lo, hi]``, ``loguniform: [lo, hi]`` (lo > 0) or ``choice: [values...]``."""
 
+    model_config = ConfigDict(json_schema_extra={"oneOf": [{"required": [k]} for k in ("uniform", "loguniform",
+                                                                                       "choice")]})
+
     uniform: list[float] | None = Field(default=None, min_length=2, max_length=2)
+    """[lo, hi]: uniform draws, rounded to 6 significant digits."""
     loguniform: list[float] | None = Field(default=None, min_length=2, max_length=2)
+    """[lo, hi] with lo > 0: draws uniform in log, rounded to 6 significant digits."""
     choice: list[Any] | None = Field(default=None, min_length=1)
+    """Values drawn with equal probability."""
 
     @model_validator(mode="after")
     def _one(self) -> Distribution:
@@ -126,15 +135,20 @@ class Random(_Strict):
     """``n`` draws from a generator seeded with ``seed``; each draw samples every path in file order."""
 
     n: int = Field(ge=1, le=1_000_000)
+    """Number of draws."""
     seed: int = Field(default=0, ge=0)
+    """Seed of the draws' generator."""
     parameters: dict[str, Distribution] = Field(min_length=1)
+    """Dotted path -> its distribution."""
 
 
 class SeedRange(_Strict):
     """Seeds ``start, start + 1, ..., start + count - 1``."""
 
     start: int = Field(default=0, ge=0)
+    """First seed."""
     count: int = Field(ge=1, le=1_000_000)
+    """Number of seeds."""
 
 
 _SEED_LIST = TypeAdapter(list[int], config=ConfigDict(strict=True))
@@ -144,14 +158,23 @@ class SweepFile(_Strict):
     """The sweep file's fields (see the module docstring)."""
 
     description: str = ""
+    """One line shown by ``quadturn list`` and in the report."""
     scenario: str | None = None
+    """The base scenario (relative to this file, or a shipped scenario's name)."""
     from_: str | FromScenario | None = Field(default=None, alias="from")
+    """Instead of ``scenario``: a checkpoint file, or the checkpoint to make first."""
     set: dict[str, Any] = Field(default_factory=dict)
+    """Fixed overrides of every run (dotted paths as ``quadturn run --set``)."""
     grid: dict[str, list[Any]] = Field(default_factory=dict)
+    """Dotted path -> values: the cartesian product of the lists."""
     random: Random | None = None
+    """Seeded random draws of parameters."""
     seeds: list[int] | SeedRange | None = None
+    """Seeds set at ``seed_path`` (a list or ``{start, count}``); each multiplies the runs."""
     seed_path: str = "terrain.seed"
+    """Where each seed goes."""
     limit: int | None = Field(default=None, ge=1)
+    """Keep only the first N runs (seed-major order)."""
 
     @field_validator("grid")
     @classmethod
