@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
 # Create .venv (if needed) and install quadturn with its test extras and the robot models. Idempotent.
+# --test-tools (scripts/test.sh) also installs the Debian packages some tests need (below).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 if [ ! -x .venv/bin/python ]; then
@@ -7,6 +8,9 @@ if [ ! -x .venv/bin/python ]; then
 fi
 .venv/bin/python -m pip install --quiet --upgrade pip
 .venv/bin/python -m pip install --quiet -e ".[test,robots]"
+if [ "${1:-}" != "--test-tools" ]; then
+  exit 0
+fi
 # From Debian, only what is missing and only where apt is usable (the tests that need them skip otherwise):
 # headless Chromium for the report rendering test (tests/test_report*.py); the win64 and aarch64-linux cross
 # compilers, wine64 and qemu-user for `quadturn fmu build --platforms` and tests/test_fmu_platforms.py; libtbb12 for

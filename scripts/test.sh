@@ -3,7 +3,7 @@
 # everything with --all (what .ci/run does). Other arguments go to pytest. Prints the wall time at the end.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-bash scripts/setup.sh
+bash scripts/setup.sh --test-tools
 .venv/bin/ruff check modules tests benchmarks scripts
 select=(-m "not slow")
 if [ "${1:-}" = "--all" ]; then
