@@ -23,6 +23,8 @@ from quadturn.fmu.build import PLATFORMS, compiler_version
 from quadturn.fmu.controller_fmu import controller_fmu
 from quadturn.resources import cache_dir
 
+pytestmark = pytest.mark.slow  # cross builds and runs under wine and qemu: scripts/test.sh --all, .ci/run
+
 ALL = ("linux64", "win64", "aarch64-linux")
 HOST = Path(__file__).with_name("cross_host.c")
 STEPS, EVERY = round(10.0 / DT), 1000

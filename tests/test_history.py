@@ -35,6 +35,7 @@ def _quadturn(*args):
     return subprocess.run([QUADTURN, *args], capture_output=True, text=True, cwd=ROOT, timeout=1200)
 
 
+@pytest.mark.slow
 def test_with_nsgs_a_run_after_two_60_s_scenarios_in_the_same_process_gives_the_bytes_of_the_run_alone(tmp_path):
     """The NSGS case (issue 26): paper_variable_impedance with NSGS and the paper's 0.9 / 0.6, its full 60 s, run
     alone and after straight_trot and flat_turn (60 s each) in one ``compare`` process. Before every terrain

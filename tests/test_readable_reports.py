@@ -67,7 +67,7 @@ LAYOUT = """
 
 
 @needs_browser
-@pytest.mark.parametrize("which", ["smoke", "robustness", "compare"])
+@pytest.mark.parametrize("which", ["smoke", "robustness", pytest.param("compare", marks=pytest.mark.slow)])
 def test_reports_fit_a_1280_px_window(which, sweeps, compare, tmp_path):
     page = compare / "report.html" if which == "compare" else sweeps / which / "report.html"
     with browser.chromium(tmp_path / "profile", window="1280,900") as s:
@@ -113,6 +113,7 @@ def test_sweep_tables_label_runs_and_count_what_they_measured(sweeps):
     assert len(why) == 1 and f"abs. radius error p50 / p90 (%): n/a ({why.pop()}; n = 0 of 4)" in md[0]
 
 
+@pytest.mark.slow
 def test_compare_keeps_a_60_s_runs_radius_and_says_why_a_fall_has_none(compare):
     table = pd.read_csv(compare / "summary.csv")
     assert list(table["label"]) == ["fixed impedance (mode 0)", "variable impedance (mode 1)", "proposed (mode 2)"]

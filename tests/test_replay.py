@@ -160,7 +160,9 @@ def test_replay_draws_the_robot_where_the_frames_say(folders, tmp_path):
         time.sleep(1.5)
         playing, t, wall = s.js("const r = window.quadturnReplay; return [r.playing(), r.time(),"
                                 "(performance.now() - window.qtStart) / 1000];")
-        assert playing and 0.25 * (wall - 0.7) < t <= 0.25 * wall + 1e-6, (t, wall)  # a frame is slow in software
+        # never ahead of 0.25x the page's clock; behind it by what late software frames cost on a loaded machine
+        # (replay.js caps a frame's step at 1 s; measured 1.10 s of 1.13 after 5.2 s at load 7), at least 40 % of it
+        assert playing and 0.4 * 0.25 * wall < t <= 0.25 * wall + 1e-6, (t, wall)
 
 
 @chromium
