@@ -211,9 +211,11 @@ def test_a_port_where_nothing_listens_is_named(tmp_path, capfd):
     out = tmp_path / "out"
     address = f"tcp://127.0.0.1:{_free_port()}"
     t0 = time.monotonic()
-    _refused(capfd, ["sweep", str(SMOKE), "--out", str(out), "-q", "--scheduler", address, "--connect-timeout", "1"],
+    # distributed retries a refused connection until the timeout and then names the last attempt's error; with a
+    # 1 s wait on a loaded machine its first attempt could still be under way (a timeout, not a refusal)
+    _refused(capfd, ["sweep", str(SMOKE), "--out", str(out), "-q", "--scheduler", address, "--connect-timeout", "5"],
              out, address, "nothing listens there")
-    assert time.monotonic() - t0 < 1 + 10  # distributed retries a refused connection until the timeout
+    assert time.monotonic() - t0 < 5 + 10
 
 
 def test_a_scheduler_that_does_not_answer_is_an_error_within_the_timeout(tmp_path):
