@@ -331,6 +331,7 @@ def _example(data, root: Path, base: Map = BASE, yaml_level: bool = False, fewes
 
 @settings(max_examples=EXAMPLES, deadline=None, database=None, derandomize=FIXED,
           suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+@pytest.mark.slow
 @given(data=st.data())
 def test_mutated_scenarios_exit_0_or_2_in_process(data, tmp_path, systmp):
     folder, path = _example(data, tmp_path)
@@ -343,6 +344,7 @@ def test_mutated_scenarios_exit_0_or_2_in_process(data, tmp_path, systmp):
 
 @settings(max_examples=4, deadline=None, database=None, derandomize=FIXED,
           suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+@pytest.mark.slow
 @given(data=st.data())
 def test_mutated_scenarios_through_the_entry_point(data, tmp_path):
     folder, path = _example(data, tmp_path)

@@ -155,6 +155,7 @@ def cli_run(tmp_path_factory):
     return base
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("native", ["1", "0"])
 def test_cli_resume_writes_the_same_timeseries(cli_run, native):
     base = cli_run
@@ -172,6 +173,7 @@ def test_cli_resume_writes_the_same_timeseries(cli_run, native):
     assert s["turn_radius_m"] == full["turn_radius_m"] and s["steps"] == full["steps"]
 
 
+@pytest.mark.slow
 def test_cli_refuses_bad_checkpoints_and_writes_nothing(cli_run, tmp_path):
     blob = (cli_run / "full" / "checkpoint-12s.ckpt").read_bytes()
     other_fmu = _rewrite(blob, **{"fmus/ctrl/sha256": "0" * 64})
@@ -205,6 +207,7 @@ def test_shipped_scenario_round_trips_through_the_checkpoint(cli_run):
 
 
 # ------------------------------------------------------------------------------------------- sweeps from a checkpoint
+@pytest.mark.slow
 def test_sweep_from_a_checkpoint(cli_run, tmp_path):
     from quadturn.sweep.results import read_rows
     from quadturn.sweep.runner import run_sweep
@@ -249,6 +252,7 @@ def test_shipped_push_recovery_sweep_plans_from_its_checkpoint():
     assert sweep.runs[0].command.startswith("quadturn run --from ")
 
 
+@pytest.mark.slow
 def test_fmi3_controller_resumes_byte_for_byte():
     from quadturn.fmu.controller_fmu import controller_fmu
 

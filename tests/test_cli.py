@@ -128,6 +128,7 @@ def test_compare_overlays_runs(tmp_path):
     assert html.count("paper_fixed_impedance") > 3 and "<script src=" not in html
 
 
+@pytest.mark.slow
 def test_compare_in_parallel_writes_the_same_runs(tmp_path):
     args = [str(ROOT / "scenarios" / "paper_fixed_impedance.yaml"), str(SCEN), str(SCEN), "--set", "duration=1",
             "--no-report", "--quiet"]

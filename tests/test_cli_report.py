@@ -55,6 +55,7 @@ def test_report_needs_out_for_several(run_folder):
     assert res.returncode == 2 and "--out" in res.stderr
 
 
+@pytest.mark.slow
 def test_replay_only_and_runs_without_frames(run_folder, tmp_path):
     res = _q("report", str(run_folder), "--replay-only")
     assert res.returncode == 0, res.stderr

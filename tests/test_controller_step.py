@@ -178,6 +178,7 @@ def test_loop_samples_once_per_step_by_default():
     assert params.defaults()["comp_updates"] == 2
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("updates", [1, 2])
 def test_stepwise_compensation_stages(updates):
     d = params.defaults()
@@ -284,6 +285,7 @@ def test_stumble_reflex_counts_a_chattering_contact_over_the_early_swing():
         assert np.all(lift[p * n + n // 2 : (p + 1) * n] == 0.0)
 
 
+@pytest.mark.slow
 def test_stumble_reflex_lifts_an_obstructed_swing_and_lands_where_eq3_says():
     on = {"reflex_lift": 0.04}
     free = run(4.0, on)

@@ -484,6 +484,7 @@ def test_quadturn_run_gives_the_same_timeseries_with_either_fmu(tmp_path, ctrl2,
     assert out[2] == out[3] and len(out[2]) > 1000
 
 
+@pytest.mark.slow
 def test_cli_builds_validates_and_describes_both_versions(tmp_path):
     from quadturn.fmu.cli import main
 

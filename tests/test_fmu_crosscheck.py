@@ -11,6 +11,8 @@ import pytest
 
 from quadturn import __version__
 
+pytestmark = pytest.mark.slow  # three FMUs built and simulated: scripts/test.sh --all, .ci/run
+
 MODELS = ("quadturn_ctrl_straight", "quadturn_ctrl_turn", "quadturn_ctrl_params")
 
 

@@ -402,6 +402,7 @@ def test_both_backends_give_the_same_bytes_with_static_friction():
     assert runs[0] == runs[1]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("at,state", [(250, "sticking"), (450, "sliding")])
 def test_a_state_saved_while_sticking_or_sliding_resumes_byte_for_byte(at, state):
     """Another plant with another history, restored to a state saved while the feet stick (static) or slide
@@ -458,6 +459,7 @@ def test_bad_contact_solver_exits_2_naming_the_field(capsys, tmp_path, text, wor
     _run(capsys, tmp_path, text, "terrain.contact_solver", *words)
 
 
+@pytest.mark.slow
 def test_nsgs_runs_are_reproducible_and_resume_byte_for_byte():
     """A random terrain (seeded) with the opt-in NSGS solver and friction pair: the same scenario gives the same
     bytes, on both backends, and a run resumed from its checkpoint continues byte for byte."""

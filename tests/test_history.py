@@ -16,6 +16,7 @@ from quadturn.plant.terrain import TerrainSpec
 SHORT = ("--set", "duration=4", "--no-report", "--quiet")
 
 
+@pytest.mark.slow
 def test_a_run_after_other_scenarios_in_the_same_process_gives_the_bytes_of_the_run_alone(tmp_path):
     """With the default contact solver (Dantzig), paper_variable_impedance run alone and the same run after
     straight_trot and flat_turn in one ``compare`` process give byte-identical tables (NSGS: below)."""

@@ -13,6 +13,8 @@ from test_master import build_probe
 from quadturn.controller.variables import DT
 from quadturn.fmu.controller_fmu import controller_fmu
 
+pytestmark = pytest.mark.slow  # 10 s runs in third-party masters: scripts/test.sh --all, .ci/run
+
 
 def _ecos():
     """ecospy's classes, or the reason it cannot be used here."""

@@ -85,6 +85,7 @@ def test_a_quadturn_folder_is_replaced_until_the_user_adds_to_it(tmp_path):
     assert (tmp_path / "a" / "b" / "notes.txt").read_text() == "mine\n"
 
 
+@pytest.mark.slow
 def test_compare_folder_lists_its_runs_and_replaces_a_run_folder(tmp_path):
     assert _run("run", SCEN, "--out", "c", *SHORT, cwd=tmp_path).returncode == 0
     res = _run("compare", SCEN, SCEN, "--out", "c", *SHORT, cwd=tmp_path)

@@ -22,6 +22,8 @@ from quadturn import cli, metrics
 from quadturn.sweep.results import METRIC_COLUMNS, write_outputs
 from quadturn.sweep.spec import load_sweep
 
+pytestmark = pytest.mark.slow  # sweeps, a 60 s compare and Chromium: scripts/test.sh --all, .ci/run
+
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = [ROOT / "scenarios" / f"paper_{m}.yaml" for m in ("fixed_impedance", "variable_impedance", "proposed")]
 needs_browser = pytest.mark.skipif(not browser.available(), reason="chromium/chromium-driver not installed "

@@ -65,6 +65,7 @@ def test_report_out_replaces_only_a_file_quadturn_wrote(tmp_path, run_dir):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["empty.html", "new.html", "notes.txt", "tmpdir"]
 
 
+@pytest.mark.slow
 def test_report_out_refuses_links_folders_and_special_files(tmp_path, run_dir):
     (tmp_path / "mine.html").write_text("<html>mine</html>")
     os.symlink(tmp_path / "mine.html", tmp_path / "link.html")
@@ -117,6 +118,7 @@ def _sweep_file(folder: Path, duration: float = 0.3, modes=(2,)) -> Path:
     return f
 
 
+@pytest.mark.slow
 def test_sweep_summary_md_replaces_only_a_file_quadturn_wrote(tmp_path, built_fmu):  # noqa: F811
     sweep = _sweep_file(tmp_path)
     notes = tmp_path / "notes.md"
@@ -204,6 +206,7 @@ def _killed_mid_run(proc, folder: Path, running) -> list:
     return kids
 
 
+@pytest.mark.slow
 def test_sigkilled_parallel_compare_leaves_no_process_and_the_next_command_cleans_up(tmp_path, built_fmu):  # noqa: F811
     a, b = _compare_files(tmp_path, 300)
     proc = start(["compare", a, b, "--out", "cmp", "--workers", "2", "-q", "--no-report"], tmp_path)
@@ -232,6 +235,7 @@ def test_sigkilled_parallel_compare_leaves_no_process_and_the_next_command_clean
         ["a.yaml", "b.yaml", "next", "tmpdir"]
 
 
+@pytest.mark.slow
 def test_sigkilled_sweep_leaves_no_worker_of_its_local_cluster(tmp_path, built_fmu):  # noqa: F811
     sweep = _sweep_file(tmp_path, duration=300, modes=(1, 2))
     proc = start(["sweep", sweep, "--out", "sw", "--workers", "2", "-q"], tmp_path)
@@ -243,6 +247,7 @@ def test_sigkilled_sweep_leaves_no_worker_of_its_local_cluster(tmp_path, built_f
     assert scratch(tmp_path) == []  # the dead workers' and its own, removed at its exit
 
 
+@pytest.mark.slow
 def test_a_command_leaves_no_scratch_behind(tmp_path, built_fmu):  # noqa: F811
     a, b = _compare_files(tmp_path, 0.3)
     for args in (["run", FLAT, *SHORT, "--out", "r"], ["compare", a, b, "--out", "c", "--workers", "2", "-q"]):

@@ -102,6 +102,7 @@ def test_a_signal_during_a_parallel_compare_set_up_leaves_nothing(tmp_path, buil
     assert line == INTERRUPTED and out == ""
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_a_signal_stops_a_sweep_with_one_line(tmp_path, built_fmu, sig):  # noqa: F811
     sweep = tmp_path / "sw.yaml"

@@ -131,6 +131,7 @@ def _show(s: browser.Session, f: dict, i: int) -> tuple[dict, np.ndarray]:
     return p, browser.png_rgb(s.screenshot())
 
 
+@pytest.mark.slow
 @chromium
 def test_replay_draws_the_robot_where_the_frames_say(folders, tmp_path):
     with browser.chromium(tmp_path / "profile") as s:

@@ -254,6 +254,7 @@ def test_unknown_name_and_missing_package(tmp_path, monkeypatch):
         models.resolve("a1")
 
 
+@pytest.mark.slow
 @needs_erd
 @pytest.mark.parametrize("name", sorted(BY_HAND))
 def test_controller_fmu_per_robot_validates_and_names_the_robot(name):
@@ -276,6 +277,7 @@ def test_controller_fmu_per_robot_validates_and_names_the_robot(name):
     assert controller_fmu(robot=r) == path and controller_fmu() != path
 
 
+@pytest.mark.slow
 def test_checkpoint_refuses_an_edited_robot(tmp_path):
     """A checkpoint records the robot's file hash: resuming after the URDF changed is refused naming robot.model
     (exit 2, nothing written); with the file as it was it resumes byte for byte."""
@@ -369,6 +371,7 @@ def test_collision_options_keep_what_they_say_and_the_robot_stands(name, collisi
     assert plant.read("contact").tolist() == [1.0] * 4
 
 
+@pytest.mark.slow
 @needs_erd
 @pytest.mark.parametrize("name", ["anymal_c", "solo12"])
 def test_foot_pos_is_the_foot_point_and_the_native_step_reproduces_it(name):

@@ -170,6 +170,7 @@ seeds: [0, 1]
     assert "controller FMU" in cap.err
 
 
+@pytest.mark.slow
 def test_interrupted_sweep_resumes(tmp_path):
     p = _sweep(tmp_path, """
 scenario: BASE

@@ -150,6 +150,7 @@ def _table(folder: Path) -> pd.DataFrame:
     return pd.read_csv(folder / "results.csv")[METRICS].sort_values("id").reset_index(drop=True)
 
 
+@pytest.mark.slow
 def test_smoke_sweep_over_tls_gives_the_bytes_of_a_local_cluster(cluster, tmp_path, monkeypatch):
     for k in [k for k in os.environ if k.startswith("DASK_")]:
         monkeypatch.delenv(k)
