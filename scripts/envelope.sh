@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
-# The README's turning envelope: |radius error| p50/p90 of the proposed controller per radius, direction, terrain
+# The turning envelope (docs/background/envelope.md): |radius error| p50/p90 of the proposed controller per radius, direction, terrain
 # (flat, random bumps up to 2 and 3 cm) and stride, with the stepwise compensation on and off, over the evaluation
-# seeds of scenarios/sweeps/envelope.yaml (616 runs of 60 s, the README's; `--limit 280`: flat and seeds 0-1).
+# seeds of scenarios/sweeps/envelope.yaml (616 runs of 60 s, the docs'; `--limit 280`: flat and seeds 0-1).
 # Extra arguments go to `quadturn sweep`; rerunning resumes. Writes envelope_table.md (every cell),
 # envelope_cells.md (radius x direction x terrain, both strides) and envelope_pooled.md (radius x terrain).
 set -euo pipefail

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The README's robustness table: success rate, |radius error| p50/p90 and roll RMS per controller mode and bump
+# The robustness table (docs/background/robustness.md): success rate, |radius error| p50/p90 and roll RMS per controller mode and bump
 # height over seeded random terrains (scenarios/sweeps/robustness.yaml, 1200 runs of 60 s in full).
 # Extra arguments go to `quadturn sweep`, e.g. a reduced study:
 #   scripts/robustness.sh --set duration=20 --limit 120 --out reports/sweeps/robustness-20s-120

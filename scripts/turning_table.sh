@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The README's turning table: radius error and roll RMS of the proposed controller for both directions, r from
+# The turning table (docs/background/envelope.md): radius error and roll RMS of the proposed controller for both directions, r from
 # 0.75 m to 5 m and strides up to twice the paper's (scenarios/sweeps/turning_table.yaml). Extra arguments go to
 # `quadturn sweep`; rerunning resumes.
 set -euo pipefail

@@ -32,7 +32,7 @@ AARCH64_SYSROOT = Path("/usr/aarch64-linux-gnu")
 WIN64_TOLERANCE = 1e-10
 """Largest |difference| allowed between the win64 DLL's outputs or derivatives and linux64's, absolute (measured
 2.7e-12 N.m on tau, 4.4e-16 rad on q_ref, 1.4e-12 in a derivative: mingw-w64's libm rounds some transcendental
-results differently from glibc in the last bit; see README "The FMU in other tools")."""
+results differently from glibc in the last bit; see docs/how-to/fmu-in-other-tools.md)."""
 
 
 def _wine() -> str | None:

@@ -1,6 +1,7 @@
 """Ground friction measured against its setting (issues 17 and 26): single bodies, the robot with rigid legs, a
 slope, and the robot on its PD legs, whose shortfall with the default, DART's Dantzig solver (0.42 for 0.6), is its
-friction bound, taken from the frictionless normal forces (the README's "Friction"); the opt-in NSGS contact solver
+friction bound, taken from the frictionless normal forces (docs/background/fidelity.md, Friction); the opt-in NSGS
+contact solver
 (terrain.contact_solver), which slides at the set coefficient and replays; the opt-in paper's static/dynamic pair
 0.9 / 0.6 with it; the contact's stiffness."""
 
@@ -119,7 +120,8 @@ def test_robot_with_rigid_legs_slides_at_the_set_coefficient():
 
 @pytest.mark.xfail(strict=True, reason="the default, DART's Dantzig LCP, bounds each foot's friction by mu times its "
                    "frictionless normal force, which the PD legs make 0.70 of the final one: the robot slides at "
-                   "0.42 (README, Friction; the tests below); terrain.contact_solver: nsgs gives 0.6 (next test)")
+                   "0.42 (docs/background/fidelity.md, Friction; the tests below); "
+                   "terrain.contact_solver: nsgs gives 0.6 (next test)")
 def test_robot_on_pd_legs_slides_at_the_set_coefficient():
     assert _robot_slide(locked=False) == pytest.approx(MU, rel=0.03)
 
@@ -173,7 +175,8 @@ def test_dantzig_bounds_each_foots_friction_by_its_frictionless_normal_force():
 
 def test_on_the_rigid_robot_pushed_at_its_feet_the_same_bound_gives_more_than_mu():
     """Pushed at its feet, the locked robot's frictionless normals load two feet only: those two carry friction
-    mu times that load, the other two none, so sum f_t / sum f_n exceeds mu (README, Static and dynamic friction)."""
+    mu times that load, the other two none, so sum f_t / sum f_n exceeds mu (docs/background/fidelity.md, Static
+    and dynamic friction)."""
     p = Plant(terrain=TerrainSpec.flat(friction=MU), native=False)
     _lock_legs(p)
     for _ in range(300):
@@ -508,7 +511,8 @@ def _standing(cfm: float, drop: float = 0.0) -> tuple[float, float, float]:
 def test_the_default_contact_is_rigid_and_cfm_gives_a_pose_dependent_stiffness():
     """The default (ERP 0.9995, cfm 1e-5) holds the standing robot with its feet < 0.1 um deep (the paper's spring:
     m g / 4 / k = 29 um) and a 5 cm drop sinks them about 1 mm for a step. A relative cfm of 0.1 gives the
-    standing robot 2.28 MN/m per foot (2.28e5 / cfm N/m, this pose only: README, Plant fidelity)."""
+    standing robot 2.28 MN/m per foot (2.28e5 / cfm N/m, this pose only: docs/background/fidelity.md, Plant
+    fidelity)."""
     pen, fn, _ = _standing(1e-5)
     assert pen < 1e-7 and fn == pytest.approx(24.0 * 9.81 / 4, rel=0.05)
     _, _, deepest = _standing(1e-5, drop=0.05)

@@ -67,7 +67,7 @@ REFLEX_RISE = 0.04
 def ellipse_centre(foot_x, slope, stride):
     """c1 of eq. (1) for stride l_f: foot_x + slope (l_f - FOOT_X_STRIDE). The paper leaves c1 free; in DART the
     value that puts the support under the centre of mass at l_f = 0.1 m leaves it behind at 0.2 m, where the trunk
-    then pitches over its front swing foot on bumps (README, "What DART needed beyond the paper")."""
+    then pitches over its front swing foot on bumps (docs/background/dart.md, What DART needed beyond the paper)."""
     return foot_x + slope * (stride - FOOT_X_STRIDE)
 
 

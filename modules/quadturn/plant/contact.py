@@ -8,12 +8,13 @@ bodies. What it offers, and what we set:
   normal from the step's frictionless solve, so a foot on a compliant leg, which its own friction presses into the
   ground, slides below mu times its final f_n (the robot on its PD legs at 0.42 for 0.6); the opt-in
   ``terrain.contact_solver: nsgs`` bounds by the current normal and slides at mu, cold-started every step so that a
-  step depends on the plant's state alone (README, "Friction and the contact solver"). By default the terrain has mu =
-  0.6 (the paper's dynamic value) and the robot's shapes :data:`ROBOT_FRICTION`, so every foot contact uses 0.6: a
-  foot that the paper would hold with 0.9 may slip here between 0.6 and 0.9 f_n, never the reverse. Opt-in,
-  ``terrain.friction_static`` (the paper's pair: 0.9 / 0.6) gives the terrain's shapes the static value, the trunk's
-  the dynamic one, and each foot's the one its slip speed chose for the next step (:data:`STICK_SPEED`; README,
-  "Static and dynamic friction"), so that DART's ``min`` gives each foot contact its coefficient.
+  step depends on the plant's state alone (docs/background/fidelity.md, Friction and the contact solver). By default
+  the terrain has mu = 0.6 (the paper's dynamic value) and the robot's shapes :data:`ROBOT_FRICTION`, so every foot
+  contact uses 0.6: a foot that the paper would hold with 0.9 may slip here between 0.6 and 0.9 f_n, never the
+  reverse. Opt-in, ``terrain.friction_static`` (the paper's pair: 0.9 / 0.6) gives the terrain's shapes the static
+  value, the trunk's the dynamic one, and each foot's the one its slip speed chose for the next step
+  (:data:`STICK_SPEED`; docs/background/fidelity.md, Static and dynamic friction), so that DART's ``min`` gives each
+  foot contact its coefficient.
 * **Stiffness and damping.** DART corrects penetration with an error-reduction velocity
   ``ERP * depth / h`` (capped at a maximum velocity) and regularises the LCP diagonal with a *relative* CFM
   (A_ii (1 + cfm)), not ODE's absolute compliance, so a spring constant cannot be reproduced exactly. We use ODE's

@@ -330,7 +330,7 @@ class Plant:
         has fewer than 5 shapes, e.g. bare ground) is taken out and put back, so that no contact of this step
         starts from an impulse of the last (the group's order is the same from the first step on). The codes'
         cache goes too: its keys would keep the old objects alive. Keeping any pair's manifold made a run depend
-        on what ran before in the process (README, "Friction and the contact solver")."""
+        on what ran before in the process (docs/background/fidelity.md, Friction and the contact solver)."""
         self._obj_codes.clear()
         group = self._lcp_group
         for frame in self._lcp_frames:

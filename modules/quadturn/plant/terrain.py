@@ -70,7 +70,7 @@ class TerrainSpec:
     foot's friction by its frictionless normal force (the robot on its PD legs slides at 0.70 of ``friction``);
     ``"nsgs"`` (opt-in) bounds it by the final normal force, so it slides at ``friction``, cold-started every step so
     that a restored state replays bit for bit, but its result can depend on what ran before in the same process
-    (README, Friction).
+    (docs/background/fidelity.md, Friction).
     """
 
     kind: str = "flat"
@@ -111,7 +111,8 @@ class TerrainSpec:
     friction_static: float | None = None
     """Static coefficient of a static/dynamic pair (null: one coefficient, ``friction``)."""
     contact_solver: str = CONTACT_SOLVERS[0]
-    """DART's boxed-LCP solver of the contacts: ``dantzig`` or ``nsgs`` (README, Friction and the contact solver)."""
+    """DART's boxed-LCP solver of the contacts: ``dantzig`` or ``nsgs`` (docs/background/fidelity.md, Friction and
+    the contact solver)."""
     _boxes: tuple[Box, ...] = field(default=(), init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
