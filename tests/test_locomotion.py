@@ -162,7 +162,8 @@ def test_stumble_reflex_counts_a_chattering_front_foot_and_frees_the_trunk():
     _, off = run("flat_turn", *trapped, "fmus.ctrl.parameters.reflex_lift=0")
     _, on = run("flat_turn", *trapped)
     assert off["status"] == "stuck" and on["status"] == "completed"  # the trunk stood still from about 13.5 s
-    assert off["turn_radius_error_pct"] > 20.0
+    err = off["turn_radius_error_pct"]  # stuck early, it turns too little for a radius (issue 32), or one far off
+    assert (err is None and off["not_measured"]["turn_radius_error_pct"].startswith("turned ")) or err > 20.0
     assert abs(on["turn_radius_error_pct"]) < 3.0
 
 
