@@ -357,6 +357,7 @@ def test_mutated_scenarios_through_the_entry_point(data, tmp_path):
 
 @settings(max_examples=EXAMPLES // 2, deadline=None, database=None, derandomize=FIXED,
           suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+@pytest.mark.slow
 @given(data=st.data())
 def test_mutated_sweeps_exit_0_or_2(data, tmp_path, systmp):
     folder, path = _example(data, tmp_path, SWEEP)
@@ -371,6 +372,7 @@ def test_mutated_sweeps_exit_0_or_2(data, tmp_path, systmp):
 
 @settings(max_examples=YAML_EXAMPLES, deadline=None, database=None, derandomize=FIXED,
           suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+@pytest.mark.slow
 @given(data=st.data())
 def test_yaml_level_mutations_exit_0_or_2(data, tmp_path, systmp):
     folder, path = _example(data, tmp_path, yaml_level=True, fewest=0)
@@ -385,6 +387,7 @@ def test_yaml_level_mutations_exit_0_or_2(data, tmp_path, systmp):
 
 @settings(max_examples=YAML_EXAMPLES, deadline=None, database=None, derandomize=FIXED,
           suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+@pytest.mark.slow
 @given(data=st.data())
 def test_set_mutations_exit_0_or_2(data, tmp_path, systmp):
     folder, path = _example(data, tmp_path, fewest=data.draw(st.sampled_from([0, 0, 1]), label="file mutations"))

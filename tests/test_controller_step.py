@@ -105,6 +105,7 @@ def _max_jump(ys):
     return np.max(np.abs(np.diff(col(ys, "foot_ref"), axis=0)))
 
 
+@pytest.mark.slow
 def test_continuous_across_change_of_radius_direction_and_mode(ten_seconds):
     steady = _max_jump(ten_seconds[3000:])
     for ev in ([(3.3, {"radius": 3.0})], [(3.3, {"turn_dir": -1})], [(3.3, {"turn_dir": 0})],

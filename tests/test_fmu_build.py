@@ -145,6 +145,7 @@ def test_missing_wrapper_sources_fail_clearly(monkeypatch, tmp_path):
         r.wrapper_dir()
 
 
+@pytest.mark.slow
 def test_cli_build_prints_the_path_last_and_validates(tmp_path):
     exe = Path(sys.executable).parent / "quadturn"
     cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "quadturn.cli"]

@@ -151,6 +151,7 @@ def test_compare_keeps_the_finished_runs_and_the_partial_one(tmp_path, built_fmu
     assert (cmp / "b" / "report.html").is_file() and _rows(cmp / "b")[-1] < s["b"]["sim_time_s"]
 
 
+@pytest.mark.slow
 def test_parallel_compare_stops_its_workers_with_a_terminal_ctrl_c(tmp_path, built_fmu):
     files = _scenarios(tmp_path, {"a": 300.0, "b": 300.0})
     proc = _start(["compare", *files, "--out", "cmp", "-q", "--no-report", "--workers", "2"], tmp_path,
@@ -164,6 +165,7 @@ def test_parallel_compare_stops_its_workers_with_a_terminal_ctrl_c(tmp_path, bui
     assert _none_left(tmp_path)  # no worker left behind
 
 
+@pytest.mark.slow
 def test_a_second_ctrl_c_aborts_a_parallel_compare(tmp_path, built_fmu):
     files = _scenarios(tmp_path, {"a": 300.0, "b": 300.0})
     proc = _start(["compare", *files, "--out", "cmp", "-q", "--workers", "2"], tmp_path, start_new_session=True)

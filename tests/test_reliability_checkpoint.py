@@ -181,6 +181,7 @@ def test_an_fmu_state_of_random_bytes_is_refused(good, tmp_path):
     assert not (tmp_path / "o").exists()
 
 
+@pytest.mark.slow
 def test_forged_checkpoints_through_the_entry_point(good, tmp_path):
     """As a user runs it: the installed command, exit 2, one line, nothing written, within 10 s each."""
     for case in ("empty plant section", "fewer rows than its step", "terrain differs from the state's"):

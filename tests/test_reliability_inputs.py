@@ -163,6 +163,7 @@ def test_a_yaml_file_over_the_size_limit(tmp_path):
              within=HANG_S)
 
 
+@pytest.mark.slow
 def test_hang_classes_through_the_entry_point(tmp_path):
     fifo = tmp_path / "fifo"
     os.mkfifo(fifo)

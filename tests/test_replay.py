@@ -166,6 +166,7 @@ def test_replay_draws_the_robot_where_the_frames_say(folders, tmp_path):
         assert playing and 0.4 * 0.25 * wall < t <= 0.25 * wall + 1e-6, (t, wall)
 
 
+@pytest.mark.slow
 @chromium
 def test_replay_and_plots_share_a_time_cursor(folders, tmp_path):
     with browser.chromium(tmp_path / "profile") as s:

@@ -224,6 +224,7 @@ def _bad_models(tmp_path: Path) -> dict[str, tuple[Path, str]]:
     }
 
 
+@pytest.mark.slow
 def test_bad_models_are_refused_naming_file_and_what(tmp_path):
     for kind, (path, what) in _bad_models(tmp_path).items():
         with pytest.raises(RobotError) as e:

@@ -147,6 +147,7 @@ WALL = "terrain={kind: random, seed: 2, max_height: 0.2, min_size: 0.8, max_size
 """20 cm boxes: the straight trot walks into one and stays there (measured: stuck from 8.84 s)."""
 
 
+@pytest.mark.slow
 def test_a_trot_caught_on_a_box_is_stuck_and_the_csv_says_from_when(tmp_path):
     out = tmp_path / "wall"
     assert quadturn("run", "straight_trot", "--duration", "20", "--set", WALL, "--no-report",

@@ -43,6 +43,7 @@ def _sweep(tmp_path: Path, text: str) -> Path:
     return p
 
 
+@pytest.mark.slow
 def test_smoke_sweep_on_a_local_cluster(tmp_path, capsys):
     out = tmp_path / "smoke"
     code = cli.main(["sweep", str(SMOKE), "--out", str(out), "--workers", "2", "-q"])

@@ -208,6 +208,7 @@ def test_clients_the_cluster_does_not_trust_are_refused_with_one_line(cluster, t
     assert "Traceback" in err and "ConnectionResetError" in err and not out.exists()
 
 
+@pytest.mark.slow
 def test_a_port_where_nothing_listens_is_named(tmp_path, capfd):
     out = tmp_path / "out"
     address = f"tcp://127.0.0.1:{_free_port()}"
