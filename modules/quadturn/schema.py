@@ -2,7 +2,7 @@
 
 Generated from the sources that decide what the CLI accepts, so they cannot drift from it: the pydantic models of
 :mod:`quadturn.scenario` and :mod:`quadturn.sweep.spec` (field docstrings become descriptions), the fields of
-:class:`quadturn.plant.TerrainSpec` for ``terrain`` and the controller's variables table for
+:class:`quadturn.plant.TerrainSpec` for ``terrain`` (through pydantic too) and the controller's variables table for
 ``fmus.ctrl.parameters`` (type, unit, range, default of the default robot). The CLI checks more than a schema can
 say (relations between fields, value ranges per robot, the recording's size): a file the schema refuses the CLI
 refuses too, not always the other way round.
@@ -10,60 +10,21 @@ refuses too, not always the other way round.
 
 from __future__ import annotations
 
-import ast
-import dataclasses
-import inspect
 import math
-import textwrap
-import typing
 from typing import Any
 
 SCHEMA_DIALECT = "https://json-schema.org/draft/2020-12/schema"
 
 
-def _attribute_docs(cls: type) -> dict[str, str]:
-    """Attribute name -> the docstring written under it in ``cls``'s source (PEP 257 attribute docstrings)."""
-    try:
-        tree = ast.parse(textwrap.dedent(inspect.getsource(cls)))
-    except (OSError, TypeError):
-        return {}
-    body = tree.body[0].body if tree.body and isinstance(tree.body[0], ast.ClassDef) else []
-    docs = {}
-    for node, nxt in zip(body, body[1:], strict=False):
-        if (isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name) and isinstance(nxt, ast.Expr)
-                and isinstance(nxt.value, ast.Constant) and isinstance(nxt.value.value, str)):
-            docs[node.target.id] = inspect.cleandoc(nxt.value.value)
-    return docs
-
-
-def _json_type(annotation: Any) -> dict[str, Any]:
-    """The JSON Schema of a dataclass field's annotation (str, int, float, bool, Optional of those)."""
-    simple = {str: {"type": "string"}, int: {"type": "integer"}, float: {"type": "number"},
-              bool: {"type": "boolean"}}
-    if annotation in simple:
-        return dict(simple[annotation])
-    args = [a for a in typing.get_args(annotation) if a is not type(None)]
-    if len(args) == 1 and args[0] in simple:
-        return {"anyOf": [simple[args[0]], {"type": "null"}]}
-    return {}
-
-
 def terrain_schema() -> dict[str, Any]:
     """``terrain``: the fields of :class:`~quadturn.plant.TerrainSpec` (lengths in m), ``kind`` one of its kinds."""
+    from pydantic import TypeAdapter
+
     from quadturn.plant import terrain
 
-    hints = typing.get_type_hints(terrain.TerrainSpec)
-    docs = _attribute_docs(terrain.TerrainSpec)
-    props: dict[str, Any] = {}
-    for f in dataclasses.fields(terrain.TerrainSpec):
-        if not f.init or f.name.startswith("_"):
-            continue
-        prop = _json_type(hints[f.name])
-        if f.default is not dataclasses.MISSING and not (isinstance(f.default, float) and not math.isfinite(f.default)):
-            prop["default"] = f.default
-        if f.name in docs:
-            prop["description"] = docs[f.name]
-        props[f.name] = prop
+    schema = TypeAdapter(terrain.TerrainSpec).json_schema()
+    props = {name: {k: v for k, v in prop.items() if k != "title"} for name, prop in schema["properties"].items()
+             if not name.startswith("_")}
     props["kind"]["enum"] = list(terrain.KINDS)
     props["contact_solver"]["enum"] = list(terrain.CONTACT_SOLVERS)
     return {"type": "object", "title": "Terrain", "additionalProperties": False, "properties": props,

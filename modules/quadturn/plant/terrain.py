@@ -73,6 +73,9 @@ class TerrainSpec:
     (docs/background/fidelity.md, Friction).
     """
 
+    __pydantic_config__ = {"use_attribute_docstrings": True}
+    """For ``quadturn schema``: the field docstrings below become the JSON Schema's descriptions."""
+
     kind: str = "flat"
     """The ground: ``flat``, ``paper`` (the paper's four bumps on the circle, Fig. 17) or ``random`` (seeded boxes)."""
     radius: float = 1.5
