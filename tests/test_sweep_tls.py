@@ -305,3 +305,19 @@ def test_the_options_make_the_local_cluster_speak_tls(tmp_path):
     finally:
         client.close()
         cluster.close()
+
+
+def test_a_timed_out_connect_to_a_closed_port_is_still_named_a_refusal():
+    """distributed's retries can run out while the last attempt is under way (a loaded machine): the error is a
+    timeout, yet the port refuses; only a port that accepts is "no answer"."""
+    from distributed.security import Security
+
+    from quadturn.sweep.cluster import explain
+
+    closed = f"tcp://127.0.0.1:{_free_port()}"
+    assert "nothing listens there" in str(explain(TimeoutError(), closed, Security(), 5))
+    with socket.socket() as silent:
+        silent.bind(("127.0.0.1", 0))
+        silent.listen()
+        address = f"tcp://127.0.0.1:{silent.getsockname()[1]}"
+        assert "no answer within 5 s" in str(explain(TimeoutError(), address, Security(), 5))

@@ -259,6 +259,9 @@ def explain(error: BaseException, address: str, sec, timeout: float) -> ClusterE
         return ClusterError(f"{address}: a tls:// scheduler needs the client's certificates: give --tls-ca-file, "
                             "--tls-cert and --tls-key")
     if any(isinstance(x, TimeoutError) for x in chain) or _timed_out(error):
+        if _refused(address):  # distributed's retries ran out while the last attempt was under way
+            return ClusterError(f"{address}: nothing listens there (check host and port, and that the scheduler "
+                                "runs)")
         hint = "" if tls else "; a TLS scheduler reached over tcp:// may also stay silent"
         return ClusterError(f"{address}: no answer within {timeout:g} s (check host, port and firewall{hint}; "
                             "--connect-timeout sets the wait)")
@@ -267,6 +270,22 @@ def explain(error: BaseException, address: str, sec, timeout: float) -> ClusterE
     if any(isinstance(x, socket.gaierror) for x in chain):
         return ClusterError(f"{address}: unknown host (check the address)")
     return ClusterError(f"{address}: could not connect ({type(error).__name__}; --debug shows dask's message)")
+
+
+def _refused(address: str) -> bool:
+    """Whether a plain TCP connect to the host and port of ``address`` is refused at once (nothing listens)."""
+    import socket
+
+    from distributed.comm import parse_address, parse_host_port
+
+    try:
+        host, port = parse_host_port(parse_address(address)[1])
+        with socket.create_connection((host, port), timeout=1.0):
+            return False
+    except ConnectionRefusedError:
+        return True
+    except (OSError, ValueError):
+        return False
 
 
 def _raised_in(error: BaseException, package: str) -> bool:
