@@ -4,7 +4,8 @@
 # `quadturn sweep`; rerunning resumes.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-out=reports/sweeps/turning_table
+source scripts/sweep_out.sh
+out=$(sweep_out reports/sweeps/turning_table "$@")
 .venv/bin/quadturn sweep scenarios/sweeps/turning_table.yaml --out "$out" --summary-md "$out/turning_table.md" \
   --group-by fmus.ctrl.parameters.turn_dir --group-by fmus.ctrl.parameters.radius \
   --group-by fmus.ctrl.parameters.stride "$@"
