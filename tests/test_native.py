@@ -8,6 +8,7 @@ import ctypes
 import math
 import os
 import warnings
+from types import SimpleNamespace
 
 import casadi as ca
 import numpy as np
@@ -40,8 +41,47 @@ def _same(a, b):
 
 
 def test_native_self_test_passes_here():
+    assert plant_module._self_test(plant_module.TerrainSpec.flat()) is None  # run, whatever the cache holds
     assert plant_module.native_self_test() is None
     assert Plant().native
+
+
+def test_self_test_pass_is_cached_by_what_it_depends_on(tmp_path, monkeypatch):
+    """A pass is recorded under $QUADTURN_CACHE_DIR/selftest/ and spares the next process the test; a failure is
+    not recorded; the key changes with each thing the verdict depends on."""
+    monkeypatch.setenv("QUADTURN_CACHE_DIR", str(tmp_path / "cache"))
+    runs = []
+    real = plant_module._self_test
+    monkeypatch.setattr(plant_module, "_self_test", lambda t: runs.append(t) or real(t))
+    flat = plant_module.TerrainSpec.flat()
+    assert plant_module._self_test_once(flat) is None and plant_module._self_test_once(flat) is None
+    assert len(runs) == 1
+    assert [p.name for p in (tmp_path / "cache" / "selftest").iterdir()] == [
+        f"{plant_module.self_test_key(flat)}.passed"]
+    monkeypatch.setattr(plant_module, "_self_test", lambda t: runs.append(t) or "forced failure")
+    sticky = plant_module.TerrainSpec.flat(friction_static=0.9)
+    assert plant_module._self_test_once(sticky) == plant_module._self_test_once(sticky) == "forced failure"
+    assert len(runs) == 3 and plant_module._self_test_once(flat) is None and len(runs) == 3
+
+    key = plant_module.self_test_key(flat)
+    assert plant_module.self_test_key(sticky) != key
+    other_lib = tmp_path / "other.so"
+    other_lib.write_bytes(b"another build")
+    compiler = tmp_path / "bin" / "gcc"
+    compiler.parent.mkdir()
+    compiler.write_text("#!/bin/sh\n")
+    compiler.chmod(0o755)
+    changes = [(plant_module, "package_fingerprint", lambda: "another native.c"),
+               (cplant, "library", lambda: SimpleNamespace(_name=str(other_lib))),
+               (plant_module.dart, "__version__", "6.99.0"), (plant_module.np, "__version__", "9.9.9")]
+    for obj, name, value in changes:
+        with monkeypatch.context() as m:
+            m.setattr(obj, name, value)
+            assert plant_module.self_test_key(flat) != key, name
+    with monkeypatch.context() as m:
+        m.setenv("PATH", f"{compiler.parent}:{os.environ['PATH']}")
+        assert plant_module.self_test_key(flat) != key, "compiler"
+    assert plant_module.self_test_key(flat) == key
 
 
 def test_paper_run_with_events_is_bit_identical(tmp_path):

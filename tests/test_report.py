@@ -54,3 +54,43 @@ def test_report_renders_in_headless_chromium(run_dir, tmp_path):
         distinct = len({img[y].tobytes() for y in range(h)})
         assert w >= 1000 and h >= 600 and distinct > 50, (w, h, distinct)
         assert np.ptp(img.reshape(-1, 3), axis=0).max() > 100
+
+
+@pytest.mark.parametrize("grid", [
+    {"rows": 3, "cols": 1, "titles": ("a", "b", "c"), "shared_x": True, "vspace": 0.05},
+    {"rows": 2, "cols": 1, "titles": ("a", "b"), "shared_x": True, "vspace": 0.08, "row_heights": (0.6, 0.4)},
+    {"rows": 1, "cols": 4, "titles": ("a", "b", "c", "d"), "hspace": 0.05},
+    {"rows": 2, "cols": 3, "titles": ("a", "", "c", "d"), "shared_x": True, "hspace": 0.1, "vspace": 0.2,
+     "row_heights": (1, 3)},
+])
+def test_figure_grid_is_plotly_make_subplots_layout(grid):
+    """The report's plain-JSON subplot grid has the axes, domains and title annotations of plotly's own
+    make_subplots for the same arguments (plotly's figure objects are no longer built for a report)."""
+    from plotly.subplots import make_subplots
+
+    ours = report._Figure(**grid)
+    theirs = make_subplots(rows=grid["rows"], cols=grid["cols"], subplot_titles=grid["titles"],
+                           shared_xaxes=grid.get("shared_x", False), horizontal_spacing=grid.get("hspace", 0.0),
+                           vertical_spacing=grid.get("vspace", 0.0), row_heights=grid.get("row_heights"))
+    layout = theirs.to_dict()["layout"]
+    layout.pop("template")  # plotly's default; the report sets its own
+    assert ours.layout == layout
+
+
+def test_figures_are_what_plotly_validates_them_into(run_dir):
+    """Each figure's JSON (numpy columns as plotly.js typed arrays, int columns narrowed as plotly narrows them) is
+    unchanged by plotly's validation into a Figure and back: every property is one plotly knows, with a valid
+    value; two runs overlaid, one of them with an integer column."""
+    import json
+
+    import plotly.graph_objects as go
+    import plotly.io
+
+    a = report.load_run(run_dir)
+    b = report.Run("b", a.summary, {**a.data, "ctrl.comp_stage": np.arange(len(a.data["time"])) % 3})
+    for make in report.FIGURES:
+        spec = make([a, b])
+        again = go.Figure(spec).to_dict()
+        assert json.loads(plotly.io.to_json(again, validate=False)) == json.loads(
+            plotly.io.to_json(spec, validate=False)), make.__name__
+        assert len(spec["data"]) > 2, make.__name__

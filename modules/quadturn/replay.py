@@ -81,7 +81,7 @@ def leg_points(q: np.ndarray, robot: RobotDescription | None = None) -> np.ndarr
     for j, leg in enumerate(LEGS):
         out[:, j] = (FORE[leg] * robot.hip_x, SIDE[leg] * robot.hip_y, 0.0)
         for m, (l1, l2) in enumerate(lengths, start=1):
-            p = leg_fk(q[:, 3 * j], q[:, 3 * j + 1], q[:, 3 * j + 2], l1, l2, robot.abd_offset, SIDE[leg])
+            p = leg_fk(q[:, 3 * j], q[:, 3 * j + 1], q[:, 3 * j + 2], l1, l2, robot.abd_offset, SIDE[leg], np)
             for c in range(3):
                 out[:, j, m, c] += np.broadcast_to(np.asarray(p[c], dtype=float).reshape(-1), (len(q),))
     return out

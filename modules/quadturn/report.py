@@ -201,19 +201,82 @@ def _dec(n: int) -> slice:
     return slice(None, None, max(1, math.ceil(n / MAX_POINTS)))
 
 
-def _line(x, y, name, color, dash="solid", group=None, show=True, width=1.5):
-    import plotly.graph_objects as go
+class _Figure:
+    """A plotly.js figure as plain JSON data, without plotly's graph objects (validating each property of five
+    figures cost about 0.2 s of a run's start-up). With ``rows``/``cols`` a grid of x-y subplots laid out as
+    ``plotly.subplots.make_subplots`` lays it out (cells from the top left, ``row_heights`` top to bottom, the
+    titles above the cells, ``shared_x``: each column's x axes follow its bottom one, which alone shows tick
+    labels); tests/test_report.py checks the layout against make_subplots' and the figures against plotly's
+    validation."""
 
+    def __init__(self, rows: int = 0, cols: int = 1, titles: tuple[str, ...] = (), shared_x: bool = False,
+                 hspace: float = 0.0, vspace: float = 0.0, row_heights: tuple[float, ...] | None = None):
+        self.data: list[dict[str, Any]] = []
+        self.layout: dict[str, Any] = {}
+        self.cols = cols
+        if not rows:
+            return
+        widths = [(1.0 - hspace * (cols - 1)) / cols] * cols
+        if row_heights is None:
+            heights = [(1.0 - vspace * (rows - 1)) / rows] * rows
+        else:
+            total = float(sum(row_heights))
+            heights = list(reversed([(1.0 - vspace * (rows - 1)) * (h / total) for h in row_heights]))
+        notes = []
+        for r in range(rows):
+            below = rows - 1 - r
+            y0 = sum(heights[:below]) + below * vspace
+            ydom = [min(max(y, 0.0), 1.0) for y in (y0, y0 + heights[-1 - r])]
+            for c in range(cols):
+                x0 = sum(widths[:c]) + c * hspace
+                xdom = [x0, x0 + widths[c]]
+                k = self._suffix(r + 1, c + 1)
+                xaxis = {"anchor": f"y{k}", "domain": xdom}
+                if shared_x and r < rows - 1:
+                    xaxis |= {"matches": f"x{self._suffix(rows, c + 1)}", "showticklabels": False}
+                self.layout[f"xaxis{k}"] = xaxis
+                self.layout[f"yaxis{k}"] = {"anchor": f"x{k}", "domain": ydom}
+                notes.append((xdom, ydom))
+        self.layout["annotations"] = [
+            {"font": {"size": 16}, "showarrow": False, "text": text, "x": sum(xdom) / 2.0, "xanchor": "center",
+             "xref": "paper", "y": ydom[1], "yanchor": "bottom", "yref": "paper"}
+            for text, (xdom, ydom) in zip(titles, notes, strict=False) if text]
+
+    def _suffix(self, row: int | None, col: int | None) -> str:
+        k = 1 if row is None else (row - 1) * self.cols + col
+        return "" if k == 1 else str(k)
+
+    def add(self, trace: dict[str, Any], row: int | None = None, col: int | None = None) -> None:
+        if row is not None:
+            k = self._suffix(row, col)
+            trace |= {"xaxis": f"x{k}", "yaxis": f"y{k}"}
+        self.data.append(trace)
+
+    def axis(self, which: str, title: str, row: int | None = None, col: int | None = None, **props) -> None:
+        """Set the title (and ``props``) of the ``which`` (``"x"``/``"y"``) axis of a cell."""
+        self.layout.setdefault(f"{which}axis{self._suffix(row, col)}", {}).update(title={"text": title}, **props)
+
+    def spec(self, title: str, height: int) -> dict[str, Any]:
+        """The figure's JSON data: numpy arrays as plotly.js typed arrays (what plotly's ``Figure.to_dict``
+        sends), the report's margins and template."""
+        from _plotly_utils.utils import convert_to_base64
+
+        spec = {"data": self.data, "layout": {**self.layout, "title": {"text": title}, "height": height,
+                                              "margin": {"l": 60, "r": 20, "t": 60, "b": 50},
+                                              "template": _template()}}
+        convert_to_base64(spec["data"])
+        return spec
+
+
+def _line(x, y, name, color, dash="solid", group=None, show=True, width=1.5) -> dict[str, Any]:
     d = _dec(len(x))
-    return go.Scatter(x=np.asarray(x)[d], y=np.asarray(y)[d], mode="lines", name=name, legendgroup=group or name,
-                      showlegend=show, line={"color": color, "dash": dash, "width": width})
+    return {"type": "scatter", "x": np.asarray(x)[d], "y": np.asarray(y)[d], "mode": "lines", "name": name,
+            "legendgroup": group or name, "showlegend": show, "line": {"color": color, "dash": dash, "width": width}}
 
 
-def fig_top_view(runs: list[Run]):
+def fig_top_view(runs: list[Run]) -> dict[str, Any]:
     """Fig. 18: trunk path and foot contacts in the world xy plane, the desired circle, the terrain boxes."""
-    import plotly.graph_objects as go
-
-    fig = go.Figure()
+    fig = _Figure()
     drawn: set[str] = set()
     for run in runs:
         terrain = run.summary.get("terrain") or {}
@@ -227,10 +290,10 @@ def fig_top_view(runs: list[Run]):
             cs, sn = math.cos(yaw), math.sin(yaw)
             pts = [(cx + cs * u - sn * v, cy + sn * u + cs * v) for u, v in
                    ((-hx, -hy), (hx, -hy), (hx, hy), (-hx, hy), (-hx, -hy))]
-            fig.add_trace(go.Scatter(x=[p[0] for p in pts], y=[p[1] for p in pts], fill="toself", mode="lines",
-                                     line={"color": "#7f7f7f", "width": 1}, fillcolor="rgba(127,127,127,0.35)",
-                                     name="terrain", legendgroup="terrain", showlegend=i == 0,
-                                     hovertext=f"box {i + 1}: height {size[2]:.3f} m", hoverinfo="text"))
+            fig.add({"type": "scatter", "x": [p[0] for p in pts], "y": [p[1] for p in pts], "fill": "toself",
+                     "mode": "lines", "line": {"color": "#7f7f7f", "width": 1}, "fillcolor": "rgba(127,127,127,0.35)",
+                     "name": "terrain", "legendgroup": "terrain", "showlegend": i == 0,
+                     "hovertext": f"box {i + 1}: height {size[2]:.3f} m", "hoverinfo": "text"})
     for k, run in enumerate(runs):
         color = COLORS[k % len(COLORS)]
         x, y = run.col("plant.pos[1]"), run.col("plant.pos[2]")
@@ -241,14 +304,14 @@ def fig_top_view(runs: list[Run]):
         if circle is not None:
             th = np.linspace(0, 2 * np.pi, 361)
             cx, cy, r = circle
-            fig.add_trace(go.Scatter(x=cx + r * np.cos(th), y=cy + r * np.sin(th), mode="lines",
-                                     name=f"desired r = {r:g} m" + (f" ({run.label})" if len(runs) > 1 else ""),
-                                     line={"color": color, "dash": "dash", "width": 1}))
+            fig.add({"type": "scatter", "x": cx + r * np.cos(th), "y": cy + r * np.sin(th), "mode": "lines",
+                     "name": f"desired r = {r:g} m" + (f" ({run.label})" if len(runs) > 1 else ""),
+                     "line": {"color": color, "dash": "dash", "width": 1}})
         trunk = _line(x, y, f"{run.label}: trunk", color, width=2.5)
         t = run.col("time")
         if t is not None:
-            trunk.customdata = t[_dec(len(t))]
-        fig.add_trace(trunk)
+            trunk["customdata"] = t[_dec(len(t))]
+        fig.add(trunk)
         contact = [run.col(f"plant.contact[{i}]") for i in range(1, 5)]
         for i in range(len(LEGS)):
             fx, fy = run.col(f"plant.foot_pos[{3 * i + 1}]"), run.col(f"plant.foot_pos[{3 * i + 2}]")
@@ -257,106 +320,88 @@ def fig_top_view(runs: list[Run]):
             sel = contact[i] > 0.5 if contact[i] is not None else np.ones(len(fx), dtype=bool)
             fx, fy = fx[sel], fy[sel]
             d = _dec(len(fx))
-            fig.add_trace(go.Scatter(x=fx[d], y=fy[d], mode="markers", name=f"{run.label}: feet in contact",
-                                     legendgroup=f"{run.label}feet", showlegend=i == 0,
-                                     marker={"color": color, "size": 3, "opacity": 0.35}))
-    fig.update_layout(title="Fig. 18 — top view: trunk path, foot contacts, desired circle, terrain",
-                      xaxis_title="x [m]", yaxis_title="y [m]", height=620)
-    fig.update_yaxes(scaleanchor="x", scaleratio=1)
-    return fig
+            fig.add({"type": "scatter", "x": fx[d], "y": fy[d], "mode": "markers",
+                     "name": f"{run.label}: feet in contact", "legendgroup": f"{run.label}feet", "showlegend": i == 0,
+                     "marker": {"color": color, "size": 3, "opacity": 0.35}})
+    fig.axis("x", "x [m]")
+    fig.axis("y", "y [m]", scaleanchor="x", scaleratio=1)
+    return fig.spec("Fig. 18 — top view: trunk path, foot contacts, desired circle, terrain", 620)
 
 
-def fig_body_angles(runs: list[Run]):
+def fig_body_angles(runs: list[Run]) -> dict[str, Any]:
     """Fig. 19: roll (with the bank reference -θb), pitch, yaw."""
-    from plotly.subplots import make_subplots
-
-    fig = make_subplots(rows=3, cols=1, shared_xaxes=True, vertical_spacing=0.05,
-                        subplot_titles=("roll φr", "pitch φp", "yaw φy"))
+    fig = _Figure(3, 1, ("roll φr", "pitch φp", "yaw φy"), shared_x=True, vspace=0.05)
     for k, run in enumerate(runs):
         color = COLORS[k % len(COLORS)]
         t = run.col("time")
         for row in (1, 2, 3):
             a = run.col(f"plant.rpy[{row}]")
             if a is not None:
-                fig.add_trace(_line(t, np.degrees(np.unwrap(a) if row == 3 else a), run.label, color,
-                                    group=run.label, show=row == 1), row=row, col=1)
+                fig.add(_line(t, np.degrees(np.unwrap(a) if row == 3 else a), run.label, color, group=run.label,
+                              show=row == 1), row, 1)
         tb = run.col("ctrl.theta_b")
         if tb is not None:
-            fig.add_trace(_line(t, -np.degrees(tb), f"{run.label}: roll reference −θb", color, dash="dot",
-                                width=1), row=1, col=1)
+            fig.add(_line(t, -np.degrees(tb), f"{run.label}: roll reference −θb", color, dash="dot", width=1), 1, 1)
     for row, name in ((1, "roll [deg]"), (2, "pitch [deg]"), (3, "yaw [deg]")):
-        fig.update_yaxes(title_text=name, row=row, col=1)
-    fig.update_xaxes(title_text="time [s]", row=3, col=1)
-    fig.update_layout(title="Fig. 19 — body angles", height=720)
-    return fig
+        fig.axis("y", name, row, 1)
+    fig.axis("x", "time [s]", 3, 1)
+    return fig.spec("Fig. 19 — body angles", 720)
 
 
-def fig_stiffness(runs: list[Run]):
+def fig_stiffness(runs: list[Run]) -> dict[str, Any]:
     """Fig. 20: stiffness K_i of each leg with the roll angle."""
-    from plotly.subplots import make_subplots
-
-    fig = make_subplots(rows=2, cols=1, shared_xaxes=True, vertical_spacing=0.08, row_heights=(0.6, 0.4),
-                        subplot_titles=("stiffness K_i (eq. 13)", "roll φr"))
+    fig = _Figure(2, 1, ("stiffness K_i (eq. 13)", "roll φr"), shared_x=True, vspace=0.08, row_heights=(0.6, 0.4))
     for k, run in enumerate(runs):
         color = COLORS[k % len(COLORS)]
         t = run.col("time")
         for i, leg in enumerate(LEGS):
             kk = run.col(f"ctrl.K_imp[{i + 1}]")
             if kk is not None:
-                fig.add_trace(_line(t, kk, f"{run.label}: K {leg}", color, dash=LEG_DASH[i]), row=1, col=1)
+                fig.add(_line(t, kk, f"{run.label}: K {leg}", color, dash=LEG_DASH[i]), 1, 1)
         roll = run.col("plant.rpy[1]")
         if roll is not None:
-            fig.add_trace(_line(t, np.degrees(roll), f"{run.label}: roll", color, show=False), row=2, col=1)
-    fig.update_yaxes(title_text="K [N/m]", row=1, col=1)
-    fig.update_yaxes(title_text="roll [deg]", row=2, col=1)
-    fig.update_xaxes(title_text="time [s]", row=2, col=1)
-    fig.update_layout(title="Fig. 20 — variable impedance: K_i and roll", height=620)
-    return fig
+            fig.add(_line(t, np.degrees(roll), f"{run.label}: roll", color, show=False), 2, 1)
+    fig.axis("y", "K [N/m]", 1, 1)
+    fig.axis("y", "roll [deg]", 2, 1)
+    fig.axis("x", "time [s]", 2, 1)
+    return fig.spec("Fig. 20 — variable impedance: K_i and roll", 620)
 
 
-def fig_foot_trace(runs: list[Run]):
+def fig_foot_trace(runs: list[Run]) -> dict[str, Any]:
     """Fig. 21: desired foot trajectory x-z per leg in the trunk frame (ctrl.foot_ref)."""
-    from plotly.subplots import make_subplots
-
-    fig = make_subplots(rows=1, cols=4, subplot_titles=LEGS, horizontal_spacing=0.05)
+    fig = _Figure(1, 4, LEGS, hspace=0.05)
     for k, run in enumerate(runs):
         color = COLORS[k % len(COLORS)]
         for i in range(4):
             fx, fz = run.col(f"ctrl.foot_ref[{3 * i + 1}]"), run.col(f"ctrl.foot_ref[{3 * i + 3}]")
             if fx is not None:
-                fig.add_trace(_line(fx, fz, run.label, color, group=run.label, show=i == 0, width=1), row=1,
-                              col=i + 1)
-        for i in range(4):
-            fig.update_xaxes(title_text="x [m]", row=1, col=i + 1)
-    fig.update_yaxes(title_text="z [m]", row=1, col=1)
-    fig.update_layout(title="Fig. 21 — trace of the foot trajectories (trunk frame)", height=420)
-    return fig
+                fig.add(_line(fx, fz, run.label, color, group=run.label, show=i == 0, width=1), 1, i + 1)
+    for i in range(4):
+        fig.axis("x", "x [m]", 1, i + 1)
+    fig.axis("y", "z [m]", 1, 1)
+    return fig.spec("Fig. 21 — trace of the foot trajectories (trunk frame)", 420)
 
 
-def fig_lateral_shift(runs: list[Run]):
+def fig_lateral_shift(runs: list[Run]) -> dict[str, Any]:
     """Fig. 22: lateral foot shift m(t) (eq. 14), with the estimated radius and the compensation stage."""
-    from plotly.subplots import make_subplots
-
-    fig = make_subplots(rows=2, cols=1, shared_xaxes=True, vertical_spacing=0.08,
-                        subplot_titles=("lateral foot shift m (eq. 14)", "estimated radius r_est and stage"))
+    fig = _Figure(2, 1, ("lateral foot shift m (eq. 14)", "estimated radius r_est and stage"), shared_x=True,
+                  vspace=0.08)
     for k, run in enumerate(runs):
         color = COLORS[k % len(COLORS)]
         t = run.col("time")
         m = run.col("ctrl.m_shift")
         if m is not None:
-            fig.add_trace(_line(t, 100 * m, run.label, color, group=run.label), row=1, col=1)
+            fig.add(_line(t, 100 * m, run.label, color, group=run.label), 1, 1)
         r = run.col("ctrl.r_est")
         if r is not None:
-            fig.add_trace(_line(t, np.where(r > 0, r, np.nan), f"{run.label}: r_est", color, show=False), row=2,
-                          col=1)
+            fig.add(_line(t, np.where(r > 0, r, np.nan), f"{run.label}: r_est", color, show=False), 2, 1)
         st = run.col("ctrl.comp_stage")
         if st is not None:
-            fig.add_trace(_line(t, st, f"{run.label}: stage", color, dash="dot", show=False, width=1), row=2, col=1)
-    fig.update_yaxes(title_text="m [cm]", row=1, col=1)
-    fig.update_yaxes(title_text="r_est [m] / stage", row=2, col=1)
-    fig.update_xaxes(title_text="time [s]", row=2, col=1)
-    fig.update_layout(title="Fig. 22 — stepwise turning-error compensation", height=560)
-    return fig
+            fig.add(_line(t, st, f"{run.label}: stage", color, dash="dot", show=False, width=1), 2, 1)
+    fig.axis("y", "m [cm]", 1, 1)
+    fig.axis("y", "r_est [m] / stage", 2, 1)
+    fig.axis("x", "time [s]", 2, 1)
+    return fig.spec("Fig. 22 — stepwise turning-error compensation", 560)
 
 
 def _fmt(v: Any, unit: str, why: str | None = None) -> str:
@@ -399,11 +444,11 @@ def _replayed(runs: list[Run]) -> list[tuple[str, str, dict[str, Any], dict[str,
 
 @functools.cache
 def _template() -> dict[str, Any]:
-    """plotly's ``plotly_white`` template as the figures' JSON holds it, built once per process (validating it
-    into each figure cost 19 ms a figure)."""
-    import plotly.io
+    """plotly's ``plotly_white`` template as the figures' JSON holds it: the JSON file plotly ships and
+    ``plotly.io.templates`` reads (building the template object cost 50 ms)."""
+    import pkgutil
 
-    return plotly.io.templates["plotly_white"].to_plotly_json()
+    return json.loads(pkgutil.get_data("plotly", "package_data/templates/plotly_white.json"))
 
 
 def build(runs: list[Run], path: str | Path, title: str | None = None) -> Path:
@@ -416,10 +461,7 @@ def build(runs: list[Run], path: str | Path, title: str | None = None) -> Path:
     replayed = _replayed(runs)
     divs, plots = [], []
     for i, make in enumerate(FIGURES):
-        fig = make(runs)
-        fig.update_layout(template={}, margin={"l": 60, "r": 20, "t": 60, "b": 50})
-        spec = fig.to_dict()
-        spec["layout"]["template"] = _template()
+        spec = make(runs)
         if replayed and (make in TIME_FIGURES or make is fig_top_view):
             plots.append({"id": f"fig{i}", "kind": "time" if make in TIME_FIGURES else "top"})
         div = plotly.io.to_html(spec, full_html=False, include_plotlyjs=False, div_id=f"fig{i}", validate=False)

@@ -17,23 +17,26 @@ told by a flag. The inverse never returns NaN.
 
 from __future__ import annotations
 
-import casadi as ca
-
 REACH_MAX = 0.995
 REACH_MIN = 0.25
 
 
-def leg_fk(q0, q1, q2, l1, l2, d, side):
-    """Foot position (x, y, z) in the leg frame."""
-    x = -l1 * ca.sin(q1) - l2 * ca.sin(q1 + q2)
-    zp = -l1 * ca.cos(q1) - l2 * ca.cos(q1 + q2)
+def leg_fk(q0, q1, q2, l1, l2, d, side, m=None):
+    """Foot position (x, y, z) in the leg frame. ``m``: the module whose sin and cos take the angles, CasADi
+    (imported on first use: the replay calls this with numpy arrays and ``m=numpy``) by default."""
+    if m is None:
+        import casadi as m
+    x = -l1 * m.sin(q1) - l2 * m.sin(q1 + q2)
+    zp = -l1 * m.cos(q1) - l2 * m.cos(q1 + q2)
     yp = side * d
-    return x, ca.cos(q0) * yp - ca.sin(q0) * zp, ca.sin(q0) * yp + ca.cos(q0) * zp
+    return x, m.cos(q0) * yp - m.sin(q0) * zp, m.sin(q0) * yp + m.cos(q0) * zp
 
 
 def leg_ik(x, y, z, l1, l2, d, side, knee=-1.0):
     """Analytic inverse of :func:`leg_fk` on the ``knee`` branch (-1 backward, +1 forward). Returns (q0, q1, q2,
     clamped) with clamped 1.0 where the target was projected onto the workspace boundary."""
+    import casadi as ca
+
     ryz2 = y * y + z * z
     zp_sq = ryz2 - d * d
     clamp_yz = zp_sq < 1e-8
@@ -57,6 +60,8 @@ def leg_ik(x, y, z, l1, l2, d, side, knee=-1.0):
 def leg_functions(l1, l2, d, side, knee=-1.0):
     """CasADi Functions fk(q) -> p, ik(p) -> (q, clamped) and jac(q) -> dp/dq (3x3) for one leg with numeric
     geometry."""
+    import casadi as ca
+
     q = ca.SX.sym("q", 3)
     p = ca.vertcat(*leg_fk(q[0], q[1], q[2], l1, l2, d, side))
     fk = ca.Function("leg_fk", [q], [p], ["q"], ["p"])

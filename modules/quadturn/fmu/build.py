@@ -42,15 +42,14 @@ import zipfile
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
-
-import casadi as ca
+from typing import TYPE_CHECKING
 
 from quadturn.files import scratch_dir
-from quadturn.fmu.codegen import config_h, model_c, output_dependencies, wrapped_functions, write_casadi_c
-from quadturn.fmu.documentation import index_html
-from quadturn.fmu.modeldescription import build_description, interface_guid, model_description, model_description3
 from quadturn.resources import wrapper_dir, write_atomic
 from quadturn.varspec import VariableTable
+
+if TYPE_CHECKING:
+    import casadi as ca
 
 FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
 FMI3_HEADERS = ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h")
@@ -153,6 +152,9 @@ def write_sources(init_fn: ca.Function, step_fn: ca.Function, table: VariableTab
     """Write the self-contained ``sources/`` into out_dir; returns {archive path: bytes} of the whole FMU
     except the binaries, documentation and licenses (``modelDescription.xml`` and ``sources/*``). ``scalar``
     (FMI 3.0 only): every array element its own variable under its FMI 2.0 name."""
+    from quadturn.fmu.codegen import config_h, model_c, output_dependencies, wrapped_functions, write_casadi_c
+    from quadturn.fmu.modeldescription import build_description, interface_guid, model_description, model_description3
+
     _check_version(fmi_version, scalar)
     if not model_identifier.isidentifier():
         raise ValueError(f"model identifier {model_identifier!r} must be a C identifier")
@@ -245,6 +247,8 @@ def build_fmu(init_fn: ca.Function, step_fn: ca.Function, table: VariableTable, 
     laid out by ``table``; ``dt`` is the model's sample time; ``documentation`` the model's sections of
     ``documentation/index.html`` (heading, text). Building twice gives byte-identical files.
     """
+    from quadturn.fmu.documentation import index_html
+
     _check_version(fmi_version, scalar)
     targets = resolve_platforms(platforms)
     missing = missing_compilers(targets)

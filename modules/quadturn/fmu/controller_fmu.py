@@ -104,10 +104,10 @@ def source_key(stop_time: float = DEFAULT_STOP_TIME, fmi_version: int = 2,
                platforms: tuple[str, ...] = DEFAULT_PLATFORMS) -> str:
     """16 hex digits of the SHA-256 of what makes the controller FMU's bytes (the robot's derived description
     included, so an edited URDF gives a new FMU; each platform's compiler version line)."""
-    import casadi
+    from importlib.metadata import version
 
     compilers = "\0".join(f"{p.name} {compiler_version(p.compiler()) or 'none'}" for p in resolve_platforms(platforms))
-    h = hashlib.sha256(f"fmi {fmi_version}\0scalar {scalar}\0casadi {casadi.__version__}\0{compilers}\0"
+    h = hashlib.sha256(f"fmi {fmi_version}\0scalar {scalar}\0casadi {version('casadi')}\0{compilers}\0"
                        f"stop_time {stop_time!r}\0".encode())
     if robot is not None:
         h.update(b"robot\0" + robot.key().encode() + b"\0")

@@ -15,8 +15,14 @@ from __future__ import annotations
 
 import ctypes
 import functools
+import hashlib
+import json
 import math
 import operator
+import os
+import platform
+import shutil
+import sys
 import warnings
 from dataclasses import dataclass
 from enum import IntEnum
@@ -31,6 +37,7 @@ from quadturn.plant import contact as _contact
 from quadturn.plant import native as _cplant
 from quadturn.plant.sensors import rotvec_from_rpy, rpy_from_rotvec, rpy_rates
 from quadturn.plant.terrain import Terrain, TerrainSpec
+from quadturn.resources import cache_dir, package_fingerprint, write_atomic
 from quadturn.robot import NOMINAL_STANCE, RobotDescription, default, joint_names, loader
 
 DETECTORS = {
@@ -850,25 +857,64 @@ def merge_welded(skeleton) -> dict[str, tuple[str, np.ndarray]]:
 @functools.cache
 def native_self_test() -> str | None:
     """None when ``native.c`` reproduces :meth:`Plant.python_step` bit for bit here, else the reason (once per
-    process). Its output layout must be that of :data:`SIGNALS`; then a robot is dropped from 12 cm onto flat
-    ground (the default terrain: Dantzig, one coefficient 0.6) under sinusoidal torques, pushed sideways from step
-    300 to 350, until it has collapsed onto its trunk (:data:`_SELF_TEST_STEPS` = 600 steps), every output and
-    status compared, each foot's slip speed too."""
-    return _self_test(TerrainSpec.flat())
+    process, and a pass once per :func:`self_test_key`). Its output layout must be that of :data:`SIGNALS`; then a
+    robot is dropped from 12 cm onto flat ground (the default terrain: Dantzig, one coefficient 0.6) under
+    sinusoidal torques, pushed sideways from step 300 to 350, until it has collapsed onto its trunk
+    (:data:`_SELF_TEST_STEPS` = 600 steps), every output and status compared, each foot's slip speed too."""
+    return _self_test_once(TerrainSpec.flat())
 
 
 @functools.cache
 def native_friction_self_test() -> str | None:
     """:func:`native_self_test` with the static/dynamic friction on (0.9 / 0.6): the feet stick and slide, and
     each foot's coefficient must match too."""
-    return _self_test(TerrainSpec.flat(friction_static=_contact.FRICTION_STATIC))
+    return _self_test_once(TerrainSpec.flat(friction_static=_contact.FRICTION_STATIC))
 
 
 @functools.cache
 def native_nsgs_self_test() -> str | None:
     """:func:`native_self_test` with the opt-in NSGS contact solver (``terrain.contact_solver``) and the
     static/dynamic friction (0.9 / 0.6), the two options together."""
-    return _self_test(TerrainSpec.flat(contact_solver="nsgs", friction_static=_contact.FRICTION_STATIC))
+    return _self_test_once(TerrainSpec.flat(contact_solver="nsgs", friction_static=_contact.FRICTION_STATIC))
+
+
+def self_test_key(terrain: TerrainSpec) -> str:
+    """What a self-test's verdict depends on, hashed: the terrain it drops the robot on, the sources of the plant
+    (``native.c`` and its Python reference), the master, the robot description (:func:`package_fingerprint`) and
+    the build flags (``quadturn/native.py``), the bytes of the built library (so whichever compiler made it), the
+    compiler on PATH, dartpy's and numpy's versions and binaries (path, size, mtime), Python's version and the
+    machine. Raises :class:`~quadturn.native.NativeUnavailable` when the library cannot be built."""
+    loaded = Path(_cplant.library()._name)  # the file ctypes loaded (CDLL keeps its path)
+    cc = shutil.which(os.environ.get("CC", "gcc"))
+    binaries = [Path(dart.__file__), Path(np._core._multiarray_umath.__file__), *([Path(cc)] if cc else [])]
+    libs = Path(dart.__file__).parent / "dartpy.libs"
+    binaries += sorted(libs.iterdir()) if libs.is_dir() else []
+    stats = [(str(b), b.stat().st_size, b.stat().st_mtime_ns) for b in binaries]
+    material = {"terrain": terrain.to_dict(), "package": package_fingerprint(),
+                "flags": hashlib.sha256(Path(_native.__file__).read_bytes()).hexdigest(),
+                "library": hashlib.sha256(loaded.read_bytes()).hexdigest(),
+                "dartpy": getattr(dart, "__version__", "?"), "numpy": np.__version__, "python": sys.version,
+                "machine": platform.machine(), "binaries": stats}
+    return hashlib.sha256(json.dumps(material, sort_keys=True).encode()).hexdigest()[:24]
+
+
+def _self_test_once(terrain: TerrainSpec) -> str | None:
+    """:func:`_self_test`, skipped when a pass with the same :func:`self_test_key` is recorded in the cache folder
+    (``$QUADTURN_CACHE_DIR/selftest/``, beside the built libraries and FMUs); a pass is recorded there, a failure
+    is not (it is found again, with its reason, by the next process)."""
+    try:
+        marker = cache_dir() / "selftest" / f"{self_test_key(terrain)}.passed"
+    except _native.NativeUnavailable as e:
+        return str(e)
+    if marker.is_file():
+        return None
+    reason = _self_test(terrain)
+    if reason is None:
+        try:
+            write_atomic(marker, b"")
+        except OSError:
+            pass  # an unwritable cache only costs the next process the test again
+    return reason
 
 
 def _self_test(terrain: TerrainSpec) -> str | None:
