@@ -6,10 +6,11 @@ friction BodyNode::setFrictionCoeff / getCOMLinearVelocity and Frame::getAngular
 contact solver CollisionGroup::removeShapeFrame / addShapeFrame) with the Itanium C++ ABI. The
 object pointers come from pybind11's cpp-conduit (``_pybind11_conduit_v1_``, the supported way for foreign code to
 get the C++ pointer behind a pybind11 object), and the Contact layout native.c assumes is checked against dartpy's
-own view of a live contact before any native step runs. :func:`available` then runs a self-test once per process: a
+own view of a live contact before any native step runs. The plant then runs a self-test once per process: a
 robot dropped on flat ground under zero torque and pushed, stepped natively and through the Python reference
 (:meth:`Plant._refresh`), must give bit-identical outputs at every step; otherwise the plant keeps its Python step
-and says why.
+and says why. A pass is recorded in the cache folder under a key of everything the verdict depends on
+(:func:`quadturn.plant.plant.self_test_key`), so later processes skip it.
 """
 
 from __future__ import annotations
