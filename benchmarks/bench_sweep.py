@@ -186,6 +186,9 @@ def study(args) -> int:
                 wall = time.perf_counter() - t0
                 cpu = sum(c - cpu0.get(w, 0.0) for w, c in client.run(_cpu).items())
             rows = read_rows(out / RUNS_FILE)
+            errors = [r for r in rows if r["status"] == "error"]
+            if errors:
+                raise SystemExit(f"bench_sweep: {len(errors)} runs raised, e.g. {errors[0]['error']}")
             sim = sum(r.get("sim_time_s") or 0.0 for r in rows)
             floor_wall = sim / h * bare_wall / args.workers
             floor_cpu = sim / h * bare_cpu

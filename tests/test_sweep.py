@@ -238,3 +238,32 @@ def test_quiet_shutdown_silences_distributed_loggers_with_their_own_level():
     finally:
         for n, level in saved.items():
             logging.getLogger(n).setLevel(level)
+
+
+def test_a_run_gives_the_same_bytes_first_and_after_other_runs_in_one_worker(tmp_path):
+    """What a worker keeps between runs (imports, caches, the FMU's local copy, the self-test's verdict) leaves
+    a run's bytes alone: the same task run first and again after a run of another mode on another random terrain,
+    in one process, gives the same timeseries.csv bytes and summary.json (its wall time apart). Seed 3's terrain
+    has a bump under a foot from 2.98 s on, so the terrain's contacts are in the bytes."""
+    import zlib
+
+    from quadturn.sweep.runner import prepare, run_task
+
+    spec = _sweep(tmp_path, "description: reuse\nscenario: BASE\nset: {duration: 4, terrain: {kind: random, "
+                            "extent: 2.0, density: 4.0, max_height: 0.02, clear_radius: 0.3}}\n"
+                            "grid: {fmus.ctrl.parameters.mode: [2, 0]}\nseeds: {start: 3, count: 2}\n")
+    sweep = load_sweep(spec)
+    prep = prepare(sweep, sweep.runs, timeseries=True)
+    first, other = (prep.tasks[sweep.runs[i].id] for i in (0, 3))  # seed-major: (mode 2, seed 3), (mode 0, seed 4)
+    assert (first["scenario"]["terrain"]["seed"], other["scenario"]["terrain"]["seed"]) == (3, 4)
+    rows = [run_task(t, prep.blobs) for t in (first, other, first)]
+    assert [r["status"] for r in rows] == ["completed"] * 3, rows
+
+    def files(row):
+        out = {name: zlib.decompress(blob) for name, blob in row["files"].items()}
+        s = json.loads(out.pop("summary.json"))
+        return out["timeseries.csv"], {k: v for k, v in s.items() if k not in ("wall_time_s", "real_time_factor")}
+
+    (csv_a, sum_a), (csv_b, _), (csv_c, sum_c) = map(files, rows)
+    assert csv_a == csv_c and sum_a == sum_c
+    assert csv_a != csv_b and len(csv_a) > 10_000
