@@ -96,6 +96,26 @@ typedef struct {
     int foot_at_com[NFEET];
     double foot_point[3 * NFEET];
     double foot_com[3 * NFEET]; /* each foot body's centre of mass (world), refreshed before slip reads it */
+    /* the cropped collision set (Plant._crop), off unless crop_on */
+    int crop_on;
+    double crop_center[2];          /* where the boxes were last chosen (NaN: choose at the next step) */
+    double crop_half, crop_margin;  /* half side of the square of boxes; how far the trunk may move from the centre */
+    void *crop_group;               /* the constraint solver's collision group */
+    long n_boxes;
+    const double *box_aabb;         /* xmin, ymin, xmax, ymax per box (terrain.BoxGrid.aabb) */
+    const void *const *box_frames;  /* each box's shape frame */
+    double grid_x0, grid_y0, grid_cell;
+    long grid_nx, grid_ny;
+    const long *grid_start, *grid_items; /* cell ix ny + iy lists grid_items[grid_start[c] .. grid_start[c + 1]) */
+    long *crop_active;              /* the boxes in the group, ascending */
+    long n_active;
+    long *crop_new;                 /* scratch: the boxes chosen */
+    unsigned char *crop_mark;       /* scratch: 1 for a box already chosen (0 again after each choice) */
+    const void *const *robot_frames; /* the robot's collision shape frames, in the group's order */
+    long n_robot_frames;
+    int crop_rev;      /* the robot's ids in reverse order (NSGS's renewal reverses them each step): state */
+    int crop_ids_rev;  /* the same, as the group holds them now (differs from crop_rev only after a restore) */
+    int crop_force;    /* rebuild at the next step (after a restore) */
 } qt_plant;
 
 enum { O_POS = 0, O_RPY = 3, O_RATE = 6, O_VEL = 9, O_OMEGA = 12, O_Q = 15, O_DQ = 27, O_FN = 39, O_FT = 43,
@@ -340,6 +360,72 @@ int qt_plant_refresh(qt_plant *p, int with_contacts)
     return OK;
 }
 
+static long cell_index(double v, double origin, double cell, long n)
+{
+    double f = floor((v - origin) / cell);
+    if (f < 0.0) return 0;
+    if (f > (double)(n - 1)) return n - 1;
+    return (long)f;
+}
+
+/* terrain.BoxGrid.query: the boxes whose bounding box overlaps [x0, x1] x [y0, y1] into crop_new, ascending. */
+static long query(qt_plant *p, double x0, double y0, double x1, double y1)
+{
+    long n = 0;
+    long i0 = cell_index(x0, p->grid_x0, p->grid_cell, p->grid_nx), i1 = cell_index(x1, p->grid_x0, p->grid_cell, p->grid_nx);
+    long j0 = cell_index(y0, p->grid_y0, p->grid_cell, p->grid_ny), j1 = cell_index(y1, p->grid_y0, p->grid_cell, p->grid_ny);
+    for (long i = i0; i <= i1; ++i)
+        for (long k = p->grid_start[i * p->grid_ny + j0]; k < p->grid_start[i * p->grid_ny + j1 + 1]; ++k) {
+            long b = p->grid_items[k];
+            const double *a = p->box_aabb + 4 * b;
+            if (p->crop_mark[b] || !(a[0] <= x1 && a[2] >= x0 && a[1] <= y1 && a[3] >= y0)) continue;
+            p->crop_mark[b] = 1;
+            long at = n++; /* insertion: ascending */
+            while (at > 0 && p->crop_new[at - 1] > b) {
+                p->crop_new[at] = p->crop_new[at - 1];
+                --at;
+            }
+            p->crop_new[at] = b;
+        }
+    for (long k = 0; k < n; ++k) p->crop_mark[p->crop_new[k]] = 0;
+    return n;
+}
+
+/* Plant._rebuild: the robot's frames and the boxes leave in descending id order, the boxes crop_new[0..n) come
+ * back by index, then the robot's frames, their ids ascending (rev 0) or descending (1). */
+static void rebuild(qt_plant *p, long n, int rev)
+{
+    long nr = p->n_robot_frames;
+    for (long i = 0; i < nr; ++i)
+        p->api.group_remove_frame(p->crop_group, p->robot_frames[p->crop_ids_rev ? i : nr - 1 - i]);
+    for (long k = p->n_active - 1; k >= 0; --k)
+        p->api.group_remove_frame(p->crop_group, p->box_frames[p->crop_active[k]]);
+    for (long k = 0; k < n; ++k) p->api.group_add_frame(p->crop_group, p->box_frames[p->crop_new[k]]);
+    for (long i = 0; i < nr; ++i) p->api.group_add_frame(p->crop_group, p->robot_frames[rev ? nr - 1 - i : i]);
+    for (long k = 0; k < n; ++k) p->crop_active[k] = p->crop_new[k];
+    p->n_active = n;
+    p->crop_rev = p->crop_ids_rev = rev;
+    p->crop_force = 0;
+    p->n_cache = 0; /* a new object may sit at a freed one's address */
+}
+
+/* Plant._crop: choose the boxes again when the trunk left the margin or the state was restored; rebuild the group
+ * when they changed or after a restore. Returns whether it did. */
+static bool crop(qt_plant *p)
+{
+    double x = p->outputs[O_POS], y = p->outputs[O_POS + 1], m = p->crop_margin;
+    if (fabs(x - p->crop_center[0]) <= m && fabs(y - p->crop_center[1]) <= m) return false;
+    p->crop_center[0] = x;
+    p->crop_center[1] = y;
+    double h = p->crop_half;
+    long n = query(p, x - h, y - h, x + h, y + h);
+    bool same = n == p->n_active;
+    for (long k = 0; same && k < n; ++k) same = p->crop_new[k] == p->crop_active[k];
+    if (same && !p->crop_force) return false;
+    rebuild(p, n, p->crop_rev ^ p->lcp_reset);
+    return true;
+}
+
 /* Plant.step: one DART step with the held torques (and a pending push), then the refresh. */
 int qt_plant_step(qt_plant *p)
 {
@@ -352,10 +438,15 @@ int qt_plant_step(qt_plant *p)
         p->api.set_ext_force(p->trunk, p->push_force, zero, false, true);
         p->push_steps -= 1;
     }
-    if (p->lcp_reset) { /* Plant._cold_start: new collision objects on one side of every pair drop DART's warm starts */
+    bool renewed = p->crop_on && crop(p);
+    if (!renewed && p->lcp_reset) { /* Plant._cold_start: new collision objects on one side of every pair drop DART's warm starts */
         for (long i = 0; i < p->n_lcp_frames; ++i) p->api.group_remove_frame(p->lcp_group, p->lcp_frames[i]);
         for (long i = 0; i < p->n_lcp_frames; ++i) p->api.group_add_frame(p->lcp_group, p->lcp_frames[i]);
         p->n_cache = 0; /* a new object may sit at a freed one's address */
+        if (p->crop_on) { /* the robot's ids come back reversed (last in, first out: Plant._setup_crop) */
+            p->crop_rev ^= 1;
+            p->crop_ids_rev ^= 1;
+        }
     }
     p->api.world_step(p->world, true);
     return qt_plant_refresh(p, 1);

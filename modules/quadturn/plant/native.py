@@ -102,6 +102,16 @@ class QtPlant(ctypes.Structure):
         ("lcp_reset", ctypes.c_int), ("lcp_group", _vp), ("lcp_frames", ctypes.POINTER(_vp)),
         ("n_lcp_frames", ctypes.c_long), ("foot_radius", ctypes.c_double),
         ("foot_at_com", ctypes.c_int * 4), ("foot_point", ctypes.c_double * 12), ("foot_com", ctypes.c_double * 12),
+        ("crop_on", ctypes.c_int), ("crop_center", ctypes.c_double * 2), ("crop_half", ctypes.c_double),
+        ("crop_margin", ctypes.c_double), ("crop_group", _vp), ("n_boxes", ctypes.c_long),
+        ("box_aabb", ctypes.POINTER(ctypes.c_double)), ("box_frames", ctypes.POINTER(_vp)),
+        ("grid_x0", ctypes.c_double), ("grid_y0", ctypes.c_double), ("grid_cell", ctypes.c_double),
+        ("grid_nx", ctypes.c_long), ("grid_ny", ctypes.c_long), ("grid_start", ctypes.POINTER(ctypes.c_long)),
+        ("grid_items", ctypes.POINTER(ctypes.c_long)), ("crop_active", ctypes.POINTER(ctypes.c_long)),
+        ("n_active", ctypes.c_long), ("crop_new", ctypes.POINTER(ctypes.c_long)),
+        ("crop_mark", ctypes.POINTER(ctypes.c_ubyte)), ("robot_frames", ctypes.POINTER(_vp)),
+        ("n_robot_frames", ctypes.c_long), ("crop_rev", ctypes.c_int), ("crop_ids_rev", ctypes.c_int),
+        ("crop_force", ctypes.c_int),
     ]
 
 
@@ -203,8 +213,8 @@ def bind(plant, st: QtPlant) -> None:
                 n += 1
     st.n_shapes = n
     st.n_cache = 0
-    if plant._st.lcp_reset:
-        group, frames = plant._lcp_group, plant._lcp_frames
+    if plant._st.lcp_reset or plant._st.crop_on:
+        group = plant.world.getConstraintSolver().getCollisionGroup()
         cls = type(group).__name__
         if cls not in _GROUP_TYPEINFO:
             raise native.NativeUnavailable(f"no typeinfo for the collision group {cls}")
@@ -214,15 +224,35 @@ def bind(plant, st: QtPlant) -> None:
         except AttributeError as e:
             raise native.NativeUnavailable(f"dartpy lacks a symbol native.c needs: {e}") from None
         size.restype, size.argtypes = ctypes.c_size_t, [_vp]
-        st.lcp_group = dart.pointer(group, cls)
+        st.lcp_group = st.crop_group = dart.pointer(group, cls)
+        if size(st.lcp_group) != group.getNumShapeFrames():
+            raise native.NativeUnavailable(f"{cls} is not a CollisionGroup at the same address")
+    if plant._st.lcp_reset:
+        frames = plant._lcp_frames
         plant._c_lcp_frames = (_vp * len(frames))(*[dart.pointer(f, "ShapeFrame") for f in frames])
         st.lcp_frames = ctypes.cast(plant._c_lcp_frames, ctypes.POINTER(_vp))
         st.n_lcp_frames = len(frames)
-        if size(st.lcp_group) != group.getNumShapeFrames():
-            raise native.NativeUnavailable(f"{cls} is not a CollisionGroup at the same address")
+    if plant._st.crop_on:
+        _bind_crop(plant, st, dart)
     lay = CONTACT_LAYOUT
     st.contact_point, st.contact_normal, st.contact_force = lay["point"], lay["normal"], lay["force"]
     st.contact_obj1, st.contact_obj2 = lay["collisionObject1"], lay["collisionObject2"]
+
+
+def _bind_crop(plant, st: QtPlant, dart: _Dart) -> None:
+    """The cropped collision set's arrays for native.c's ``crop``: the grid's (:class:`~quadturn.plant.terrain.
+    BoxGrid`, held by the plant), each box's and the robot's shape frames."""
+    grid = plant._crop_grid
+    nodes, robot = plant.terrain.bump_nodes, plant._crop_robot
+    plant._c_boxes = (_vp * len(nodes))(*[dart.pointer(sn, "ShapeFrame") for sn in nodes])
+    plant._c_robot = (_vp * len(robot))(*[dart.pointer(sn, "ShapeFrame") for sn in robot])
+    st.n_boxes, st.n_robot_frames = len(nodes), len(robot)
+    st.box_frames = ctypes.cast(plant._c_boxes, ctypes.POINTER(_vp))
+    st.robot_frames = ctypes.cast(plant._c_robot, ctypes.POINTER(_vp))
+    st.box_aabb = grid.aabb.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+    st.grid_start = grid.start.ctypes.data_as(ctypes.POINTER(ctypes.c_long))
+    st.grid_items = grid.items.ctypes.data_as(ctypes.POINTER(ctypes.c_long))
+    st.grid_x0, st.grid_y0, st.grid_cell, st.grid_nx, st.grid_ny = grid.x0, grid.y0, grid.cell, grid.nx, grid.ny
 
 
 def check_contact_layout(plant) -> None:

@@ -56,6 +56,11 @@ COLLISION = ("all", "feet_and_trunk", "primitives")
 DEFAULT_STANCE_HEIGHT = 0.36
 """Default foot depth below the hip pitch joint in the standing crouch (m); the controller's nominal stance."""
 GRAVITY = 9.81
+CROP_MARGIN = 0.25
+"""How far (m, in x or y) the trunk may move from where the cropped collision set was chosen before it is chosen
+again (:meth:`Plant._crop`)."""
+CROP_PAD = 0.05
+"""Added to the robot's reach (m) in the cropped collision set, for the detectors' contact margins."""
 _NO_CONTACT = (0.0,) * 12
 _SELF_TEST_STEPS = 600
 
@@ -110,6 +115,8 @@ class PlantState:
     """The actuator model's held command, lag state, dead-time ring and its slot (None: no model)."""
     friction: tuple | None = None
     """Static/dynamic friction: each foot's next coefficient and its slip speed (None: one coefficient)."""
+    crop_rev: int = 0
+    """The cropped collision set: whether the robot's collision objects hold their ids in reverse order."""
 
 
 def _slices() -> dict[str, slice]:
@@ -154,6 +161,8 @@ class Plant:
             mesh legs steps faster; ``"primitives"`` only the description's foot spheres and trunk box in place of
             the file's shapes (a robot with mesh feet steps fastest so). Both also merge every body welded to
             another into it (:func:`merge_welded`: the same rigid bodies, fewer for DART to step).
+        crop: keep in the collision group only the terrain boxes within the robot's reach (:meth:`_setup_crop`;
+            the same contacts, a step's cost independent of the field's size); False: every box, every step.
 
     Attributes:
         outputs: flat float64 array of all :data:`SIGNALS`, refreshed in place by :meth:`step`.
@@ -173,7 +182,7 @@ class Plant:
                  fall_height: float = 0.15, fall_angle: float = 0.8, fall_on_trunk_contact: bool = True,
                  contact: _contact.ContactParameters | None = None, stance_height: float | None = None,
                  native: bool | None = None, actuator: dict[str, Any] | None = None,
-                 robot: RobotDescription | None = None, collision: str = "all"):
+                 robot: RobotDescription | None = None, collision: str = "all", crop: bool = True):
         if terrain is None:
             terrain = TerrainSpec.flat()
         elif isinstance(terrain, dict):
@@ -264,6 +273,7 @@ class Plant:
         # _contacts relies on every contact pairing one robot shape with one terrain shape.
         skel.disableSelfCollisionCheck()
         self._place(q0, base_xyz, yaw0, stance_height)
+        self._setup_crop(crop)
         self.native, self.native_reason = False, "native=False"
         if native is not False:
             self._use_native(native)
@@ -344,6 +354,91 @@ class Plant:
             group.removeShapeFrame(frame)
         for frame in self._lcp_frames:
             group.addShapeFrame(frame)
+        if self._st.crop_on:  # the robot's ids come back reversed (last in, first out: _setup_crop)
+            self._st.crop_rev ^= 1
+            self._st.crop_ids_rev ^= 1
+
+    def _setup_crop(self, on: bool) -> None:
+        """The cropped collision set (issue 34): the constraint solver's collision group holds, besides the ground
+        and the robot, only the boxes whose footprint's bounding box overlaps the square of half side ``crop_half``
+        (the robot's reach from its trunk origin, :func:`reach`, + :data:`CROP_PAD` + :data:`CROP_MARGIN`) around
+        the point where :meth:`_crop` last chose them, chosen again when the trunk is more than
+        :data:`CROP_MARGIN` away from it in x or y: every robot shape then lies within the square, so every box it
+        can touch is in the group. Off (every box in the group) when the terrain has no more shape frames than the
+        robot (nothing to gain; NSGS's renewal then takes the terrain's side) or a joint's reach is unbounded.
+
+        The same contacts in the same order as with every box: DART's detector visits the pairs by the ids its
+        group gives the objects, and reuses a removed object's id last in, first out. Here every frame but the
+        ground's leaves in descending id order, so that the ids come back ascending in the order of the uncropped
+        group (ground, boxes by index, robot); NSGS's renewal reverses the robot's ids each step (``crop_rev``,
+        part of the state), which :meth:`_rebuild` reproduces."""
+        st = self._st
+        st.crop_on = 0
+        nodes = self.terrain.bump_nodes
+        robot = [sn for b in range(self.skeleton.getNumBodyNodes())
+                 for sn in self.skeleton.getBodyNode(b).getShapeNodes() if sn.hasCollisionAspect()]
+        r = reach(self.skeleton)
+        if not on or len(nodes) + 1 <= len(robot) or r is None:
+            return
+        self._crop_grid, self._crop_robot = self.terrain.grid(), robot
+        self._crop_group = group = self.world.getConstraintSolver().getCollisionGroup()
+        n = len(nodes)
+        self._c_crop = ((ctypes.c_long * n)(), (ctypes.c_long * n)(), (ctypes.c_ubyte * n)())
+        st.crop_active, st.crop_new, st.crop_mark = (ctypes.cast(b, ctypes.POINTER(b._type_)) for b in self._c_crop)
+        self._crop_active = np.ctypeslib.as_array(self._c_crop[0])
+        st.crop_half = r + CROP_PAD + CROP_MARGIN
+        st.crop_margin = CROP_MARGIN
+        st.n_active = n  # every box, with the robot after them, ids ascending (world.addSkeleton's order)
+        self._crop_active[:] = np.arange(n)
+        st.crop_rev = st.crop_ids_rev = 0
+        x, y = self._views["pos"][:2].tolist()
+        st.crop_center[:] = (x, y)
+        h = st.crop_half
+        self._rebuild(self._crop_grid.query(x - h, y - h, x + h, y + h), 0)
+        st.crop_on = 1
+
+    def _crop(self) -> bool:
+        """Choose the boxes in the collision group again when the trunk left the margin or the state was restored
+        (native.c's ``crop``), and rebuild the group when they changed or after a restore. Returns whether it did:
+        then the robot's collision objects are new, in the id order NSGS's renewal would have left."""
+        st = self._st
+        x, y = self._views["pos"][:2].tolist()
+        cx, cy, m = st.crop_center[0], st.crop_center[1], st.crop_margin
+        if abs(x - cx) <= m and abs(y - cy) <= m:
+            return False
+        st.crop_center[:] = (x, y)
+        h = st.crop_half
+        new = self._crop_grid.query(x - h, y - h, x + h, y + h)
+        if not st.crop_force and new == self._crop_active[:st.n_active].tolist():
+            return False
+        self._rebuild(new, st.crop_rev ^ st.lcp_reset)
+        return True
+
+    def _rebuild(self, new: list[int], rev: int) -> None:
+        """The group again: the robot's frames and the boxes leave in descending id order, the boxes ``new`` come
+        back by index and then the robot's frames, their ids ascending (``rev`` 0) or descending (1)."""
+        st, group, nodes, robot = self._st, self._crop_group, self.terrain.bump_nodes, self._crop_robot
+        for frame in (robot if st.crop_ids_rev else robot[::-1]):
+            group.removeShapeFrame(frame)
+        for i in self._crop_active[:st.n_active][::-1].tolist():
+            group.removeShapeFrame(nodes[i])
+        for i in new:
+            group.addShapeFrame(nodes[i])
+        for frame in (robot[::-1] if rev else robot):
+            group.addShapeFrame(frame)
+        self._crop_active[:len(new)] = new
+        st.n_active = len(new)
+        st.crop_rev = st.crop_ids_rev = rev
+        st.crop_force = 0
+        self._obj_codes.clear()
+
+    @property
+    def collision_boxes(self) -> list[int]:
+        """The terrain boxes (indices into ``terrain.boxes()``) in the collision group for the next step's
+        contacts as last chosen (every box when the cropped set is off)."""
+        if not self._st.crop_on:
+            return list(range(len(self.terrain.bump_nodes)))
+        return self._crop_active[:self._st.n_active].tolist()
 
     @property
     def contact_solver(self) -> str:
@@ -576,7 +671,7 @@ class Plant:
         if self._push_steps:
             self._trunk.setExtForce(self._push_force)
             self._push_steps -= 1
-        if self._st.lcp_reset:
+        if not (self._st.crop_on and self._crop()) and self._st.lcp_reset:
             self._cold_start()
         self._world_step()
         return self._refresh()
@@ -759,7 +854,8 @@ class Plant:
                           self.outputs.copy(), self._diverged,
                           (self._act_cmd.copy(), self._act_state.copy(), self._act_ring.copy(), self._st.act_pos)
                           if self._st.act_on else None,
-                          (self._fric_mu.copy(), self._slip_speed.copy()) if self._st.fric_on else None)
+                          (self._fric_mu.copy(), self._slip_speed.copy()) if self._st.fric_on else None,
+                          self._st.crop_rev)
 
     def restore_state(self, s: PlantState) -> None:
         """Return exactly to a :meth:`save_state` snapshot of this plant."""
@@ -778,6 +874,39 @@ class Plant:
             self._st.act_pos = s.actuator[3]
         if s.friction is not None:
             self._fric_mu[:], self._slip_speed[:] = s.friction
+        if self._st.crop_on:  # the group is rebuilt at the next step, in the order the state's history left
+            self._st.crop_center[:] = (math.nan, math.nan)
+            self._st.crop_force = 1
+            self._st.crop_rev = s.crop_rev
+
+
+def reach(skeleton) -> float | None:
+    """A bound (m) on how far any collision shape of ``skeleton`` can be from its floating base's position (the
+    ``pos`` signal), whatever its joint angles: along each chain, the lengths of the joints' offsets from the parent
+    and child bodies add up, and each shape adds its offset and its bounding box's farthest corner. None when the
+    skeleton has a joint other than revolute or weld below its free root, or a root with a parent offset."""
+    root = skeleton.getRootBodyNode()
+    joint = root.getParentJoint()
+    if not np.array_equal(np.asarray(joint.getTransformFromParentBodyNode().matrix()), np.eye(4)):
+        return None
+    origin = {root.getName(): float(np.linalg.norm(joint.getTransformFromChildBodyNode().translation()))}
+    out = 0.0
+    for i in range(skeleton.getNumBodyNodes()):
+        bn = skeleton.getBodyNode(i)
+        if bn is not root:
+            joint = bn.getParentJoint()
+            if joint.getType() not in ("RevoluteJoint", "WeldJoint"):
+                return None
+            origin[bn.getName()] = (origin[bn.getParentBodyNode().getName()]
+                                    + float(np.linalg.norm(joint.getTransformFromParentBodyNode().translation()))
+                                    + float(np.linalg.norm(joint.getTransformFromChildBodyNode().translation())))
+        for sn in bn.getShapeNodes():
+            if sn.hasCollisionAspect():
+                box = sn.getShape().getBoundingBox()
+                corner = np.maximum(np.abs(np.asarray(box.getMin())), np.abs(np.asarray(box.getMax())))
+                out = max(out, origin[bn.getName()] + float(np.linalg.norm(sn.getRelativeTransform().translation()))
+                          + float(np.linalg.norm(corner)))
+    return out
 
 
 def robot_skeleton(robot: RobotDescription) -> Any:

@@ -295,6 +295,68 @@ def height_at_boxes(boxes: list[Box], x: float, y: float) -> float:
     return top
 
 
+GRID_CELL = 1.0
+"""Smallest side of a :class:`BoxGrid` cell (m); a sparse field gets cells of about one box each."""
+
+
+class BoxGrid:
+    """A uniform grid over the boxes' footprints (their axis-aligned bounding boxes in x, y), for the plant's
+    cropped collision set (:meth:`~quadturn.plant.Plant._crop`, native.c's ``crop``, which reads these arrays).
+
+    ``aabb``: (n, 4) float64 ``xmin, ymin, xmax, ymax`` per box; the cells ``nx`` x ``ny`` of side ``cell`` from
+    (``x0``, ``y0``); ``start`` (nx ny + 1) and ``items``: cell ``c`` (= ix ny + iy) lists the boxes
+    ``items[start[c]:start[c + 1]]`` (ascending) whose bounding box overlaps it. Memory: a few numbers per box and
+    at most about one cell per box, whatever the field's extent.
+    """
+
+    def __init__(self, boxes: list[Box], cell: float = GRID_CELL):
+        n = len(boxes)
+        arr = np.array([(c[0], c[1], s[0], s[1], yaw) for c, s, yaw in boxes], dtype=float).reshape(n, 5)
+        ca, sa = np.abs(np.cos(arr[:, 4])), np.abs(np.sin(arr[:, 4]))
+        hx = 0.5 * (ca * arr[:, 2] + sa * arr[:, 3])
+        hy = 0.5 * (sa * arr[:, 2] + ca * arr[:, 3])
+        self.aabb = np.ascontiguousarray(np.stack([arr[:, 0] - hx, arr[:, 1] - hy, arr[:, 0] + hx, arr[:, 1] + hy],
+                                                  axis=1))
+        lo = self.aabb[:, :2].min(axis=0) if n else np.zeros(2)
+        hi = self.aabb[:, 2:].max(axis=0) if n else np.zeros(2)
+        self.x0, self.y0 = float(lo[0]), float(lo[1])
+        self.cell = float(max(cell, math.sqrt(float(np.prod(hi - lo)) / n) if n else cell))
+        self.nx, self.ny = (int(v) for v in np.floor((hi - lo) / self.cell) + 1)
+        ix0, iy0 = self._index(self.aabb[:, 0], self.nx, self.x0), self._index(self.aabb[:, 1], self.ny, self.y0)
+        ix1, iy1 = self._index(self.aabb[:, 2], self.nx, self.x0), self._index(self.aabb[:, 3], self.ny, self.y0)
+        cells, items = [], []
+        for dx in range(int((ix1 - ix0).max(initial=0)) + 1):
+            for dy in range(int((iy1 - iy0).max(initial=0)) + 1):
+                on = (ix0 + dx <= ix1) & (iy0 + dy <= iy1)
+                cells.append(((ix0 + dx) * self.ny + iy0 + dy)[on])
+                items.append(np.flatnonzero(on))
+        cell_of = np.concatenate(cells) if cells else np.zeros(0, dtype=np.int64)
+        box_of = np.concatenate(items) if items else np.zeros(0, dtype=np.int64)
+        order = np.lexsort((box_of, cell_of))
+        self.items = np.ascontiguousarray(box_of[order], dtype=np.int64)
+        self.start = np.zeros(self.nx * self.ny + 1, dtype=np.int64)
+        np.cumsum(np.bincount(cell_of, minlength=self.nx * self.ny), out=self.start[1:])
+
+    def _index(self, v: np.ndarray, n: int, origin: float) -> np.ndarray:
+        return np.clip(np.floor((v - origin) / self.cell), 0, n - 1).astype(np.int64)
+
+    def query(self, x0: float, y0: float, x1: float, y1: float) -> list[int]:
+        """The boxes (ascending) whose bounding box overlaps the square [x0, x1] x [y0, y1] (native.c's ``query``,
+        the same comparisons)."""
+        if not len(self.aabb):
+            return []
+        c = self.cell
+        i0 = min(max(math.floor((x0 - self.x0) / c), 0), self.nx - 1)
+        i1 = min(max(math.floor((x1 - self.x0) / c), 0), self.nx - 1)
+        j0 = min(max(math.floor((y0 - self.y0) / c), 0), self.ny - 1)
+        j1 = min(max(math.floor((y1 - self.y0) / c), 0), self.ny - 1)
+        st, ny = self.start, self.ny
+        cand = np.concatenate([self.items[st[i * ny + j0]: st[i * ny + j1 + 1]] for i in range(i0, i1 + 1)])
+        a = self.aabb[cand]
+        hit = (a[:, 0] <= x1) & (a[:, 2] >= x0) & (a[:, 1] <= y1) & (a[:, 3] >= y0)
+        return np.unique(cand[hit]).tolist()
+
+
 class Terrain:
     """A :class:`TerrainSpec` built into an immobile DART skeleton (one body, one box ShapeNode per box).
 
@@ -318,6 +380,7 @@ class Terrain:
         self.bump_nodes = [self._add(dart, f"bump_{i}", b, mu, (0.75, 0.55, 0.35)) for i, b in enumerate(spec.boxes())]
         self.skeleton.setMobile(False)
         self._boxes = [self._read(sn) for sn in self.bump_nodes]
+        self._grid: BoxGrid | None = None
 
     def _add(self, dart, name, box: Box, mu: float, color):
         (cx, cy, cz), size, yaw = box
@@ -344,6 +407,12 @@ class Terrain:
     def boxes(self) -> list[Box]:
         """Irregularities as built in DART: ``(center_xyz, size_xyz, yaw)``; the ground (top face z = 0) excluded."""
         return list(self._boxes)
+
+    def grid(self) -> BoxGrid:
+        """The :class:`BoxGrid` of the built boxes (made once)."""
+        if self._grid is None:
+            self._grid = BoxGrid(self._boxes)
+        return self._grid
 
     def height_at(self, x: float, y: float) -> float:
         """Terrain top height at (x, y) from the built boxes (0 on bare ground)."""
