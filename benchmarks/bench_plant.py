@@ -15,6 +15,16 @@ Also compares time steps (0.5, 1, 2 ms) for the chosen detector: penetration and
 ``--renewal`` instead times the NSGS plant step standing on flat ground, the paper terrain and the turning
 envelope's 12 m random field, renewing the side of the contact pairs with fewer shapes against all the terrain's.
 
+``--fields`` instead runs ``flat_turn`` closed loop (controller FMU, native plant) on random fields of side 6, 12,
+24, 48 and 100 m (1 box per m², bumps up to 2 cm, seed 0: 36 to 10 000 boxes) with every detector and each contact
+solver (``--solver``), and prints the real-time factor (simulated s per process CPU s: the median over the loop's
+stretches of 50 steps between progress reports, so that neither the set-up nor a burst of load on a shared machine
+counts) with the cropped collision
+set (the default, :meth:`~quadturn.plant.Plant._setup_crop`) and without it (``crop=False``: every box in the
+collision group; shorter runs on the larger fields, where it is slow), each field's ratio to the 6 m field's, and
+whether the two runs ended in the same state bit for bit (positions, velocities and outputs); then the terrain's
+build time (the boxes drawn, the DART skeleton, the grid) and the resident memory a plant adds, per field.
+
 ``--robot NAME`` (repeatable: a robot name or a URDF file) instead times each robot standing on flat ground with the
 default detector, every collision shape and body of its file against ``collision="feet_and_trunk"`` and
 ``"primitives"`` (which also merge the welded bodies: :func:`quadturn.plant.plant.merge_welded`), and prints the
@@ -27,13 +37,16 @@ from __future__ import annotations
 
 import argparse
 import time
+from pathlib import Path
 
 import numpy as np
 
 from quadturn.plant import DETECTORS, Plant, TerrainSpec
 from quadturn.plant.sensors import rpy_from_rotvec, rpy_rates
+from quadturn.plant.terrain import Terrain
 
 KP, KD = 300.0, 5.0
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def _settled(det: str, terrain: TerrainSpec, dt: float = 0.001, **kw) -> tuple[Plant, np.ndarray]:
@@ -174,13 +187,97 @@ def bench_renewal(steps: int, repeats: int) -> None:
         print(f"{tname:12} {len(frames):6d} {cells}")
 
 
+FIELDS = (6, 12, 24, 48, 100)
+"""Sides (m) of the random fields ``--fields`` times."""
+UNCROPPED_SECONDS = {48: 1.0, 100: 0.3}
+"""Shorter uncropped runs on the large fields (s of simulated time; the others run ``--seconds``)."""
+
+
+def _field(side: int, det: str, solver: str, seconds: float, crop: bool) -> tuple[float, np.ndarray]:
+    """Real-time factor of ``flat_turn`` on the random field of ``side`` and the run's final state."""
+    import functools
+
+    import quadturn.plant
+    from quadturn import scenario
+    from quadturn.master import execution
+
+    sets = [f"duration={seconds}", "terrain.kind=random", f"terrain.extent={side / 2:g}", "terrain.max_height=0.02",
+            f"terrain.ground_size={max(40, side + 4)}", f"robot.detector={det}", f"terrain.contact_solver={solver}"]
+    if solver == "nsgs":
+        sets.append("terrain.friction_static=0.9")
+    sc = scenario.load(str(ROOT / "scenarios" / "flat_turn.yaml"), sets)
+    quadturn.plant.Plant = functools.partial(Plant, crop=crop)  # what Execution imports
+    try:
+        ex = execution.Execution(sc)
+    finally:
+        quadturn.plant.Plant = Plant
+    marks: list[tuple[float, float]] = []
+    ex.run(progress=lambda t: marks.append((t, time.process_time())), progress_every=0.05)
+    rates = [(t1 - t0) / (c1 - c0) for (t0, c0), (t1, c1) in zip(marks[:-1], marks[1:], strict=True) if c1 > c0]
+    p = ex.plant
+    return float(np.median(rates)), np.concatenate([p.skeleton.getPositions(), p.skeleton.getVelocities(), p.outputs])
+
+
+def _rss() -> int:
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * 4096
+
+
+def bench_fields(seconds: float, solvers: list[str]) -> None:
+    """The closed-loop real-time factor per field and detector, cropped and not; build time and memory."""
+    for solver in solvers:
+        print(f"\nsolver {solver}: real-time factor of flat_turn (cropped: {seconds:g} s runs; uncropped: "
+              f"{seconds:g} s, {', '.join(f'{v:g} s on {k} m' for k, v in UNCROPPED_SECONDS.items())})")
+        print(f"{'detector':8} {'field':>6} {'boxes':>6} {'cropped':>8} {'/ 6 m':>6} {'uncropped':>9} {'/ 6 m':>6}"
+              f" {'same end':>8}")
+        for det in DETECTORS:
+            base = {}
+            for side in FIELDS:
+                n = len(TerrainSpec.random(extent=side / 2, ground_size=max(40, side + 4)).boxes())
+                rtf, end = _field(side, det, solver, seconds, True)
+                d = UNCROPPED_SECONDS.get(side, seconds)
+                full, end_full = _field(side, det, solver, d, False)
+                if d != seconds:  # the cropped run again, as long as the uncropped one
+                    end = _field(side, det, solver, d, True)[1]
+                same = "yes" if np.array_equal(end, end_full) else "NO"
+                base.setdefault("c", rtf)
+                base.setdefault("u", full)
+                print(f"{det:8} {side:4d} m {n:6d} {rtf:8.1f} {rtf / base['c']:6.2f} {full:9.2f}"
+                      f" {full / base['u']:6.2f} {same:>8}", flush=True)
+    print("\nterrain build (s: the boxes drawn, the DART skeleton, the grid), a whole plant's build (s, the terrain "
+          "drawn and built again) and the resident memory it adds (MB):")
+    print(f"{'field':>6} {'boxes':>6} {'draw s':>7} {'build s':>7} {'grid s':>7} {'plant s':>7} {'plant MB':>8}")
+    for side in FIELDS:
+        t = time.process_time()
+        spec = TerrainSpec.random(extent=side / 2, ground_size=max(40, side + 4))
+        t1 = time.process_time()
+        terr = Terrain(spec)
+        t2 = time.process_time()
+        terr.grid()
+        t3 = time.process_time()
+        rss = _rss()
+        t = time.process_time()
+        p = Plant(spec)
+        t4 = time.process_time()
+        mb = (_rss() - rss) / 1e6
+        del p
+        print(f"{side:4d} m {len(spec.boxes()):6d} {t1 - t:7.3f} {t2 - t1:7.3f} {t3 - t2:7.3f} {t4 - t:7.3f} {mb:8.1f}",
+              flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=1000, help="steps per chunk")
     ap.add_argument("--repeats", type=int, default=10, help="interleaved chunks")
     ap.add_argument("--robot", action="append", help="time this robot (a name or a URDF file) instead")
     ap.add_argument("--renewal", action="store_true", help="time NSGS's per-step renewal per terrain instead")
+    ap.add_argument("--fields", action="store_true", help="time the closed loop on random fields of 6-100 m instead")
+    ap.add_argument("--seconds", type=float, default=3.0, help="--fields: simulated seconds per run")
+    ap.add_argument("--solver", choices=("dantzig", "nsgs", "both"), default="both", help="--fields: contact solver")
     a = ap.parse_args()
+    if a.fields:
+        bench_fields(a.seconds, ["dantzig", "nsgs"] if a.solver == "both" else [a.solver])
+        return
     if a.renewal:
         bench_renewal(a.steps, a.repeats)
         return

@@ -497,10 +497,10 @@ _FRICTION = ("fric_mu", "slip_speed")
 def plant_sections(state, terrain: str) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     """A :class:`~quadturn.plant.plant.PlantState` as sections and header scalars (with the actuator model's
     command, lag state and dead-time ring when it has one, each foot's friction coefficient and slip speed with
-    static/dynamic friction, and the :func:`terrain_digest` it is on)."""
+    static/dynamic friction, the cropped collision set's id order, and the :func:`terrain_digest` it is on)."""
     arrays = {f"plant/{k}": np.asarray(getattr(state, k), dtype=np.float64) for k in _PLANT_ARRAYS}
     meta = {"time": float(state.time), "push_steps": int(state.push_steps), "diverged": bool(state.diverged),
-            "act_pos": None, "terrain": terrain}
+            "act_pos": None, "terrain": terrain, "crop_rev": int(state.crop_rev)}
     if state.actuator is not None:
         for k, a in zip(_ACTUATOR, state.actuator[:3], strict=True):
             arrays[f"plant/{k}"] = np.asarray(a, dtype=np.float64)
@@ -519,7 +519,8 @@ def plant_state(ck: Checkpoint):
                                                   int(p["act_pos"]))
     fric = tuple(ck.sections[f"plant/{k}"].copy() for k in _FRICTION) if "plant/fric_mu" in ck.sections else None
     return PlantState(**{k: ck.sections[f"plant/{k}"].copy() for k in _PLANT_ARRAYS}, time=float(p["time"]),
-                      push_steps=int(p["push_steps"]), diverged=bool(p["diverged"]), actuator=act, friction=fric)
+                      push_steps=int(p["push_steps"]), diverged=bool(p["diverged"]), actuator=act, friction=fric,
+                      crop_rev=int(p.get("crop_rev", 0)))
 
 
 def check_contents(ck: Checkpoint, layout: dict[str, tuple[str, tuple[int, ...] | None]], h: float,

@@ -220,9 +220,10 @@ class Plant:
             self._feet_and_trunk_only(collision == "primitives")
             merged = merge_welded(self.skeleton)
         self.bodies = self.skeleton.getNumBodyNodes()
+        # The detector first: adding 10 000 boxes to the world's default (FCL) group costs 1.5 s.
+        self.world.getConstraintSolver().setCollisionDetector(DETECTORS[detector]())
         self.world.addSkeleton(self.terrain.skeleton)
         self.world.addSkeleton(self.skeleton)
-        self.world.getConstraintSolver().setCollisionDetector(DETECTORS[detector]())
         self._setup_contact_solver(terrain)
         self.mass = float(self.skeleton.getMass())
 
@@ -381,7 +382,7 @@ class Plant:
         if not on or len(nodes) + 1 <= len(robot) or r is None:
             return
         self._crop_grid, self._crop_robot = self.terrain.grid(), robot
-        self._crop_group = group = self.world.getConstraintSolver().getCollisionGroup()
+        self._crop_group = self.world.getConstraintSolver().getCollisionGroup()
         n = len(nodes)
         self._c_crop = ((ctypes.c_long * n)(), (ctypes.c_long * n)(), (ctypes.c_ubyte * n)())
         st.crop_active, st.crop_new, st.crop_mark = (ctypes.cast(b, ctypes.POINTER(b._type_)) for b in self._c_crop)

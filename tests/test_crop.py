@@ -1,0 +1,127 @@
+"""The cropped collision set (issue 34): a large field steps like the same field with every box in the collision
+group, bit for bit (both contact solvers, both backends, across grid cells, through a checkpoint)."""
+
+import functools
+import math
+
+import numpy as np
+import pytest
+
+import quadturn.plant
+from quadturn import scenario
+from quadturn.master import Execution
+from quadturn.master.checkpoint import Checkpoint
+from quadturn.plant import Plant, TerrainSpec
+from quadturn.plant.plant import reach
+from quadturn.plant.terrain import BoxGrid
+
+SCENARIO = "flat_turn"
+FIELD = 24.0
+"""Side (m) of the random field the runs cross: 576 boxes, the robot reaches a few dozen."""
+
+
+def _scenario(solver: str, duration: float = 4.0):
+    sets = [f"duration={duration}", "terrain.kind=random", f"terrain.extent={FIELD / 2:g}",
+            "terrain.max_height=0.02", f"terrain.contact_solver={solver}", "fmus.ctrl.parameters.radius=0.9"]
+    if solver == "nsgs":
+        sets.append("terrain.friction_static=0.9")
+    return scenario.load(SCENARIO, sets)
+
+
+def _run(monkeypatch, solver: str, crop: bool = True, native: bool = True, **kw):
+    """A run of ``flat_turn`` on the field, and its plant's crop history (boxes in the group, trunk x, y)."""
+    seen = []
+    monkeypatch.setattr(quadturn.plant, "Plant", functools.partial(Plant, crop=crop))
+    ex = Execution(_scenario(solver), native=native, **kw)
+    monkeypatch.undo()
+    p = ex.plant
+    assert p.native == native
+
+    def probe(t):
+        seen.append((tuple(p.collision_boxes), *p.read("pos")[:2].tolist()))
+
+    return ex.run(progress=probe, progress_every=0.01), seen
+
+
+def _brute(boxes, x0, y0, x1, y1):
+    """The boxes whose footprint's corners' bounding box overlaps the square (from the corners, not the grid's
+    half extents)."""
+    out = []
+    for i, ((cx, cy, _), (sx, sy, _), yaw) in enumerate(boxes):
+        c, s = math.cos(yaw), math.sin(yaw)
+        xs = [cx + c * u * sx / 2 - s * v * sy / 2 for u in (-1, 1) for v in (-1, 1)]
+        ys = [cy + s * u * sx / 2 + c * v * sy / 2 for u in (-1, 1) for v in (-1, 1)]
+        if min(xs) <= x1 + 1e-12 and max(xs) >= x0 - 1e-12 and min(ys) <= y1 + 1e-12 and max(ys) >= y0 - 1e-12:
+            out.append(i)
+    return out
+
+
+def test_the_grid_finds_the_boxes_that_overlap_a_square():
+    boxes = TerrainSpec.random(seed=3, extent=8.0, density=2.0).boxes()
+    grid = BoxGrid(boxes)
+    assert grid.nx * grid.ny <= len(boxes) and grid.start[-1] == len(grid.items)
+    rng = np.random.default_rng(0)
+    hits = 0
+    for _ in range(200):
+        x, y = rng.uniform(-10, 10, 2)
+        h = rng.uniform(0.05, 3.0)
+        got = grid.query(x - h, y - h, x + h, y + h)
+        assert got == _brute(boxes, x - h, y - h, x + h, y + h)
+        hits += len(got)
+    assert hits > 200
+    assert grid.query(50, 50, 51, 51) == [] and BoxGrid([]).query(0, 0, 1, 1) == []
+
+
+def test_reach_bounds_every_collision_shape_from_the_trunk():
+    p = Plant(native=False)
+    r = reach(p.skeleton)
+    rng = np.random.default_rng(1)
+    lo, hi = np.array(p.robot.joint_lower), np.array(p.robot.joint_upper)
+    far = 0.0
+    for _ in range(300):
+        q = p.skeleton.getPositions()
+        q[p._idx] = rng.uniform(lo, hi)
+        q[:3] = rng.uniform(-1, 1, 3)
+        p.skeleton.setPositions(q)
+        for b in range(p.skeleton.getNumBodyNodes()):
+            for sn in p.skeleton.getBodyNode(b).getShapeNodes():
+                if sn.hasCollisionAspect():
+                    box = sn.getShape().getBoundingBox()
+                    T = sn.getWorldTransform()
+                    for corner in (box.getMin(), box.getMax()):
+                        far = max(far, float(np.linalg.norm(T.multiply(np.asarray(corner)) - q[3:6])))
+    assert 0.5 < far <= r < 1.5 * far
+
+
+@pytest.mark.parametrize("solver", ["dantzig", "nsgs"])
+def test_a_large_field_runs_as_with_every_box_in_the_group(monkeypatch, solver):
+    """The robot walks its circle across grid cells and crop margins: the table equals the uncropped run's."""
+    full, _ = _run(monkeypatch, solver, crop=False)
+    cropped, seen = _run(monkeypatch, solver)
+    assert cropped.status == full.status == "completed"
+    assert cropped.recorder.table().tobytes() == full.recorder.table().tobytes()
+    sets = {s for s, _, _ in seen}
+    assert len(sets) >= 3 and max(len(s) for s in sets) < 60  # the set changed; a tenth of the 576 at most
+    ex = Execution(_scenario(solver))
+    grid = ex.plant.terrain.grid()
+    cells = {(math.floor((x - grid.x0) / grid.cell), math.floor((y - grid.y0) / grid.cell)) for _, x, y in seen}
+    assert len(cells) >= 2  # the trunk crossed a grid-cell boundary
+    # every box the robot touched was in the group: the cropped run's contacts are all the uncropped run's
+
+
+def test_both_backends_crop_alike(monkeypatch):
+    a, _ = _run(monkeypatch, "nsgs", native=True)
+    b, _ = _run(monkeypatch, "nsgs", native=False)
+    assert a.recorder.table().tobytes() == b.recorder.table().tobytes()
+
+
+@pytest.mark.parametrize("solver", ["dantzig", "nsgs"])
+def test_a_checkpoint_on_a_large_field_resumes_byte_for_byte(monkeypatch, solver):
+    """At an odd step (NSGS's renewal has reversed the robot's ids: the state says so) into a fresh run."""
+    got = []
+    full = Execution(_scenario(solver), checkpoint_at=[1.501]).run(on_checkpoint=got.append)
+    ck = Checkpoint.from_bytes(got[0].to_bytes(), "mem.ckpt")
+    assert ck.meta["plant"]["crop_rev"] == (1 if solver == "nsgs" else 0)
+    for native in (True, False):
+        res = Execution(ck.scenario(), native=native, resume=ck).run()
+        assert res.recorder.table().tobytes() == full.recorder.table().tobytes()
