@@ -1,8 +1,10 @@
 """The cropped collision set (issue 34): a large field steps like the same field with every box in the collision
-group, bit for bit (both contact solvers, both backends, across grid cells, through a checkpoint)."""
+group, bit for bit with DART's detector (both contact solvers, both backends, across grid cells and crop margins,
+through a checkpoint). The closed-loop runs take 20-60 s each on a loaded 2-core machine: marked slow."""
 
 import functools
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,14 +17,15 @@ from quadturn.plant import Plant, TerrainSpec
 from quadturn.plant.plant import reach
 from quadturn.plant.terrain import BoxGrid
 
-SCENARIO = "flat_turn"
-FIELD = 24.0
-"""Side (m) of the random field the runs cross: 576 boxes, the robot reaches a few dozen."""
+SCENARIO = str(Path(__file__).resolve().parents[1] / "scenarios" / "flat_turn.yaml")
+FIELD = 12.0
+"""Side (m) of the random field the runs cross: 576 boxes at 4 per m², the robot reaches a few dozen."""
 
 
-def _scenario(solver: str, duration: float = 4.0):
+def _scenario(solver: str, duration: float = 6.0):
     sets = [f"duration={duration}", "terrain.kind=random", f"terrain.extent={FIELD / 2:g}",
-            "terrain.max_height=0.02", f"terrain.contact_solver={solver}", "fmus.ctrl.parameters.radius=0.9"]
+            "terrain.max_height=0.02", "terrain.density=4", f"terrain.contact_solver={solver}",
+            "fmus.ctrl.parameters.radius=0.9"]
     if solver == "nsgs":
         sets.append("terrain.friction_static=0.9")
     return scenario.load(SCENARIO, sets)
@@ -93,6 +96,7 @@ def test_reach_bounds_every_collision_shape_from_the_trunk():
     assert 0.5 < far <= r < 1.5 * far
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("solver", ["dantzig", "nsgs"])
 def test_a_large_field_runs_as_with_every_box_in_the_group(monkeypatch, solver):
     """The robot walks its circle across grid cells and crop margins: the table equals the uncropped run's."""
@@ -101,12 +105,11 @@ def test_a_large_field_runs_as_with_every_box_in_the_group(monkeypatch, solver):
     assert cropped.status == full.status == "completed"
     assert cropped.recorder.table().tobytes() == full.recorder.table().tobytes()
     sets = {s for s, _, _ in seen}
-    assert len(sets) >= 3 and max(len(s) for s in sets) < 60  # the set changed; a tenth of the 576 at most
+    assert len(sets) >= 3 and max(len(s) for s in sets) < 100  # the set changed; a sixth of the 576 at most
     ex = Execution(_scenario(solver))
     grid = ex.plant.terrain.grid()
     cells = {(math.floor((x - grid.x0) / grid.cell), math.floor((y - grid.y0) / grid.cell)) for _, x, y in seen}
     assert len(cells) >= 2  # the trunk crossed a grid-cell boundary
-    # every box the robot touched was in the group: the cropped run's contacts are all the uncropped run's
 
 
 def test_both_backends_crop_alike(monkeypatch):
@@ -115,6 +118,7 @@ def test_both_backends_crop_alike(monkeypatch):
     assert a.recorder.table().tobytes() == b.recorder.table().tobytes()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("solver", ["dantzig", "nsgs"])
 def test_a_checkpoint_on_a_large_field_resumes_byte_for_byte(monkeypatch, solver):
     """At an odd step (NSGS's renewal has reversed the robot's ids: the state says so) into a fresh run."""

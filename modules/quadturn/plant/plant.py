@@ -56,6 +56,9 @@ COLLISION = ("all", "feet_and_trunk", "primitives")
 DEFAULT_STANCE_HEIGHT = 0.36
 """Default foot depth below the hip pitch joint in the standing crouch (m); the controller's nominal stance."""
 GRAVITY = 9.81
+CROP_EXACT = ("dart",)
+"""Detectors whose contacts come in the same order with the cropped collision set as with every box (measured:
+``benchmarks/bench_plant.py --fields``), where :class:`Plant` crops by default."""
 CROP_MARGIN = 0.25
 """How far (m, in x or y) the trunk may move from where the cropped collision set was chosen before it is chosen
 again (:meth:`Plant._crop`)."""
@@ -161,8 +164,11 @@ class Plant:
             mesh legs steps faster; ``"primitives"`` only the description's foot spheres and trunk box in place of
             the file's shapes (a robot with mesh feet steps fastest so). Both also merge every body welded to
             another into it (:func:`merge_welded`: the same rigid bodies, fewer for DART to step).
-        crop: keep in the collision group only the terrain boxes within the robot's reach (:meth:`_setup_crop`;
-            the same contacts, a step's cost independent of the field's size); False: every box, every step.
+        crop: keep in the collision group only the terrain boxes within the robot's reach (:meth:`_setup_crop`:
+            a step's cost independent of the field's size); None (default): with the detectors in
+            :data:`CROP_EXACT` only, which then give the same bytes as with every box; True: with any detector
+            (FCL's, Bullet's and ODE's broad phases then meet the pairs in another order, so a run departs from
+            the uncropped one by rounding first); False: every box, every step.
 
     Attributes:
         outputs: flat float64 array of all :data:`SIGNALS`, refreshed in place by :meth:`step`.
@@ -182,7 +188,7 @@ class Plant:
                  fall_height: float = 0.15, fall_angle: float = 0.8, fall_on_trunk_contact: bool = True,
                  contact: _contact.ContactParameters | None = None, stance_height: float | None = None,
                  native: bool | None = None, actuator: dict[str, Any] | None = None,
-                 robot: RobotDescription | None = None, collision: str = "all", crop: bool = True):
+                 robot: RobotDescription | None = None, collision: str = "all", crop: bool | None = None):
         if terrain is None:
             terrain = TerrainSpec.flat()
         elif isinstance(terrain, dict):
@@ -359,7 +365,7 @@ class Plant:
             self._st.crop_rev ^= 1
             self._st.crop_ids_rev ^= 1
 
-    def _setup_crop(self, on: bool) -> None:
+    def _setup_crop(self, on: bool | None) -> None:
         """The cropped collision set (issue 34): the constraint solver's collision group holds, besides the ground
         and the robot, only the boxes whose footprint's bounding box overlaps the square of half side ``crop_half``
         (the robot's reach from its trunk origin, :func:`reach`, + :data:`CROP_PAD` + :data:`CROP_MARGIN`) around
@@ -368,7 +374,7 @@ class Plant:
         can touch is in the group. Off (every box in the group) when the terrain has no more shape frames than the
         robot (nothing to gain; NSGS's renewal then takes the terrain's side) or a joint's reach is unbounded.
 
-        The same contacts in the same order as with every box: DART's detector visits the pairs by the ids its
+        With DART's detector, the same contacts in the same order as with every box: it visits the pairs by the ids its
         group gives the objects, and reuses a removed object's id last in, first out. Here every frame but the
         ground's leaves in descending id order, so that the ids come back ascending in the order of the uncropped
         group (ground, boxes by index, robot); NSGS's renewal reverses the robot's ids each step (``crop_rev``,
@@ -379,6 +385,8 @@ class Plant:
         robot = [sn for b in range(self.skeleton.getNumBodyNodes())
                  for sn in self.skeleton.getBodyNode(b).getShapeNodes() if sn.hasCollisionAspect()]
         r = reach(self.skeleton)
+        if on is None:
+            on = self.detector in CROP_EXACT
         if not on or len(nodes) + 1 <= len(robot) or r is None:
             return
         self._crop_grid, self._crop_robot = self.terrain.grid(), robot
