@@ -256,12 +256,12 @@ def bench_fields(seconds: float, solvers: list[str]) -> None:
         terr.grid()
         t3 = time.process_time()
         rss = _rss()
-        t = time.process_time()
-        p = Plant(spec)
         t4 = time.process_time()
+        p = Plant(spec)
+        t4 = time.process_time() - t4
         mb = (_rss() - rss) / 1e6
         del p
-        print(f"{side:4d} m {len(spec.boxes()):6d} {t1 - t:7.3f} {t2 - t1:7.3f} {t3 - t2:7.3f} {t4 - t:7.3f} {mb:8.1f}",
+        print(f"{side:4d} m {len(spec.boxes()):6d} {t1 - t:7.3f} {t2 - t1:7.3f} {t3 - t2:7.3f} {t4:7.3f} {mb:8.1f}",
               flush=True)
 
 
