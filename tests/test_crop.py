@@ -129,3 +129,31 @@ def test_a_checkpoint_on_a_large_field_resumes_byte_for_byte(monkeypatch, solver
     for native in (True, False):
         res = Execution(ck.scenario(), native=native, resume=ck).run()
         assert res.recorder.table().tobytes() == full.recorder.table().tobytes()
+
+
+@pytest.mark.parametrize("native", [True, False])
+def test_with_nsgs_a_state_restored_after_an_odd_step_continues_bit_for_bit(native):
+    """NSGS's renewal reverses the renewed frames' ids each step (the paper terrain: the robot's five, not cropped);
+    a fresh plant holds them in the other order after an odd number of steps, and met the pairs in another order
+    from the first step after the restore (measured before the id order was part of the state)."""
+    terrain = TerrainSpec.from_dict({"kind": "paper", "contact_solver": "nsgs", "friction_static": 0.9})
+    z = Plant(native=native).read("pos")[2] + 0.02
+
+    def hold(p, k0, k1):
+        out = []
+        for k in range(k0, k1):
+            p.set_input("tau", 300 * (q0 - p.read("q")) - 5 * p.read("dq") + 5 * np.sin(0.01 * k + np.arange(12)))
+            p.step()
+            out.append(p.outputs.copy())
+        return np.array(out)
+
+    a = Plant(terrain, base_xyz=(1.0, 0.44, z), native=native)
+    assert not a._st.crop_on and len(a._lcp_frames) == 5
+    q0 = a.default_q0()
+    hold(a, 0, 301)
+    state = a.save_state()
+    assert state.crop_rev == 1
+    ref = hold(a, 301, 601)
+    fresh = Plant(terrain, base_xyz=(1.0, 0.44, z), native=native)
+    fresh.restore_state(state)
+    assert np.array_equal(hold(fresh, 301, 601), ref)

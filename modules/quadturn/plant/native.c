@@ -113,7 +113,7 @@ typedef struct {
     unsigned char *crop_mark;       /* scratch: 1 for a box already chosen (0 again after each choice) */
     const void *const *robot_frames; /* the robot's collision shape frames, in the group's order */
     long n_robot_frames;
-    int crop_rev;      /* the robot's ids in reverse order (NSGS's renewal reverses them each step): state */
+    int crop_rev;      /* the renewed frames' ids in reverse order (NSGS's renewal reverses them each step): state */
     int crop_ids_rev;  /* the same, as the group holds them now (differs from crop_rev only after a restore) */
     int crop_force;    /* rebuild at the next step (after a restore) */
 } qt_plant;
@@ -443,10 +443,8 @@ int qt_plant_step(qt_plant *p)
         for (long i = 0; i < p->n_lcp_frames; ++i) p->api.group_remove_frame(p->lcp_group, p->lcp_frames[i]);
         for (long i = 0; i < p->n_lcp_frames; ++i) p->api.group_add_frame(p->lcp_group, p->lcp_frames[i]);
         p->n_cache = 0; /* a new object may sit at a freed one's address */
-        if (p->crop_on) { /* the robot's ids come back reversed (last in, first out: Plant._setup_crop) */
-            p->crop_rev ^= 1;
-            p->crop_ids_rev ^= 1;
-        }
+        p->crop_rev ^= 1; /* the frames' ids come back reversed (last in, first out: Plant._setup_crop) */
+        p->crop_ids_rev ^= 1;
     }
     p->api.world_step(p->world, true);
     return qt_plant_refresh(p, 1);

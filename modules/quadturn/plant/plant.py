@@ -119,7 +119,9 @@ class PlantState:
     friction: tuple | None = None
     """Static/dynamic friction: each foot's next coefficient and its slip speed (None: one coefficient)."""
     crop_rev: int = 0
-    """The cropped collision set: whether the robot's collision objects hold their ids in reverse order."""
+    """Whether the frames NSGS's renewal renews (:meth:`Plant._cold_start`) hold their ids in reverse order (each
+    renewal reverses them): a state restored into a plant with the other order would meet the pairs in another
+    order."""
 
 
 def _slices() -> dict[str, slice]:
@@ -361,9 +363,8 @@ class Plant:
             group.removeShapeFrame(frame)
         for frame in self._lcp_frames:
             group.addShapeFrame(frame)
-        if self._st.crop_on:  # the robot's ids come back reversed (last in, first out: _setup_crop)
-            self._st.crop_rev ^= 1
-            self._st.crop_ids_rev ^= 1
+        self._st.crop_rev ^= 1  # the frames' ids come back reversed (last in, first out: _setup_crop)
+        self._st.crop_ids_rev ^= 1
 
     def _setup_crop(self, on: bool | None) -> None:
         """The cropped collision set (issue 34): the constraint solver's collision group holds, besides the ground
@@ -883,10 +884,14 @@ class Plant:
             self._st.act_pos = s.actuator[3]
         if s.friction is not None:
             self._fric_mu[:], self._slip_speed[:] = s.friction
-        if self._st.crop_on:  # the group is rebuilt at the next step, in the order the state's history left
-            self._st.crop_center[:] = (math.nan, math.nan)
-            self._st.crop_force = 1
-            self._st.crop_rev = s.crop_rev
+        st = self._st
+        if st.crop_on:  # the group is rebuilt at the next step, in the order the state's history left
+            st.crop_center[:] = (math.nan, math.nan)
+            st.crop_force = 1
+            st.crop_rev = s.crop_rev
+        elif st.lcp_reset and st.crop_ids_rev != s.crop_rev:  # one renewal more puts the ids in the state's order
+            self._cold_start()
+            st.n_cache = 0
 
 
 def reach(skeleton) -> float | None:
