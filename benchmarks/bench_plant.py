@@ -25,17 +25,19 @@ collision group; shorter runs on the larger fields, where it is slow), each fiel
 whether the two runs ended in the same state bit for bit (positions, velocities and outputs); then the terrain's
 build time (the boxes drawn, the DART skeleton, the grid) and the resident memory a plant adds, per field.
 
-``--robot NAME`` (repeatable: a robot name or a URDF file) instead times each robot standing on flat ground with the
-default detector, every collision shape and body of its file against ``collision="feet_and_trunk"`` and
-``"primitives"`` (which also merge the welded bodies: :func:`quadturn.plant.plant.merge_welded`), and prints the
-plant step in µs, the plant's real-time factor on one core (1 ms / step time), the robot's collision shapes and the
-bodies DART steps; its PD gains are scaled from the default robot's like the controller's
+``--robot NAME`` (repeatable: a robot name or a URDF file; ``all``: the default robot and every example-robot-data
+robot, in one run) instead times each robot standing on flat ground with the default detector, every collision shape
+and body of its file against ``collision="feet_and_trunk"`` and ``"primitives"`` (which also merge the welded
+bodies: :func:`quadturn.plant.plant.merge_welded`), and prints a Markdown table of the plant step in µs, the plant's
+real-time factor on one core (1 ms / step time), the robot's collision shapes and the bodies DART steps, with the
+load average before and after; its PD gains are scaled from the default robot's like the controller's
 (:data:`quadturn.controller.variables.SCALING`).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import time
 from pathlib import Path
 
@@ -59,23 +61,39 @@ def _settled(det: str, terrain: TerrainSpec, dt: float = 0.001, **kw) -> tuple[P
 
 
 def bench_robots(names: list[str], steps: int, repeats: int) -> None:
-    """Plant step (µs) and real-time factor per robot, with every collision shape and with the feet and trunk's."""
+    """Plant step (µs) and real-time factor per robot and collision option, as one Markdown table (``all``: the
+    default robot and every example-robot-data robot; a robot quadturn refuses gets its reason), with the load
+    average before and after (the figures are comparable within one run only)."""
     global KP, KD
     from quadturn import models
     from quadturn.controller import params
+    from quadturn.robot import RobotError
 
+    if "all" in names:
+        names = [n for n in names if n != "all"] + [n for n in models.names() if n not in names]
     kp0, kd0 = KP, KD
-    print(f"{'robot':10} {'collision':15} {'plant µs':>9} {'RTF':>6} {'shapes':>6} {'bodies':>6}")
+    options = ("all", "feet_and_trunk", "primitives")
+    print(f"load average before: {os.getloadavg()[0]:.1f}")
+    print("| robot | " + " | ".join(f"`{c}` µs (RTF)" for c in options) + " | collision shapes | bodies |")
+    print("| --- | " + " | ".join("---:" for _ in options) + " | ---: | ---: |")
     for name in names:
-        robot = models.resolve(name)
+        try:
+            robot = models.resolve(name)
+        except (RobotError, ValueError) as e:
+            print(f"| {name} | cannot run: {str(e).splitlines()[0]} | | | | |", flush=True)
+            continue
         gains = params.defaults(robot)
         KP, KD = gains["kp"][0], gains["kd"][0]
-        for collision in ("all", "feet_and_trunk", "primitives"):
+        cells, shapes, bodies = [], [], []
+        for collision in options:
             p, q0 = _settled("dart", TerrainSpec.flat(), robot=robot, collision=collision)
             us = min(bench_plant(p, q0, steps) for _ in range(repeats))
-            n = sum(sn.hasCollisionAspect() for i in range(p.skeleton.getNumBodyNodes())
-                    for sn in p.skeleton.getBodyNode(i).getShapeNodes())
-            print(f"{name:10} {collision:15} {us:9.1f} {1000.0 / us:6.1f} {n:6d} {p.bodies:6d}")
+            cells.append(f"{us:.1f} ({1000.0 / us:.1f}×)")
+            shapes.append(str(sum(sn.hasCollisionAspect() for i in range(p.skeleton.getNumBodyNodes())
+                                  for sn in p.skeleton.getBodyNode(i).getShapeNodes())))
+            bodies.append(str(p.bodies))
+        print(f"| {name} | " + " | ".join(cells) + f" | {' / '.join(shapes)} | {' / '.join(bodies)} |", flush=True)
+    print(f"load average after: {os.getloadavg()[0]:.1f}")
     KP, KD = kp0, kd0
 
 
@@ -269,7 +287,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=1000, help="steps per chunk")
     ap.add_argument("--repeats", type=int, default=10, help="interleaved chunks")
-    ap.add_argument("--robot", action="append", help="time this robot (a name or a URDF file) instead")
+    ap.add_argument("--robot", action="append", help="time this robot (a name or a URDF file; all: the default "
+                    "robot and every example-robot-data robot) instead")
     ap.add_argument("--renewal", action="store_true", help="time NSGS's per-step renewal per terrain instead")
     ap.add_argument("--fields", action="store_true", help="time the closed loop on random fields of 6-100 m instead")
     ap.add_argument("--seconds", type=float, default=3.0, help="--fields: simulated seconds per run")

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from fmu_models import TOY_DT, built_toy_fmu
-from test_fmu_controller import ctrl_inputs
+from fmu_robots import ROBOTS, ctrl_inputs, description
 
 from quadturn.controller.step import TABLE
 from quadturn.controller.variables import DT
@@ -22,14 +22,25 @@ OK, WARNING, DISCARD, ERROR = range(4)
 MODES = (0, 1, 2)
 
 
-@pytest.fixture(scope="module")
-def ctrl2():
-    return controller_fmu(fmi_version=2)
+@pytest.fixture(scope="module", params=ROBOTS)
+def robot_name(request):
+    """HUNTER, and each example-robot-data robot (slow): the tests of the controller FMUs run on each robot's."""
+    return request.param
 
 
 @pytest.fixture(scope="module")
-def ctrl3():
-    return controller_fmu(fmi_version=3)
+def robot(robot_name):
+    return description(robot_name)
+
+
+@pytest.fixture(scope="module")
+def ctrl2(robot):
+    return controller_fmu(fmi_version=2, robot=robot)
+
+
+@pytest.fixture(scope="module")
+def ctrl3(robot):
+    return controller_fmu(fmi_version=3, robot=robot)
 
 
 class Slave3:
@@ -101,7 +112,7 @@ def test_value_references_are_one_table_with_the_fmi2_fmu(ctrl2, ctrl3):
     assert len(md2.modelVariables) == sum(v.size for v in TABLE.variables)
 
 
-def _run(fmu, version, mode, n_steps, scalar=False):
+def _run(fmu, version, mode, n_steps, scalar=False, robot=None):
     """Outputs (n_steps x ny) of the controller FMU under ctrl_inputs, through fmpy (``scalar``: the FMI 3.0 FMU
     whose variables are the FMI 2.0 scalars)."""
     from fmpy import extract, read_model_description
@@ -130,7 +141,7 @@ def _run(fmu, version, mode, n_steps, scalar=False):
     n_out = TABLE.size("output")
     rows = np.empty((n_steps, n_out))
     for k in range(n_steps):
-        u = list(ctrl_inputs(k * DT))
+        u = list(ctrl_inputs(k * DT, robot))
         if version == 2:
             s.setReal(ins, u)
             s.doStep(k * DT, DT)
@@ -146,16 +157,16 @@ def _run(fmu, version, mode, n_steps, scalar=False):
 
 
 @pytest.mark.parametrize("mode", MODES)
-def test_fmi3_outputs_equal_fmi2_bit_for_bit_over_10_s(ctrl2, ctrl3, mode):
+def test_fmi3_outputs_equal_fmi2_bit_for_bit_over_10_s(ctrl2, ctrl3, robot, mode):
     n = round(10.0 / DT)
-    a, b = _run(ctrl2, 2, mode, n), _run(ctrl3, 3, mode, n)
+    a, b = _run(ctrl2, 2, mode, n, robot=robot), _run(ctrl3, 3, mode, n, robot=robot)
     assert a.tobytes() == b.tobytes()
     assert np.ptp(a[:, 0]) > 0  # the torques move
 
 
 @pytest.fixture(scope="module")
-def ctrl3s():
-    return controller_fmu(fmi_version=3, scalar=True)
+def ctrl3s(robot):
+    return controller_fmu(fmi_version=3, scalar=True, robot=robot)
 
 
 def test_scalar_fmi3_fmu_declares_the_fmi2_scalars(ctrl2, ctrl3, ctrl3s):
@@ -180,9 +191,9 @@ def test_scalar_fmi3_fmu_declares_the_fmi2_scalars(ctrl2, ctrl3, ctrl3s):
 
 
 @pytest.mark.parametrize("mode", MODES)
-def test_scalar_fmi3_outputs_equal_the_array_fmu_bit_for_bit_over_10_s(ctrl3, ctrl3s, mode):
+def test_scalar_fmi3_outputs_equal_the_array_fmu_bit_for_bit_over_10_s(ctrl3, ctrl3s, robot, mode):
     n = round(10.0 / DT)
-    a, b = _run(ctrl3, 3, mode, n), _run(ctrl3s, 3, mode, n, scalar=True)
+    a, b = _run(ctrl3, 3, mode, n, robot=robot), _run(ctrl3s, 3, mode, n, scalar=True, robot=robot)
     assert a.tobytes() == b.tobytes()
     assert np.ptp(a[:, 0]) > 0
 
@@ -206,7 +217,7 @@ def _knowns_unknowns():
     return knowns, unknowns
 
 
-def test_directional_and_adjoint_derivatives_agree_and_match_finite_differences(ctrl3):
+def test_directional_and_adjoint_derivatives_agree_and_match_finite_differences(ctrl3, robot):
     vrs = fmi3_value_references(TABLE)
     knowns, unknowns = _knowns_unknowns()
     kv, uv = [vrs[v.name] for v in knowns], [vrs[v.name] for v in unknowns]
@@ -216,7 +227,7 @@ def test_directional_and_adjoint_derivatives_agree_and_match_finite_differences(
         s.init({"mode": 2})
         ins = [vrs[v.name] for v in TABLE.of("input")]
         for k in range(700):
-            s.fmu.setFloat64(ins, list(ctrl_inputs(k * DT)))
+            s.fmu.setFloat64(ins, list(ctrl_inputs(k * DT, robot)))
             s.fmu.doStep(k * DT, DT)
         s.fmu.setFloat64([vrs["f_n"]], [40.0, 55.0, 70.0, 85.0])  # away from the kink of a foot off the ground
         rng = np.random.default_rng(16)
@@ -444,10 +455,12 @@ def test_c_host_is_clean_under_valgrind(tmp_path):
     assert run.returncode == 0, run.stderr[-3000:]
 
 
-def test_master_slave_partial_array_sets_and_reads_match_fmi2(ctrl2, ctrl3):
+def test_master_slave_partial_array_sets_and_reads_match_fmi2(ctrl2, ctrl3, robot):
     """slave.Slave: partial array sets (one element), events' read-modify-write and reads of any type."""
+    from quadturn.controller import params
     from quadturn.master.slave import Model, Slave
 
+    kp0 = params.defaults(robot)["kp"]
     results = []
     for fmu in (ctrl2, ctrl3):
         m = Model(fmu)
@@ -457,7 +470,7 @@ def test_master_slave_partial_array_sets_and_reads_match_fmi2(ctrl2, ctrl3):
             assert s.write([kp.scalars[1]], [250.0]) == OK
             assert s.write([m.scalars["mode"]], [1]) == OK
             s.initialize(0.0, 1.0)
-            assert s.read(list(kp.scalars)) == [300.0, 250.0, 300.0]
+            assert s.read(list(kp.scalars)) == [kp0[0], 250.0, kp0[2]]
             assert s.write([m.scalars["f_n[3]"]], [float("nan")]) == DISCARD
             assert s.write([m.scalars["f_n[3]"]], [50.0]) == OK
             buf = (ctypes.c_double * 1)()
@@ -471,13 +484,17 @@ def test_master_slave_partial_array_sets_and_reads_match_fmi2(ctrl2, ctrl3):
     assert results[0] == results[1]
 
 
-def test_quadturn_run_gives_the_same_timeseries_with_either_fmu(tmp_path, ctrl2, ctrl3):
+def test_quadturn_run_gives_the_same_timeseries_with_either_fmu(tmp_path, ctrl2, ctrl3, robot_name, robot):
+    from quadturn.controller import params
+
+    kp = [f"{v:.6g}" for v in np.array(params.defaults(robot)["kp"]) * [280 / 300, 310 / 300, 1.0]]
     out = {}
     for version, fmu in ((2, ctrl2), (3, ctrl3)):
         folder = tmp_path / f"fmi{version}"
         res = subprocess.run([str(Path(sys.executable).with_name("quadturn")), "run", "flat_turn", "--quiet",
                               "--no-report", "--set", "duration=2", "--set", f"fmus.ctrl.path={fmu}",
-                              "--set", "fmus.ctrl.parameters.kp=[280, 310, 300]", "--out", str(folder)],
+                              "--set", f"robot.model={robot_name}",
+                              "--set", f"fmus.ctrl.parameters.kp=[{', '.join(kp)}]", "--out", str(folder)],
                              capture_output=True, text=True, timeout=600)
         assert res.returncode == 0, res.stderr
         out[version] = (folder / "timeseries.csv").read_bytes()

@@ -1,55 +1,28 @@
 """The controller FMU quadturn_ctrl against the CasADi evaluation of ctrl_step: HUNTER's, and each
 example-robot-data robot's (its own geometry, defaults and knee directions) when that package is installed."""
 
-import math
+import struct
 
 import numpy as np
 import pytest
 from fmu_models import Slave
+from fmu_robots import ROBOTS, ctrl_inputs, description
 
-from quadturn import models
 from quadturn.controller import params
-from quadturn.controller.step import TABLE, ctrl_init, ctrl_step
+from quadturn.controller.step import ctrl_init, ctrl_step
 from quadturn.controller.variables import DT
-from quadturn.fmu.controller_fmu import CONTROLLER_ID, build_controller_fmu
+from quadturn.fmu.controller_fmu import CONTROLLER_ID, build_controller_fmu, controller_fmu
 from quadturn.fmu.validation import validate
-
-NU = TABLE.size("input")
-
-
-ROBOTS = ["hunter", *(pytest.param(n, marks=[pytest.mark.slow, pytest.mark.skipif(not models.example_robot_data(),
-                                                                                   reason=f"needs {models.INSTALL}")])
-                      for n in ("a1", "solo12", "anymal_c"))]
 
 
 @pytest.fixture(scope="module", params=ROBOTS)
 def robot(request):
-    return None if request.param == models.DEFAULT else models.resolve(request.param)
+    return description(request.param)
 
 
 @pytest.fixture(scope="module")
-def fmu(tmp_path_factory, robot):
-    return build_controller_fmu(tmp_path_factory.mktemp("ctrl"), robot=robot)
-
-
-def _sl(name):
-    _, k, n = TABLE.offset(name)
-    return slice(k, k + n)
-
-
-def ctrl_inputs(t):
-    """Synthetic sensor values: trunk on a 1.5 m circle at 0.1 m/s, small roll and joint oscillations."""
-    u = np.zeros(NU)
-    w = 0.1 / 1.5
-    u[_sl("pos")] = [1.5 * math.sin(w * t), 1.5 * (1 - math.cos(w * t)), 0.38]
-    u[_sl("rpy")] = [0.02 * math.sin(2 * math.pi * t), 0.01 * math.cos(3 * t), math.atan2(math.sin(w * t),
-                                                                                          math.cos(w * t))]
-    u[_sl("rpy_rate")] = [0.04 * math.pi * math.cos(2 * math.pi * t), -0.03 * math.sin(3 * t), w]
-    u[_sl("q")] = np.tile([0.0, 0.61, -1.22], 4) + 0.05 * math.sin(5 * t)
-    u[_sl("dq")] = 0.25 * math.cos(5 * t)
-    psi = [2 * math.pi * t + th for th in (-math.pi / 2, math.pi / 2, math.pi / 2, -math.pi / 2)]
-    u[_sl("f_n")] = [236.0 * max(0.0, -math.cos(a)) for a in psi]
-    return u
+def fmu(robot):
+    return controller_fmu(robot=robot)
 
 
 def test_controller_fmu_validates_and_builds_deterministically(fmu, robot, tmp_path):
@@ -69,7 +42,7 @@ def test_outputs_equal_casadi_over_10_s_in_each_mode(fmu, robot, mode):
         s.init({"mode": mode})
         worst = 0.0
         for k in range(n):
-            u = ctrl_inputs(k * DT)
+            u = ctrl_inputs(k * DT, robot)
             x_next, y = step(x, u, p)
             x = np.array(x_next).ravel()
             s.set_inputs(u)
@@ -81,12 +54,12 @@ def test_outputs_equal_casadi_over_10_s_in_each_mode(fmu, robot, mode):
         s.fmu.freeInstance()
 
 
-def test_directional_derivative_of_torques_matches_finite_differences(fmu):
+def test_directional_derivative_of_torques_matches_finite_differences(fmu, robot):
     s = Slave(fmu)
     try:
         s.init({"mode": 2})
         for k in range(300):
-            s.set_inputs(ctrl_inputs(k * DT))
+            s.set_inputs(ctrl_inputs(k * DT, robot))
             s.fmu.doStep(k * DT, DT)
         outs = [f"tau[{i}]" for i in range(1, 13)] + ["K_imp[1]", "delta[1]"]
         knowns = ["q[2]", "dq[2]", "rpy[1]", "f_n[1]", "imp_K"]
@@ -122,3 +95,67 @@ def test_fixed_parameter_after_init_and_out_of_range_input_are_rejected(fmu):
         s.fmu.doStep(0.0, 5 * DT)
     finally:
         s.fmu.freeInstance()
+
+
+def _state(s):
+    st = s.fmu.getFMUstate()
+    try:
+        return bytes(s.fmu.serializeFMUstate(st))
+    finally:
+        s.fmu.freeFMUstate(st)
+
+
+def _steps(s, k0, n, robot):
+    ys = []
+    for k in range(k0, k0 + n):
+        s.set_inputs(ctrl_inputs(k * DT, robot))
+        s.fmu.doStep(k * DT, DT)
+        ys.append(s.outputs())
+    return np.array(ys)
+
+
+def test_a_saved_state_continues_bit_for_bit_and_bad_states_calls_and_values_are_refused(fmu, robot):
+    """getFMUstate / serialize / deserialize mid-trot: the restored instance and a twin restored from the bytes
+    continue exactly as the original did; a truncated, a bit-flipped and another FMU's state, a step before
+    initialization and a NaN input are refused with a log line and leave the state byte-identical."""
+    from fmpy.fmi1 import FMICallException
+
+    a, twin, fresh = Slave(fmu, "a"), Slave(fmu, "twin"), Slave(fmu, "fresh")
+    try:
+        for s in (a, twin):
+            s.init({"mode": 1})
+        _steps(a, 0, 400, robot)
+        blob = _state(a)
+        magic, version, size = struct.unpack("<III", blob[:12])
+        assert (magic, version, len(blob)) == (0x51544653, 2, 12 + 64 + size + 8)
+        ahead = _steps(a, 400, 300, robot)
+        assert np.ptp(ahead[:, 0]) > 0  # the torques move
+        a.fmu.setFMUstate(a.fmu.deSerializeFMUstate(blob))
+        twin.fmu.setFMUstate(twin.fmu.deSerializeFMUstate(blob))
+        assert _state(a) == _state(twin) == blob
+        again, other = _steps(a, 400, 300, robot), _steps(twin, 400, 300, robot)
+        assert again.tobytes() == ahead.tobytes() == other.tobytes()
+
+        def refused(s, fragment, fn, *args, status=3):
+            before, n = _state(s), len(s.log)
+            with pytest.raises(FMICallException) as e:
+                fn(*args)
+            assert e.value.status == status and any(fragment in m for _, m in s.log[n:]), s.log[n:]
+            assert _state(s) == before
+
+        flipped = bytearray(blob)
+        flipped[100] ^= 0x10
+        refused(a, "checksum mismatch", a.fmu.deSerializeFMUstate, bytes(flipped))
+        refused(a, f"{len(blob) - 1} bytes, expected {len(blob)}", a.fmu.deSerializeFMUstate, blob[:-1])
+        if robot is not None:  # HUNTER's state: same layout, another FMU
+            hunter = Slave(controller_fmu(), "hunter")
+            try:
+                hunter.init()
+                refused(a, "not a serialized state of this FMU", a.fmu.deSerializeFMUstate, _state(hunter))
+            finally:
+                hunter.fmu.freeInstance()
+        refused(fresh, "not allowed in state Instantiated", fresh.fmu.doStep, 0.0, DT)
+        refused(a, "f_n[3] = nan", a.fmu.setReal, a.vrs(["f_n[3]"]), [float("nan")], status=2)  # discard
+    finally:
+        for s in (a, twin, fresh):
+            s.fmu.freeInstance()

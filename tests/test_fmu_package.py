@@ -12,18 +12,25 @@ from pathlib import Path
 import numpy as np
 import pytest
 from fmu_models import TOY_TABLE, Slave, build_toy_fmu, built_toy_fmu
+from fmu_robots import ROBOTS, ctrl_inputs, description
 from lxml import html
-from test_fmu_controller import ctrl_inputs
 
-from quadturn.controller.step import TABLE
+from quadturn.controller.step import TABLE, table
 from quadturn.controller.variables import DT
 from quadturn.fmu.controller_fmu import controller_fmu
+from quadturn.robot import default
+
+
+@pytest.fixture(scope="module", params=ROBOTS)
+def robot(request):
+    """HUNTER, and each example-robot-data robot (slow): what every controller FMU carries, on each robot's."""
+    return description(request.param)
 
 
 @pytest.fixture(scope="module")
-def fmus():
-    return {2: controller_fmu(fmi_version=2), 3: controller_fmu(fmi_version=3),
-            "3s": controller_fmu(fmi_version=3, scalar=True)}
+def fmus(robot):
+    return {2: controller_fmu(fmi_version=2, robot=robot), 3: controller_fmu(fmi_version=3, robot=robot),
+            "3s": controller_fmu(fmi_version=3, scalar=True, robot=robot)}
 
 
 def test_entries_are_0644_files_and_0755_folders_each_folder_listed(fmus):
@@ -70,7 +77,7 @@ def _rows(page, causality):
 
 
 @pytest.mark.parametrize("key", [2, 3, "3s"])
-def test_documentation_lists_every_variable_with_unit_range_start_and_meaning(fmus, key):
+def test_documentation_lists_every_variable_with_unit_range_start_and_meaning(fmus, robot, key):
     from fmpy import read_model_description
 
     fmu = fmus[key]
@@ -81,11 +88,13 @@ def test_documentation_lists_every_variable_with_unit_range_start_and_meaning(fm
     text = page.text_content()
     assert "Turning Control for Quadruped Robots in Trotting on Irregular Terrain" in text
     assert "Connecting it to a plant" in text and "LF, RF, LH, RH" in text
+    assert f"Built for the robot {(robot or default()).name};" in text
     assert "gcc" in page.xpath("//h2[text()='Binaries']/following-sibling::table[1]")[0].text_content()
+    tab = table(robot)
     for causality in ("input", "parameter", "output"):
         rows = _rows(page, causality)
-        assert sorted(rows) == sorted(v.name for v in TABLE.of(causality))
-        for v in TABLE.of(causality):
+        assert sorted(rows) == sorted(v.name for v in tab.of(causality))
+        for v in tab.of(causality):
             name, ref, _, unit, rng, start, variability, meaning = rows[v.name]
             assert meaning == v.description and variability == v.fmi_variability
             if v.type == "Real":
@@ -124,9 +133,11 @@ def test_fmi3_time_has_the_unit_s_defined_in_unit_definitions(fmus):
         assert (s.baseUnit.s, s.baseUnit.m, s.baseUnit.kg) == (1, 0, 0)
 
 
-def test_ranges_agree_with_the_meanings():
+@pytest.mark.parametrize("name", ROBOTS)
+def test_ranges_agree_with_the_meanings(name):
     """f_n's meaning says why it may go below 0 and down to what; stated ranges ('in [0, 1)', 'clipped to',
-    'at most') are the declared min/max; the toy's too."""
+    'at most') are the declared min/max; every start (the robot's geometry and scaled defaults) inside its range;
+    the toy's too."""
     f_n = TABLE["f_n"]
     assert f_n.min == -1e5 and "below 0" in f_n.description and "-1e5" in f_n.description
     assert (TABLE["phase"].min, TABLE["phase"].max) == (0.0, 1.0)
@@ -134,12 +145,12 @@ def test_ranges_agree_with_the_meanings():
     assert (TABLE["r_est"].min, TABLE["r_est"].max) == (0.0, 1e4)
     assert (TABLE["ik_clamped"].min, TABLE["ik_clamped"].max) == (0.0, 1.0)
     assert (TABLE["comp_stage"].min, TABLE["comp_stage"].max) == (0.0, 2.0)
-    for v in (*TABLE.variables, *TOY_TABLE.variables):
+    for v in (*table(description(name)).variables, *TOY_TABLE.variables):
         assert v.min <= min(v.starts) <= max(v.starts) <= v.max or v.causality == "output", v.name
 
 
 @pytest.mark.parametrize("mode", [0, 2])
-def test_outputs_stay_inside_their_declared_ranges_over_10_s(fmus, mode):
+def test_outputs_stay_inside_their_declared_ranges_over_10_s(fmus, robot, mode):
     s = Slave(fmus[2], f"range{mode}")
     outs = [v for v in TABLE.of("output")]
     lo = np.concatenate([[v.min] * v.size for v in outs])
@@ -148,7 +159,7 @@ def test_outputs_stay_inside_their_declared_ranges_over_10_s(fmus, mode):
     try:
         s.init({"mode": mode})
         for k in range(round(10.0 / DT)):
-            s.set_inputs(ctrl_inputs(k * DT))
+            s.set_inputs(ctrl_inputs(k * DT, robot))
             s.fmu.doStep(k * DT, DT)
             y = s.outputs()
             seen_lo, seen_hi = np.minimum(seen_lo, y), np.maximum(seen_hi, y)

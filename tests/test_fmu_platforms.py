@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_fmu_controller import ctrl_inputs
+from fmu_robots import ctrl_inputs
 
 from quadturn.controller.variables import DT
 from quadturn.fmu.build import PLATFORMS, compiler_version

@@ -7,7 +7,7 @@ import importlib.util
 
 import numpy as np
 import pytest
-from test_fmu_controller import ctrl_inputs
+from fmu_robots import ctrl_inputs
 from test_master import build_probe
 
 from quadturn.controller.variables import DT

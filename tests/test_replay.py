@@ -289,6 +289,12 @@ def _check_own_shapes(robot, own, frames) -> None:
     assert len(kinds) - kinds.count("mesh") == prims and kinds.count("mesh") == meshes and not own["note"]
     assert sum(m["faces"] for m in own["meshes"]) <= replay.MESH_FACES
     assert {s["mesh"] for s in own["shapes"] if s["kind"] == "mesh"} == set(range(len(own["meshes"])))
+    _check_own_spheres(robot, own, frames)
+
+
+def _check_own_spheres(robot, own, frames) -> None:
+    """Every foot sphere of ``own`` where the leg FK puts the foot: body pose (trunk frame) composed with the
+    sphere's place on its body."""
     q = frames["q"][::5]
     poses = replay.body_poses(robot, q).reshape(len(q), 12, replay.POSE_FLOATS).astype(float)
     feet = replay.leg_points(q, robot)[:, :, 3]
@@ -336,3 +342,53 @@ def test_a_robots_shapes_add_at_most_5_mb_to_a_60_s_report(name):
     frames = 60 * 30 + 1
     poses = 4 * -(-frames * 12 * replay.POSE_FLOATS * 4 // 3)
     assert shapes + poses < 5_000_000, (shapes, poses)
+
+
+def _file_primitives(robot, links) -> int:
+    """Collision primitives of the file's ``links``, read from its XML."""
+    import xml.etree.ElementTree as ET
+
+    return sum(1 for link in ET.parse(robot.urdf_path).getroot().iter("link") if link.get("name") in links
+               for c in link.iter("collision") for g in c.iter("geometry")
+               for k in g if k.tag in ("box", "sphere", "cylinder", "capsule"))
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not models.example_robot_data(), reason=f"example-robot-data is not installed ({models.INSTALL})")
+def test_replay_draws_the_collision_shapes_the_run_used(tmp_path):
+    """With ``robot.collision: feet_and_trunk`` the replay's primitives are the file's on the feet and the trunk
+    only, with ``primitives`` the description's trunk box and foot spheres (where the leg FK puts the feet); the
+    visual meshes stay, marked visual, and the page says what each is; the report of such a run holds those shapes
+    and draws each."""
+    robot = models.resolve("a1")
+    every = replay.robot_shapes(robot)
+    visuals = [s for s in every["shapes"] if s["visual"]]
+    assert visuals and all(s["kind"] == "mesh" for s in visuals) and every["collision"] == "all"
+    feet_trunk = replay.robot_shapes(robot, "feet_and_trunk")
+    prims = [s for s in feet_trunk["shapes"] if not s["visual"]]
+    kept = {leg.foot_body for leg in robot.legs} | set(robot.trunk_bodies)
+    assert 0 < len(prims) == _file_primitives(robot, kept) < len(every["shapes"]) - len(visuals)
+    assert {s["body"] for s in prims} <= {0, 3, 6, 9, 12}
+    assert [s for s in feet_trunk["shapes"] if s["visual"]] == visuals and feet_trunk["meshes"] == every["meshes"]
+    own = replay.robot_shapes(robot, "primitives")
+    prims = [s for s in own["shapes"] if not s["visual"]]
+    assert sorted((s["kind"], s["body"], tuple(s["size"])) for s in prims) == sorted(
+        [("box", 0, tuple(robot.trunk_size))] + [("sphere", b, (robot.foot_radius,)) for b in (3, 6, 9, 12)])
+    out = tmp_path / "run"
+    res = _q("run", "scenarios/straight_trot.yaml", "--set", "duration=0.5", "--set", "robot.model=a1",
+             "--set", "robot.collision=primitives", "--set", "outputs.replay_rate=25", "-q", "--out", str(out))
+    assert res.returncode == 0, res.stderr
+    page = (out / "report.html").read_text()
+    cfg = json.loads(re.search(r"class='qt-replay-data'>(.*?)</script>", page, re.S).group(1).replace("<\\/", "</"))
+    key = f"{robot.sha256}/primitives"
+    assert cfg["runs"][0]["robot"] == key and list(cfg["robots"]) == [key]
+    assert cfg["robots"][key]["shapes"] == own["shapes"]
+    assert "With robot.collision: primitives the primitives drawn are the ones the plant collided with" in page
+    f = read_frames(out / FRAMES_FILE)
+    _check_own_spheres(robot, own, f)
+    if browser.available():
+        with browser.chromium(tmp_path / "profile") as s:
+            s.open(out / "report.html")
+            s.wait("return window.quadturnReplay && window.quadturnReplay.ready")
+            assert s.js("return window.quadturnReplay.shapes(0);") == len(own["shapes"])
+            assert not s.errors(), s.errors()

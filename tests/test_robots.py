@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import subprocess
 import sys
 import xml.etree.ElementTree as ET
@@ -466,3 +467,42 @@ def test_mass_is_the_files_inertials_and_a_link_without_one_is_massless(name):
     for body in bare:
         bn = plant.skeleton.getBodyNode(body)
         assert bn.getMass() == 0.0 and not np.asarray(bn.getInertia().getMoment()).any()
+
+
+@needs_erd
+@pytest.mark.parametrize("name", ["a1", "anymal_c"])
+def test_loading_and_merging_print_no_dart_warnings(name):
+    """A1's and ANYmal C's massless frames (no ``<inertial>``, ``<mass value="0"/>``) and the bodies merged into
+    their parents load and step with nothing on stderr (DART writes to file descriptor 2: a subprocess sees it)."""
+    code = ("from quadturn import models\nfrom quadturn.plant import Plant\n"
+            f"robot = models.resolve({name!r})\n"
+            "for collision in ('all', 'feet_and_trunk', 'primitives'):\n"
+            "    Plant(robot=robot, collision=collision).step()\n")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0 and res.stdout == "" and res.stderr == "", res.stderr[-3000:]
+
+
+def test_only_the_zero_mass_warnings_of_massless_links_are_silenced(tmp_path, capfd):
+    """parse_skeleton silences DART's zero-mass warning for a link the file makes massless, and nothing else: a
+    negative mass's warning and any other line written to stderr meanwhile go through."""
+    from quadturn.robot import dart_output_without, massless_links, parse_skeleton
+
+    def link(name, mass):
+        inertial = "" if mass is None else (f'<inertial><mass value="{mass}"/>'
+                                            '<inertia ixx="1e-3" iyy="1e-3" izz="1e-3" ixy="0" ixz="0" iyz="0"/>'
+                                            '</inertial>')
+        return f'<link name="{name}">{inertial}</link>'
+
+    joints = "".join(f'<joint name="j{k}" type="fixed"><parent link="body"/><child link="{n}"/></joint>'
+                     for k, n in enumerate(("camera", "bare", "odd")))
+    urdf = tmp_path / "r.urdf"
+    urdf.write_text(f'<robot name="r">{link("body", 1.0)}{link("camera", 0)}{link("bare", None)}'
+                    f'{link("odd", -1.0)}{joints}</robot>')
+    assert massless_links(urdf.read_bytes()) == {"camera", "bare"}
+    capfd.readouterr()
+    assert parse_skeleton(urdf) is not None
+    err = capfd.readouterr().err
+    assert "BodyNode [odd]" in err and "[camera]" not in err and "[bare]" not in err
+    with dart_output_without(lambda line: "drop" in line):
+        os.write(2, b"drop this\nkeep this\n")
+    assert capfd.readouterr().err == "keep this\n"

@@ -142,15 +142,19 @@ def _primitives_only(robot: RobotDescription, shapes: list[dict[str, Any]]) -> b
 
 
 @cache
-def robot_shapes(robot: RobotDescription) -> dict[str, Any] | None:
-    """The shapes of ``robot``'s file for the player, None when they are only its trunk box and foot spheres (what
-    the player draws for every robot). ``shapes``: each collision primitive and visual mesh on its body (0 the
-    trunk, 1-12 the leg bodies of :func:`body_poses`), its pose in that body's frame (position, quaternion x y z
-    w), a mesh by index into ``meshes`` with its scale; ``meshes``: each mesh file once, decimated
-    (:data:`MESH_FACES` for all together); ``note``: what was left out (no trimesh: the meshes)."""
-    from quadturn.plant.plant import robot_skeleton
+def robot_shapes(robot: RobotDescription, collision: str = "all") -> dict[str, Any] | None:
+    """The shapes of ``robot`` for the player: the collision primitives the plant keeps with ``robot.collision:
+    collision`` (:func:`quadturn.plant.plant.keep_collision`) and the file's visual meshes; None when they are
+    only its trunk box and foot spheres (what the player draws for every robot). ``shapes``: each collision
+    primitive and visual mesh on its body (0 the trunk, 1-12 the leg bodies of :func:`body_poses`), its pose in that
+    body's frame (position, quaternion x y z w), a mesh by index into ``meshes`` with its scale, ``visual`` true for
+    a visual mesh (drawn for looks only: the plant never collides with it); ``meshes``: each mesh file once,
+    decimated (:data:`MESH_FACES` for all together); ``collision``: the option; ``note``: what was left out (no
+    trimesh: the meshes)."""
+    from quadturn.plant.plant import keep_collision, robot_skeleton
 
     skel = robot_skeleton(robot)
+    keep_collision(skel, robot, collision)
     skel.setPositions(np.zeros(skel.getNumDofs()))
     groups = [[skel.getBodyNode(n) for n in robot.trunk_bodies or (robot.trunk_body,)], *_leg_bodies(skel, robot)]
     shapes, mesh_files = [], {}
@@ -187,7 +191,7 @@ def robot_shapes(robot: RobotDescription) -> dict[str, Any] | None:
             for path in mesh_files:
                 faces = max(MESH_MIN_FACES, int(MESH_FACES * sizes[path] / total)) if total > MESH_FACES else total
                 meshes.append(_decimated(path, faces))
-    return {"shapes": shapes, "meshes": meshes, "note": note}
+    return {"shapes": shapes, "meshes": meshes, "collision": collision, "note": note}
 
 
 def body_poses(robot: RobotDescription, q: np.ndarray) -> np.ndarray:
@@ -270,15 +274,18 @@ def run_robot(summary: dict[str, Any]) -> Any:
 
 def _run_config(label: str, color: str, summary: dict[str, Any], frames: dict[str, Any],
                 robots: dict[str, Any]) -> dict[str, Any]:
-    """One run for the player; the shapes of its robot go into ``robots`` (by the file's SHA-256, once per robot)."""
+    """One run for the player; the shapes of its robot go into ``robots`` (by the file's SHA-256 and, other than
+    ``all``, the run's ``robot.collision``: once per robot and option)."""
     robot = run_robot(summary)
     a = frame_array(frames, robot)
     own: dict[str, Any] = {}
     desc = run_description(summary) if len(a) else None
-    if desc is not None and (shapes := robot_shapes(desc)) is not None:
-        robots.setdefault(desc.sha256, shapes)
+    collision = str((summary.get("robot") or {}).get("collision") or "all")
+    if desc is not None and (shapes := robot_shapes(desc, collision)) is not None:
+        key = desc.sha256 if collision == "all" else f"{desc.sha256}/{collision}"
+        robots.setdefault(key, shapes)
         q = np.asarray(frames["q"], dtype=float)[frame_index(frames)]
-        own = {"robot": desc.sha256, "bodies": base64.b64encode(body_poses(desc, q).tobytes()).decode("ascii")}
+        own = {"robot": key, "bodies": base64.b64encode(body_poses(desc, q).tobytes()).decode("ascii")}
     circle = None
     if len(a):
         x0, y0 = float(frames["pos"][0][0]), float(frames["pos"][0][1])
@@ -358,6 +365,9 @@ def panel(runs: list[tuple[str, str, dict[str, Any], dict[str, Any]]], plots: li
         + ("; click a time plot below to jump there, the plots show the replay's time" if plots else "") + "."
         + (" A robot of its own file is drawn with its shapes: visual meshes (decimated), collision primitives "
            "(see-through where it has meshes)." if cfg["robots"] else "")
+        + "".join(f" With robot.collision: {c} the primitives drawn are the ones the plant collided with; the "
+                  "meshes are the file's visuals, for looks only." for c in
+                  sorted({r["collision"] for r in cfg["robots"].values()} - {"all"}))
         + "".join(f" {html.escape(r['note'])}." for r in cfg["robots"].values() if r["note"]) + "</p>"
         f"<script type='application/json' class='qt-replay-data'>{data}</script></section>"
     )

@@ -20,7 +20,10 @@ import math
 import os
 import re
 import sys
+import tempfile
 import xml.etree.ElementTree as ET
+from collections.abc import Callable
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from functools import cache
 from importlib import resources
@@ -231,10 +234,10 @@ def _check_file(path: Path, packages: dict[str, str]) -> tuple[bytes, list[str]]
 
 
 def loader(packages: tuple[tuple[str, str], ...] = ()):
-    """DART's URDF loader for a robot's file (:func:`describe` and the plant's skeleton): the package:// roots
-    ``packages``, and a link without ``<inertial>`` massless, as the URDF means it (DART's own default gives such a
-    link 1 kg and a moment of inertia of 1 kg m^2 about each axis: A1's and ANYmal C's root frame ``base``, welded
-    to the trunk, had 22-63 times the trunk's own moments so)."""
+    """DART's URDF loader for a robot's file (:func:`parse_skeleton`): the package:// roots ``packages``, and a
+    link without ``<inertial>`` massless, as the URDF means it (DART's own default gives such a link 1 kg and a
+    moment of inertia of 1 kg m^2 about each axis: A1's and ANYmal C's root frame ``base``, welded to the trunk, had
+    22-63 times the trunk's own moments so)."""
     import dartpy as dart
 
     out = dart.utils.DartLoader()
@@ -246,21 +249,74 @@ def loader(packages: tuple[tuple[str, str], ...] = ()):
     return out
 
 
-@cache
-def _MASSLESS():
-    """A zero mass and moment (once per process), made with the process's stderr closed for the moment: DART warns
-    there that a zero moment of inertia is not positive, the only way it takes one."""
-    import dartpy as dart
+_ZERO_MASS = re.compile(r"\[BodyNode\] A negative or zero mass \[0\] is set to BodyNode \[([^\]]+)\]")
+"""DART's warning, once per such link and load, that a link has mass 0."""
+_ZERO_MOMENT = re.compile(r"\[Inertia::verifyMoment\] Invalid entry for \((\d),\1\): 0\. Value should be positive"
+                          r"|\[Inertia::setMoment\] Passing in an invalid moment of inertia matrix")
+"""DART's warnings that a zero moment of inertia is not positive (the only way it takes one)."""
 
+
+@contextmanager
+def dart_output_without(drop: Callable[[str], bool]):
+    """DART writes its warnings to file descriptor 2: inside, those lines go to a temporary file, and at the end
+    every line for which ``drop`` is false goes on to stderr as it came; only the dropped lines are silenced."""
     sys.stderr.flush()
     saved = os.dup(2)
+    with tempfile.TemporaryFile() as tmp:
+        os.dup2(tmp.fileno(), 2)
+        try:
+            yield
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            tmp.seek(0)
+            kept = [line for line in tmp.read().decode(errors="replace").splitlines(keepends=True) if not drop(line)]
+            if kept:
+                sys.stderr.write("".join(kept))
+                sys.stderr.flush()
+
+
+def massless_links(data: bytes) -> frozenset[str]:
+    """The links of a URDF (its bytes) that weigh nothing: no ``<inertial>``, or a ``<mass value="0"/>`` (sensor
+    and camera frames, collision-only links)."""
     try:
-        with open(os.devnull, "wb") as null:
-            os.dup2(null.fileno(), 2)
-            return dart.dynamics.Inertia(0.0, np.zeros(3), np.zeros((3, 3)))
-    finally:
-        os.dup2(saved, 2)
-        os.close(saved)
+        links = ET.fromstring(data).iter("link")
+    except ET.ParseError:
+        return frozenset()
+    out = set()
+    for link in links:
+        mass = link.find("inertial/mass")
+        try:
+            if link.find("inertial") is None or (mass is not None and float(mass.get("value", "nan")) == 0.0):
+                out.add(link.get("name", ""))
+        except ValueError:
+            continue
+    return frozenset(out)
+
+
+def parse_skeleton(path: Path, packages: tuple[tuple[str, str], ...] = ()):
+    """DART's skeleton of the URDF at ``path`` (:func:`loader`; None when DART cannot build one). DART's warning
+    that a mass of 0 is set is silenced for the links the file makes massless (:func:`massless_links`): the file
+    means it, and merging them (:func:`quadturn.plant.plant.merge_welded`) adds nothing. Every other line of DART's
+    output is kept."""
+    massless = massless_links(path.read_bytes())
+
+    def expected(line: str) -> bool:
+        m = _ZERO_MASS.search(line)
+        return m is not None and m.group(1) in massless
+
+    with dart_output_without(expected):
+        return loader(packages).parseSkeleton(str(path.resolve()))
+
+
+@cache
+def _MASSLESS():
+    """A zero mass and moment (once per process), without DART's warnings that a zero moment is not positive (the
+    only way it takes one)."""
+    import dartpy as dart
+
+    with dart_output_without(lambda line: _ZERO_MOMENT.search(line) is not None):
+        return dart.dynamics.Inertia(0.0, np.zeros(3), np.zeros((3, 3)))
 
 
 def _transform(t) -> np.ndarray:
@@ -357,7 +413,7 @@ def describe(model: str | Path, packages: tuple[tuple[str, str], ...] = (),
     path = Path(model)
     pk = dict(packages)
     data, meshes = _check_file(path, pk)
-    skel = loader(tuple(pk.items())).parseSkeleton(str(path.resolve()))
+    skel = parse_skeleton(path, tuple(pk.items()))
     if skel is None:
         raise RobotError(path, "DART could not build a robot from it (see its log above)")
     fail = lambda msg: RobotError(path, msg)  # noqa: E731

@@ -38,7 +38,7 @@ from quadturn.plant import native as _cplant
 from quadturn.plant.sensors import rotvec_from_rpy, rpy_from_rotvec, rpy_rates
 from quadturn.plant.terrain import Terrain, TerrainSpec
 from quadturn.resources import cache_dir, package_fingerprint, write_atomic
-from quadturn.robot import NOMINAL_STANCE, RobotDescription, default, joint_names, loader
+from quadturn.robot import NOMINAL_STANCE, RobotDescription, default, joint_names, parse_skeleton
 
 DETECTORS = {
     "dart": dart.collision.DARTCollisionDetector,
@@ -225,7 +225,7 @@ class Plant:
             raise ValueError(f"collision: must be one of {', '.join(COLLISION)}, got {collision!r}")
         merged: dict[str, tuple[str, np.ndarray]] = {}
         if collision != "all":
-            self._feet_and_trunk_only(collision == "primitives")
+            keep_collision(self.skeleton, self.robot, collision)
             merged = merge_welded(self.skeleton)
         self.bodies = self.skeleton.getNumBodyNodes()
         # The detector first: adding 10 000 boxes to the world's default (FCL) group costs 1.5 s.
@@ -533,25 +533,6 @@ class Plant:
         if not self.native:
             raise _native.NativeUnavailable(self.native_reason)
         return _cplant.library(), ctypes.cast(ctypes.pointer(self._st), ctypes.c_void_p)
-
-    def _feet_and_trunk_only(self, primitives: bool) -> None:
-        robot = self.robot
-        keep = set() if primitives else {leg.foot_body for leg in robot.legs} | set(robot.trunk_bodies)
-        for i in range(self.skeleton.getNumBodyNodes()):
-            bn = self.skeleton.getBodyNode(i)
-            if bn.getName() not in keep:
-                for sn in bn.getShapeNodes():
-                    if sn.hasCollisionAspect():
-                        sn.removeCollisionAspect()
-        if not primitives:
-            return
-        shapes = [(leg.foot_body, dart.dynamics.SphereShape(robot.foot_radius), leg.foot_point) for leg in robot.legs]
-        shapes.append((robot.trunk_body, dart.dynamics.BoxShape(np.array(robot.trunk_size)), robot.trunk_centre))
-        for body, shape, at in shapes:
-            sn = self.skeleton.getBodyNode(body).createShapeNode(shape)
-            sn.setRelativeTranslation(np.array(at, dtype=float))
-            sn.createCollisionAspect()
-            sn.createDynamicsAspect()
 
     def _collision_shape_codes(self) -> dict[str, int]:
         codes: dict[str, int] = {}
@@ -927,7 +908,7 @@ def robot_skeleton(robot: RobotDescription) -> Any:
     """The robot's DART skeleton from its URDF, each leg joint turned onto quadturn's convention (q = sign q_file +
     offset): its axis flipped where the sign is -1 and its parent-side frame turned by -offset about the axis, so the
     bodies move as the file's do; the position limits follow."""
-    skeleton = loader(robot.packages).parseSkeleton(str(Path(robot.urdf_path).resolve()))
+    skeleton = parse_skeleton(Path(robot.urdf_path), robot.packages)
     if skeleton is None or skeleton.getNumDofs() != 18:
         raise RuntimeError(f"{robot.urdf_path}: expected a floating base with 12 joints")
     for leg in robot.legs:
@@ -948,9 +929,54 @@ def robot_skeleton(robot: RobotDescription) -> Any:
     return skeleton
 
 
+def keep_collision(skeleton, robot: RobotDescription, collision: str) -> None:
+    """Keep of the robot's collision shapes what ``collision`` says (:data:`COLLISION`; the plant's and the
+    replay's one rule): ``"all"`` every one; ``"feet_and_trunk"`` the foot bodies' and the trunk's; ``"primitives"``
+    none of the file's but a sphere of the foot radius at each foot point and the trunk box. Visual shapes stay."""
+    if collision == "all":
+        return
+    primitives = collision == "primitives"
+    keep = set() if primitives else {leg.foot_body for leg in robot.legs} | set(robot.trunk_bodies)
+    for i in range(skeleton.getNumBodyNodes()):
+        bn = skeleton.getBodyNode(i)
+        if bn.getName() not in keep:
+            for sn in bn.getShapeNodes():
+                if sn.hasCollisionAspect():
+                    sn.removeCollisionAspect()
+    if not primitives:
+        return
+    shapes = [(leg.foot_body, dart.dynamics.SphereShape(robot.foot_radius), leg.foot_point) for leg in robot.legs]
+    shapes.append((robot.trunk_body, dart.dynamics.BoxShape(np.array(robot.trunk_size)), robot.trunk_centre))
+    for body, shape, at in shapes:
+        sn = skeleton.getBodyNode(body).createShapeNode(shape)
+        sn.setRelativeTranslation(np.array(at, dtype=float))
+        sn.createCollisionAspect()
+        sn.createDynamicsAspect()
+
+
+def _combined(a, b, pose: np.ndarray):
+    """The inertia of rigid bodies ``a`` and ``b`` (``b``'s frame at ``pose`` in ``a``'s) as one, in ``a``'s frame:
+    the masses added, the centre of mass their mean, each moment of inertia moved to it by the parallel-axis
+    theorem. Built from mass, centre and a symmetric moment, as DART's checks want it exactly (the sum of DART's
+    spatial tensors carries 1e-17 rounding where its structure needs exact zeros, and DART warns)."""
+    rot = pose[:3, :3]
+    ma, mb = a.getMass(), b.getMass()
+    ca = np.asarray(a.getLocalCOM(), dtype=float)
+    cb = rot @ np.asarray(b.getLocalCOM(), dtype=float) + pose[:3, 3]
+    m = ma + mb
+    c = (ma * ca + mb * cb) / m
+
+    def shifted(mass, moment, d):
+        return moment + mass * (d @ d * np.eye(3) - np.outer(d, d))
+
+    moment = (shifted(ma, np.asarray(a.getMoment(), dtype=float), ca - c)
+              + shifted(mb, rot @ np.asarray(b.getMoment(), dtype=float) @ rot.T, cb - c))
+    return dart.dynamics.Inertia(m, c, (moment + moment.T) / 2)
+
+
 def merge_welded(skeleton) -> dict[str, tuple[str, np.ndarray]]:
-    """Merge every body welded to another into that one (deepest first), as one rigid body: the spatial inertias
-    summed in the surviving body's frame (DART's :meth:`Inertia.transformed`), the shape nodes and the moving
+    """Merge every body welded to another into that one (deepest first), as one rigid body: the inertias
+    combined in the surviving body's frame (:func:`_combined`), the shape nodes and the moving
     children carried over with their transforms composed. The skeleton's degrees of freedom, mass and motion are the
     same; DART steps fewer bodies (ANYmal C's file: 78 -> 13). Returns each merged body's name -> (the body it is in
     now, its pose in that body's frame)."""
@@ -964,14 +990,7 @@ def merge_welded(skeleton) -> dict[str, tuple[str, np.ndarray]]:
         weld = bn.getParentJoint()
         rel = weld.getTransformFromParentBodyNode().multiply(weld.getTransformFromChildBodyNode().inverse())
         if bn.getMass() > 0.0:  # a massless frame adds nothing
-            g = parent.getInertia().getSpatialTensor() + bn.getInertia().transformed(rel).getSpatialTensor()
-            g = (g + g.T) / 2  # the structure DART checks, exact: symmetric, m [c]x with a zero diagonal, m 1
-            np.fill_diagonal(g[:3, 3:], 0.0)
-            np.fill_diagonal(g[3:, :3], 0.0)
-            g[3:, 3:] = np.eye(3) * g[3, 3]
-            inertia = dart.dynamics.Inertia()
-            inertia.setSpatialTensor(g)
-            parent.setInertia(inertia)
+            parent.setInertia(_combined(parent.getInertia(), bn.getInertia(), np.asarray(rel.matrix(), dtype=float)))
         for sn in bn.getShapeNodes():
             copy = parent.createShapeNode(sn.getShape())
             copy.setRelativeTransform(rel.multiply(sn.getRelativeTransform()))
