@@ -79,8 +79,8 @@ def bench_robots(names: list[str], steps: int, repeats: int) -> None:
     for name in names:
         try:
             robot = models.resolve(name)
-        except (RobotError, ValueError) as e:
-            print(f"| {name} | cannot run: {str(e).splitlines()[0]} | | | | |", flush=True)
+        except RobotError as e:
+            print(f"| {name} | cannot run: {Path(e.file).name}: {e.message} | | | | |", flush=True)
             continue
         gains = params.defaults(robot)
         KP, KD = gains["kp"][0], gains["kd"][0]

@@ -469,6 +469,7 @@ def test_mass_is_the_files_inertials_and_a_link_without_one_is_massless(name):
         assert bn.getMass() == 0.0 and not np.asarray(bn.getInertia().getMoment()).any()
 
 
+@pytest.mark.slow
 @needs_erd
 @pytest.mark.parametrize("name", ["a1", "anymal_c"])
 def test_loading_and_merging_print_no_dart_warnings(name):
