@@ -81,9 +81,9 @@ PARAMETERS = (
     _par("imp_K_max", "N/m", 40000.0, "Upper bound of K_i", 1e-3, 1e9),
     _par("geo_gain", "1", 3.3524, "Gain on O_i of the geometric roll compensation (eq. 12, Fig. 14)", 0.0, 10.0,
          variability="tunable"),
-    _par("comp_threshold", "1/m", 0.3, "Stage-1 bounds: tighten by up to it, turn out to a curvature of -it; the "
+    _par("comp_threshold", "1/m", 0.6, "Stage-1 bounds: tighten by up to it, turn out to a curvature of -it; the "
          "correction beyond is stage 2 (Fig. 15)", 0.0, 5.0, variability="tunable"),
-    _par("comp_gain", "1", 0.3, "Pole of the circle following per step period (Figs. 15-16): g = comp_gain / "
+    _par("comp_gain", "1", 0.45, "Pole of the circle following per step period (Figs. 15-16): g = comp_gain / "
          "(2 l_f), curvature correction 3g^2 d - 3g e_psi + g^3 (sum d ds)", 0.0, 2.0, variability="tunable"),
     _par("comp_enable", "1", 1, "Stepwise turning-error compensation on (1) or off (0)", 0, 1, type="Integer",
          variability="tunable"),

@@ -6,13 +6,12 @@ bodies. What it offers, and what we set:
 * **Friction.** One Coulomb coefficient per ShapeNode; a contact uses the smaller of the two. The LCP bounds each
   tangent row by mu times a normal force and has no separate static coefficient. DART's Dantzig solver takes that
   normal from the step's frictionless solve, so a foot on a compliant leg, which its own friction presses into the
-  ground, slides below mu times its final f_n (the robot on its PD legs at 0.42 for 0.6); the opt-in
+  ground, slides below mu times its final f_n (the robot on its PD legs at 0.42 for 0.6); the default
   ``terrain.contact_solver: nsgs`` bounds by the current normal and slides at mu, cold-started every step so that a
   step depends on the plant's state alone (docs/background/fidelity.md, Friction and the contact solver). By default
-  the terrain has mu = 0.6 (the paper's dynamic value) and the robot's shapes :data:`ROBOT_FRICTION`, so every foot
-  contact uses 0.6: a foot that the paper would hold with 0.9 may slip here between 0.6 and 0.9 f_n, never the
-  reverse. Opt-in, ``terrain.friction_static`` (the paper's pair: 0.9 / 0.6) gives the terrain's shapes the static
-  value, the trunk's the dynamic one, and each foot's the one its slip speed chose for the next step
+  the terrain has the paper's pair, ``friction`` 0.6 (dynamic) and ``friction_static`` 0.9, and the robot's shapes
+  :data:`ROBOT_FRICTION`: the terrain's shapes hold the static value, the trunk's the dynamic one, and each foot's
+  the one its slip speed chose for the next step
   (:data:`STICK_SPEED`; docs/background/fidelity.md, Static and dynamic friction), so that DART's ``min`` gives each
   foot contact its coefficient.
 * **Stiffness and damping.** DART corrects penetration with an error-reduction velocity
@@ -50,7 +49,7 @@ contacts use the static coefficient. At 1 mm/s the NSGS solver's residual motion
 feet (2 mm/s at its 1e-6 tolerance, a foot unloaded in turn) switched a foot to dynamic and the robot slid on a
 40.5° slope it holds at 5 mm/s (creeping 0.3 mm in 1 s)."""
 NSGS_TOLERANCE = 1.0e-6
-"""The opt-in NSGS contact solver (``terrain.contact_solver``): its stopping tolerance, a tenth of DART's
+"""The NSGS contact solver (``terrain.contact_solver``, the default): its stopping tolerance, a tenth of DART's
 1e-5, at which the rigid-legged robot on a 29.5° slope (below atan 0.6) creeps 4 mm/s; at 1e-6 it holds (1 µm/s),
 37 sweeps a step (DART's cap: 100)."""
 ROBOT_FRICTION = 1.0

@@ -324,7 +324,7 @@ class Plant:
         self._act_speed = speed.tolist()
 
     def _setup_contact_solver(self, spec: TerrainSpec) -> None:
-        """The opt-in NSGS boxed-LCP solver (``spec.contact_solver``), with DART's Dantzig as its fallback. DART
+        """The NSGS boxed-LCP solver (``spec.contact_solver``, the default), with DART's Dantzig as its fallback. DART
         warm-starts it from the previous step's contact impulses, which :meth:`save_state` cannot hold: every step
         drops them first (:meth:`_cold_start`), so that a step depends on the state alone."""
         self._st.lcp_reset = 0
@@ -452,11 +452,11 @@ class Plant:
 
     @property
     def contact_solver(self) -> str:
-        """The boxed-LCP solver of the contacts: ``"dantzig"`` (DART's default) or ``"nsgs"`` (opt-in)."""
+        """The boxed-LCP solver of the contacts: ``"nsgs"`` (quadturn's default) or ``"dantzig"`` (DART's)."""
         return "nsgs" if self._st.lcp_reset else "dantzig"
 
     def _setup_friction(self, spec: TerrainSpec) -> None:
-        """The opt-in static/dynamic friction (``spec.friction_static``): the terrain's shapes hold the static
+        """The static/dynamic friction (``spec.friction_static``, the paper's 0.9/0.6 by default): the terrain's shapes hold the static
         coefficient (:class:`~quadturn.plant.terrain.Terrain`), the trunk's the dynamic one, and each foot's the one
         :meth:`_slip` chose for its next step, so that DART's ``min`` of the pair gives every foot contact its own."""
         st = self._st
@@ -487,7 +487,7 @@ class Plant:
 
     @property
     def static_friction(self) -> bool:
-        """Whether the opt-in static/dynamic friction is on (``terrain.friction_static``)."""
+        """Whether the static/dynamic friction is on (``terrain.friction_static``)."""
         return bool(self._st.fric_on)
 
     @property
@@ -1035,7 +1035,7 @@ def native_friction_self_test() -> str | None:
 
 @functools.cache
 def native_nsgs_self_test() -> str | None:
-    """:func:`native_self_test` with the opt-in NSGS contact solver (``terrain.contact_solver``) and the
+    """:func:`native_self_test` with the NSGS contact solver (``terrain.contact_solver``) and the
     static/dynamic friction (0.9 / 0.6), the two options together."""
     return _self_test_once(TerrainSpec.flat(contact_solver="nsgs", friction_static=_contact.FRICTION_STATIC))
 

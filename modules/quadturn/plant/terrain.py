@@ -29,6 +29,8 @@ PAPER_BUMP_HEIGHTS = (0.017, 0.02, 0.015, 0.017)
 """Fig. 17 irregularity heights (m), in clockwise order around the circle."""
 FRICTION = 0.6
 """Coulomb coefficient given to terrain shapes: the paper's dynamic coefficient (see :mod:`quadturn.plant.contact`)."""
+FRICTION_STATIC = 0.9
+"""The paper's static coefficient, the default of ``friction_static``."""
 
 Box = tuple[tuple[float, float, float], tuple[float, float, float], float]
 """``(center_xyz, size_xyz, yaw)`` of a box in the world (m, m, rad)."""
@@ -37,11 +39,12 @@ MAX_LENGTH = 1000.0
 MAX_FRICTION = 10.0
 """Largest Coulomb coefficient accepted."""
 OPTIONAL = ("friction_static",)
-"""Fields whose default None means off; :meth:`TerrainSpec.to_dict` leaves them out while off."""
+"""Fields that take None (null) for off."""
 KINDS = ("flat", "paper", "random")
 """Terrain kinds (``kind``): a flat ground, the paper's bumps on the circle, random boxes."""
-CONTACT_SOLVERS = ("dantzig", "nsgs")
-"""DART boxed-LCP solvers ``contact_solver`` names: Dantzig (the default) or NSGS (opt-in, see :class:`TerrainSpec`)."""
+CONTACT_SOLVERS = ("nsgs", "dantzig")
+"""DART boxed-LCP solvers ``contact_solver`` names: NSGS (the default) or Dantzig (the solver of every table before
+issue 26; see :class:`TerrainSpec`)."""
 
 
 class TerrainError(ValueError):
@@ -63,13 +66,13 @@ class TerrainSpec:
     square centred at the origin), min_size/max_size (box footprint side range), clear_radius (disc around the
     origin kept flat for the start).
     ``ground_size`` is the side of the square ground box, ``friction`` the terrain's Coulomb coefficient.
-    ``friction_static`` (opt-in, default None: off; the paper's is 0.9 with ``friction`` 0.6) turns ``friction``
-    into the dynamic coefficient of a static/dynamic pair: each foot contact then uses ``friction_static`` while the
-    foot sticks (:class:`~quadturn.plant.Plant`, :data:`~quadturn.plant.contact.STICK_SPEED`).
-    ``contact_solver`` (default ``"dantzig"``) is the DART boxed-LCP solver of the contacts: Dantzig bounds each
-    foot's friction by its frictionless normal force (the robot on its PD legs slides at 0.70 of ``friction``);
-    ``"nsgs"`` (opt-in) bounds it by the final normal force, so it slides at ``friction``, cold-started every step so
-    that a restored state replays bit for bit, but its result can depend on what ran before in the same process
+    ``friction_static`` (default 0.9 with ``friction`` 0.6: the paper's pair; None: one coefficient) makes
+    ``friction`` the dynamic coefficient of a static/dynamic pair: each foot contact uses ``friction_static`` while
+    the foot sticks (:class:`~quadturn.plant.Plant`, :data:`~quadturn.plant.contact.STICK_SPEED`).
+    ``contact_solver`` (default ``"nsgs"``) is the DART boxed-LCP solver of the contacts: NSGS bounds each foot's
+    friction by its final normal force on a Coulomb cone, so the robot slides at ``friction``, cold-started every
+    step so that a step depends on the state alone; ``"dantzig"`` (the solver of the tables before issue 26) bounds
+    it by the frictionless normal force (the robot on its PD legs slides at 0.70 of ``friction``)
     (docs/background/fidelity.md, Friction).
     """
 
@@ -111,11 +114,11 @@ class TerrainSpec:
     """Side of the square ground box whose top face is z = 0 (m)."""
     friction: float = FRICTION
     """Coulomb friction coefficient of the terrain (the dynamic one when ``friction_static`` is given)."""
-    friction_static: float | None = None
-    """Static coefficient of a static/dynamic pair (null: one coefficient, ``friction``)."""
+    friction_static: float | None = FRICTION_STATIC
+    """Static coefficient of a static/dynamic pair, at least ``friction`` (null: one coefficient, ``friction``)."""
     contact_solver: str = CONTACT_SOLVERS[0]
-    """DART's boxed-LCP solver of the contacts: ``dantzig`` or ``nsgs`` (docs/background/fidelity.md, Friction and
-    the contact solver)."""
+    """DART's boxed-LCP solver of the contacts: ``nsgs`` (the default) or ``dantzig`` (docs/background/fidelity.md,
+    Friction and the contact solver)."""
     _boxes: tuple[Box, ...] = field(default=(), init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -175,9 +178,7 @@ class TerrainSpec:
 
     def to_dict(self) -> dict[str, Any]:
         """The fields as a plain mapping (round-trips through :meth:`from_dict`)."""
-        return {f.name: getattr(self, f.name) for f in fields(self)
-                if f.init and not (f.name in OPTIONAL and getattr(self, f.name) is None)
-                and not (f.name == "contact_solver" and self.contact_solver == CONTACT_SOLVERS[0])}
+        return {f.name: getattr(self, f.name) for f in fields(self) if f.init}
 
     def boxes(self) -> list[Box]:
         """The irregularities this description asks for (the ground plane excluded)."""
@@ -203,9 +204,12 @@ def _check(s: TerrainSpec) -> None:
     mu_s = s.friction_static
     if mu_s is not None and not (math.isfinite(mu_s) and s.friction <= mu_s <= MAX_FRICTION):
         raise TerrainError("friction_static", f"must be a Coulomb coefficient in [friction = {s.friction:g}, "
-                                              f"{MAX_FRICTION:g}] (static >= dynamic), got {mu_s!r}")
+                                              f"{MAX_FRICTION:g}] (static >= dynamic), got {mu_s!r}"
+                                              + (" (the default, the paper's static coefficient: give "
+                                                 "friction_static too, or null for one coefficient)"
+                                                 if mu_s == FRICTION_STATIC else ""))
     if s.contact_solver not in CONTACT_SOLVERS:
-        raise TerrainError("contact_solver", f"must be 'dantzig' (the default) or 'nsgs', got {s.contact_solver!r}")
+        raise TerrainError("contact_solver", f"must be 'nsgs' (the default) or 'dantzig', got {s.contact_solver!r}")
     if s.kind == "paper":
         for name in ("radius", "bump_length", "bump_width", "bump_run"):
             length(name)
