@@ -4,17 +4,22 @@ Run: ``.venv/bin/python benchmarks/bench_closed_loop.py [--scenario FILE] [--war
 [--interval S] [--backend native|python|both] [--solver nsgs|dantzig|both]``.
 
 Each backend (``native``: the C algorithm over the C plant step; ``python``: the reference loop) and contact
-solver (``terrain.contact_solver``: ``dantzig``, the default, or ``nsgs``; the friction as the scenario says) is
-measured in its own run, with its own bare-DART probes, and gets its own ratio; with both solvers the two bare
-steps are compared too (the same scenario, one process).
+solver (``terrain.contact_solver``: ``nsgs``, the default, or ``dantzig``, the solver of the tables before issue 26;
+the friction as the scenario says, by default the paper's pair) is measured in its own run, with its own bare-DART
+probes, and gets its own ratio; by default both solvers are measured, the default first, and their bare steps are
+compared too (the same scenario, one process).
 
 One master run of the scenario (controller FMU through raw fmi2 calls + DART plant + observer), untouched except
 at chunk boundaries: after the warm-up, every ``chunk`` communication steps the master's progress callback (which
 it calls anyway, once per ``progress_every``) takes over and, from the current state,
 
-1. times ``BARE`` bare ``skeleton.setForces`` + ``world.step()`` calls with the held torques (``bare DART``;
-   with NSGS each after the plant's drop of DART's contact warm start, part of that solver's set-up), then
-   ``plant.restore_state``;
+1. times ``BARE`` bare steps (``bare DART``): each sets the held torques on the skeleton's dofs, with NSGS renews
+   the plant's collision frames (the minimum NSGS needs to give a step that depends on the state alone: DART's
+   contact warm starts dropped, ``Plant._cold_start``), and calls DART's ``World::step``; nothing else (no
+   contact forces read, no sensors, no friction switch, no status). For the native backend the loop is in C
+   (:data:`BARE_C`, compiled onto the plant's ``native.c``: the same calls ``qt_plant_step`` makes, through the
+   same symbols, on the same ``qt_plant``), for the Python one in Python (``skeleton.setForces``,
+   ``Plant._cold_start``, ``world.step()``: what ``Plant.python_step`` calls); then ``plant.restore_state``;
 2. times ``BARE`` plant steps from the same state (``plant``: DART + sensor/contact refresh and status; the C
    ``qt_plant_step`` called directly for the native backend, ``plant.python_step`` for the Python one), then
    ``plant.restore_state``;
@@ -34,16 +39,48 @@ ratio closed loop / bare DART, and the breakdown: bare DART, plant refresh (plan
 from __future__ import annotations
 
 import argparse
+import ctypes
+import functools
+import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
-from quadturn import scenario
+from quadturn import native, scenario
 from quadturn.master import Execution
+from quadturn.plant import native as plant_native
+from quadturn.plant.terrain import CONTACT_SOLVERS
 
 ROOT = Path(__file__).resolve().parents[1]
 BARE = 10
+BARE_C = r"""
+/* The benchmark's bare step, n times: qt_plant_step's calls less the plant's own work (actuator model, friction
+   switch, push, contact and sensor refresh). */
+void qt_bench_bare(qt_plant *p, int n)
+{
+    for (int k = 0; k < n; ++k) {
+        for (int i = 0; i < NDOF; ++i) p->api.dof_set_force(p->dofs[i], p->forces[i]);
+        if (p->lcp_reset) {
+            for (long i = 0; i < p->n_lcp_frames; ++i) p->api.group_remove_frame(p->lcp_group, p->lcp_frames[i]);
+            for (long i = 0; i < p->n_lcp_frames; ++i) p->api.group_add_frame(p->lcp_group, p->lcp_frames[i]);
+            p->n_cache = 0;
+        }
+        p->api.world_step(p->world, true);
+    }
+}
+"""
+
+
+@functools.cache
+def bare_library() -> ctypes.CDLL:
+    """``native.c`` with :data:`BARE_C` appended, built like the plant's (cached by the hash of the whole text)."""
+    with tempfile.TemporaryDirectory() as d:
+        src = Path(d) / "bench_bare.c"
+        src.write_text(plant_native.SOURCE.read_text() + BARE_C)
+        lib = ctypes.CDLL(str(native.build(src)))
+    lib.qt_bench_bare.argtypes, lib.qt_bench_bare.restype = [ctypes.POINTER(plant_native.QtPlant), ctypes.c_int], None
+    return lib
 
 
 def measure(args, backend: str, solver: str) -> dict[str, float]:
@@ -67,9 +104,22 @@ def measure(args, backend: str, solver: str) -> dict[str, float]:
 
         def pstep():
             c_step(ref)
+
+        bare_c = bare_library().qt_bench_bare
+
+        def bare_steps(forces):
+            bare_c(ref, BARE)
     else:
         pstep = plant.python_step
-    cold = plant._cold_start if plant.contact_solver == "nsgs" else None
+        cold = plant._cold_start if plant.contact_solver == "nsgs" else None
+
+        def bare_steps(forces):
+            for _ in range(BARE):
+                skel.setForces(forces)
+                if cold:
+                    cold()
+                world.step()
+    assert plant.contact_solver == solver
     clock, wall = time.thread_time, time.perf_counter
     bare, full, closed, closed_wall = [], [], [], []
     outs: list[np.ndarray] = []
@@ -86,12 +136,8 @@ def measure(args, backend: str, solver: str) -> dict[str, float]:
             return
         outs.append(plant.outputs.copy())
         st = plant.save_state()
-        skel.setForces(st.forces)
         t0 = clock()
-        for _ in range(BARE):
-            if cold:
-                cold()
-            world.step()
+        bare_steps(st.forces)
         bare.append((clock() - t0) / BARE)
         plant.restore_state(st)
         t0 = clock()
@@ -134,12 +180,14 @@ def measure(args, backend: str, solver: str) -> dict[str, float]:
     med = {name: float(np.median(v)) for name, v in
            (("bare", bare), ("plant", full), ("closed", closed), ("wall", closed_wall), ("fmu", fmu))}
     us = 1e6
-    print(f"[{ex.backend} backend, {solver}] scenario {args.scenario.name}: {len(closed)} chunks of {chunk} "
+    default = " (default)" if solver == CONTACT_SOLVERS[0] else ""
+    print(f"[{ex.backend} backend, {solver}{default}] scenario {args.scenario.name}: {len(closed)} chunks of {chunk} "
           f"closed-loop "
           f"steps after {args.warmup:g} s warm-up, each preceded by {BARE} bare and {BARE} plant steps from the "
           f"same state "
           f"(h = {h * 1e3:g} ms; thread CPU time, medians over chunks)")
-    print(f"  bare DART world.step()          {med['bare'] * us:8.1f} µs/step")
+    print(f"  bare DART world.step()          {med['bare'] * us:8.1f} µs/step  (torques, "
+          f"{'NSGS renewal, ' if solver == 'nsgs' else ''}World::step{' in C' if native else ''})")
     print(f"  plant step                      {med['plant'] * us:8.1f} µs/step  (sensor/contact refresh "
           f"{(med['plant'] - med['bare']) * us:+.1f})")
     print(f"  controller FMU via ctypes       {med['fmu'] * us:8.1f} µs/step  (set/doStep/get from Python)")
@@ -158,10 +206,11 @@ def main() -> None:
     ap.add_argument("--chunk", type=int, default=50, help="closed-loop steps per chunk")
     ap.add_argument("--interval", type=float, default=0.01, help="output (recording) interval, s")
     ap.add_argument("--backend", choices=("native", "python", "both"), default="both")
-    ap.add_argument("--solver", choices=("nsgs", "dantzig", "both"), default="both")
+    ap.add_argument("--solver", choices=(*CONTACT_SOLVERS, "both"), default="both",
+                    help=f"terrain.contact_solver to measure (default: both, {CONTACT_SOLVERS[0]}, the default, first)")
     args = ap.parse_args()
     backends = ("native", "python") if args.backend == "both" else (args.backend,)
-    solvers = ("nsgs", "dantzig") if args.solver == "both" else (args.solver,)
+    solvers = CONTACT_SOLVERS if args.solver == "both" else (args.solver,)
     meds = {(b, s): measure(args, b, s) for s in solvers for b in backends}
     print("ratio closed loop / bare DART (same solver): "
           + ", ".join(f"{b} {s} {m['closed'] / m['bare']:.2f}" for (b, s), m in meds.items())

@@ -13,14 +13,16 @@ def push_block(shapes: list[tuple[object, tuple[float, float, float]]], mass: fl
                steps: int, terrain: TerrainSpec | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Push one free body (``shapes``: (DART shape, offset in the body frame), each with friction 1.0, so the
     terrain's coefficient decides) with ``push`` m g along x for ``steps`` 1 ms steps, starting at height ``z0``.
-    Returns the body's generalized velocities and the sum of the last step's contact forces (world frame)."""
+    Returns the body's generalized velocities and the sum of the last step's contact forces (world frame). A bare
+    world has neither the plant's NSGS nor its static/dynamic switch: Dantzig, and ``terrain``'s shapes hold its
+    static coefficient if it has one (default: one coefficient, 0.6)."""
     set_contact_parameters(ContactParameters.from_spring_damper())
     w = dart.simulation.World()
     w.setTimeStep(1e-3)
     opts = w.getDeactivationOptions()
     opts.mEnabled = False
     w.setDeactivationOptions(opts)
-    w.addSkeleton(Terrain(terrain or TerrainSpec.flat()).skeleton)
+    w.addSkeleton(Terrain(terrain or TerrainSpec.flat(friction_static=None)).skeleton)
     s = dart.dynamics.Skeleton("block")
     _, b = s.createFreeJointAndBodyNodePair()
     for shape, offset in shapes:

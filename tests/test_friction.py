@@ -1,9 +1,10 @@
-"""Ground friction measured against its setting (issues 17 and 26): single bodies, the robot with rigid legs, a
-slope, and the robot on its PD legs, whose shortfall with the default, DART's Dantzig solver (0.42 for 0.6), is its
-friction bound, taken from the frictionless normal forces (docs/background/fidelity.md, Friction); the opt-in NSGS
-contact solver
-(terrain.contact_solver), which slides at the set coefficient and replays; the opt-in paper's static/dynamic pair
-0.9 / 0.6 with it; the contact's stiffness."""
+"""Ground friction measured against its setting (issues 17 and 26). The default contact is the paper's: DART's NSGS
+solver (cold-started every step, so that it replays) with the static/dynamic pair 0.9 / 0.6: the robot holds below
+0.9 m g, slides at 0.6, sticks and slips, on rigid and on PD legs, and resumes byte for byte. Dantzig
+(``contact_solver: dantzig``, the solver of the tables before issue 26) keeps its own tests, with one coefficient
+0.6 as those tables had it: single bodies, the slope, and the robot on its PD legs, whose shortfall (0.42 for 0.6)
+is its friction bound, taken from the frictionless normal forces (docs/background/fidelity.md, Friction). Last,
+the contact's stiffness."""
 
 from __future__ import annotations
 
@@ -16,14 +17,36 @@ from dart_blocks import push_block, use_iterative_lcp
 
 from quadturn.plant import Plant, TerrainSpec
 
-MU = 0.6
+MU_S, MU = 0.9, 0.6
+"""The paper's static and dynamic coefficients."""
+DEFAULT = TerrainSpec.flat()
+"""Flat ground as shipped: the paper's pair with NSGS (test_the_default_is_the_papers_contact)."""
+DANTZIG = TerrainSpec.flat(contact_solver="dantzig", friction_static=None)
+"""The contact of the tables before issue 26: DART's Dantzig solver, one coefficient 0.6."""
+
+
+def test_the_default_is_the_papers_contact():
+    """Every terrain kind, a scenario that names no contact, and the plant default to NSGS with the paper's 0.9 / 0.6
+    (the to_dict of a default spec lists them)."""
+    from quadturn import scenario
+
+    for spec in (DEFAULT, TerrainSpec.paper(), TerrainSpec.random(), TerrainSpec()):
+        assert (spec.contact_solver, spec.friction_static, spec.friction) == ("nsgs", MU_S, MU)
+        assert {k: spec.to_dict()[k] for k in ("contact_solver", "friction_static", "friction")} == \
+            {"contact_solver": "nsgs", "friction_static": MU_S, "friction": MU}
+    assert TerrainSpec.from_dict(scenario.from_dict({"duration": 1.0}).terrain) == DEFAULT
+    p = Plant(native=False)
+    assert p.contact_solver == "nsgs" and p.static_friction
+    p = Plant(DANTZIG, native=False)
+    assert p.contact_solver == "dantzig" and not p.static_friction
 
 
 def _rigid_four_feet(mu: float = MU) -> float:
-    """F_t / F_n of one rigid body on four 2 cm sphere feet (the robot's footprint) pushed at 0.9 m g along x."""
+    """F_t / F_n of one rigid body on four 2 cm sphere feet (the robot's footprint) pushed at 0.9 m g along x, in a
+    bare DART world (Dantzig, one coefficient)."""
     feet = [(dart.dynamics.SphereShape(0.02), (x, y, -0.3)) for x, y in ((0.3, 0.175), (0.3, -0.175),
                                                                           (-0.3, 0.175), (-0.3, -0.175))]
-    _, f = push_block(feet, 24.0, 0.32, 0.9, 600, TerrainSpec.flat(friction=mu))
+    _, f = push_block(feet, 24.0, 0.32, 0.9, 600, TerrainSpec.flat(friction=mu, friction_static=None))
     return float(math.hypot(f[0], f[1]) / abs(f[2]))
 
 
@@ -34,16 +57,9 @@ def _lock_legs(p: Plant) -> None:
             joint.setActuatorType(dart.dynamics.ActuatorType.LOCKED)
 
 
-def _pushed_robot(locked: bool, mu: float = MU, lcp: str | None = None, solver: str = "dantzig",
-                  native: bool = False):
-    """The robot on flat ground (legs locked or on joint PD 400/8 N·m/rad), settled for 300 steps and then pushed at
-    the trunk with 0.9 m g along x for 700: (plant, hold, the per-step medians over the last 400 steps of
-    sum f_t / sum f_n and of the horizontal ground force from the momentum change / m g). ``lcp``: an iterative
-    solver (dart_blocks.use_iterative_lcp) instead of DART's Dantzig; ``solver``: the plant's
-    terrain.contact_solver."""
-    p = Plant(terrain=TerrainSpec.flat(friction=mu, contact_solver=solver), native=native)
-    if lcp:
-        use_iterative_lcp(p.world, lcp)
+def _held(p: Plant, locked: bool):
+    """Lock the robot's legs (the hold then does nothing) or hold them on joint PD 400/8 N·m/rad at their pose now:
+    the hold, to call before every step."""
     q0 = p.read("q").copy()
     if locked:
         _lock_legs(p)
@@ -52,9 +68,27 @@ def _pushed_robot(locked: bool, mu: float = MU, lcp: str | None = None, solver: 
         if not locked:
             p.set_tau(400.0 * (q0 - p.read("q")) - 8.0 * p.read("dq"))
 
+    return hold
+
+
+def _pushed_robot(locked: bool, terrain: TerrainSpec = DANTZIG, lcp: str | None = None, native: bool = False):
+    """The robot on flat ground (legs locked or on joint PD 400/8 N·m/rad), settled for 300 steps and then pushed at
+    the trunk with 0.9 m g along x for 700: (plant, hold, the per-step medians over the last 400 steps of
+    sum f_t / sum f_n and of the horizontal ground force from the momentum change / m g). ``lcp``: an iterative
+    solver (dart_blocks.use_iterative_lcp) instead of DART's Dantzig. With a static coefficient (the default
+    terrain) the trunk is set sliding at 0.5 m/s when the push starts: 0.9 m g at the trunk would tip the standing
+    robot (at about 0.79 m g) before the feet break away."""
+    p = Plant(terrain=terrain, native=native)
+    if lcp:
+        use_iterative_lcp(p.world, lcp)
+    hold = _held(p, locked)
     for _ in range(300):
         hold()
         p.step()
+    if terrain.friction_static is not None:
+        v = p.skeleton.getVelocities()
+        v[3] = 0.5  # the FreeJoint's world linear velocity along x: every body moves with it
+        p.skeleton.setVelocities(v)
     push = 0.9 * p.mass * 9.81
     p.push([push, 0.0, 0.0], 1.0)
     ratio, ground = [], []
@@ -67,11 +101,6 @@ def _pushed_robot(locked: bool, mu: float = MU, lcp: str | None = None, solver: 
             ground.append((push - p.mass * (p.skeleton.getCOMLinearVelocity()[0] - v0) / p.time_step) / (p.mass * 9.81))
     assert p.read("contact").sum() == 4 and p.read("vel")[0] > 0.5  # sliding on four feet
     return p, hold, float(np.median(ratio)), float(np.median(ground))
-
-
-def _robot_slide(locked: bool, mu: float = MU) -> float:
-    """Median whole-robot F_t / F_n while pushed to sliding (0.9 m g along x), legs locked or on joint PD."""
-    return _pushed_robot(locked, mu)[2]
 
 
 def _terrain_friction(p: Plant, mu: float) -> None:
@@ -114,29 +143,24 @@ def test_rigid_bodies_slide_at_the_set_coefficient():
     assert _rigid_four_feet(0.3) == pytest.approx(0.3, rel=0.03)
 
 
-def test_robot_with_rigid_legs_slides_at_the_set_coefficient():
-    assert _robot_slide(locked=True) == pytest.approx(MU, rel=0.03)
-
-
-@pytest.mark.xfail(strict=True, reason="the default, DART's Dantzig LCP, bounds each foot's friction by mu times its "
-                   "frictionless normal force, which the PD legs make 0.70 of the final one: the robot slides at "
-                   "0.42 (docs/background/fidelity.md, Friction; the tests below); "
-                   "terrain.contact_solver: nsgs gives 0.6 (next test)")
-def test_robot_on_pd_legs_slides_at_the_set_coefficient():
-    assert _robot_slide(locked=False) == pytest.approx(MU, rel=0.03)
+@pytest.mark.parametrize("terrain", [DEFAULT, DANTZIG], ids=["default", "dantzig"])
+def test_robot_with_rigid_legs_slides_at_the_set_coefficient(terrain):
+    assert _pushed_robot(locked=True, terrain=terrain)[2] == pytest.approx(MU, rel=0.03)
 
 
 @pytest.mark.parametrize("native", [False, True], ids=["python", "native"])
-def test_robot_on_pd_legs_slides_at_the_set_coefficient_with_nsgs(native):
-    """The opt-in terrain.contact_solver: nsgs (DART's NSGS, Coulomb cone, cold-started every step): the ground
-    force from the momentum change and the contacts' sum f_t / sum f_n are the set 0.6 within 3 % (measured:
-    0.600 and 0.600), and each sliding foot's force lies on its cone."""
+def test_robot_on_pd_legs_slides_at_the_set_coefficient(native):
+    """The default contact (DART's NSGS, Coulomb cone, cold-started every step; the feet sliding take the pair's
+    dynamic 0.6): the ground force from the momentum change and the contacts' sum f_t / sum f_n are the set 0.6
+    within 3 % (measured: 0.600 and 0.600), and each sliding foot's force lies on its cone. Dantzig gives 0.42
+    (the tests below)."""
     from quadturn.plant import plant as plant_module
 
     if native and plant_module.native_nsgs_self_test():
         pytest.skip("no native plant here")
-    p, hold, ratio, ground = _pushed_robot(locked=False, solver="nsgs", native=native)
-    assert p.contact_solver == "nsgs" and p.native is native
+    p, hold, ratio, ground = _pushed_robot(locked=False, terrain=DEFAULT, native=native)
+    assert p.contact_solver == "nsgs" and p.static_friction and p.native is native
+    assert (p.foot_friction == MU).all()
     assert ground == pytest.approx(MU, rel=0.03) and ratio == pytest.approx(MU, rel=0.03)
     assert ground == pytest.approx(MU, abs=0.002) and ratio == pytest.approx(MU, abs=0.002)
     hold()
@@ -146,8 +170,8 @@ def test_robot_on_pd_legs_slides_at_the_set_coefficient_with_nsgs(native):
 
 
 def test_the_short_friction_on_pd_legs_is_real_not_a_reporting_artefact():
-    """The ground force from the robot's momentum change equals the contacts' reported forces (the only other
-    horizontal force is the push): the robot really slides at 0.42, and carries its weight."""
+    """With Dantzig, the ground force from the robot's momentum change equals the contacts' reported forces (the
+    only other horizontal force is the push): the robot really slides at 0.42, and carries its weight."""
     p, hold, ratio, ground = _pushed_robot(locked=False)
     assert ground == pytest.approx(0.422, abs=0.005) and ratio == pytest.approx(0.431, abs=0.005)
     v0 = p.skeleton.getCOMLinearVelocity().copy()
@@ -177,7 +201,7 @@ def test_on_the_rigid_robot_pushed_at_its_feet_the_same_bound_gives_more_than_mu
     """Pushed at its feet, the locked robot's frictionless normals load two feet only: those two carry friction
     mu times that load, the other two none, so sum f_t / sum f_n exceeds mu (docs/background/fidelity.md, Static
     and dynamic friction)."""
-    p = Plant(terrain=TerrainSpec.flat(friction=MU), native=False)
+    p = Plant(terrain=DANTZIG, native=False)
     _lock_legs(p)
     for _ in range(300):
         p.step()
@@ -202,7 +226,8 @@ def test_on_the_rigid_robot_pushed_at_its_feet_the_same_bound_gives_more_than_mu
 @pytest.mark.parametrize("lcp", ["pgs", "nsgs"])
 def test_solvers_that_bound_by_the_current_normal_slide_at_mu(lcp):
     """DART's iterative solvers (PGS; NSGS with a Coulomb cone) bound each foot's friction by its final normal: the
-    robot on its PD legs then slides at the set coefficient."""
+    robot on its PD legs then slides at the set coefficient (in a plant set up with Dantzig and one coefficient,
+    its solver swapped without the plant's cold start)."""
     p, hold, ratio, ground = _pushed_robot(locked=False, lcp=lcp)
     assert ground == pytest.approx(MU, rel=0.01)
     assert ratio == pytest.approx(MU, rel=0.015)  # the box's sideways row adds to f_t with PGS (0.606)
@@ -212,9 +237,9 @@ def test_solvers_that_bound_by_the_current_normal_slide_at_mu(lcp):
     np.testing.assert_allclose(np.hypot(f[:, 0], f[:, 1]) if lcp == "nsgs" else -f[:, 0], MU * f[:, 2], rtol=2e-3)
 
 
-def _replays(lcp: str | None, solver: str = "dantzig") -> bool:
+def _replays(lcp: str | None, terrain: TerrainSpec = DANTZIG) -> bool:
     """Whether 100 steps of the robot on PD legs (a varying torque) replay bit for bit after restore_state."""
-    p = Plant(TerrainSpec.flat(contact_solver=solver), native=False)
+    p = Plant(terrain, native=False)
     if lcp:
         use_iterative_lcp(p.world, lcp)
     q0 = p.read("q").copy()
@@ -238,19 +263,20 @@ def test_the_iterative_solvers_do_not_replay_unless_cold_started():
     """As DART sets them up, PGS and NSGS start from the contact impulses of the previous step (DART's contact
     warm start, kept per constraint solver), which save_state cannot hold, so a checkpoint would not replay; Dantzig
     replays bit for bit, and so does the plant's terrain.contact_solver: nsgs, which drops the warm start before
-    every step. (Should a DART update make the raw solvers replay, this fails: the cold start is then not needed.)"""
+    every step: the default. (Should a DART update make the raw solvers replay, this fails: the cold start is then
+    not needed.)"""
     assert _replays(None)
     assert not _replays("pgs") and not _replays("nsgs")
-    assert _replays(None, solver="nsgs")
+    assert _replays(None, DEFAULT)
 
 
 def test_with_nsgs_a_step_depends_on_the_state_alone():
-    """Another plant with another history, restored to the same state, continues bit for bit (both backends):
-    what a checkpoint resumed in a new process does."""
+    """With the default contact, another plant with another history, restored to the same state, continues bit for
+    bit (both backends): what a checkpoint resumed in a new process does."""
     from quadturn.plant import plant as plant_module
 
     natives = (False,) if plant_module.native_nsgs_self_test() else (False, True)
-    terrain = TerrainSpec.flat(contact_solver="nsgs")
+    terrain = DEFAULT
 
     def run(p: Plant, k0: int) -> bytes:
         out = []
@@ -293,35 +319,38 @@ def _on_a_slope(degrees: float, terrain: TerrainSpec) -> float:
 @pytest.mark.parametrize("degrees,slides", [(math.degrees(math.atan(MU)) - 1.5, False),
                                             (math.degrees(math.atan(MU)) + 1.5, True)])
 def test_robot_on_a_slope_slides_at_atan_mu(degrees, slides, solver):
-    """Gravity tilted by the slope angle: the rigid-legged robot holds below atan(0.6) = 31.0 deg, slides above,
-    with either contact solver."""
-    moved = _on_a_slope(degrees, TerrainSpec.flat(contact_solver=solver))
+    """Gravity tilted by the slope angle: with one coefficient 0.6 the rigid-legged robot holds below atan(0.6) =
+    31.0 deg, slides above, with either contact solver (the default pair: below)."""
+    moved = _on_a_slope(degrees, TerrainSpec.flat(contact_solver=solver, friction_static=None))
     assert (moved > 0.05) if slides else (abs(moved) < 1e-3), moved
 
 
-# The paper's static/dynamic pair (terrain.friction_static 0.9, friction 0.6) with the NSGS solver, both opt-in.
+# The paper's static/dynamic pair (terrain.friction_static 0.9, friction 0.6) with the NSGS solver: the default.
 # The robot is crouched (feet 0.2 m below the hips, trunk origin 0.22 m up) so that it does not tip before it
 # slides: standing (0.38 m) it tips at about 0.79 m g pushed at the trunk or on a 38 deg slope, before 0.9 m g
 # or atan 0.9 = 42 deg. It is pushed at its feet, split over the four: no tipping moment.
-MU_S, MU_D = 0.9, 0.6
+MU_D = MU
 CROUCH = 0.2
-PAIR = TerrainSpec.flat(friction=MU_D, friction_static=MU_S, contact_solver="nsgs")
+PAIR = DEFAULT
 
 
-def _crouched(native: bool = False) -> Plant:
+def _crouched(native: bool = False, locked: bool = True):
+    """The crouched robot settled for 300 steps, legs locked (hold: nothing) or on joint PD 400/8: (plant, hold)."""
     p = Plant(terrain=PAIR, stance_height=CROUCH, native=native)
     assert p.static_friction and p.contact_solver == "nsgs"
-    _lock_legs(p)
+    hold = _held(p, locked)
     for _ in range(300):
+        hold()
         p.step()
-    return p
+    return p, hold
 
 
-def _push_feet(p: Plant, frac: float, steps: int) -> list[float]:
+def _push_feet(p: Plant, frac: float, steps: int, hold=lambda: None) -> list[float]:
     """``steps`` steps pushed along x at ``frac`` m g split over the four feet: each step's sum f_t / sum f_n."""
     f = np.array([frac * p.mass * 9.81 / 4, 0.0, 0.0])
     ratio = []
     for _ in range(steps):
+        hold()
         for bn in p._feet:
             bn.setExtForce(f)
         p.step()
@@ -330,15 +359,30 @@ def _push_feet(p: Plant, frac: float, steps: int) -> list[float]:
 
 
 def test_static_friction_holds_below_mu_s_m_g():
-    p = _crouched()
+    p, _ = _crouched()
     x0 = p.read("pos")[0]
     _push_feet(p, 0.95 * MU_S, 700)
     assert abs(p.read("pos")[0] - x0) < 1e-4
     assert (p.foot_friction == MU_S).all() and (p.foot_slip < 5e-3).all()
 
 
+def test_on_pd_legs_static_friction_holds_up_to_the_load_transfer():
+    """On its PD legs (400/8) the crouched robot pushed at its feet holds 0.8 m g, above mu_d m g (its feet static,
+    moved 0.1 mm as the legs lean: measured 0.105 mm), but not 0.85: the legs pitch the trunk, the hind feet unload
+    below the push they carry over 0.9, and it slides (docs/background/fidelity.md, Static and dynamic friction)."""
+    for frac, holds in ((0.8, True), (0.85, False)):
+        p, hold = _crouched(locked=False)
+        feet = p.read("foot_pos")[0::3].copy()
+        _push_feet(p, frac, 700, hold)
+        moved = np.abs(p.read("foot_pos")[0::3] - feet).max()
+        if holds:
+            assert moved < 3e-4 and (p.foot_friction == MU_S).all(), moved
+        else:
+            assert moved > 0.1 and (p.foot_friction == MU_D).all(), moved
+
+
 def test_above_mu_s_m_g_it_slides_at_mu_d():
-    p = _crouched()
+    p, _ = _crouched()
     x0 = p.read("pos")[0]
     ratio = _push_feet(p, 1.05 * MU_S, 700)
     assert p.read("pos")[0] - x0 > 0.1 and float(np.median(ratio[300:])) == pytest.approx(MU_D, rel=0.03)
@@ -348,7 +392,7 @@ def test_above_mu_s_m_g_it_slides_at_mu_d():
 def test_stick_slip():
     """Pushed past mu_s m g it breaks away; with the push lowered to 0.75 m g (between mu_d and mu_s) it keeps
     sliding at mu_d, accelerating by (0.75 - mu_d) g; lowered to 0.3 m g it stops and sticks again (static)."""
-    p = _crouched()
+    p, _ = _crouched()
     _push_feet(p, 1.05 * MU_S, 200)
     v0 = p.read("vel")[0]
     ratio = _push_feet(p, 0.75, 300)
@@ -365,7 +409,7 @@ def test_stick_slip():
 def test_on_a_slope_the_static_coefficient_decides(degrees, slides):
     """The crouched rigid-legged robot holds below atan(mu_s) = 42.0 deg (above atan(mu_d) = 31.0 deg) and slides
     above."""
-    p = _crouched()
+    p, _ = _crouched()
     th = math.radians(degrees)
     x0 = p.read("pos")[0]
     p.world.setGravity(np.array([9.81 * math.sin(th), 0.0, -9.81 * math.cos(th)]))
@@ -433,24 +477,31 @@ def test_friction_static_is_checked():
     for bad in (0.5, 0.0, -1.0, math.inf, math.nan, 10.5):
         with pytest.raises(TerrainError, match="terrain.friction_static"):
             TerrainSpec.from_dict({"kind": "flat", "friction": 0.6, "friction_static": bad})
-    assert "friction_static" not in TerrainSpec.flat().to_dict()  # the default leaves every record as it was
-    assert TerrainSpec.from_dict({"friction_static": 0.9}).to_dict()["friction_static"] == 0.9
-    assert TerrainSpec.from_dict({"friction_static": None}).friction_static is None
-    assert not Plant(native=False).static_friction
+    assert TerrainSpec.from_dict({"friction_static": None}).to_dict()["friction_static"] is None
+    assert TerrainSpec.from_dict({"friction": 1.2, "friction_static": None}).friction_static is None
+    assert not Plant(TerrainSpec.flat(friction_static=None), native=False).static_friction
 
 
-# The opt-in NSGS contact solver through scenarios: checked, same bytes for the same seed, checkpoints resume.
+def test_a_dynamic_coefficient_above_the_default_static_one_exits_2_saying_what_to_give(capsys, tmp_path):
+    """``friction: 1.2`` alone is above the default static 0.9: the error names terrain.friction_static, says the 0.9
+    is the default, the paper's static coefficient, and what to give instead."""
+    from test_bad_input import _run
+
+    _run(capsys, tmp_path, "terrain: {kind: flat, friction: 1.2}\n", "terrain.friction_static", "[friction = 1.2,",
+         "got 0.9, the default: the paper's static coefficient 0.9", "give friction_static (at least friction) too",
+         "or null for one coefficient")
+
+
+# The contact solver through scenarios: checked, same bytes for the same seed, checkpoints resume.
 def test_contact_solver_is_checked():
     from quadturn.plant.terrain import TerrainError
 
     for bad in ("pgs", "NSGS", "", 1, None, True):
         with pytest.raises(TerrainError, match="terrain.contact_solver"):
             TerrainSpec.from_dict({"kind": "flat", "contact_solver": bad})
-    assert "contact_solver" not in TerrainSpec.flat().to_dict()  # the default leaves every record as it was
-    assert TerrainSpec.from_dict({"contact_solver": "nsgs"}).to_dict()["contact_solver"] == "nsgs"
-    assert Plant(native=False).contact_solver == "dantzig"
-    both = TerrainSpec.from_dict({"contact_solver": "nsgs", "friction_static": 0.9})  # the two options combine
-    assert Plant(both, native=False).contact_solver == "nsgs" and Plant(both, native=False).static_friction
+    assert TerrainSpec.from_dict({"contact_solver": "dantzig"}).to_dict()["contact_solver"] == "dantzig"
+    dantzig = Plant(TerrainSpec.from_dict({"contact_solver": "dantzig"}), native=False)
+    assert dantzig.contact_solver == "dantzig" and dantzig.static_friction  # Dantzig with the pair: allowed
 
 
 @pytest.mark.parametrize("text,words", [("terrain: {kind: flat, contact_solver: pgs}\n", ("'dantzig'", "'nsgs'")),
@@ -464,8 +515,8 @@ def test_bad_contact_solver_exits_2_naming_the_field(capsys, tmp_path, text, wor
 
 @pytest.mark.slow
 def test_nsgs_runs_are_reproducible_and_resume_byte_for_byte():
-    """A random terrain (seeded) with the opt-in NSGS solver and friction pair: the same scenario gives the same
-    bytes, on both backends, and a run resumed from its checkpoint continues byte for byte."""
+    """A random terrain (seeded) with the default contact (NSGS and the friction pair): the same scenario gives the
+    same bytes, on both backends, and a run resumed from its checkpoint continues byte for byte."""
     from test_cli import ROOT
 
     from quadturn import scenario
@@ -474,14 +525,14 @@ def test_nsgs_runs_are_reproducible_and_resume_byte_for_byte():
 
     sc = scenario.load(ROOT / "scenarios" / "flat_turn.yaml",
                        ["duration=3", "seed=7",
-                        "terrain={kind: random, max_height: 0.01, contact_solver: nsgs, friction_static: 0.9}"])
+                        "terrain={kind: random, max_height: 0.01}"])
     got = []
     full = Execution(sc, native=True, checkpoint_at=[1.5]).run(on_checkpoint=got.append)
     assert full.status == "completed"
     table = full.recorder.table().tobytes()
     assert Execution(sc, native=False).run().recorder.table().tobytes() == table
     ck = Checkpoint.from_bytes(got[0].to_bytes(), "m.ckpt")
-    assert ck.scenario().terrain["contact_solver"] == "nsgs"
+    assert TerrainSpec.from_dict(ck.scenario().terrain).contact_solver == "nsgs"
     for resumed in (True, False):
         assert Execution(ck.scenario(), native=resumed, resume=ck).run().recorder.table().tobytes() == table
 

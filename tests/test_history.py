@@ -14,22 +14,23 @@ from quadturn.plant import Plant
 from quadturn.plant.terrain import TerrainSpec
 
 SHORT = ("--set", "duration=4", "--no-report", "--quiet")
+DANTZIG = ("--set", "terrain.contact_solver=dantzig", "--set", "terrain.friction_static=null")
+"""The contact of the tables before issue 26: Dantzig, one coefficient."""
 
 
 @pytest.mark.slow
 def test_a_run_after_other_scenarios_in_the_same_process_gives_the_bytes_of_the_run_alone(tmp_path):
-    """With the default contact solver (Dantzig), paper_variable_impedance run alone and the same run after
-    straight_trot and flat_turn in one ``compare`` process give byte-identical tables (NSGS: below)."""
-    alone = quadturn("run", "paper_variable_impedance", *SHORT, "--out", str(tmp_path / "alone"))
-    after = quadturn("compare", "straight_trot", "flat_turn", "paper_variable_impedance", *SHORT,
+    """With Dantzig (``contact_solver: dantzig``, one coefficient), paper_variable_impedance run alone and the same
+    run after straight_trot and flat_turn in one ``compare`` process give byte-identical tables (the default, NSGS:
+    below)."""
+    alone = quadturn("run", "paper_variable_impedance", *SHORT, *DANTZIG, "--out", str(tmp_path / "alone"))
+    after = quadturn("compare", "straight_trot", "flat_turn", "paper_variable_impedance", *SHORT, *DANTZIG,
                      "--out", str(tmp_path / "after"))
     assert alone.returncode == 0 and after.returncode == 0, alone.stderr + after.stderr
     first = (tmp_path / "alone" / "timeseries.csv").read_bytes()
     assert len(first) > 10_000
     assert (tmp_path / "after" / "paper_variable_impedance" / "timeseries.csv").read_bytes() == first
 
-
-NSGS = ("--set", "terrain.contact_solver=nsgs", "--set", "terrain.friction_static=0.9")
 
 
 def _quadturn(*args):
@@ -38,12 +39,12 @@ def _quadturn(*args):
 
 @pytest.mark.slow
 def test_with_nsgs_a_run_after_two_60_s_scenarios_in_the_same_process_gives_the_bytes_of_the_run_alone(tmp_path):
-    """The NSGS case (issue 26): paper_variable_impedance with NSGS and the paper's 0.9 / 0.6, its full 60 s, run
-    alone and after straight_trot and flat_turn (60 s each) in one ``compare`` process. Before every terrain
-    collision object was renewed each step (plant.Plant._cold_start) these ended apart, e.g. stuck at +8.09 %
-    alone and completed at +47.6 % after the two (first difference at t = 21.56 s); how far apart depended on the
-    process's heap, so the restore test below is the one that fails every time without the fix."""
-    quiet = ("--no-report", "--quiet", *NSGS)
+    """The NSGS case (issue 26): paper_variable_impedance with the default contact, NSGS and the paper's 0.9 / 0.6,
+    its full 60 s, run alone and after straight_trot and flat_turn (60 s each) in one ``compare`` process. Before
+    every terrain collision object was renewed each step (plant.Plant._cold_start) these ended apart, e.g. stuck
+    at +8.09 % alone and completed at +47.6 % after the two (first difference at t = 21.56 s); how far apart
+    depended on the process's heap, so the restore test below is the one that fails every time without the fix."""
+    quiet = ("--no-report", "--quiet")
     alone = _quadturn("run", "paper_variable_impedance", *quiet, "--out", str(tmp_path / "alone"))
     after = _quadturn("compare", "straight_trot", "flat_turn", "paper_variable_impedance", *quiet,
                       "--out", str(tmp_path / "after"))
@@ -69,8 +70,7 @@ def test_with_nsgs_a_state_restored_beside_a_box_continues_bit_for_bit(native):
     impulse: a plant with another history, restored to the same state, differed from the first step on (measured:
     the step after the restore, both backends). The robot stands on the paper terrain with its RF foot on the first
     box (bump_0) and three on the ground."""
-    terrain = TerrainSpec.from_dict({"kind": "paper", "contact_solver": "nsgs", "friction_static": 0.9,
-                                     "radius": 1.5, "direction": 1})
+    terrain = TerrainSpec.paper(radius=1.5, direction=1)  # the default contact: NSGS, 0.9 / 0.6
     z = Plant(native=native).read("pos")[2] + 0.02
 
     def make():

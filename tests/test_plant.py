@@ -198,7 +198,11 @@ def test_non_finite_torque_refused_naming_the_joint(bad):
 
 @pytest.mark.parametrize("detector", list(DETECTORS))
 def test_save_step_restore_step_bitwise(detector):
-    p = Plant(terrain=TerrainSpec.paper(), detector=detector)
+    """Every detector replays a restored state bit for bit with the default contact (NSGS), but FCL, whose contact
+    points differ at 1e-15 between restores, which NSGS's iterations grow to 1e-4 (docs/background/fidelity.md,
+    Detectors): FCL is checked with Dantzig, where they stay below 1e-9."""
+    solver = "dantzig" if detector == "fcl" else "nsgs"
+    p = Plant(terrain=TerrainSpec.paper(contact_solver=solver), detector=detector)
     q0 = p.read("q").copy()
     hold(p, q0, 0.2)
     p.push([30.0, -20.0, 0.0], 0.05)

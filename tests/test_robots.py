@@ -386,7 +386,7 @@ def test_foot_pos_is_the_foot_point_and_the_native_step_reproduces_it(name):
     from quadturn.plant import Plant, TerrainSpec
 
     robot = models.resolve(name)
-    terrain = TerrainSpec.flat(friction_static=0.9)
+    terrain = TerrainSpec.flat()  # the default contact: NSGS and the pair 0.9 / 0.6, the friction switch on
     ref, nat = Plant(terrain, robot=robot, native=False), Plant(terrain, robot=robot, native=True)
     gains = params.defaults(robot)
     kp, kd = np.tile(gains["kp"], 4), np.tile(gains["kd"], 4)

@@ -86,11 +86,18 @@ def test_random_terrain_keeps_start_clear_and_plant_stands_on_it():
 
 
 def test_friction_coefficients_in_dart():
+    """By default (the paper's pair) the terrain's shapes hold the static 0.9 and each foot the coefficient of its
+    slip state (DART's contact uses the smaller: the foot's); with one coefficient (friction_static null) the
+    terrain holds 0.6 and the feet more (the contact uses the terrain's)."""
     p = Plant(terrain=TerrainSpec.paper())
-    assert {b[4] for b in dart_boxes(p.terrain)} == {0.6}
+    assert {b[4] for b in dart_boxes(p.terrain)} == {0.9}
+    one = Plant(terrain=TerrainSpec.paper(friction_static=None))
+    assert {b[4] for b in dart_boxes(one.terrain)} == {0.6}
     for leg in ("LF", "RH"):
         sn = [s for s in p.skeleton.getBodyNode(f"{leg}_foot").getShapeNodes() if s.hasCollisionAspect()][0]
-        assert sn.getDynamicsAspect().getFrictionCoeff() >= 0.6  # the contact uses the smaller: the terrain's
+        assert sn.getDynamicsAspect().getFrictionCoeff() in (0.6, 0.9)
+        sn = [s for s in one.skeleton.getBodyNode(f"{leg}_foot").getShapeNodes() if s.hasCollisionAspect()][0]
+        assert sn.getDynamicsAspect().getFrictionCoeff() >= 0.6
 
 
 def test_box_on_terrain_sticks_below_and_slides_at_mu():

@@ -456,9 +456,10 @@ class Plant:
         return "nsgs" if self._st.lcp_reset else "dantzig"
 
     def _setup_friction(self, spec: TerrainSpec) -> None:
-        """The static/dynamic friction (``spec.friction_static``, the paper's 0.9/0.6 by default): the terrain's shapes hold the static
-        coefficient (:class:`~quadturn.plant.terrain.Terrain`), the trunk's the dynamic one, and each foot's the one
-        :meth:`_slip` chose for its next step, so that DART's ``min`` of the pair gives every foot contact its own."""
+        """The static/dynamic friction (``spec.friction_static``; by default the paper's 0.9 / 0.6): the terrain's
+        shapes hold the static coefficient (:class:`~quadturn.plant.terrain.Terrain`), the trunk's the dynamic one,
+        and each foot's the one :meth:`_slip` chose for its next step, so that DART's ``min`` of the pair gives every
+        foot contact its own."""
         st = self._st
         self._fric_mu = np.ctypeslib.as_array(st.fric_mu)
         self._fric_applied = np.ctypeslib.as_array(st.fric_applied)

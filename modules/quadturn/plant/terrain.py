@@ -174,7 +174,14 @@ class TerrainSpec:
                 except OverflowError:
                     raise TerrainError(key, f"expected a number a float can hold, got {value!r}") from None
             kw[key] = value
-        return cls(**kw)
+        try:
+            return cls(**kw)
+        except TerrainError as e:
+            if e.field != "friction_static" or "friction_static" in d:
+                raise
+            raise TerrainError(e.field, f"{e.message}, the default: the paper's static coefficient "
+                                        f"{FRICTION_STATIC:g}; give friction_static (at least friction) too, or null "
+                                        "for one coefficient", e.causes) from None
 
     def to_dict(self) -> dict[str, Any]:
         """The fields as a plain mapping (round-trips through :meth:`from_dict`)."""
@@ -204,10 +211,7 @@ def _check(s: TerrainSpec) -> None:
     mu_s = s.friction_static
     if mu_s is not None and not (math.isfinite(mu_s) and s.friction <= mu_s <= MAX_FRICTION):
         raise TerrainError("friction_static", f"must be a Coulomb coefficient in [friction = {s.friction:g}, "
-                                              f"{MAX_FRICTION:g}] (static >= dynamic), got {mu_s!r}"
-                                              + (" (the default, the paper's static coefficient: give "
-                                                 "friction_static too, or null for one coefficient)"
-                                                 if mu_s == FRICTION_STATIC else ""))
+                                              f"{MAX_FRICTION:g}] (static >= dynamic), got {mu_s!r}")
     if s.contact_solver not in CONTACT_SOLVERS:
         raise TerrainError("contact_solver", f"must be 'nsgs' (the default) or 'dantzig', got {s.contact_solver!r}")
     if s.kind == "paper":
