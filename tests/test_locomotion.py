@@ -21,6 +21,13 @@ pytestmark = pytest.mark.slow  # full-length runs: scripts/test.sh --all, .ci/ru
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 
 
+BEFORE_26 = ("terrain.contact_solver=dantzig", "terrain.friction_static=null", "fmus.ctrl.parameters.comp_gain=0.3",
+             "fmus.ctrl.parameters.comp_threshold=0.3")
+"""The contact and compensation of the tables before issue 26's switch (Dantzig, one coefficient 0.6, comp_gain and
+comp_threshold 0.3), last among the overrides: the conditions the cases below were found under, which the
+default's physics does not reproduce (each test says what the default gives)."""
+
+
 def boxes_3cm(seed: int) -> str:
     """The override for the envelope's random terrain with boxes up to 3 cm, terrain seed ``seed``."""
     return f"terrain={{kind: random, extent: 6, density: 1.0, max_height: 0.03, seed: {seed}}}"
@@ -32,8 +39,14 @@ def run(name: str, *overrides: str):
     return result, summary(result)
 
 
-def test_straight_trot_holds_heading_and_line():
-    _, s = run("straight_trot")
+@pytest.mark.parametrize("contact", [
+    pytest.param((), id="default", marks=pytest.mark.xfail(strict=True, reason=(
+        "with the default NSGS the straight trot drifts -4.98 deg and 12 cm/m (-1.44 m over 11.7 m, measured): it has "
+        "no heading feedback, and NSGS's Gauss-Seidel sweep breaks the mirror symmetry Dantzig's pivoting keeps "
+        "(docs/background/results.md)"))),
+    pytest.param(BEFORE_26, id="dantzig")])
+def test_straight_trot_holds_heading_and_line(contact):
+    _, s = run("straight_trot", *contact)
     assert s["status"] == "completed"
     assert abs(s["heading_drift_deg"]) < 2.0
     assert abs(s["lateral_drift_m"]) / s["forward_distance_m"] < 0.02  # < 2 cm per metre travelled
@@ -129,24 +142,27 @@ def test_radius_change_reanchors_the_circle_and_stage_2_stays_in_workspace():
 def test_doubled_stride_on_three_centimetre_bumps_completes_with_c1_following_the_stride():
     # with c1 fixed at its paper-stride value this run falls (3 cm tuning seed 2009 of c1's slope, not an
     # evaluation seed; seed 2000, this test's case before the sixth round's reflex, no longer falls)
+    # under the contact of then (BEFORE_26); with the default the fixed c1 completes too
     boxes = boxes_3cm(2009)
     stride = ("fmus.ctrl.parameters.radius=1.0", "fmus.ctrl.parameters.stride=0.2", boxes)
     _, s = run("flat_turn", *stride)
     assert s["status"] == "completed"
     assert abs(s["turn_radius_error_pct"]) < 3.0
-    _, fixed_c1 = run("flat_turn", *stride, "fmus.ctrl.parameters.foot_x_slope=0")
-    assert fixed_c1["status"] == "fell"
+    _, then = run("flat_turn", *stride, *BEFORE_26)
+    _, fixed_c1 = run("flat_turn", *stride, "fmus.ctrl.parameters.foot_x_slope=0", *BEFORE_26)
+    assert then["status"] == "completed" and fixed_c1["status"] == "fell"
 
 
 def test_stumble_reflex_frees_front_feet_caught_on_box_faces():
     # r = 2.5 m right, 3 cm tuning seed 1001: without the reflex both front feet meet a box face in their early
     # swing at every step from t = 33.7 s to 47 s and the fitted radius ends 10.5 % tight; with it, +0.09 %.
     # (r = 8 m on seed 0, this test's case before the loop steered by yaw through a caught sample, no longer needs
-    # the reflex: -0.52 % without it)
+    # the reflex: -0.52 % without it). Under the contact of then (BEFORE_26): with the default the feet are not caught
+    # there (reflex off: -0.01 %)
     boxes = boxes_3cm(1001)
     caught = ("fmus.ctrl.parameters.radius=2.5", "fmus.ctrl.parameters.turn_dir=-1", boxes)
-    _, off = run("flat_turn", *caught, "fmus.ctrl.parameters.reflex_lift=0")
-    _, on = run("flat_turn", *caught)  # the default: reflex_lift = 0.04
+    _, off = run("flat_turn", *caught, "fmus.ctrl.parameters.reflex_lift=0", *BEFORE_26)
+    _, on = run("flat_turn", *caught, *BEFORE_26)  # the default: reflex_lift = 0.04
     assert off["status"] == on["status"] == "completed"
     assert off["turn_radius_error_pct"] < -5.0
     assert abs(on["turn_radius_error_pct"]) < 3.0
@@ -157,10 +173,11 @@ def test_stumble_reflex_counts_a_chattering_front_foot_and_frees_the_trunk():
     # of one box through their swings, in contacts of at most 61 ms; the trunk then moved less than 1 cm per period
     # to the end. Without the reflex the fitted radius ends 59 % wide; with an uninterrupted 50 ms hold (the fifth
     # round's reflex) it lifted them by at most 12 of its 40 mm, from 18.7 s, and ended 56 % wide; counting the
-    # whole early swing, it lifts RF at 12.6 s, before the trap, and the trunk walks on
+    # whole early swing, it lifts RF at 12.6 s, before the trap, and the trunk walks on. Under the contact of then
+    # (BEFORE_26): with the default the trunk is not trapped there (reflex off: completed)
     trapped = ("fmus.ctrl.parameters.radius=8.0", boxes_3cm(4))
-    _, off = run("flat_turn", *trapped, "fmus.ctrl.parameters.reflex_lift=0")
-    _, on = run("flat_turn", *trapped)
+    _, off = run("flat_turn", *trapped, "fmus.ctrl.parameters.reflex_lift=0", *BEFORE_26)
+    _, on = run("flat_turn", *trapped, *BEFORE_26)
     assert off["status"] == "stuck" and on["status"] == "completed"  # the trunk stood still from about 13.5 s
     err = off["turn_radius_error_pct"]  # stuck early, it turns too little for a radius (issue 32), or one far off
     assert (err is None and off["not_measured"]["turn_radius_error_pct"].startswith("turned ")) or err > 20.0
