@@ -97,7 +97,10 @@ def test_summary_agrees_with_values_recomputed_from_the_csv(two_runs):
     best = cost(xc, yc)
     for dx, dy in ((1e-3, 0), (-1e-3, 0), (0, 1e-3), (0, -1e-3)):
         assert cost(xc + dx, yc + dy) >= best
-    assert (df["ctrl.theta_b"] >= 0).all()  # left turn: bank reference signed + into the turn
+    # left turn: the bank reference is signed + into the commanded turn; the compensation may turn the path out for
+    # a while (measured: kappa down to -0.33 1/m at 2.3-2.8 s under the default contact), and the bank follows it
+    theta_b, kappa = df["ctrl.theta_b"].to_numpy(), df["ctrl.kappa"].to_numpy()
+    assert np.array_equal(np.sign(theta_b), np.sign(kappa)) and (kappa > 0).mean() > 0.8
 
 
 def test_same_scenario_and_seed_give_byte_identical_csv(two_runs):
