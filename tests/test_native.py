@@ -59,7 +59,7 @@ def test_self_test_pass_is_cached_by_what_it_depends_on(tmp_path, monkeypatch):
     assert [p.name for p in (tmp_path / "cache" / "selftest").iterdir()] == [
         f"{plant_module.self_test_key(flat)}.passed"]
     monkeypatch.setattr(plant_module, "_self_test", lambda t: runs.append(t) or "forced failure")
-    sticky = plant_module.TerrainSpec.flat(friction_static=0.9)
+    sticky = plant_module.TerrainSpec.flat(friction_static=None)  # another contact than the default pair
     assert plant_module._self_test_once(sticky) == plant_module._self_test_once(sticky) == "forced failure"
     assert len(runs) == 3 and plant_module._self_test_once(flat) is None and len(runs) == 3
 
