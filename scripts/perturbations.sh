@@ -7,10 +7,10 @@ cd "$(dirname "$0")/.."
 out=${PERTURBATIONS_OUT:-reports/perturbations}
 TUNED="foot_x foot_x_slope imp_K imp_vsz geo_gain pitch_gain comp_gain comp_threshold kp kd"
 .venv/bin/python - "$out" $TUNED <<'PY' > "$out.list"
+import json
 import sys
 
 from quadturn.controller.variables import PARAMETERS
-from quadturn.sweep.spec import format_value
 
 out, names = sys.argv[1], sys.argv[2:]
 start = {p.name: p.start for p in PARAMETERS}
@@ -19,7 +19,7 @@ for name in names:
     for f in (0.95, 1.05):
         v = start[name]
         v = [round(x * f, 12) for x in v] if isinstance(v, (tuple, list)) else round(v * f, 12)
-        print(f"{out}/{name}_x{f:g} --set fmus.ctrl.parameters.{name}={format_value(v)}")
+        print(f"{out}/{name}_x{f:g} --set fmus.ctrl.parameters.{name}={json.dumps(v, separators=(',', ':'))}")
 PY
 mkdir -p "$out"
 xargs -P "${JOBS:-2}" -L 1 .venv/bin/quadturn run paper_proposed -q "$@" --out < "$out.list"
