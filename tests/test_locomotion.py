@@ -71,9 +71,8 @@ def test_paper_terrain_proposed_completes_accurately_and_level():
 def test_paper_terrain_variable_impedance_sways_more_and_gets_less_far_than_proposed():
     """The paper's Fig. 18 (b) against (c): variable impedance stays up for the whole run, sways more and travels a
     shorter distance along the route (progress) than the proposed controller, though its trunk's path, sway
-    included, is the longer. (Measured with the default physics: 7.89 against 12.46 m of progress, 21.4 against
-    14.2 m of path; variable impedance ends ``stuck`` from 54.55 s, its trunk caught in its last 5 s:
-    docs/background/results.md.)"""
+    included, is the longer. (Measured with the default physics: 3.02 against 11.43 m of progress, 19.9 against
+    13.9 m of path; variable impedance ends ``stuck`` from 49.5 s: docs/background/results.md.)"""
     _, var = run("paper_variable_impedance")
     _, prop = run("paper_proposed")
     assert prop["status"] == "completed" and var["status"] in ("completed", "stuck") and var["sim_time_s"] == 60.0

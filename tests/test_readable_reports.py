@@ -130,7 +130,7 @@ def test_compare_keeps_a_60_s_runs_radius_and_says_why_a_fall_has_none(compare):
             r = metrics.fit_circle(df["plant.pos[1]"].to_numpy()[w], df["plant.pos[2]"].to_numpy()[w])[2]
             assert s["turn_radius_m"] == pytest.approx(r, rel=1e-5) and "turn_radius_m" not in s["not_measured"]
             assert s["turn_radius_error_pct"] == pytest.approx(100 * (s["turn_radius_m"] - 1.5) / 1.5, rel=1e-9)
-        else:  # paper_fixed_impedance falls at 9.3 s having turned 6°
+        else:  # paper_fixed_impedance falls at 6.7 s having turned 17°
             assert s["status"] == "fell" and arc < metrics.MIN_ARC_DEG
             assert s["turn_radius_m"] is None and s["not_measured"]["turn_radius_m"] == \
                 f"turned {arc:.0f}° < {metrics.MIN_ARC_DEG:g}°"
