@@ -117,7 +117,8 @@ def test_quiet_run_stops_within_a_second_and_keeps_its_results(tmp_path, built_f
     assert took < 1.0, took
     s = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert s["status"] == "interrupted" and s["backend"] == ("native" if native == "1" else "python")
-    assert s["end_reason"] == f"stopped at t = {s['sim_time_s']:.3f} s" and 0.5 < s["sim_time_s"] < 300
+    # stopped mid-run: after some steps (a loaded machine's Python backend may step 0.36 s in the 1.5 s settle)
+    assert s["end_reason"] == f"stopped at t = {s['sim_time_s']:.3f} s" and 0.05 < s["sim_time_s"] < 300
     t = _rows(tmp_path / "out")
     assert t[0] == 0 and s["sim_time_s"] - 0.011 < t[-1] < s["sim_time_s"] and s["samples"] == len(t)
     assert err == f"quadturn: interrupted by {sig.name}: kept the run up to t = {s['sim_time_s']:.3f} s in out/\n"
