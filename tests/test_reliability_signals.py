@@ -84,7 +84,7 @@ def test_a_signal_while_a_report_is_written_leaves_no_file(tmp_path, long_run, s
     run_before = _listing(long_run)
     proc = start(["report", long_run, "--out", tmp_path / "r.html"], tmp_path)
     assert wait_for(lambda: (tmp_path / ".r.html.lock").exists(), timeout=60, every=0.001)
-    time.sleep(0.2)
+    time.sleep(0.02)  # inside the write: a report takes about 0.1 s since issue 30's plain-JSON figures
     out, line = _interrupt(proc, sig, tmp_path, before)
     assert line == INTERRUPTED and out == "" and _listing(long_run) == run_before
 
