@@ -9,7 +9,8 @@
     fmus.ctrl.parameters.radius 1.5 (turn_dir 1 here or in the base)  ->  "r = 1.5 m left"
     fmus.ctrl.parameters.mode 2                                       ->  "proposed (mode 2)"
 
-Every terrain kind (flat, paper, random) and field, ``robot.model`` and the robot's options, the motor model, the
+Every terrain kind (flat, paper, random) and field, the ``relative`` values (r in body lengths L, heights in %
+of the stance height), ``robot.model`` and the robot's options, the motor model, the
 sensor models, events (a push: force, direction, duration), the controller's parameters (with the unit of
 :data:`quadturn.controller.variables.PARAMETERS`), the steps, the duration and the seeds have words; any other
 path is ``path = value``. The full values stay in the machine-readable columns and the HTML tooltips.
@@ -70,7 +71,8 @@ _TERRAIN = {
     "min_size": "boxes ≥ {len}", "max_size": "boxes ≤ {len}", "clear_radius": "flat within {len}",
     "radius": "around r = {n} m", "direction": "{dir} turn", "bump_length": "bumps {len} long",
     "bump_width": "{len} wide", "bump_steps": "{n} steps", "bump_run": "{len} per step",
-    "first_angle": "first bump at {deg}°", "ground_size": "{n} m ground", "friction": "μ = {n}",
+    "first_angle": "first bump at {deg}°", "bump_scale": "bumps x {n}", "ground_size": "{n} m ground",
+    "friction": "μ = {n}",
     "friction_static": "μ static = {n}", "contact_solver": "{upper} contacts",
 }
 """Words of each terrain field (:class:`quadturn.plant.terrain.TerrainSpec`): ``{n}`` the number, ``{len}`` a
@@ -100,6 +102,40 @@ def terrain(t: Any) -> str:
     keys = sorted((k for k in t if k != "kind"), key=lambda k: (_TERRAIN_ORDER.index(k) if k in _TERRAIN_ORDER
                                                                 else len(_TERRAIN_ORDER), str(k)))
     return ", ".join([head, *(_terrain_field(k, t[k]) for k in keys)])
+
+
+_ROBOT_UNITS = {"max_height": "bumps ≤ {pct} % of stance", "bump_height": "tallest bump {pct} % of stance",
+                "density": "{n} boxes/L²"}
+"""Words of the ``relative.terrain`` fields that are not lengths (those are in body lengths L)."""
+
+
+def relative_terrain(t: Any) -> str:
+    """A ``relative.terrain`` mapping in words: heights in % of the stance height, lengths in L."""
+    if not isinstance(t, Mapping):
+        return f"terrain {_text(t)}"
+    from quadturn.scenario import RELATIVE_LENGTHS
+
+    parts = []
+    for k, v in t.items():
+        if k == "kind":
+            continue
+        if k in _ROBOT_UNITS and isinstance(v, int | float) and not isinstance(v, bool):
+            parts.append(_ROBOT_UNITS[k].format(pct=f"{100 * v:g}", n=_num(v)))
+        elif k in RELATIVE_LENGTHS:
+            parts.append(f"{k} {_num(v)} L")
+        else:
+            parts.append(_terrain_field(k, v))
+    kind = t.get("kind", "flat")
+    return ", ".join(["paper-like terrain" if kind == "paper" else _text(kind), *parts])
+
+
+def robot(r: Any) -> str:
+    """A ``robot`` mapping in words: ``robot solo12, primitives collision shapes``."""
+    if not isinstance(r, Mapping):
+        return f"robot {_text(r)}"
+    parts = [_PATHS["robot.model"](r.get("model", "hunter"))]
+    parts += [_ROBOT[k].format(_num(v)) if k in _ROBOT else f"{k} = {_text(v)}" for k, v in r.items() if k != "model"]
+    return ", ".join(parts)
 
 
 def actuator(a: Any) -> str:
@@ -190,6 +226,9 @@ _PATHS = {
     "robot.actuator": actuator,
     "sensors": sensors,
     "terrain": terrain,
+    "robot": robot,
+    "relative.terrain": relative_terrain,
+    "relative.stride": lambda v: f"stride {_num(v)} x default",
     "outputs.interval": lambda v: f"output every {_num(v)} s",
     "outputs.replay_rate": lambda v: "no replay" if not v else f"replay {_num(v)} frames/s",
     "steps.communication": lambda v: f"communication step {1000 * v:g} ms" if isinstance(v, int | float)
@@ -237,10 +276,13 @@ def label(changes: Mapping[str, Any], context: Mapping[str, Any] | None = None) 
             if name == "radius":
                 d = changes.get(CTRL + "turn_dir", _lookup(context, CTRL + "turn_dir"))
                 parts.append(f"r = {_num(v)} m" + (f" {_direction(d)}" if d is not None else ""))
-            elif name == "turn_dir" and CTRL + "radius" in changes:
+            elif name == "turn_dir" and (CTRL + "radius" in changes or "relative.radius" in changes):
                 continue
             else:
                 parts.append(_parameter(name, v))
+        elif path == "relative.radius":
+            d = changes.get(CTRL + "turn_dir", _lookup(context, CTRL + "turn_dir"))
+            parts.append(f"r = {_num(v)} L" + (f" {_direction(d)}" if d is not None else ""))
         elif path in _PATHS:
             parts.append(_PATHS[path](v))
         elif path.startswith("terrain."):

@@ -25,6 +25,16 @@ A scenario is one mapping. Every field but ``duration`` has a default::
     sensors:                      # sensor models on connections into FMU inputs (default: exact signals)
       - {connection: ctrl.rpy, kind: noise, value: 0.001}   # also bias, random_walk, quantization, delay
     # robot.actuator: {no_load_speed: 21.0, lag: 0.002, delay: 0}   # motor model (default: ideal)
+    relative:                     # values in the robot's own units, resolved when its description is loaded
+      radius: 2.5                 # fmus.ctrl.parameters.radius = 2.5 L (L: body length, fore-to-hind hips)
+      stride: 1.5                 # fmus.ctrl.parameters.stride = 1.5 x the robot's default stride
+      terrain: {kind: random, max_height: 0.04, extent: 21, density: 0.36, seed: 3}
+                                  # terrain: heights x stance height, lengths x L, density per L^2
+
+``relative`` (:class:`Relative`) is resolved into the absolute fields before anything is checked: the run records
+(summary, report, checkpoints) and :func:`from_dict` reads back only the absolute values. A field given both ways
+(``relative.radius`` and ``fmus.ctrl.parameters.radius``, ``relative.terrain`` and ``terrain``, also when one comes
+from a base file) is an error: a scenario meant for any robot (``robot_turn.yaml``) sets neither absolutely.
 
 Relative FMU paths are resolved against the scenario file's folder, then the working directory. Errors are
 :class:`ScenarioError` with the file, the dotted field path and what is expected; ``str()`` is one line.
@@ -47,7 +57,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, field_validator, model_validator
 
 from quadturn.files import FileProblem, check_regular, read_text
 
@@ -211,6 +221,35 @@ class Robot(_Strict):
     """Motor model between the commanded and the applied torque (default: ideal)."""
 
 
+RELATIVE_LENGTHS = ("radius", "bump_length", "bump_width", "bump_run", "extent", "min_size", "max_size",
+                    "clear_radius", "ground_size")
+"""Terrain fields that ``relative.terrain`` gives in body lengths L."""
+RELATIVE_HEIGHTS = ("max_height", "bump_height")
+"""Terrain fields that ``relative.terrain`` gives as fractions of the stance height (``bump_height``: the paper
+kind's tallest bump, which sets ``bump_scale``)."""
+RELATIVE_OPTIONAL = ("clear_radius", "density")
+"""Scaled terrain fields that may be 0."""
+
+
+class Relative(_Strict):
+    """Values in the robot's own units, each turned into its absolute field when the robot is loaded
+    (:func:`resolve_relative`). L is the robot's body length (fore-to-hind hip distance,
+    ``RobotDescription.body_length``); the stance height and the default stride are its controller's
+    (``fmus.ctrl.parameters.stance_height`` if the scenario gives it, else the robot's default, as
+    ``quadturn robot show`` prints)."""
+
+    radius: float | None = Field(default=None, gt=0, le=1e4)
+    """``fmus.ctrl.parameters.radius`` in body lengths L."""
+    stride: float | None = Field(default=None, ge=0, le=100)
+    """``fmus.ctrl.parameters.stride`` as a multiple of the robot's default stride."""
+    terrain: dict[str, Any] | None = None
+    """``terrain`` in robot units: ``max_height`` (random) and ``bump_height`` (paper: the tallest bump, the
+    others in the paper's proportions) in stance heights, ``density`` in boxes per L², every length (extent,
+    min_size, max_size, clear_radius, radius, bump_length, bump_width, bump_run, ground_size) in L; every other
+    field (kind, seed, friction, first_angle, bump_steps...) as in ``terrain``, and a field not given keeps its
+    default in m."""
+
+
 class Steps(_Strict):
     """Fixed step sizes (s)."""
 
@@ -320,8 +359,13 @@ class Scenario(_Strict):
     """Timed actions: set or bias a variable, push the trunk."""
     sensors: list[SensorModel] = Field(default_factory=list)
     """Sensor models on connections into FMU inputs (default: exact signals)."""
+    relative: Relative | None = Field(default=None, exclude=True)
+    """Values in the robot's units (radius and stride of the controller, the terrain), resolved into the absolute
+    fields when the robot is loaded; the run records only the absolute values."""
     name: str = Field(default="scenario", exclude=True)
     file: str | None = Field(default=None, exclude=True)
+    _from_relative: dict[str, str] = PrivateAttr(default_factory=dict)
+    """Absolute field path -> the ``relative`` path it was resolved from (errors name what the user wrote)."""
 
     @field_validator("fmus")
     @classmethod
@@ -624,6 +668,7 @@ def from_dict(data: dict[str, Any], file: str | Path | None = None, name: str | 
     sc.file = str(file) if file is not None else None
     sc.name = name or (Path(file).stem if file is not None else "scenario")
     _check_values(sc)
+    resolve_relative(sc, "terrain" in data)
     check_recording(sc)
     _check_ctrl_parameters(sc)
     _check_terrain(sc, _fill_terrain(sc))
@@ -678,6 +723,80 @@ def _check_values(sc: Scenario) -> None:
                             f"steps.communication ({sc.steps.communication} s)")
     if sc.steps.communication > sc.duration:
         raise ScenarioError(sc.file, "duration", f"{sc.duration} s is shorter than one communication step")
+
+
+def resolve_relative(sc: Scenario, terrain_given: bool) -> None:
+    """Turn ``sc.relative`` into absolute fields, in place (see :class:`Relative`): ``radius`` x L, ``stride`` x
+    the robot's default stride, ``terrain`` through :func:`relative_terrain`; ``sc.relative`` becomes None.
+    ``terrain_given``: the scenario's mapping (its base merged) has ``terrain``. ScenarioError for a field given
+    both ways or a bad value."""
+    rel = sc.relative
+    if rel is None:
+        return
+    given = sc.ctrl_parameters()
+    for key in ("radius", "stride"):
+        if getattr(rel, key) is not None and key in given:
+            raise ScenarioError(sc.file, f"relative.{key}", f"given with fmus.ctrl.parameters.{key} = "
+                                f"{given[key]!r} (perhaps from a base file): give one of the two")
+    if rel.terrain is not None and terrain_given:
+        raise ScenarioError(sc.file, "relative.terrain", "given with terrain (perhaps from a base file): give one "
+                            "of the two")
+    from quadturn.controller.variables import parameters
+
+    robot = sc.robot_description()
+    defaults = {v.name: v.start for v in parameters(robot)}
+    length = robot.body_length
+    p = sc.fmus[CTRL].parameters
+    if rel.radius is not None:
+        p["radius"] = rel.radius * length
+        sc._from_relative["fmus.ctrl.parameters.radius"] = "relative.radius"
+    if rel.stride is not None:
+        p["stride"] = rel.stride * defaults["stride"]
+        sc._from_relative["fmus.ctrl.parameters.stride"] = "relative.stride"
+    if rel.terrain is not None:
+        stance = given.get("stance_height")
+        stance = stance if _is_number(stance) and stance > 0 else defaults["stance_height"]
+        sc.terrain = relative_terrain(sc.file, rel.terrain, length, stance)
+        sc._from_relative.update({f"terrain.{k}": f"relative.terrain.{k}" for k in rel.terrain})
+        sc._from_relative["terrain"] = "relative.terrain"
+        if "bump_height" in rel.terrain:
+            sc._from_relative["terrain.bump_scale"] = "relative.terrain.bump_height"
+    sc.relative = None
+
+
+def relative_terrain(file: str | None, t: Any, length: float, stance: float) -> dict[str, Any]:
+    """The terrain mapping (m) of ``t`` given in robot units (:attr:`Relative.terrain`): body length ``length``
+    (m), stance height ``stance`` (m). ScenarioError naming ``relative.terrain.<field>``."""
+    from quadturn.plant.terrain import PAPER_BUMP_HEIGHTS
+
+    if not isinstance(t, dict):
+        raise ScenarioError(file, "relative.terrain", f"expected a mapping of terrain fields, got {t!r}")
+    out: dict[str, Any] = {}
+    for key, v in t.items():
+        fld = f"relative.terrain.{key}"
+        if key in (*RELATIVE_LENGTHS, *RELATIVE_HEIGHTS, "density"):
+            unit = ("body lengths L" if key in RELATIVE_LENGTHS else "boxes per L²" if key == "density"
+                    else "stance heights")
+            low = 0 if key in RELATIVE_OPTIONAL else None
+            if not _is_number(v) or (v < 0 if low == 0 else v <= 0):
+                raise ScenarioError(file, fld, f"expected a number {'>=' if low == 0 else '>'} 0 ({unit}), "
+                                    f"got {v!r}")
+        if key in RELATIVE_LENGTHS:
+            out[key] = v * length
+        elif key == "max_height":
+            out[key] = v * stance
+        elif key == "density":
+            out[key] = v / length**2
+        elif key == "bump_height":
+            if t.get("kind") != "paper":
+                raise ScenarioError(file, fld, "is the paper kind's tallest bump (in stance heights); random "
+                                    "boxes take max_height")
+            if "bump_scale" in t:
+                raise ScenarioError(file, fld, "given with relative.terrain.bump_scale: give one of the two")
+            out["bump_scale"] = v * stance / max(PAPER_BUMP_HEIGHTS)
+        else:
+            out[key] = v
+    return out
 
 
 def _check_sensor(file: str | None, field: str, m: SensorModel) -> None:
@@ -740,9 +859,13 @@ def _check_terrain(sc: Scenario, filled: dict[str, str]) -> None:
         if field not in sc.terrain and field not in filled:
             field = next((c for c in e.causes if c in sc.terrain), field)
         if field in filled:
-            raise ScenarioError(sc.file, filled[field], f"{e.message} (as terrain.{field} of the {sc.terrain['kind']} "
+            source = sc._from_relative.get(filled[field], filled[field])
+            raise ScenarioError(sc.file, source, f"{e.message} (as terrain.{field} of the {sc.terrain['kind']} "
                                 "terrain)") from None
-        raise ScenarioError(sc.file, f"terrain.{field}" if field else "terrain", e.message) from None
+        path = f"terrain.{field}" if field else "terrain"
+        scaled = field in (*RELATIVE_LENGTHS, *RELATIVE_HEIGHTS, "density", "bump_scale")
+        unit = " (in m, resolved from robot units)" if path in sc._from_relative and scaled else ""
+        raise ScenarioError(sc.file, sc._from_relative.get(path, path), e.message + unit) from None
 
 
 @functools.lru_cache(maxsize=16)
@@ -808,8 +931,8 @@ def _check_ctrl_parameters(sc: Scenario) -> None:
         m = re.search(r"parameter '(\w+)'", str(e))
         name = m.group(1) if m and m.group(1) in written else None
         name = name or next((k for k in written if re.search(rf"\b{re.escape(k)}\b", str(e))), None)
-        raise ScenarioError(sc.file, f"fmus.ctrl.parameters.{name}" if name else "fmus.ctrl.parameters",
-                            str(e)) from None
+        field = f"fmus.ctrl.parameters.{name}" if name else "fmus.ctrl.parameters"
+        raise ScenarioError(sc.file, sc._from_relative.get(field, field), str(e)) from None
 
 
 def shipped_dir() -> Path:

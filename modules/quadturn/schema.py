@@ -69,6 +69,15 @@ def scenario_schema() -> dict[str, Any]:
     props["base"] = {"type": "string", "description": "A scenario file deep-merged under this one (this file wins; "
                      "lists are replaced): relative to this file, or a shipped scenario's file name."}
     props["terrain"] = terrain_schema()
+    rel = schema["$defs"]["Relative"]["properties"]["terrain"]
+    robot_units = terrain_schema()
+    robot_units["title"] = "Terrain in robot units"
+    robot_units["description"] = rel["description"]
+    robot_units["properties"]["bump_height"] = {
+        "type": "number", "exclusiveMinimum": 0,
+        "description": "paper: the tallest bump in stance heights (sets bump_scale; the others in the paper's "
+                       "proportions)"}
+    rel["anyOf"] = [robot_units, {"type": "null"}]
     fmu_ref = props["fmus"]["additionalProperties"]
     ctrl = {"allOf": [fmu_ref], "properties": {"parameters": ctrl_parameters_schema()},
             "description": "The controller FMU (path null: the built controller of the scenario's robot)."}

@@ -15,6 +15,7 @@ across it, which covers the 0.35 m foot track with room for the path error the c
 does not give the bumps' profile: by default each is one box with vertical faces as high as the bump;
 ``bump_steps`` = n > 1 builds each as n stacked boxes (a stepped mound, tops at h k/n, each layer ``bump_run`` wider
 on every side than the one above), whose n-times-lower steps a 2 cm foot sphere rolls over more easily.
+``bump_scale`` multiplies the four heights (a paper-like terrain for a robot of another size).
 """
 
 from __future__ import annotations
@@ -36,6 +37,8 @@ Box = tuple[tuple[float, float, float], tuple[float, float, float], float]
 """``(center_xyz, size_xyz, yaw)`` of a box in the world (m, m, rad)."""
 MAX_LENGTH = 1000.0
 """Largest length (m) any terrain field may have."""
+MAX_BUMP_SCALE = 100.0
+"""Largest ``bump_scale`` (2 m bumps)."""
 MAX_FRICTION = 10.0
 """Largest Coulomb coefficient accepted."""
 OPTIONAL = ("friction_static",)
@@ -62,8 +65,8 @@ class TerrainSpec:
     :meth:`from_dict`. All lengths in m.
 
     Fields used per kind: ``paper``: radius, direction, bump_length, bump_width, bump_steps, bump_run,
-    first_angle; ``random``: seed, max_height, density (boxes per m² of the square), extent (half side of the
-    square centred at the origin), min_size/max_size (box footprint side range), clear_radius (disc around the
+    first_angle, bump_scale; ``random``: seed, max_height, density (boxes per m² of the square), extent (half side
+    of the square centred at the origin), min_size/max_size (box footprint side range), clear_radius (disc around the
     origin kept flat for the start).
     ``ground_size`` is the side of the square ground box, ``friction`` the terrain's Coulomb coefficient.
     ``friction_static`` (default 0.9 with ``friction`` 0.6: the paper's pair; None: one coefficient) makes
@@ -96,6 +99,9 @@ class TerrainSpec:
     """``paper``, ``bump_steps`` > 1: how much wider each layer is on every side than the one above (m)."""
     first_angle: float = math.pi / 4
     """``paper``: travel angle of the first bump from the start (rad); the others follow at 90° steps."""
+    bump_scale: float = 1.0
+    """``paper``: factor on the Fig. 17 heights :data:`PAPER_BUMP_HEIGHTS` (1: the paper's; a scenario's
+    ``relative.terrain.bump_height`` sets it from the robot's stance height)."""
     seed: int = 0
     """``random``: seed of the boxes; in a scenario, the scenario's ``seed`` unless given."""
     max_height: float = 0.02
@@ -223,6 +229,9 @@ def _check(s: TerrainSpec) -> None:
             raise TerrainError("direction", f"must be +1 (left) or -1 (right), got {s.direction!r}")
         if not math.isfinite(s.first_angle):
             raise TerrainError("first_angle", f"must be finite, got {s.first_angle!r}")
+        if not (math.isfinite(s.bump_scale) and 0 < s.bump_scale <= MAX_BUMP_SCALE):
+            raise TerrainError("bump_scale", f"must be a factor in (0, {MAX_BUMP_SCALE:g}] on the paper's bump "
+                                             f"heights, got {s.bump_scale!r}")
     if s.kind == "random":
         if s.seed < 0:
             raise TerrainError("seed", f"must be an integer >= 0, got {s.seed!r}")
@@ -257,7 +266,8 @@ def _paper_boxes(s: TerrainSpec) -> list[Box]:
     # Polar angle (about the circle centre) of the start point, and sense of travel (+1 CCW).
     start = -s.direction * math.pi / 2
     out: list[Box] = []
-    for i, h in enumerate(PAPER_BUMP_HEIGHTS):
+    for i, h0 in enumerate(PAPER_BUMP_HEIGHTS):
+        h = h0 * s.bump_scale  # bump_scale 1: the paper's heights, bit for bit
         # First bump 'first_angle' of travel after the start; the rest follow clockwise (decreasing polar angle).
         phi = start + s.direction * s.first_angle - i * math.pi / 2
         x, y = cx + s.radius * math.cos(phi), cy + s.radius * math.sin(phi)

@@ -270,60 +270,186 @@ def markdown(summary_df, by: list[str], base: dict[str, Any] | None = None) -> s
     return "\n".join(lines) + "\n"
 
 
-def _bumps(terrain: Any) -> str:
-    """Terrain class of a run's ``terrain`` value: ``flat`` or the random bumps' height (``2 cm``)."""
+def _bumps(terrain: Any, unit: str = "cm") -> str:
+    """Terrain class of a run's ``terrain`` value: ``flat`` or the random bumps' height (``2 cm``; ``unit`` ``%
+    stance``: a ``relative.terrain``'s height in % of the stance height)."""
     t = json.loads(terrain) if isinstance(terrain, str) else (terrain or {})
     if t.get("kind", "flat") == "flat":
         return "flat"
-    return f"{100 * float(t.get('max_height', 0.02)):g} cm"
+    return f"{100 * float(t.get('max_height', 0.02)):g} {unit}"
 
 
 ENVELOPE_CELL = ("radius", "turn_dir", "bumps", "stride")
+ABSOLUTE = {"radius": "fmus.ctrl.parameters.radius", "turn_dir": "fmus.ctrl.parameters.turn_dir",
+            "stride": "fmus.ctrl.parameters.stride", "terrain": "terrain"}
+"""The envelope's cell columns of a sweep in metres (envelope.yaml): cell name -> the sweep's grid path."""
+RELATIVE = {"robot": "robot", "radius": "relative.radius", "turn_dir": "fmus.ctrl.parameters.turn_dir",
+            "stride": "relative.stride", "terrain": "relative.terrain"}
+"""The same of a sweep over robots in their own units (robots_envelope.yaml): r in L, the stride as a multiple of
+the robot's default, bump heights in % of the stance height."""
 
 
-def envelope(df, by: tuple[str, ...] = ENVELOPE_CELL, *, comp: str = "fmus.ctrl.parameters.comp_enable"):
-    """The turning envelope per cell (``by``: any of radius, turn_dir, stride and bumps, the terrain class): runs and
-    completed runs with the compensation on, |radius error| p50/p90 (%) with it on and off, and the median of
-    |error on| - |error off| (percentage points) over the cell, each run against the same run with ``comp`` = 0.
-    A run that did not complete counts as a 100 % error; a completed run whose radius was not measured
-    (:data:`quadturn.metrics.MIN_ARC_DEG`) is left out."""
+def robot_name(v: Any) -> str:
+    """The model of a run's ``robot`` value (a mapping, or its JSON text in ``results.csv``)."""
+    r = json.loads(v) if isinstance(v, str) and v.startswith("{") else v
+    return str(r.get("model", "hunter")) if isinstance(r, dict) else str(v)
+
+
+def envelope(df, by: tuple[str, ...] = ENVELOPE_CELL, *, comp: str = "fmus.ctrl.parameters.comp_enable",
+             columns: dict[str, str] = ABSOLUTE):
+    """The turning envelope per cell (``by``: any of radius, turn_dir, stride, bumps (the terrain class) and, for
+    :data:`RELATIVE` ``columns``, robot): runs and completed runs with the compensation on, |radius error| p50/p90
+    (%) with it on and off, and the median (``vs_off``) and the largest (``vs_off_max``) of |error on| - |error
+    off| (percentage points) over the cell, each run against the same run with ``comp`` = 0. A run that did not
+    complete counts as a 100 % error; a completed run whose radius was not measured
+    (:data:`quadturn.metrics.MIN_ARC_DEG`) is left out. ``columns``: cell name -> the sweep's column; a cell column
+    the sweep does not vary is left out of ``by``."""
     import pandas as pd
 
-    par = "fmus.ctrl.parameters."
-    d = df.assign(bumps=df["terrain"].map(_bumps), err=df["turn_radius_error_pct"].abs())
+    unit = "% stance" if columns.get("terrain") == "relative.terrain" else "cm"
+    d = df.rename(columns={v: k for k, v in columns.items() if v != k})
+    d = d.assign(bumps=d["terrain"].map(lambda t: _bumps(t, unit)), err=d["turn_radius_error_pct"].abs())
+    if "robot" in d.columns:
+        d["robot"] = d["robot"].map(robot_name)
     d.loc[d["status"] != "completed", "err"] = 100.0
-    d = d.rename(columns={f"{par}{k}": k for k in ("radius", "turn_dir", "stride")})
-    pair = ["radius", "turn_dir", "stride", "terrain"]
+    by = tuple(c for c in by if c in d.columns)  # a sweep that does not vary one: one value, no column
+    pair = [c for c in ("robot", "radius", "turn_dir", "stride", "terrain") if c in d.columns]
     on, off = d[d[comp] == 1], d[d[comp] == 0]
     both = on.merge(off[[*pair, "err"]], on=pair, suffixes=("", "_off"), how="left")
     out = []
     for k, g in both.groupby(list(by), sort=False):
         k = k if isinstance(k, tuple) else (k,)
+        diff = (g["err"] - g["err_off"]).dropna()
         out.append(dict(zip(by, k, strict=True), runs=len(g), completed=int((g["status"] == "completed").sum()),
                         p50=_pct(g["err"].dropna(), 50), p90=_pct(g["err"].dropna(), 90),
                         off_p50=_pct(g["err_off"].dropna(), 50),
-                        off_p90=_pct(g["err_off"].dropna(), 90), vs_off=_pct((g["err"] - g["err_off"]).dropna(), 50)))
+                        off_p90=_pct(g["err_off"].dropna(), 90), vs_off=_pct(diff, 50),
+                        vs_off_max=float(diff.max()) if len(diff) else math.nan))
     res = pd.DataFrame(out)
-    order = {"turn_dir": lambda c: -c, "bumps": lambda c: c.map(lambda b: 0.0 if b == "flat" else float(b[:-3]))}
+    order = {"turn_dir": lambda c: -c, "robot": lambda c: c.map({n: i for i, n in enumerate(dict.fromkeys(c))}),
+             "bumps": lambda c: c.map(lambda b: 0.0 if b == "flat" else float(b.split()[0]))}
     return res.sort_values(list(by), key=lambda c: order.get(c.name, lambda x: x)(c)).reset_index(drop=True)
 
 
-def envelope_markdown(env) -> str:
-    """:func:`envelope` as a markdown table."""
-    names = {"radius": "r (m)", "turn_dir": "turn_dir", "bumps": "terrain", "stride": "stride (m)"}
+def envelope_markdown(env, *, relative: bool = False, worst: bool = False) -> str:
+    """:func:`envelope` as a markdown table (``relative``: r in L and the stride as a multiple of the robot's
+    default; ``worst``: also the largest on - off of each cell)."""
+    names = {"robot": "robot", "radius": "r (L)" if relative else "r (m)", "turn_dir": "turn_dir",
+             "bumps": "terrain", "stride": "stride (x default)" if relative else "stride (m)"}
     by = [c for c in names if c in env.columns]
     head = [*(names[c] for c in by), "runs", "completed", "abs. radius error p50 / p90 (%)",
-            "comp. off p50 / p90 (%)", "on - off, median (pp)"]
-    fmt = {"radius": "{:g}", "turn_dir": "{:+d}", "bumps": "{}", "stride": "{:g}"}
+            "comp. off p50 / p90 (%)", "on - off, median (pp)", *(["on - off, worst (pp)"] if worst else [])]
+    fmt = {"robot": "{}", "radius": "{:g}", "turn_dir": "{:+d}", "bumps": "{}", "stride": "{:g}"}
     lines = ["| " + " | ".join(head) + " |",
              "|" + "|".join("---" if i < len(by) else "---:" for i in range(len(head))) + "|"]
     for _, r in env.iterrows():
         cells = [fmt[c].format(int(r[c]) if c == "turn_dir" else r[c]) for c in by]
         cells += [str(int(r["runs"])), str(int(r["completed"])), f"{_f(r['p50'])} / {_f(r['p90'])}",
-                  f"{_f(r['off_p50'])} / {_f(r['off_p90'])}", "—" if not math.isfinite(r["vs_off"]) else
-                  f"{r['vs_off']:+.2f}"]
+                  f"{_f(r['off_p50'])} / {_f(r['off_p90'])}"]
+        cells += ["—" if not math.isfinite(r[k]) else f"{r[k]:+.2f}" for k in ("vs_off", "vs_off_max")[:1 + worst]]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
+
+
+def envelope_goal(env, *, p50: float, p90: float, worse: float) -> list[str]:
+    """The cells of :func:`envelope` that miss a goal, each as one line naming the cell and what it misses: not
+    every run completed, |radius error| median over ``p50`` or p90 over ``p90`` (%), or a run with the
+    compensation more than ``worse`` percentage points worse than without it. Empty: every cell meets it."""
+    keys = [c for c in ("robot", "radius", "turn_dir", "bumps", "stride") if c in env.columns]
+    misses = []
+    for _, r in env.iterrows():
+        why = []
+        if r["completed"] < r["runs"]:
+            why.append(f"{int(r['completed'])} of {int(r['runs'])} completed")
+        if not math.isfinite(r["p50"]):
+            why.append("|radius error| not measured (metrics.MIN_ARC_DEG: too short a run?)")
+        else:
+            if r["p50"] > p50:
+                why.append(f"p50 {_f(r['p50'])} % > {p50:g} %")
+            if r["p90"] > p90:
+                why.append(f"p90 {_f(r['p90'])} % > {p90:g} %")
+        if math.isfinite(r["vs_off_max"]) and r["vs_off_max"] > worse:
+            why.append(f"compensation worse by {r['vs_off_max']:.2f} pp > {worse:g}")
+        if why:
+            misses.append(", ".join(f"{k} {r[k]}" for k in keys) + ": " + "; ".join(why))
+    return misses
+
+
+def mode_ordering(df, by: str = "robot"):
+    """Per ``by`` value and controller mode (``mode``, the paper's 0 fixed, 1 variable, 2 proposed): runs,
+    completed, mean |radius error| (%) counting a run that did not complete as 100 % (``score``), and per ``by``
+    value whether fixed < variable < proposed holds (``ordered``: completed non-decreasing and score strictly
+    decreasing from mode 0 to 2)."""
+    import pandas as pd
+
+    d = df.assign(err=pd.to_numeric(df["turn_radius_error_pct"], errors="coerce").abs())
+    if by == "robot":
+        d["robot"] = d["robot"].map(robot_name)
+    d.loc[d["status"] != "completed", "err"] = 100.0
+    out = []
+    for key, g in d.groupby(by, sort=False):
+        cells = {}
+        for mode, m in g.groupby("mode", sort=True):
+            cells[int(mode)] = (len(m), int((m["status"] == "completed").sum()), float(m["err"].dropna().mean()))
+        rates = [cells[k][1] / cells[k][0] for k in (0, 1, 2) if k in cells]
+        scores = [cells[k][2] for k in (0, 1, 2) if k in cells]
+        ordered = (len(cells) == 3 and rates[0] <= rates[1] <= rates[2] and scores[0] > scores[1] > scores[2])
+        for mode, (n, ok, score) in cells.items():
+            out.append({by: key, "mode": mode, "runs": n, "completed": ok, "score": score, "ordered": ordered})
+    return pd.DataFrame(out)
+
+
+ROBOT_GOAL = {"p50": 1.0, "p90": 3.0, "worse": 0.5}
+"""Issue 28's envelope goal per cell: every run completed, |radius error| median <= 1 % and p90 <= 3 %, no run with
+the compensation more than 0.5 percentage point worse than without it."""
+
+
+def robot_envelope_report(out: Path) -> str:
+    """The envelope table per robot of a sweep over robots in their own units (:data:`RELATIVE`; its
+    ``results.csv`` in ``out``) with the :data:`ROBOT_GOAL` check, written to ``out/robots_envelope_<robot>.md``;
+    returns the text of all robots."""
+    import pandas as pd
+
+    out = Path(out)
+    env = envelope(pd.read_csv(out / RESULTS_FILE), ("robot", "radius", "turn_dir", "bumps", "stride"),
+                   columns=RELATIVE)
+    goal_words = (f"100 % completed, p50 <= {ROBOT_GOAL['p50']:g} %, p90 <= {ROBOT_GOAL['p90']:g} %, on - off <= "
+                  f"{ROBOT_GOAL['worse']:g} pp")
+    texts = []
+    for robot, cells in env.groupby("robot", sort=False):
+        md = envelope_markdown(cells.drop(columns="robot"), relative=True, worst=True)
+        misses = envelope_goal(cells, **ROBOT_GOAL)
+        goal = (f"goal met in all {len(cells)} cells" if not misses else
+                f"goal missed in {len(misses)} of {len(cells)} cells:\n" + "\n".join(f"- {m}" for m in misses))
+        text = f"{md}\nIssue 28's goal ({goal_words}): {goal}\n"
+        (out / f"robots_envelope_{robot}.md").write_text(text, encoding="utf-8")
+        texts.append(f"{robot}:\n\n{text}")
+    return "\n".join(texts)
+
+
+def mode_ordering_report(out: Path) -> str:
+    """Per robot and controller mode of a sweep over robots (``results.csv`` in ``out``): the grouped summary
+    (:func:`grouped`: completed, |radius error|, roll RMS, progress) and whether fixed < variable < proposed holds
+    (:func:`mode_ordering`), written to ``out/robots_paper_table.md``; returns the text."""
+    import math
+
+    import pandas as pd
+
+    out = Path(out)
+    df = pd.read_csv(out / RESULTS_FILE)
+    df["robot"] = df["robot"].map(robot_name)
+    md = markdown(grouped(df, ["robot", "mode"]), ["robot", "mode"])
+    lines = []
+    for robot, g in mode_ordering(df).groupby("robot", sort=False):
+        cells = "; ".join(f"{labels.MODE_NAMES[int(r['mode'])]} {int(r['completed'])} of {int(r['runs'])} completed, "
+                          + ("n/a" if not math.isfinite(r["score"]) else f"{r['score']:.2f} %")
+                          for _, r in g.iterrows())
+        holds = "holds" if g["ordered"].iloc[0] else "does not hold"
+        lines.append(f"- {robot}: fixed < variable < proposed {holds} ({cells})")
+    text = (f"{md}\nOrdering (completed runs non-decreasing, mean |radius error| with a run that did not complete "
+            "as 100 % strictly decreasing):\n" + "\n".join(lines) + "\n")
+    (out / "robots_paper_table.md").write_text(text, encoding="utf-8")
+    return text
 
 
 def write_outputs(sweep, out: Path, *, summary_md: Path | None = None, group_by: list[str] | None = None,

@@ -516,12 +516,15 @@ def run_sweep(sweep: Sweep, out: Path, *, client=None, workers: int | None = Non
 
 
 def _submit(client, prepared: _Prepared, by_id: dict[str, Run]) -> list:
-    """Scatter each FMU's bytes to every worker once, then submit one task per run (in plan order)."""
+    """Scatter each FMU's and robot file's bytes to every worker once, then submit one task per run (in plan
+    order) with the ones it needs."""
     blobs = client.scatter(prepared.blobs, broadcast=True, hash=False) if prepared.blobs else {}
     futures = []
     for rid, task in prepared.tasks.items():
         run = by_id[rid]
-        needed = {d: blobs[d] for d in {*task["fmus"].values(), *([task["checkpoint"]] if task["checkpoint"] else [])}}
+        robot = task["robot"]["files"].values() if task["robot"] else ()
+        needed = {d: blobs[d] for d in {*task["fmus"].values(), *robot,
+                                        *([task["checkpoint"]] if task["checkpoint"] else [])}}
         fut = client.submit(run_task, task, needed, key=f"quadturn-run-{rid}-{os.getpid()}", pure=False,
                             priority=-run.index)
         futures.append(fut)
