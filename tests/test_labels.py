@@ -78,7 +78,8 @@ def test_override_types():
     assert labels.label({"terrain": '{"kind": "flat"}'}) == "flat"  # a CSV cell's JSON
 
 
-@pytest.mark.parametrize("name", ["smoke", "robustness", "sensing", "envelope", "envelope_tuning", "turning_table"])
+@pytest.mark.parametrize("name", ["smoke", "robustness", "sensing", "envelope", "envelope_tuning", "turning_table",
+                                  "robots_envelope", "robots_tuning", "robots_paper"])
 def test_the_shipped_sweeps_runs_are_labelled_in_words_and_told_apart(name):
     sweep = load_sweep(ROOT / "scenarios" / "sweeps" / f"{name}.yaml", limit=300)
     got = [run_label(sweep, run) for run in sweep.runs]
