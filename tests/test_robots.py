@@ -17,6 +17,7 @@ import pytest
 
 from quadturn import models
 from quadturn.robot import FORE, KNEE_BACK, KNEE_FORWARD, SIDE, RobotError, default, default_urdf, describe
+from quadturn.variants import variant
 
 QUADTURN = str(Path(sys.executable).parent / "quadturn")
 ROOT_BASE = Path(__file__).resolve().parents[1] / "scenarios" / "_base.yaml"
@@ -147,30 +148,14 @@ def test_straight_trot_20s_without_falling(tmp_path, name):
 
 def _own_robot(folder: Path) -> Path:
     """HUNTER with 25 % longer shanks, 40 % more trunk mass, the hind knees forward and joint names of its own."""
-    tree = ET.parse(default_urdf())
-    root = tree.getroot()
-    root.set("name", "own")
-    for link in root.findall("link"):
-        if link.get("name") == "trunk":
-            m = link.find("inertial/mass")
-            m.set("value", repr(float(m.get("value")) * 1.4))
-            inertia = link.find("inertial/inertia")
-            for k in ("ixx", "iyy", "izz"):
-                inertia.set(k, repr(float(inertia.get(k)) * 1.4))
-    renames = {}
-    for joint in root.findall("joint"):
-        name = joint.get("name")
-        leg, _, kind = name.partition("_")
-        if kind == "foot_fixed":
-            joint.find("origin").set("xyz", f"0 0 {-0.22 * 1.25!r}")
-        if kind == "knee" and leg in ("LH", "RH"):
-            joint.find("limit").set("lower", "0.0")
-            joint.find("limit").set("upper", "2.7")
-        renames[name] = f"j{len(renames):02d}_{leg.lower()}"
-        joint.set("name", renames[name])
-    path = folder / "own.urdf"
-    tree.write(path)
-    return path
+    names: dict[str, str] = {}
+
+    def rename(name: str) -> str:
+        names[name] = f"j{len(names):02d}_{name.partition('_')[0].lower()}"
+        return names[name]
+
+    return variant(folder / "own.urdf", "own", length={"shank": 1.25}, mass={"trunk": 1.4},
+                   hind_knees_forward=True, rename=rename)
 
 
 @pytest.mark.slow

@@ -157,9 +157,10 @@ def _execute(ex, folder: Path, progress: _Progress, report: bool = True, stop=No
     return result, s
 
 
-def _warn(s: dict) -> None:
+def _warn(s: dict, shown: list[str] = ()) -> None:
     for w in s.get("warnings", []):
-        print(f"warning: {s['scenario']}: {w}", file=sys.stderr)
+        if w not in shown:
+            print(f"warning: {s['scenario']}: {w}", file=sys.stderr)
 
 
 def _line(s: dict) -> str:
@@ -205,13 +206,15 @@ def cmd_run(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else _default_out(sc.name)
     with Interrupts() as stop, _staging(out, [sc], "run") as tmp:
         ex = Execution(sc, resume=ck, checkpoint_at=args.checkpoint_at)
+        for w in ex.feasibility:  # before the run: what the robot's description cannot carry
+            print(f"warning: {sc.name}: {w}", file=sys.stderr)
         stop.keeping = True
         with _Progress(not args.quiet) as progress:
             got = _execute(ex, tmp, progress, not args.no_report, stop, _write_checkpoint(tmp))
         if got is None:
             raise KeyboardInterrupt
     result, s = got
-    _warn(s)
+    _warn(s, ex.feasibility)
     print(_line(s))
     names = [c["file"] for c in result.checkpoints]
     print(f"wrote {out}/ (timeseries.csv, columns.json, summary.json{', report.html' if not args.no_report else ''}"
@@ -387,7 +390,7 @@ def _fmt(values, digits: int = 4) -> str:
 def cmd_robot_show(args: argparse.Namespace) -> int:
     """Print what quadturn derived from a robot's model (exit 2 naming the file and why it cannot run it)."""
     from quadturn import models
-    from quadturn.controller import params
+    from quadturn.controller import feasibility, params, scaling
     from quadturn.robot import JOINTS, RobotError
 
     packages = {}
@@ -420,6 +423,18 @@ def cmd_robot_show(args: argparse.Namespace) -> int:
           f"m, stride {p['stride']:.4g} m, foot height {p['foot_height']:.4g} m, period {p['period']:.4g} s, "
           f"kp {_fmt(p['kp'])}, kd {_fmt(p['kd'])}, K {p['imp_K']:.4g} N/m, M {p['imp_M']:.4g} kg, "
           f"tau_max {_fmt(p['tau_max'])} N.m")
+    print(f"  controller (more): c1 {p['foot_x']:.4g} m, reflex lift {p['reflex_lift']:.4g} m and force "
+          f"{p['reflex_force']:.4g} N, comp_threshold {p['comp_threshold']:.4g} 1/m, shift gain "
+          f"{p['shift_gain']:.4g} m2 and bound {p['shift_max']:.4g} m, ramp {p['ramp_time']:.4g} s")
+    gr = scaling.groups(r, p)
+    print(f"  groups: Froude {gr['froude']:.4g}, stance leg frequency {gr['omega_stance']:.4g} sqrt(g/l), static "
+          f"sink {gr['sink']:.4g} l, stride {gr['stride_over_L']:.4g} L, tau_max / (m g l) abd {gr['tau_abd']:.4g} "
+          f"hip {gr['tau_hip']:.4g} knee {gr['tau_knee']:.4g}")
+    warns = feasibility.check(r, p)
+    for w in warns:
+        print(f"  warning: {w}")
+    if not warns:
+        print("  feasibility: no warning (torques, reach, joint limits, foot gap)")
     return EXIT_OK
 
 

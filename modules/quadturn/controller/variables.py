@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
+from quadturn.controller import scaling
 from quadturn.robot import RobotDescription, default
 from quadturn.varspec import Variable
 
@@ -113,45 +114,17 @@ GEOMETRY = {
     "shank": lambda r: r.shank, "tau_max": lambda r: tuple(r.effort_limit[:3]),
 }
 """Parameters that are the robot's geometry and limits, read from its description."""
-SCALING = {
-    "stance_height": ("L", 1), "foot_x": ("L", 1), "stride": ("L", 1), "foot_height": ("L", 1),
-    "shift_max": ("L", 1), "reflex_lift": ("L", 1), "shift_gain": ("L", 2), "comp_threshold": ("L", -1),
-    "period": ("L", 0.5), "ramp_time": ("L", 0.5),
-    "imp_M": ("m", 1), "reflex_force": ("m", 1),
-    "imp_K": ("m/L", 1), "imp_vsz": ("m/L", 1), "imp_isz": ("m/L", 1), "imp_K_min": ("m/L", 1),
-    "imp_K_max": ("m/L", 1),
-    "kp": ("mL", 1), "kd": ("mL", 1.5),
-}
-"""Defaults of another robot, scaled from the default robot's by its leg length L = thigh + shank and its mass m,
-each as a ratio to the default robot's: lengths (stride, foot height, stance, c1, shift bounds) ~ L, times (period,
-ramps) ~ sqrt(L) (the same Froude number), masses and forces ~ m, the impedance stiffnesses ~ m / L (the same
-static sink as a fraction of L), the joint PD ~ m L (the same angular sag under the weight) with kd ~ m L^1.5 (the
-same damping ratio at the sqrt(L) time scale). ``("mL", 1.5)`` means m L^1.5; ``("m/L", 1)`` means m / L."""
-
-
-def _ratio(kind: str, power: float, length: float, mass: float) -> float:
-    if kind == "L":
-        return length ** power
-    if kind == "m":
-        return mass ** power
-    if kind == "m/L":
-        return mass / length
-    return mass * length ** power
 
 
 def parameters(robot: RobotDescription) -> tuple[Variable, ...]:
-    """:data:`PARAMETERS` with ``robot``'s geometry and limits (:data:`GEOMETRY`) and its gait and impedance
-    defaults scaled from the default robot's by :data:`SCALING`. The default robot gets :data:`PARAMETERS`."""
-    length, mass = robot.leg_length / _R.leg_length, robot.total_mass / _R.total_mass
+    """:data:`PARAMETERS` with ``robot``'s geometry and limits (:data:`GEOMETRY`) and its gait, impedance, reflex
+    and compensation defaults from the default robot's by the scaling rules
+    (:mod:`quadturn.controller.scaling`). The default robot gets :data:`PARAMETERS`' values bit for bit."""
+    rules = scaling.scaled(robot, _R, {v.name: (v.starts if v.size > 1 else v.starts[0]) for v in PARAMETERS
+                                       if v.name in scaling.RULES})
     out = []
     for v in PARAMETERS:
-        if v.name in GEOMETRY:
-            start = GEOMETRY[v.name](robot)
-        elif v.name in SCALING and (length != 1.0 or mass != 1.0):
-            f = _ratio(*SCALING[v.name], length, mass)
-            start = tuple(a * f for a in v.starts) if v.size > 1 else v.starts[0] * f
-        else:
-            start = v.start
+        start = GEOMETRY[v.name](robot) if v.name in GEOMETRY else rules.get(v.name, v.start)
         out.append(dataclasses.replace(v, start=start) if start != v.start else v)
     return tuple(out)
 

@@ -209,6 +209,14 @@ class Execution:
             from quadturn.controller import params
 
             stance = float(params.validate(ctrl_params, self.robot)["stance_height"])
+        self.feasibility: list[str] = []
+        if sc.fmus[CTRL].path is None:
+            from quadturn.controller import feasibility, params
+            from quadturn.robot import default as default_robot
+
+            self.feasibility = feasibility.check(self.robot or default_robot(),
+                                                 params.validate(ctrl_params, self.robot))
+            self.warnings += self.feasibility
         try:
             self.terrain_spec = TerrainSpec.from_dict(dict(sc.terrain))
             kw = {} if stance is None else {"stance_height": stance}
