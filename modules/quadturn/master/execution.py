@@ -205,17 +205,15 @@ class Execution:
         ctrl_params = sc.ctrl_parameters()
         robot = sc.robot
         stance = robot.stance_height
-        if stance is None and sc.fmus[CTRL].path is None:
-            from quadturn.controller import params
-
-            stance = float(params.validate(ctrl_params, self.robot)["stance_height"])
-        self.feasibility: list[str] = []
+        self.feasibility: list[str] = []  # what the robot cannot carry with the built-in controller's values
         if sc.fmus[CTRL].path is None:
             from quadturn.controller import feasibility, params
             from quadturn.robot import default as default_robot
 
-            self.feasibility = feasibility.check(self.robot or default_robot(),
-                                                 params.validate(ctrl_params, self.robot))
+            values = params.validate(ctrl_params, self.robot)
+            if stance is None:
+                stance = float(values["stance_height"])
+            self.feasibility = feasibility.check(self.robot or default_robot(), values)
             self.warnings += self.feasibility
         try:
             self.terrain_spec = TerrainSpec.from_dict(dict(sc.terrain))
