@@ -8,7 +8,8 @@ description: >-
   degrees of travel from the start (the paper's is 45; at most 60 keeps the last bump 30 degrees, about 1.3 L,
   behind the start). Runs are placement-major: --limit 12 keeps the first placement for every robot and mode.
   The table: `bash scripts/robots_paper.sh`.
-# solo12 with robot.collision: primitives (mesh feet: a DART step about 60x slower).
+# anymal_c with robot.collision: feet_and_trunk (leg meshes out: about 3x faster); solo12 with robot.collision:
+# primitives (mesh feet: a DART step about 60x slower).
 scenario: ../robot_turn.yaml
 set:
   duration: 60
@@ -24,5 +25,5 @@ grid:
     - {model: hunter}
     - {model: a1}
     - {model: solo12, collision: primitives}
-    - {model: anymal_c}
+    - {model: anymal_c, collision: feet_and_trunk}
   fmus.ctrl.parameters.mode: [0, 1, 2]

@@ -4,7 +4,8 @@ description: >-
   {2, 3.5, 7} body lengths L and random terrains of seeds 1000-1001 (480 runs of 60 s). Tune the scaling rules
   on this file only; report on robots_envelope.yaml. Runs are terrain-major, then robot: --limit 96 keeps flat
   ground for every robot. The table: `bash scripts/robots_envelope.sh --sweep scenarios/sweeps/robots_tuning.yaml`.
-# solo12 with robot.collision: primitives (mesh feet: a DART step about 60x slower). The field as in
+# anymal_c with robot.collision: feet_and_trunk (leg meshes out: about 3x faster); solo12 with robot.collision:
+# primitives (mesh feet: a DART step about 60x slower). The field as in
 # robots_envelope.yaml.
 scenario: ../robot_turn.yaml
 set:
@@ -21,7 +22,7 @@ grid:
     - {model: hunter}
     - {model: a1}
     - {model: solo12, collision: primitives}
-    - {model: anymal_c}
+    - {model: anymal_c, collision: feet_and_trunk}
   relative.radius: [2, 3.5, 7]
   fmus.ctrl.parameters.turn_dir: [1, -1]
   relative.stride: [1, 1.5]
