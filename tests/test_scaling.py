@@ -102,6 +102,20 @@ def test_body_length_alone_moves_only_the_curvature_and_shift_rules():
         assert wide[name] == SHIPPED[name], name
 
 
+def test_stride_is_capped_at_the_reference_fraction_of_the_body_length():
+    """Hips at 0.6 of the distance, legs as they are (l = 1.22 L where the reference's is 0.73 L): the stride is
+    0.1 x 0.6 = 0.06 m, not the l rule's 0.1 m; c1 at that stride is the l rule's (legs unchanged: the reference's
+    c1 at its default stride, -0.0364 m); a longer body than the reference's keeps the l rule's stride."""
+    short = params.defaults(_scaled_copy(body=0.6))
+    assert short["stride"] == pytest.approx(0.06, rel=1e-12)
+    assert float(ellipse_centre(short["foot_x"], short["foot_x_slope"], short["stride"])) == pytest.approx(
+        -0.0364, rel=1e-12)
+    assert params.defaults(_scaled_copy(body=1.5))["stride"] == SHIPPED["stride"]
+    longer_legs = params.defaults(_scaled_copy(length=1.2))
+    assert longer_legs["stride"] == pytest.approx(0.1, rel=1e-12)  # capped by L (unchanged), not 0.12
+    assert longer_legs["foot_height"] == pytest.approx(0.08 * 1.2, rel=1e-12)
+
+
 def _weak_knee(folder: Path) -> Path:
     text = default_urdf().read_text().replace('<limit lower="-2.7" upper="0.0" effort="40"',
                                               '<limit lower="-2.7" upper="0.0" effort="1"')
@@ -187,9 +201,15 @@ def test_heldout_robots_load_with_their_stated_laws(tmp_path):
     ref = scaling.groups(REF, SHIPPED)
     for r in (half, long):
         got = scaling.groups(r, params.defaults(r))
-        for k in ("tau_hip", "tau_knee", "froude", "omega_stance"):
+        for k in ("tau_hip", "tau_knee", "omega_stance"):
             assert got[k] == pytest.approx(ref[k], rel=1e-12), (r.name, k)
         assert feasibility.check(r, params.defaults(r)) == []
+    # hunter_half keeps the gait's Froude number; longleg's legs (l = 1.03 L, the reference's 0.73 L) put its stride
+    # at the cap 0.1 L / 0.6 = 0.08 m, not 0.1 x 1.12 = 0.112 m, so its Froude number is (0.08 / 0.112)^2 of it
+    assert scaling.groups(half, params.defaults(half))["froude"] == pytest.approx(ref["froude"], rel=1e-12)
+    assert params.defaults(long)["stride"] == pytest.approx(0.08, rel=1e-12)
+    assert scaling.groups(long, params.defaults(long))["froude"] == pytest.approx(
+        ref["froude"] * (0.08 / 0.112) ** 2, rel=1e-12)
     res = _run("robot", "show", str(files["longleg"]))
     assert res.returncode == 0 and "knee forward" in res.stdout, res.stderr
 

@@ -8,6 +8,12 @@ the constants. A rule keeps the reference robot's dimensionless groups on every 
 
 - lengths along the stride and the height follow l (the stride l_f and h_f of eqs. 1 and 3, the stance depth -c3,
   c1, the reflex's lift): a geometrically similar gait, the same joint angles;
+- except that the stride is at most the reference robot's fraction of L (the smaller of the l rule and the
+  reference's stride times L / L_reference): at r = k L the trunk turns l_f / (k L) per step, so a robot whose legs
+  are long for its body (l = 1.11 L, where the reference's l is 0.73 L) would turn further per step than the tuned
+  robot ever did, and the 4WS steering of eq. 4 (angles ~ L / r) and the stepwise compensation's loop per step
+  (Figs. 15-16) with it; the smaller of the two keeps both the leg's excursion and the turn per step within the
+  reference's (its Froude number is then below the reference's);
 - the period T (eqs. 1-3) and the ramp time (eq. 7) follow sqrt(l/g): with l_f ~ l the gait's Froude number
   Fr = v^2 / (g l), v = 2 l_f / T, is the reference robot's;
 - the admittance's stiffnesses (K, K_min, K_max and v_sz, i_sz of eq. 13) follow m g / l: the stance leg's natural
@@ -80,7 +86,7 @@ class Rule:
 
 
 RULES: dict[str, Rule] = {
-    "stride": Rule("l", "l_f of eq. 1: a stride the same fraction of the leg"),
+    "stride": Rule("l", "l_f of eq. 1: a stride the same fraction of the leg, at most the reference's fraction of L"),
     "foot_height": Rule("l", "h_f of eq. 3: swing clearance the same fraction of the leg (bumps are % of stance)"),
     "stance_height": Rule("l", "-c3 of eq. 3: the same joint angles at the nominal stance"),
     "foot_x": Rule("l", "c1 of eq. 1 at the robot's default stride ~ l (see the module docstring)"),
@@ -131,6 +137,7 @@ def scaled(robot: RobotDescription, reference: RobotDescription,
         f = group(robot) / group(reference)
         v = values[name]
         out[name] = tuple(a * f for a in v) if isinstance(v, tuple) else v * f
+    out["stride"] = min(out["stride"], values["stride"] * (robot.body_length / reference.body_length))
     slope = values["foot_x_slope"]
     c1 = (values["foot_x"] + slope * (values["stride"] - FOOT_X_STRIDE)) * (robot.leg_length / reference.leg_length)
     out["foot_x"] = c1 - slope * (out["stride"] - FOOT_X_STRIDE)
