@@ -238,3 +238,36 @@ def test_ellipse_centre_moves_with_the_stride_by_hand():
     assert trajectory.ellipse_centre(-0.0364, 0.164, 0.1) == -0.0364  # the paper's stride: foot_x as it is
     assert float(trajectory.ellipse_centre(-0.0364, 0.164, 0.2)) == pytest.approx(-0.0364 + 0.0164, abs=1e-15)
     assert float(trajectory.ellipse_centre(-0.0364, 0.164, 0.05)) == pytest.approx(-0.0364 - 0.0082, abs=1e-15)
+
+
+def test_line_errors_by_hand():
+    """The straight trot's line (a left-turn circle of infinite radius): d = + to the right of the line, e_psi = +
+    pointing left, for a line through (1, 2) heading 30 deg."""
+    yaw = math.radians(30.0)
+    ax, ay = 1.0, 2.0
+    left = np.array([-math.sin(yaw), math.cos(yaw)])
+    along = np.array([math.cos(yaw), math.sin(yaw)])
+    for offset in (0.1, -0.1):  # a chord parallel to the line, offset to its left (+) or right (-)
+        p0 = np.array([ax, ay]) + offset * left + 0.3 * along
+        p1 = p0 + 0.2 * along
+        d, e = compensation.line_errors(*p0, *p1, ax, ay, yaw)
+        assert (float(d), float(e)) == pytest.approx((-offset, 0.0), abs=1e-14)
+    for tilt in (10.0, -10.0):  # a chord from the anchor at tilt deg to the line: e_psi = tilt, d by numpy
+        heading = yaw + math.radians(tilt)
+        p1 = np.array([ax, ay]) + 0.5 * np.array([math.cos(heading), math.sin(heading)])
+        d, e = compensation.line_errors(ax, ay, *p1, ax, ay, yaw)
+        assert float(e) == pytest.approx(math.radians(tilt), abs=1e-14)
+        assert float(d) == pytest.approx(-float(np.dot(p1 - [ax, ay], left)), abs=1e-14)
+        assert float(d) == pytest.approx(-0.5 * math.sin(math.radians(tilt)), abs=1e-14)
+    # the heading error wraps: a chord heading 175 deg against a line heading -175 deg points 10 deg right
+    d, e = compensation.line_errors(0.0, 0.0, -1.0, math.tan(math.radians(5.0)), 0.0, 0.0, math.radians(-175.0))
+    assert float(e) == pytest.approx(math.radians(-10.0), abs=1e-13)
+    assert float(compensation.line_yaw_error(math.radians(179.0), math.radians(-179.0))) == pytest.approx(
+        math.radians(-2.0), abs=1e-13)
+    # it is the limit of the left circle tangent to the line at the anchor: at r = 1e4 m the errors agree
+    cx, cy = compensation.circle_centre(ax, ay, yaw, 1e4, 1.0)
+    p0 = np.array([ax, ay]) + 0.05 * left + 0.3 * along
+    p1 = p0 + 0.2 * np.array([math.cos(yaw + 0.02), math.sin(yaw + 0.02)])
+    dc, ec = compensation.circle_errors(*p0, *p1, cx, cy, 1e4, 1.0)
+    dl, el = compensation.line_errors(*p0, *p1, ax, ay, yaw)
+    assert (float(dl), float(el)) == pytest.approx((float(dc), float(ec)), abs=1e-4)

@@ -21,6 +21,12 @@ tighter by up to comp_threshold, or out of the circle down to a path curvature o
 stride and the steering (stage 1: eqs. (4)-(7) use kappa_d + u1); the excess moves the feet laterally (stage 2,
 eq. 14, m = -dir shift_gain u2, bounded by the leg workspace). The threshold is a curvature, not a fraction of
 1/r: the disturbances it must absorb (a bump's heading kick, the gait's path wander) do not shrink with 1/r.
+
+The straight trot (turn_dir = 0) follows a line the same way (added to the paper, whose Figs. 15-16 follow a
+circle; a line is the circle of infinite radius): anchored once on the trunk's position and heading after the
+start-up, with d the signed lateral offset from it (:func:`line_errors`, + to the right of the line) and e_psi the
+chord's heading error (+ pointing left), so the line is the limit of a left-turn circle (direction +1, kappa_d = 0)
+and the same :func:`correction`, bounds (+-comp_threshold around kappa_d = 0) and stage-2 shift apply.
 """
 
 from __future__ import annotations
@@ -56,6 +62,28 @@ def yaw_error(x, y, yaw, cx, cy, direction):
     position (x, y): the stand-in for the chord's direction when the trunk has not travelled (a chord shorter than
     l_f, caught on a bump and pivoting), where the chord's direction means nothing but the yaw still does."""
     return direction * wrap_angle(yaw - tangent(x, y, cx, cy, direction))
+
+
+def line_errors(x0, y0, x1, y1, ax, ay, yaw):
+    """(d, e_psi) over one period's chord from (x0, y0) to (x1, y1) against the anchored line through (ax, ay) with
+    heading yaw: lateral offset d = (p1 - a) . (sin yaw, -cos yaw) (m, + to the right of the line) and heading
+    error e_psi = wrap(chord direction - yaw) (rad, + pointing left). These are :func:`circle_errors` of the
+    left-turn circle tangent to the line at its anchor in the limit of infinite radius (right is outside it, left
+    is into it), so a positive correction turns left (the line's steering sign is +1)."""
+    heading = ca.atan2(y1 - y0, x1 - x0)
+    return line_offset(x1, y1, ax, ay, yaw), wrap_angle(heading - yaw)
+
+
+def line_offset(x, y, ax, ay, yaw):
+    """Signed lateral offset (m, + to the right) of the point (x, y) from the line through (ax, ay) with heading
+    yaw: (p - a) . (sin yaw, -cos yaw)."""
+    return (x - ax) * ca.sin(yaw) - (y - ay) * ca.cos(yaw)
+
+
+def line_yaw_error(yaw, line_yaw):
+    """Heading error (rad, + pointing left) of the trunk's yaw against the line's heading: :func:`yaw_error`'s
+    stand-in for a chord shorter than l_f, on a line."""
+    return wrap_angle(yaw - line_yaw)
 
 
 def correction(d, e_psi, integral, gain):

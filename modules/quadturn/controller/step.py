@@ -14,9 +14,11 @@ Choices the paper leaves open, each documented where it is made:
 - a mode change fades the geometric term in or out linearly over ``ramp_time``;
 - the turning error is measured against the desired circle (:mod:`quadturn.controller.compensation`), anchored
   on the trunk's pose at the first sample of period 2 (period 1 is the start-up ramp) and again whenever r or the
-  direction changes; it is updated at the end of each step (``comp_updates`` = 2: phases 0.5 and 1 of the period;
-  1: once per period) from the ``pos`` and ``rpy`` inputs, each sample's chord spanning the last whole period so
-  the in-step sway cancels;
+  direction changes; a straight trot (turn_dir 0, added to the paper) follows the line anchored the same way, as a
+  left-turn circle of infinite radius (kappa_d = 0, steering sign +1; ``radial_error`` is then its lateral
+  offset); it is updated at the end of each step (``comp_updates`` = 2: phases 0.5 and 1 of the period; 1: once
+  per period) from the ``pos`` and ``rpy`` inputs, each sample's chord spanning the last whole period so the
+  in-step sway cancels;
 - stage 1 adds the correction to the curvature of eqs. (4)-(7), up to comp_threshold (1/m) tighter and down to
   a path curvature of -comp_threshold (turning out of the circle); stage 2 turns the excess into the lateral
   shift m̄ of eq. (14), reached by a cubic over one sample interval and bounded by shift_max (the leg workspace); the
@@ -86,6 +88,8 @@ STATE = (
     ("dyaw_hist", POSE_HISTORY, 0.0),
     ("centre", 2, 0.0),
     ("k_anchor", 1, 0.0),
+    ("line", 3, 0.0),
+    ("line_set", 1, 0.0),
     ("integral", 1, 0.0),
     ("u_corr", 1, 0.0),
     ("m_from", 1, 0.0),
@@ -176,9 +180,13 @@ def ctrl_step(knees: tuple[float, ...] = KNEES_BACK) -> ca.Function:
 
     # Stepwise compensation (Figs. 15-16): the curvature correction, updated once per step below, split into the
     # stage-1 part u1 (stride and steering) and the stage-2 excess u2 (lateral shift).
+    # A straight trot (direction 0) follows a line as the limit of a left-turn circle: kappa_d = 0 in the bounds and
+    # a steering sign of +1 (quadturn.controller.compensation.line_errors).
     kappa_d = 1.0 / P["radius"]
-    comp_on = ca.logic_and(enable > 0.5, ca.fabs(direction) > 0.5)
-    less, more = compensation.stage_bounds(P["comp_threshold"], kappa_d)
+    straight = ca.fabs(direction) < 0.5
+    comp_on = enable > 0.5
+    steer_sign = ca.if_else(straight, 1.0, direction)
+    less, more = compensation.stage_bounds(P["comp_threshold"], ca.if_else(straight, 0.0, kappa_d))
     u1, _ = compensation.stage_split(s["u_corr"], less, more)
 
     # Curvature (eq. 7's l̄_f(t) and eq. 4's rotation follow it): the commanded dir / r by a cubic over ramp_time,
@@ -188,7 +196,7 @@ def ctrl_step(knees: tuple[float, ...] = KNEES_BACK) -> ca.Function:
     updates = ca.if_else(twice, 2.0, 1.0)
     k_user = _retarget(s, nx, "k", direction * ca.fmin(kappa_d, k_max), DT / P["ramp_time"])
     k_corr = _retarget(s, nx, "c", enable * u1, DT * updates / period)
-    kappa = ca.fmin(ca.fmax(k_user + direction * k_corr, -k_max), k_max)
+    kappa = ca.fmin(ca.fmax(k_user + steer_sign * k_corr, -k_max), k_max)
 
     # Gait clock, phase and start-up amplitude. The phase counts whole samples (N = round(T / DT) per period), so
     # the gait is exactly periodic in floating point.
@@ -236,18 +244,29 @@ def ctrl_step(knees: tuple[float, ...] = KNEES_BACK) -> ca.Function:
     update = ca.logic_and(sampled, ca.logic_and(comp_on, s["periods"] >= COMP_START))
     k_signed = direction * kappa_d
     anchor = ca.logic_and(update, ca.fabs(s["k_anchor"] - k_signed) > 1e-12)
+    # The line is anchored at a period's end (phase 0, the start of the metrics' window after two periods), so its
+    # heading is the trunk's yaw at the gait phase the drifts are measured from; samples before it do nothing.
+    line_wait = ca.logic_and(straight, s["line_set"] < 0.5)
+    anchor_line = ca.logic_and(update, ca.logic_and(line_wait, wrap))
     # A sample whose chord over the last period is shorter than l_f, half the nominal travel (the trunk caught on a
     # bump, pivoting), has no usable chord direction: its heading error is the trunk yaw's, and the integral holds.
-    step = ca.logic_and(update, ca.logic_not(anchor))
+    step = ca.logic_and(update, ca.logic_not(ca.logic_or(anchor, line_wait)))
     follow = ca.logic_and(step, chord >= P["stride"])
     gain = P["comp_gain"] / ca.fmax(2.0 * P["stride"], 0.02)
     px, py = i["pos"][0], i["pos"][1]
     cx, cy = compensation.circle_centre(px, py, yaw, P["radius"], direction)
     nx["centre"] = ca.if_else(anchor, ca.vertcat(cx, cy), s["centre"])
     nx["k_anchor"] = ca.if_else(comp_on, ca.if_else(anchor, k_signed, s["k_anchor"]), 0.0)
-    d_r, e_chord = compensation.circle_errors(p_ago[0], p_ago[1], px, py, s["centre"][0], s["centre"][1],
-                                              P["radius"], direction)
-    e_psi = ca.if_else(follow, e_chord, compensation.yaw_error(px, py, yaw, s["centre"][0], s["centre"][1], direction))
+    nx["line"] = ca.if_else(anchor_line, ca.vertcat(px, py, yaw), s["line"])
+    nx["line_set"] = ca.if_else(ca.logic_and(comp_on, straight), ca.if_else(anchor_line, 1.0, s["line_set"]), 0.0)
+    ax, ay, a_yaw = s["line"][0], s["line"][1], s["line"][2]
+    d_c, e_c = compensation.circle_errors(p_ago[0], p_ago[1], px, py, s["centre"][0], s["centre"][1],
+                                          P["radius"], direction)
+    d_l, e_l = compensation.line_errors(p_ago[0], p_ago[1], px, py, ax, ay, a_yaw)
+    d_r, e_chord = ca.if_else(straight, d_l, d_c), ca.if_else(straight, e_l, e_c)
+    e_yaw = ca.if_else(straight, compensation.line_yaw_error(yaw, a_yaw),
+                       compensation.yaw_error(px, py, yaw, s["centre"][0], s["centre"][1], direction))
+    e_psi = ca.if_else(follow, e_chord, e_yaw)
     i_max = 0.5 * more / ca.fmax(gain ** 3, 1e-12)
     integral = ca.fmin(ca.fmax(s["integral"] + ca.if_else(follow, d_r * arc / updates, 0.0), -i_max), i_max)
     nx["integral"] = ca.if_else(comp_on, integral, 0.0)
@@ -255,12 +274,15 @@ def ctrl_step(knees: tuple[float, ...] = KNEES_BACK) -> ca.Function:
     nx["u_corr"] = ca.if_else(comp_on, ca.if_else(update, u_new, s["u_corr"]), 0.0)
     _, u2_next = compensation.stage_split(nx["u_corr"], less, more)
     anchored = ca.logic_and(comp_on, ca.fabs(nx["k_anchor"]) > 0.0)
-    stage = ca.if_else(anchored, ca.if_else(ca.fabs(u2_next) > 0.0, 2.0, 1.0), 0.0)
+    on_line = ca.logic_and(comp_on, ca.logic_and(straight, nx["line_set"] > 0.5))
+    stage = ca.if_else(ca.logic_or(anchored, on_line), ca.if_else(ca.fabs(u2_next) > 0.0, 2.0, 1.0), 0.0)
     r_anchor = 1.0 / ca.fmax(ca.fabs(nx["k_anchor"]), 1e-12)
-    radial = ca.if_else(anchored, ca.norm_2(nx["p_prev"] - nx["centre"]) - r_anchor, 0.0)
+    lateral = compensation.line_offset(nx["p_prev"][0], nx["p_prev"][1], nx["line"][0], nx["line"][1], nx["line"][2])
+    radial = ca.if_else(anchored, ca.norm_2(nx["p_prev"] - nx["centre"]) - r_anchor,
+                        ca.if_else(on_line, lateral, 0.0))
     r_est = ca.if_else(nx["periods"] >= POSE_HISTORY + 1,
                        turning.arc_radius(ca.sum1(nx["arc_hist"]), ca.sum1(nx["dyaw_hist"]), direction), 0.0)
-    shift_to = ca.if_else(comp_on, compensation.lateral_shift(u2_next, direction, P["shift_gain"], P["shift_max"]),
+    shift_to = ca.if_else(comp_on, compensation.lateral_shift(u2_next, steer_sign, P["shift_gain"], P["shift_max"]),
                           0.0)
     m_shift = enable * _retarget(s, nx, "m", shift_to, DT * updates / period,
                                  allowed=ca.logic_or(sampled, ca.logic_not(comp_on)))

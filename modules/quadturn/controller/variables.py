@@ -84,9 +84,11 @@ PARAMETERS = (
          variability="tunable"),
     _par("comp_threshold", "1/m", 0.6, "Stage-1 bounds: tighten by up to it, turn out to a curvature of -it; the "
          "correction beyond is stage 2 (Fig. 15)", 0.0, 5.0, variability="tunable"),
-    _par("comp_gain", "1", 0.45, "Pole of the circle following per step period (Figs. 15-16): g = comp_gain / "
-         "(2 l_f), curvature correction 3g^2 d - 3g e_psi + g^3 (sum d ds)", 0.0, 2.0, variability="tunable"),
-    _par("comp_enable", "1", 1, "Stepwise turning-error compensation on (1) or off (0)", 0, 1, type="Integer",
+    _par("comp_gain", "1", 0.45, "Pole of the circle (or line) following per step period (Figs. 15-16): g = "
+         "comp_gain / (2 l_f), curvature correction 3g^2 d - 3g e_psi + g^3 (sum d ds)", 0.0, 2.0,
+         variability="tunable"),
+    _par("comp_enable", "1", 1, "Stepwise turning-error compensation on (1) or off (0); with turn_dir 0 it follows "
+         "the line anchored after the start-up", 0, 1, type="Integer",
          variability="tunable"),
     _par("comp_updates", "1", 2, "Updates of the circle following per step period: 1 (end of period) or 2 (also "
          "at the pair switch)", 1, 2, type="Integer", variability="tunable"),
@@ -139,10 +141,12 @@ OUTPUTS = (
     _out("O_geo", "m", 1, "Geometric roll compensation gain*O_i, + on left legs, - on right (eq. 12)"),
     _out("r_est", "m", 1, "Estimated actual turning radius over the last 4 step periods (0 until the end of "
          "period 5, at most 1e4 for a straight path; display only)", lo=0.0, hi=1e4),
-    _out("comp_stage", "1", 1, "Stepwise compensation stage: 0 off/settling, 1 stride+steering, 2 lateral shift",
+    _out("comp_stage", "1", 1, "Stepwise compensation stage: 0 off/settling, 1 stride+steering, 2 lateral shift "
+         "(on a circle, or on the anchored line of a straight trot)",
          lo=0.0, hi=2.0),
     _out("radial_error", "m", 1, "Distance of the trunk outside the anchored desired circle at the last update of "
-         "the compensation (r_a - r_d of Fig. 16; 0 while it is off)"),
+         "the compensation (r_a - r_d of Fig. 16; 0 while it is off); in a straight trot (turn_dir 0) its lateral "
+         "offset from the anchored line, + to the right (the outside of a left-turn circle)"),
     _out("m_shift", "m", 1, "Lateral foot shift m (eq. 14), + to the left"),
     _out("phase", "1", 1, "Gait phase in [0, 1): fraction of the step period T", lo=0.0, hi=1.0),
     _out("kappa", "1/m", 1, "Curvature in use (dir/r after the cubic ramp and the stage-1 correction)"),
