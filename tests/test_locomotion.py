@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from quadturn import metrics, scenario
+from quadturn import metrics, models, scenario
 from quadturn.controller import params
 from quadturn.master import Execution
 from quadturn.master.outputs import summary
@@ -39,18 +39,34 @@ def run(name: str, *overrides: str):
     return result, summary(result)
 
 
-@pytest.mark.parametrize("contact", [
-    pytest.param((), id="default", marks=pytest.mark.xfail(strict=True, reason=(
-        "with the default NSGS the straight trot drifts -4.98 deg and 12 cm/m (-1.44 m over 11.7 m, measured): it has "
-        "no heading feedback, and NSGS's Gauss-Seidel sweep breaks the mirror symmetry Dantzig's pivoting keeps "
-        "(docs/background/results.md)"))),
-    pytest.param(BEFORE_26, id="dantzig")])
-def test_straight_trot_holds_heading_and_line(contact):
-    _, s = run("straight_trot", *contact)
+def _holds_heading_and_line(s):
     assert s["status"] == "completed"
     assert abs(s["heading_drift_deg"]) < 2.0
     assert abs(s["lateral_drift_m"]) / s["forward_distance_m"] < 0.02  # < 2 cm per metre travelled
     assert s["forward_distance_m"] > 10.0
+
+
+@pytest.mark.parametrize("contact", [pytest.param((), id="default"), pytest.param(BEFORE_26, id="dantzig")])
+def test_straight_trot_holds_heading_and_line(contact):
+    """The line following of the straight trot (quadturn.controller.compensation.line_errors). Measured: the
+    default (NSGS) 0.01 deg and 0.03 cm/m (without it -4.98 deg and 12 cm/m), Dantzig 1.19 deg and 0.02 cm/m."""
+    _holds_heading_and_line(run("straight_trot", *contact)[1])
+
+
+TUNING_ROBOTS = [pytest.param(name, marks=pytest.mark.skipif(
+    name != models.DEFAULT and not models.example_robot_data(), reason=f"needs {models.INSTALL}"))
+    for name in (models.DEFAULT, "a1", "solo12", "anymal_c")]
+"""The robots issue 28 tunes on (the example-robot-data ones skipped with the install command when it is missing)."""
+ROBOT_OVERRIDES = {models.DEFAULT: (), "solo12": ("robot.model=solo12", "robot.collision=primitives")}
+"""A tuning robot's overrides: its model, and for solo12 primitive feet (its meshes make a run about 60x slower)."""
+
+
+@pytest.mark.parametrize("robot", TUNING_ROBOTS)
+def test_straight_trot_holds_heading_and_line_on_each_tuning_robot(robot):
+    """Issue 28's goal for the straight trot, 60 s on flat ground with the robot's defaults. Measured (heading drift,
+    lateral drift per metre): hunter 0.01 deg / 0.03 cm, a1 1.60 / 0.30, solo12 0.46 / 0.00, anymal_c 1.27 / 0.02
+    (without the line following -4.98 / 12.3, -29.8 / 27.7, -0.86 / 1.74, -48.7 / 85.0)."""
+    _holds_heading_and_line(run("straight_trot", *ROBOT_OVERRIDES.get(robot, (f"robot.model={robot}",)))[1])
 
 
 @pytest.mark.parametrize("direction", [1, -1])

@@ -23,10 +23,13 @@ eq. 14, m = -dir shift_gain u2, bounded by the leg workspace). The threshold is 
 1/r: the disturbances it must absorb (a bump's heading kick, the gait's path wander) do not shrink with 1/r.
 
 The straight trot (turn_dir = 0) follows a line the same way (added to the paper, whose Figs. 15-16 follow a
-circle; a line is the circle of infinite radius): anchored once on the trunk's position and heading after the
-start-up, with d the signed lateral offset from it (:func:`line_errors`, + to the right of the line) and e_psi the
-chord's heading error (+ pointing left), so the line is the limit of a left-turn circle (direction +1, kappa_d = 0)
-and the same :func:`correction`, bounds (+-comp_threshold around kappa_d = 0) and stage-2 shift apply.
+circle; a line is the circle of infinite radius): anchored once on the trunk's position and heading at the end of
+the second period (the gait phase the drift metrics start from), with d the signed lateral offset from it
+(:func:`line_errors`, + to the right of the line) and e_psi the chord's heading error (+ pointing left), so the line
+is the limit of a left-turn circle (direction +1, kappa_d = 0) and the same :func:`correction`, bounds
+(+-comp_threshold around kappa_d = 0) and stage-2 shift apply, with its own pole line_gain (0.3: at comp_gain's
+0.45 a1's straight trot oscillates between the bounds and turns away; measured on the four tuning robots, 0.25 and
+0.3 hold all four within 2 deg and 2 cm/m, 0.2 and 0.35 do not).
 """
 
 from __future__ import annotations

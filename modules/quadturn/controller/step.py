@@ -14,11 +14,11 @@ Choices the paper leaves open, each documented where it is made:
 - a mode change fades the geometric term in or out linearly over ``ramp_time``;
 - the turning error is measured against the desired circle (:mod:`quadturn.controller.compensation`), anchored
   on the trunk's pose at the first sample of period 2 (period 1 is the start-up ramp) and again whenever r or the
-  direction changes; a straight trot (turn_dir 0, added to the paper) follows the line anchored the same way, as a
-  left-turn circle of infinite radius (kappa_d = 0, steering sign +1; ``radial_error`` is then its lateral
-  offset); it is updated at the end of each step (``comp_updates`` = 2: phases 0.5 and 1 of the period; 1: once
-  per period) from the ``pos`` and ``rpy`` inputs, each sample's chord spanning the last whole period so the
-  in-step sway cancels;
+  direction changes; a straight trot (turn_dir 0, added to the paper) follows a line anchored at the end of period
+  2, as a left-turn circle of infinite radius (kappa_d = 0, steering sign +1, pole line_gain; ``radial_error`` is
+  then its lateral offset); it is updated at the end of each step (``comp_updates`` = 2: phases 0.5 and 1 of the
+  period; 1: once per period) from the ``pos`` and ``rpy`` inputs, each sample's chord spanning the last whole
+  period so the in-step sway cancels;
 - stage 1 adds the correction to the curvature of eqs. (4)-(7), up to comp_threshold (1/m) tighter and down to
   a path curvature of -comp_threshold (turning out of the circle); stage 2 turns the excess into the lateral
   shift m̄ of eq. (14), reached by a cubic over one sample interval and bounded by shift_max (the leg workspace); the
@@ -252,7 +252,7 @@ def ctrl_step(knees: tuple[float, ...] = KNEES_BACK) -> ca.Function:
     # bump, pivoting), has no usable chord direction: its heading error is the trunk yaw's, and the integral holds.
     step = ca.logic_and(update, ca.logic_not(ca.logic_or(anchor, line_wait)))
     follow = ca.logic_and(step, chord >= P["stride"])
-    gain = P["comp_gain"] / ca.fmax(2.0 * P["stride"], 0.02)
+    gain = ca.if_else(straight, P["line_gain"], P["comp_gain"]) / ca.fmax(2.0 * P["stride"], 0.02)
     px, py = i["pos"][0], i["pos"][1]
     cx, cy = compensation.circle_centre(px, py, yaw, P["radius"], direction)
     nx["centre"] = ca.if_else(anchor, ca.vertcat(cx, cy), s["centre"])
