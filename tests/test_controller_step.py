@@ -235,6 +235,42 @@ def test_compensation_steers_by_yaw_through_samples_without_travel():
     np.testing.assert_allclose(kappa[5500:6500], kappa[5499], rtol=0, atol=1e-15)  # one target from 5.0 to 6.5 s
 
 
+def test_straight_trot_follows_the_line_anchored_at_the_end_of_period_two():
+    """turn_dir 0: the line is anchored on the trunk's pose at the end of period 2 (step 1999); a trunk whose path
+    runs 0.01 rad left of its yaw of 0.3 rad drifts left of it, d = -s sin(0.01) (+ right), and each sample's
+    correction is 3g^2 d - 3g e_psi + g^3 sum d ds with e_psi = +0.01 (+ left) and g = line_gain / (2 l_f),
+    steered with the sign of a left turn; ``radial_error`` reports d."""
+    d = params.defaults()
+    g, thr = d["line_gain"] / (2 * d["stride"]), d["comp_threshold"]
+    yaw0, crab, v = 0.3, 0.01, 0.25
+
+    def pos(t):
+        return np.array([v * t * math.cos(yaw0 + crab), v * t * math.sin(yaw0 + crab)])
+
+    def crabbing(t):
+        u = synthetic_inputs(t)
+        u[_slice("input", "pos")] = [*pos(t), 0.38]
+        u[_slice("input", "rpy")][2] = yaw0
+        return u
+
+    ys = run(9.0, {"turn_dir": 0}, inputs=crabbing)
+    stage, kappa, radial = (col(ys, n)[:, 0] for n in ("comp_stage", "kappa", "radial_error"))
+    assert np.all(stage[:1999] == 0.0) and np.all(stage[1999:] == 1.0) and np.all(col(ys, "m_shift") == 0.0)
+    assert np.all(kappa[:2000] == 0.0) and radial[1999] == 0.0
+    a, right = pos(1999 * DT), np.array([math.sin(yaw0), -math.cos(yaw0)])
+    integral = 0.0
+    for k in range(2499, 9000, 500):
+        p1, p0 = pos(k * DT), pos((k - 1000) * DT)
+        dk = float(np.dot(p1 - a, right))
+        assert dk == pytest.approx(-v * (k - 1999) * DT * math.sin(crab), rel=1e-9)  # left of the line: d < 0
+        integral += dk * float(np.linalg.norm(p1 - p0)) / 2
+        u = 3 * g * g * dk - 3 * g * crab + g**3 * integral
+        assert radial[k] == pytest.approx(dk, abs=1e-12)
+        if k + 500 < len(kappa):
+            assert kappa[k + 500] == pytest.approx(min(max(u, -thr), thr), rel=1e-9)
+    assert kappa[-1] < 0.0  # turns right, back toward the line
+
+
 @pytest.mark.parametrize(
     "name,value,fragment",
     [("period", 0.0, "period"), ("radius", 0.17, "radius"), ("imp_M", 0.0, "imp_M"), ("imp_K", -1.0, "imp_K"),
