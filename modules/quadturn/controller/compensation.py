@@ -27,9 +27,8 @@ circle; a line is the circle of infinite radius): anchored once on the trunk's p
 the second period (the gait phase the drift metrics start from), with d the signed lateral offset from it
 (:func:`line_errors`, + to the right of the line) and e_psi the chord's heading error (+ pointing left), so the line
 is the limit of a left-turn circle (direction +1, kappa_d = 0) and the same :func:`correction`, bounds
-(+-comp_threshold around kappa_d = 0) and stage-2 shift apply, with its own pole line_gain (0.3: at comp_gain's
-0.45 a1's straight trot oscillates between the bounds and turns away; measured on the four tuning robots, 0.25 and
-0.3 hold all four within 2 deg and 2 cm/m, 0.2 and 0.35 do not).
+(+-comp_threshold around kappa_d = 0) and stage-2 shift apply, with its own pole line_gain (0.3, chosen on the
+four tuning robots: docs/background/results.md, "The straight trot follows a line").
 """
 
 from __future__ import annotations

@@ -26,8 +26,8 @@ the constants. A rule keeps the reference robot's dimensionless groups on every 
   1/l; its lateral shift (eq. 14) moves the support sideways, so its bound follows b (the same fraction of the
   support's half width) and its gain, a shift per curvature, b L;
 - gains on quantities the controller already scales are dimensionless and not scaled: geo_gain multiplies O_i =
-  b/2 sin(...) of eq. 12, pitch_gain the lift 0.5 h sin(pitch), comp_gain is a pole per step period, and
-  foot_x_slope is a length per length.
+  b/2 sin(...) of eq. 12, pitch_gain the lift 0.5 h sin(pitch), comp_gain and line_gain are poles per step period,
+  and foot_x_slope is a length per length.
 
 c1 (``foot_x``) is the ellipse centre at the absolute stride :data:`~quadturn.controller.trajectory.FOOT_X_STRIDE`
 (eq. 1 with the slope added to the paper): the rule scales c1 at the robot's own default stride by l, so c1 at k
@@ -107,6 +107,7 @@ RULES: dict[str, Rule] = {
     "reflex_force": Rule("m g", "contact force that marks an obstruction: the same fraction of the weight"),
     "comp_threshold": Rule("1/L", "a curvature (Fig. 15): the radii are in units of L"),
     "comp_gain": Rule("1", "pole of the circle following per step period: dimensionless"),
+    "line_gain": Rule("1", "pole of the straight trot's line following per step period: dimensionless"),
     "shift_gain": Rule("b L", "lateral shift (eq. 14) per curvature: a shift ~ b per curvature ~ 1/L"),
     "shift_max": Rule("b", "bound of the lateral shift m of eq. 14: the same fraction of the support's half width"),
 }

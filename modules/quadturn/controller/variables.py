@@ -84,11 +84,11 @@ PARAMETERS = (
          variability="tunable"),
     _par("comp_threshold", "1/m", 0.6, "Stage-1 bounds: tighten by up to it, turn out to a curvature of -it; the "
          "correction beyond is stage 2 (Fig. 15)", 0.0, 5.0, variability="tunable"),
-    _par("comp_gain", "1", 0.45, "Pole of the circle (or line) following per step period (Figs. 15-16): g = "
+    _par("comp_gain", "1", 0.45, "Pole of the circle following per step period (Figs. 15-16): g = "
          "comp_gain / (2 l_f), curvature correction 3g^2 d - 3g e_psi + g^3 (sum d ds)", 0.0, 2.0,
          variability="tunable"),
     _par("line_gain", "1", 0.3, "comp_gain's counterpart for the line of a straight trot (turn_dir 0, added to the "
-         "paper): g = line_gain / (2 l_f); at comp_gain's 0.45 a1's straight trot oscillates and turns away",
+         "paper): g = line_gain / (2 l_f); chosen on the tuning robots, where comp_gain's 0.45 turns a1 by 4.3 deg",
          0.0, 2.0, variability="tunable"),
     _par("comp_enable", "1", 1, "Stepwise turning-error compensation on (1) or off (0); with turn_dir 0 it follows "
          "the line anchored after the start-up", 0, 1, type="Integer",
