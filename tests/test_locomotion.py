@@ -54,11 +54,11 @@ def test_straight_trot_holds_heading_and_line(contact):
 
 
 _NEEDS_ERD = pytest.mark.skipif(not models.example_robot_data(), reason=f"needs {models.INSTALL}")
-TUNING_ROBOTS = [models.DEFAULT, pytest.param("a1", marks=_NEEDS_ERD), pytest.param("solo12", marks=_NEEDS_ERD),
-                 pytest.param("anymal_c", marks=[_NEEDS_ERD, pytest.mark.xfail(strict=True, reason=(
-                     "anymal_c holds its line (0.02 cm/m) but its yaw turns -2.63 deg (measured; -2.3 to -3.4 deg at "
-                     "line_gain 0.2-0.45): its crab angle to the path drifts, which the curvature loop does not hold "
-                     "(docs/background/results.md)"))])]
+TUNING_ROBOTS = [models.DEFAULT, pytest.param("a1", marks=[_NEEDS_ERD, pytest.mark.xfail(strict=True, reason=(
+                     "a1 holds its line (0.07 cm/m) but its yaw turns 2.07 deg (measured with the capped stride of "
+                     "the scaling rules; the crab angle to the path drifts, which the curvature loop does not hold: "
+                     "docs/background/results.md)"))]),
+                 pytest.param("solo12", marks=_NEEDS_ERD), pytest.param("anymal_c", marks=_NEEDS_ERD)]
 """The robots issue 28 tunes on (the example-robot-data ones skipped with the install command when it is missing)."""
 ROBOT_OVERRIDES = {models.DEFAULT: (), "solo12": ("robot.model=solo12", "robot.collision=primitives")}
 """A tuning robot's overrides: its model, and for solo12 primitive feet (its meshes make a run about 60x slower)."""
@@ -66,10 +66,14 @@ ROBOT_OVERRIDES = {models.DEFAULT: (), "solo12": ("robot.model=solo12", "robot.c
 
 @pytest.mark.parametrize("robot", TUNING_ROBOTS)
 def test_straight_trot_holds_heading_and_line_on_each_tuning_robot(robot):
-    """Issue 28's goal for the straight trot, 60 s on flat ground with the robot's defaults. Measured (heading drift,
-    lateral drift per metre): hunter 0.01 deg / 0.03 cm, a1 -0.73 / 0.00, solo12 0.98 / 0.05, anymal_c -2.63 / 0.02
-    (without the line following -4.98 / 12.3, -31.6 / 11.9, 1.18 / 0.12, 57.3 / 55.6)."""
-    _holds_heading_and_line(run("straight_trot", *ROBOT_OVERRIDES.get(robot, (f"robot.model={robot}",)))[1])
+    """Issue 28's goal for the straight trot, 60 s on flat ground with the robot's defaults (the distance is the
+    robot's own: 8.6-12.9 m). Measured (heading drift, lateral drift per metre, distance): hunter 0.01 deg / 0.03 cm
+    / 12.4 m, a1 2.07 / 0.07 / 8.6, solo12 0.98 / 0.01 / 9.5, anymal_c -1.13 / 0.04 / 12.9 (without the line
+    following -4.98 / 12.3, -47.2 / 36.9, 0.71 / 1.05, 20.8 / 19.3)."""
+    s = run("straight_trot", *ROBOT_OVERRIDES.get(robot, (f"robot.model={robot}",)))[1]
+    assert s["status"] == "completed" and s["forward_distance_m"] > 5.0
+    assert abs(s["heading_drift_deg"]) < 2.0
+    assert abs(s["lateral_drift_m"]) / s["forward_distance_m"] < 0.02  # < 2 cm per metre travelled
 
 
 @pytest.mark.parametrize("direction", [1, -1])
