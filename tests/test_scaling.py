@@ -203,7 +203,10 @@ def test_heldout_robots_load_with_their_stated_laws(tmp_path):
         got = scaling.groups(r, params.defaults(r))
         for k in ("tau_hip", "tau_knee", "omega_stance"):
             assert got[k] == pytest.approx(ref[k], rel=1e-12), (r.name, k)
-        assert feasibility.check(r, params.defaults(r)) == []
+    assert feasibility.check(half, params.defaults(half)) == []
+    # longleg's legs are 0.4928 / 0.48 = 1.03 L long: beyond the tuned proportions, the one warning
+    [warn] = feasibility.check(long, params.defaults(long))
+    assert warn.startswith("proportions: the legs are 1.03 L long") and "L = 0.48 m" in warn, warn
     # hunter_half keeps the gait's Froude number; longleg's legs (l = 1.03 L, the reference's 0.73 L) put its stride
     # at the cap 0.1 L / 0.6 = 0.08 m, not 0.1 x 1.12 = 0.112 m, so its Froude number is (0.08 / 0.112)^2 of it
     assert scaling.groups(half, params.defaults(half))["froude"] == pytest.approx(ref["froude"], rel=1e-12)

@@ -23,6 +23,11 @@ TORQUE_MARGIN = 2.0
 its knee's 99th percentile |tau| at 2.5 times the static 14.9 N.m and touches its 40 N.m limit."""
 BUMP = 0.06
 """The bump height the reach is checked for, as a fraction of the stance height (the envelope's largest)."""
+LEG_OVER_BODY = 1.0
+"""Above this leg length l = thigh + shank in units of L (the fore-to-hind hip distance) the rules leave their tuned
+proportions: the turning envelope's goal was met (or missed by at most 0.64 point of median) at l = 0.73, 0.82 and
+0.85 L and missed in 36 of 48 cells at 1.11 L (README, Your robot); the stride is then capped by L
+(:mod:`quadturn.controller.scaling`)."""
 STRIDE_FACTOR = 1.5
 """The largest stride of the envelope, in default strides: the fore-to-hind foot gap is checked there too."""
 
@@ -76,6 +81,11 @@ def check(robot: RobotDescription, values: Mapping[str, float | tuple[float, ...
             out.append(f"torque: the {JOINTS[k]} holds {need[k]:.4g} N.m with the weight on two legs (the stance, "
                        f"the stride's ends), x {TORQUE_MARGIN:g} margin = {TORQUE_MARGIN * need[k]:.4g} N.m > "
                        f"tau_max {tau_max[k]:.4g} N.m, where the PD saturates")
+    ratio = (l1 + l2) / robot.body_length
+    if ratio > LEG_OVER_BODY:
+        out.append(f"proportions: the legs are {ratio:.3g} L long (thigh + shank over the fore-to-hind hip distance "
+                   f"L = {robot.body_length:.4g} m), beyond the {LEG_OVER_BODY:g} L up to which the scaled defaults "
+                   f"met the turning envelope: expect radius errors of several % (README, Your robot)")
     gap = 2.0 * robot.foot_radius
     for factor in (1.0, STRIDE_FACTOR):
         free = robot.body_length - factor * lf
