@@ -15,6 +15,8 @@ from quadturn import metrics, models, scenario
 from quadturn.controller import params
 from quadturn.master import Execution
 from quadturn.master.outputs import summary
+from quadturn.sweep.results import mode_ordering
+from quadturn.sweep.spec import format_value
 
 pytestmark = pytest.mark.slow  # full-length runs: scripts/test.sh --all, .ci/run
 
@@ -227,3 +229,50 @@ def test_loop_sampled_per_step_settles_where_once_per_period_did_not():
     assert per_step["status"] == per_period["status"] == "completed"
     assert abs(per_step["turn_radius_error_pct"]) < 2.0
     assert abs(per_period["turn_radius_error_pct"]) > 3.0
+
+
+def _grid(sweep: str, path: str) -> list:
+    """The values of grid path ``path`` in ``scenarios/sweeps/<sweep>.yaml`` (the robot studies' own terrains)."""
+    return scenario.load_yaml_file(SCENARIOS / "sweeps" / f"{sweep}.yaml")["grid"][path]
+
+
+TUNING = [pytest.param(r, id=r["model"], marks=[] if r["model"] == models.DEFAULT else pytest.mark.skipif(
+    not models.example_robot_data(), reason=f"needs {models.INSTALL}")) for r in _grid("robots_envelope", "robot")]
+"""Issue 28's tuning robots as robots_envelope.yaml runs them (solo12 with its primitives, anymal_c with its feet
+and trunk as collision shapes); the example-robot-data ones skipped when that package is missing."""
+BUMPS_4 = next(t for t in _grid("robots_envelope", "relative.terrain")
+               if t.get("max_height") == 0.04 and t["seed"] == 0)
+"""The envelope's random boxes up to 4 % of the stance height, evaluation seed 0."""
+PAPER_FIRST = _grid("robots_paper", "relative.terrain")[0]
+"""The paper's terrain scaled to the robot, first evaluation placement (robots_paper.yaml)."""
+
+
+def robot_turn(robot: dict, *overrides: str):
+    """The summary of scenarios/robot_turn.yaml (r = 2.5 L, 60 s, the robot's scaled defaults) on ``robot``."""
+    return run("robot_turn", f"robot={format_value(robot)}", "relative.radius=2.5", "duration=60", *overrides)[1]
+
+
+@pytest.mark.parametrize("direction", [1, -1])
+@pytest.mark.parametrize("robot", TUNING)
+def test_tuning_robot_flat_turn_at_two_and_a_half_body_lengths_within_three_percent(robot, direction):
+    s = robot_turn(robot, f"fmus.ctrl.parameters.turn_dir={direction}")
+    assert s["status"] == "completed"
+    assert abs(s["turn_radius_error_pct"]) < 3.0
+
+
+@pytest.mark.parametrize("robot", TUNING)
+def test_tuning_robot_turn_on_four_percent_bumps_within_three_percent(robot):
+    s = robot_turn(robot, f"relative.terrain={format_value(BUMPS_4)}")
+    assert s["status"] == "completed"
+    assert abs(s["turn_radius_error_pct"]) < 3.0
+
+
+@pytest.mark.parametrize("robot", TUNING)
+def test_tuning_robot_modes_rank_as_in_the_paper_on_its_scaled_terrain(robot):
+    import pandas as pd
+
+    paper = f"relative.terrain={format_value(PAPER_FIRST)}"
+    rows = [{**robot_turn(robot, paper, f"fmus.ctrl.parameters.mode={mode}"), "robot": robot["model"], "mode": mode}
+            for mode in (0, 1, 2)]
+    ranks = mode_ordering(pd.DataFrame(rows)[["robot", "mode", "status", "turn_radius_error_pct"]])
+    assert len(ranks) == 3 and ranks["ordered"].all(), ranks.to_string()

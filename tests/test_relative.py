@@ -216,7 +216,7 @@ def test_shipped_robot_studies_use_robot_units():
     """The robot studies set no absolute radius, stride or terrain (they would pin HUNTER's numbers on others)."""
     sc = scenario.load(scenario.find("robot_turn"))
     assert sc.ctrl_parameters() == {"turn_dir": 1, "radius": pytest.approx(1.5)} and sc.terrain == {"kind": "flat"}
-    for name in ("robots_envelope", "robots_tuning", "robots_paper"):
+    for name in ("robots_envelope", "robots_tuning", "robots_paper", "robots_heldout"):
         text = scenario.find(name, "sweep").read_text()
         assert "fmus.ctrl.parameters.radius" not in text and "fmus.ctrl.parameters.stride" not in text
         assert "\n  terrain" not in text and "relative.terrain" in text

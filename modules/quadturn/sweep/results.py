@@ -290,9 +290,11 @@ the robot's default, bump heights in % of the stance height."""
 
 
 def robot_name(v: Any) -> str:
-    """The model of a run's ``robot`` value (a mapping, or its JSON text in ``results.csv``)."""
+    """The model of a run's ``robot`` value (a mapping, or its JSON text in ``results.csv``): a name, or a URDF
+    file's stem (``../reports/robots/longleg.urdf``: ``longleg``)."""
     r = json.loads(v) if isinstance(v, str) and v.startswith("{") else v
-    return str(r.get("model", "hunter")) if isinstance(r, dict) else str(v)
+    model = str(r.get("model", "hunter")) if isinstance(r, dict) else str(v)
+    return Path(model).stem if model.lower().endswith(".urdf") else model
 
 
 def envelope(df, by: tuple[str, ...] = ENVELOPE_CELL, *, comp: str = "fmus.ctrl.parameters.comp_enable",
@@ -300,7 +302,8 @@ def envelope(df, by: tuple[str, ...] = ENVELOPE_CELL, *, comp: str = "fmus.ctrl.
     """The turning envelope per cell (``by``: any of radius, turn_dir, stride, bumps (the terrain class) and, for
     :data:`RELATIVE` ``columns``, robot): runs and completed runs with the compensation on, |radius error| p50/p90
     (%) with it on and off, and the median (``vs_off``) and the largest (``vs_off_max``) of |error on| - |error
-    off| (percentage points) over the cell, each run against the same run with ``comp`` = 0. A run that did not
+    off| (percentage points) over the cell, each run against the same run with ``comp`` = 0 (a sweep that does not
+    vary ``comp``: every run counts as on, the off columns are NaN). A run that did not
     complete counts as a 100 % error; a completed run whose radius was not measured
     (:data:`quadturn.metrics.MIN_ARC_DEG`) is left out. ``columns``: cell name -> the sweep's column; a cell column
     the sweep does not vary is left out of ``by``."""
@@ -314,7 +317,7 @@ def envelope(df, by: tuple[str, ...] = ENVELOPE_CELL, *, comp: str = "fmus.ctrl.
     d.loc[d["status"] != "completed", "err"] = 100.0
     by = tuple(c for c in by if c in d.columns)  # a sweep that does not vary one: one value, no column
     pair = [c for c in ("robot", "radius", "turn_dir", "stride", "terrain") if c in d.columns]
-    on, off = d[d[comp] == 1], d[d[comp] == 0]
+    on, off = (d[d[comp] == 1], d[d[comp] == 0]) if comp in d.columns else (d, d.iloc[:0])
     both = on.merge(off[[*pair, "err"]], on=pair, suffixes=("", "_off"), how="left")
     out = []
     for k, g in both.groupby(list(by), sort=False):
@@ -333,28 +336,34 @@ def envelope(df, by: tuple[str, ...] = ENVELOPE_CELL, *, comp: str = "fmus.ctrl.
 
 def envelope_markdown(env, *, relative: bool = False, worst: bool = False) -> str:
     """:func:`envelope` as a markdown table (``relative``: r in L and the stride as a multiple of the robot's
-    default; ``worst``: also the largest on - off of each cell)."""
+    default; ``worst``: also the largest on - off of each cell). Without a run with the compensation off (no
+    ``off_p50`` in any cell) the columns of the comparison are left out."""
     names = {"robot": "robot", "radius": "r (L)" if relative else "r (m)", "turn_dir": "turn_dir",
              "bumps": "terrain", "stride": "stride (x default)" if relative else "stride (m)"}
     by = [c for c in names if c in env.columns]
+    off = bool(env["off_p50"].notna().any())
     head = [*(names[c] for c in by), "runs", "completed", "abs. radius error p50 / p90 (%)",
-            "comp. off p50 / p90 (%)", "on - off, median (pp)", *(["on - off, worst (pp)"] if worst else [])]
+            *(["comp. off p50 / p90 (%)", "on - off, median (pp)", *(["on - off, worst (pp)"] if worst else [])]
+              if off else [])]
     fmt = {"robot": "{}", "radius": "{:g}", "turn_dir": "{:+d}", "bumps": "{}", "stride": "{:g}"}
     lines = ["| " + " | ".join(head) + " |",
              "|" + "|".join("---" if i < len(by) else "---:" for i in range(len(head))) + "|"]
     for _, r in env.iterrows():
         cells = [fmt[c].format(int(r[c]) if c == "turn_dir" else r[c]) for c in by]
-        cells += [str(int(r["runs"])), str(int(r["completed"])), f"{_f(r['p50'])} / {_f(r['p90'])}",
-                  f"{_f(r['off_p50'])} / {_f(r['off_p90'])}"]
-        cells += ["—" if not math.isfinite(r[k]) else f"{r[k]:+.2f}" for k in ("vs_off", "vs_off_max")[:1 + worst]]
+        cells += [str(int(r["runs"])), str(int(r["completed"])), f"{_f(r['p50'])} / {_f(r['p90'])}"]
+        if off:
+            cells.append(f"{_f(r['off_p50'])} / {_f(r['off_p90'])}")
+            cells += ["—" if not math.isfinite(r[k]) else f"{r[k]:+.2f}"
+                      for k in ("vs_off", "vs_off_max")[:1 + worst]]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
 
-def envelope_goal(env, *, p50: float, p90: float, worse: float) -> list[str]:
+def envelope_goal(env, *, p50: float, p90: float, worse: float | None = None) -> list[str]:
     """The cells of :func:`envelope` that miss a goal, each as one line naming the cell and what it misses: not
-    every run completed, |radius error| median over ``p50`` or p90 over ``p90`` (%), or a run with the
-    compensation more than ``worse`` percentage points worse than without it. Empty: every cell meets it."""
+    every run completed, |radius error| median over ``p50`` or p90 over ``p90`` (%), or (unless ``worse`` is
+    None) a run with the compensation more than ``worse`` percentage points worse than without it. Empty: every
+    cell meets it."""
     keys = [c for c in ("robot", "radius", "turn_dir", "bumps", "stride") if c in env.columns]
     misses = []
     for _, r in env.iterrows():
@@ -368,7 +377,7 @@ def envelope_goal(env, *, p50: float, p90: float, worse: float) -> list[str]:
                 why.append(f"p50 {_f(r['p50'])} % > {p50:g} %")
             if r["p90"] > p90:
                 why.append(f"p90 {_f(r['p90'])} % > {p90:g} %")
-        if math.isfinite(r["vs_off_max"]) and r["vs_off_max"] > worse:
+        if worse is not None and math.isfinite(r["vs_off_max"]) and r["vs_off_max"] > worse:
             why.append(f"compensation worse by {r['vs_off_max']:.2f} pp > {worse:g}")
         if why:
             misses.append(", ".join(f"{k} {r[k]}" for k in keys) + ": " + "; ".join(why))
@@ -400,31 +409,41 @@ def mode_ordering(df, by: str = "robot"):
 
 
 ROBOT_GOAL = {"p50": 1.0, "p90": 3.0, "worse": 0.5}
-"""Issue 28's envelope goal per cell: every run completed, |radius error| median <= 1 % and p90 <= 3 %, no run with
-the compensation more than 0.5 percentage point worse than without it."""
+"""Issue 28's envelope goal per cell of a tuning robot: every run completed, |radius error| median <= 1 % and
+p90 <= 3 %, no run with the compensation more than 0.5 percentage point worse than without it."""
+HELDOUT_GOAL = {"p50": 2.0, "p90": 5.0, "worse": None}
+"""Issue 28's goal per cell of a robot the rules were not tuned on (flat and 4 % bumps, the compensation on):
+every run completed, |radius error| median <= 2 % and p90 <= 5 % (no on - off criterion)."""
 
 
-def robot_envelope_report(out: Path) -> str:
+def robot_envelope_report(out: Path, goal: dict[str, float | None] = ROBOT_GOAL, *, name: str = "robots_envelope",
+                          title: str = "Issue 28's goal") -> str:
     """The envelope table per robot of a sweep over robots in their own units (:data:`RELATIVE`; its
-    ``results.csv`` in ``out``) with the :data:`ROBOT_GOAL` check, written to ``out/robots_envelope_<robot>.md``;
-    returns the text of all robots."""
+    ``results.csv`` in ``out``) with the ``goal`` check (:func:`envelope_goal`: :data:`ROBOT_GOAL`,
+    :data:`HELDOUT_GOAL`), written to ``out/<name>_<robot>.md``; returns the text of all robots."""
     import pandas as pd
 
     out = Path(out)
     env = envelope(pd.read_csv(out / RESULTS_FILE), ("robot", "radius", "turn_dir", "bumps", "stride"),
                    columns=RELATIVE)
-    goal_words = (f"100 % completed, p50 <= {ROBOT_GOAL['p50']:g} %, p90 <= {ROBOT_GOAL['p90']:g} %, on - off <= "
-                  f"{ROBOT_GOAL['worse']:g} pp")
+    goal_words = (f"100 % completed, p50 <= {goal['p50']:g} %, p90 <= {goal['p90']:g} %"
+                  + ("" if goal.get("worse") is None else f", on - off <= {goal['worse']:g} pp"))
     texts = []
     for robot, cells in env.groupby("robot", sort=False):
         md = envelope_markdown(cells.drop(columns="robot"), relative=True, worst=True)
-        misses = envelope_goal(cells, **ROBOT_GOAL)
-        goal = (f"goal met in all {len(cells)} cells" if not misses else
-                f"goal missed in {len(misses)} of {len(cells)} cells:\n" + "\n".join(f"- {m}" for m in misses))
-        text = f"{md}\nIssue 28's goal ({goal_words}): {goal}\n"
-        (out / f"robots_envelope_{robot}.md").write_text(text, encoding="utf-8")
+        misses = envelope_goal(cells, **goal)
+        check = (f"goal met in all {len(cells)} cells" if not misses else
+                 f"goal missed in {len(misses)} of {len(cells)} cells:\n" + "\n".join(f"- {m}" for m in misses))
+        text = f"{md}\n{title} ({goal_words}): {check}\n"
+        (out / f"{name}_{robot}.md").write_text(text, encoding="utf-8")
         texts.append(f"{robot}:\n\n{text}")
     return "\n".join(texts)
+
+
+def heldout_envelope_report(out: Path) -> str:
+    """:func:`robot_envelope_report` of the held-out robots (robots_heldout.yaml) with the :data:`HELDOUT_GOAL`
+    check, written to ``out/robots_heldout_<robot>.md``."""
+    return robot_envelope_report(out, HELDOUT_GOAL, name="robots_heldout", title="Issue 28's held-out goal")
 
 
 def mode_ordering_report(out: Path) -> str:

@@ -20,6 +20,8 @@ A sweep file is one mapping::
     seeds: {start: 0, count: 200}        # or a list [0, 1, 5]; each value is set at seed_path
     seed_path: terrain.seed              # default
     limit: null                          # keep only the first N runs
+    needs:                               # generated files the runs use (relative to this file) -> what writes them
+      ../../reports/robots/longleg.urdf: python scripts/heldout_robots.py reports/robots
 
 ``from: CHECKPOINT`` (a ``.ckpt`` file, relative to this file) instead of ``scenario`` starts every run from that
 checkpoint: the overrides are then those ``quadturn run --from`` takes (tunable parameters, events after the
@@ -32,7 +34,8 @@ fastest), so a ``limit`` keeps whole grid blocks of the first seeds. Uniform dra
 digits so that the rerun command states them exactly. Every run is the base scenario with its overrides, in the
 order fixed, grid, random, seed; its id is a hash of the base file name and those overrides.
 
-Everything is checked before a run starts: the run count (from the sizes, before expanding; at most
+Everything is checked before a run starts: the files of ``needs`` (a missing one is an error naming the command
+that writes it), the run count (from the sizes, before expanding; at most
 :data:`MAX_RUNS` after ``limit``), and every value a run can get, each against the base scenario with the fixed
 overrides: every grid value, every ``choice``, both ends of a ``uniform``/``loguniform`` range, the first and last
 seed. Errors are :class:`~quadturn.scenario.ScenarioError` naming the sweep file and the field (the CLI exits 2).
@@ -175,6 +178,9 @@ class SweepFile(_Strict):
     """Where each seed goes."""
     limit: int | None = Field(default=None, ge=1)
     """Keep only the first N runs (seed-major order)."""
+    needs: dict[str, str] = Field(default_factory=dict)
+    """Generated files the runs use (relative to this file; e.g. URDFs a script writes) -> the command that writes
+    them, named by the error when one is missing."""
 
     @field_validator("grid")
     @classmethod
@@ -373,6 +379,10 @@ def load_sweep(path: str | Path, extra_sets: list[str] | tuple[str, ...] = (), l
     except ValidationError as e:
         raise _pydantic_error(path, e) from None
     limit = limit if limit is not None else spec.limit
+    for need, maker in spec.needs.items():
+        if not (path.parent / need).is_file():
+            raise ScenarioError(path, f"needs.{need}", f"file not found ({(path.parent / need).resolve()}): it is "
+                                f"generated, run `{maker}` first")
     if (spec.scenario is None) == (spec.from_ is None):
         raise ScenarioError(path, "scenario" if spec.scenario is None else "from",
                             "required field is missing (or from: CHECKPOINT)" if spec.scenario is None else
