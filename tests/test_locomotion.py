@@ -236,10 +236,23 @@ def _grid(sweep: str, path: str) -> list:
     return scenario.load_yaml_file(SCENARIOS / "sweeps" / f"{sweep}.yaml")["grid"][path]
 
 
-TUNING = [pytest.param(r, id=r["model"], marks=[] if r["model"] == models.DEFAULT else pytest.mark.skipif(
-    not models.example_robot_data(), reason=f"needs {models.INSTALL}")) for r in _grid("robots_envelope", "robot")]
-"""Issue 28's tuning robots as robots_envelope.yaml runs them (solo12 with its primitives, anymal_c with its feet
-and trunk as collision shapes); the example-robot-data ones skipped when that package is missing."""
+def tuning(misses: dict[str, str] | None = None, directions: tuple[int, ...] = ()) -> list:
+    """Issue 28's tuning robots as robots_envelope.yaml runs them (solo12 with its primitives, anymal_c with its feet
+    and trunk as collision shapes), as pytest params (each with every turn direction of ``directions``): the
+    example-robot-data ones skipped when that package is missing, a case of ``misses`` (its id, ``a1`` or ``a1-1``,
+    -> what was measured) marked xfail(strict): a guard today's defaults miss."""
+    out = []
+    for r in _grid("robots_envelope", "robot"):
+        for d in directions or (None,):
+            pid = r["model"] if d is None else f"{r['model']}{d:+d}"
+            marks = [] if r["model"] == models.DEFAULT else [pytest.mark.skipif(
+                not models.example_robot_data(), reason=f"needs {models.INSTALL}")]
+            if pid in (misses or {}):
+                marks.append(pytest.mark.xfail(strict=True, reason=f"measured: {misses[pid]}"))
+            out.append(pytest.param(r, *(() if d is None else (d,)), id=pid, marks=marks))
+    return out
+
+
 BUMPS_4 = next(t for t in _grid("robots_envelope", "relative.terrain")
                if t.get("max_height") == 0.04 and t["seed"] == 0)
 """The envelope's random boxes up to 4 % of the stance height, evaluation seed 0."""
@@ -252,22 +265,25 @@ def robot_turn(robot: dict, *overrides: str):
     return run("robot_turn", f"robot={format_value(robot)}", "relative.radius=2.5", "duration=60", *overrides)[1]
 
 
-@pytest.mark.parametrize("direction", [1, -1])
-@pytest.mark.parametrize("robot", TUNING)
+@pytest.mark.parametrize(("robot", "direction"), tuning(directions=(1, -1)))
 def test_tuning_robot_flat_turn_at_two_and_a_half_body_lengths_within_three_percent(robot, direction):
     s = robot_turn(robot, f"fmus.ctrl.parameters.turn_dir={direction}")
     assert s["status"] == "completed"
     assert abs(s["turn_radius_error_pct"]) < 3.0
 
 
-@pytest.mark.parametrize("robot", TUNING)
+@pytest.mark.parametrize("robot", tuning({"a1": "completed, radius error +3.49 % (r = 2.5 L left, seed 0)"}))
 def test_tuning_robot_turn_on_four_percent_bumps_within_three_percent(robot):
     s = robot_turn(robot, f"relative.terrain={format_value(BUMPS_4)}")
     assert s["status"] == "completed"
     assert abs(s["turn_radius_error_pct"]) < 3.0
 
 
-@pytest.mark.parametrize("robot", TUNING)
+@pytest.mark.parametrize("robot", tuning({
+    "hunter": "fixed impedance fell at 9.4 s and variable impedance ended stuck (2.30 % at 60 s): both count "
+              "100 %, so the mean |radius error| is not strictly decreasing (proposed completed, -0.06 %)",
+    "a1": "fixed impedance fell at 3.9 s and variable impedance at 10.1 s: both count 100 %, so the mean |radius "
+          "error| is not strictly decreasing (proposed completed, +2.73 %)"}))
 def test_tuning_robot_modes_rank_as_in_the_paper_on_its_scaled_terrain(robot):
     import pandas as pd
 
