@@ -22,8 +22,9 @@ stretches of 50 steps between progress reports, so that neither the set-up nor a
 counts) with the cropped collision
 set (the default, :meth:`~quadturn.plant.Plant._setup_crop`) and without it (``crop=False``: every box in the
 collision group; shorter runs on the larger fields, where it is slow), each field's ratio to the 6 m field's, and
-whether the two runs ended in the same state bit for bit (positions, velocities and outputs); then the terrain's
-build time (the boxes drawn, the DART skeleton, the grid) and the resident memory a plant adds, per field.
+whether the two runs ended in the same state bit for bit (positions, velocities and outputs), and the plant's build
+on that field in a fresh process (:func:`build_cost`: process CPU s drawing the boxes and building the plant, wall
+s, the resident memory it adds). ``--build`` prints only the build columns, per detector and field.
 
 ``--robot NAME`` (repeatable: a robot name or a URDF file; ``all``: the default robot and every example-robot-data
 robot, in one run) instead times each robot standing on flat ground with the default detector, every collision shape
@@ -45,7 +46,6 @@ import numpy as np
 
 from quadturn.plant import DETECTORS, Plant, TerrainSpec
 from quadturn.plant.sensors import rpy_from_rotvec, rpy_rates
-from quadturn.plant.terrain import Terrain
 
 KP, KD = 300.0, 5.0
 ROOT = Path(__file__).resolve().parents[1]
@@ -247,7 +247,7 @@ def bench_fields(seconds: float, solvers: list[str]) -> None:
         print(f"\nsolver {solver}: real-time factor of flat_turn (cropped: {seconds:g} s runs; uncropped: "
               f"{seconds:g} s, {', '.join(f'{v:g} s on {k} m' for k, v in UNCROPPED_SECONDS.items())})")
         print(f"{'detector':8} {'field':>6} {'boxes':>6} {'cropped':>8} {'/ 6 m':>6} {'uncropped':>9} {'/ 6 m':>6}"
-              f" {'same end':>8}")
+              f" {'same end':>8} {'build CPU s':>11} {'build wall s':>12} {'MB':>6}")
         for det in DETECTORS:
             base = {}
             for side in FIELDS:
@@ -260,27 +260,53 @@ def bench_fields(seconds: float, solvers: list[str]) -> None:
                 same = "yes" if np.array_equal(end, end_full) else "NO"
                 base.setdefault("c", rtf)
                 base.setdefault("u", full)
+                c = build_cost(side, det)
                 print(f"{det:8} {side:4d} m {n:6d} {rtf:8.1f} {rtf / base['c']:6.2f} {full:9.2f}"
-                      f" {full / base['u']:6.2f} {same:>8}", flush=True)
-    print("\nterrain build (s: the boxes drawn, the DART skeleton, the grid), a whole plant's build (s, the terrain "
-          "drawn and built again) and the resident memory it adds (MB):")
-    print(f"{'field':>6} {'boxes':>6} {'draw s':>7} {'build s':>7} {'grid s':>7} {'plant s':>7} {'plant MB':>8}")
-    for side in FIELDS:
-        t = time.process_time()
-        spec = TerrainSpec.random(extent=side / 2, ground_size=max(40, side + 4))
-        t1 = time.process_time()
-        terr = Terrain(spec)
-        t2 = time.process_time()
-        terr.grid()
-        t3 = time.process_time()
-        rss = _rss()
-        t4 = time.process_time()
-        p = Plant(spec)
-        t4 = time.process_time() - t4
-        mb = (_rss() - rss) / 1e6
-        del p
-        print(f"{side:4d} m {len(spec.boxes()):6d} {t1 - t:7.3f} {t2 - t1:7.3f} {t3 - t2:7.3f} {t4:7.3f} {mb:8.1f}",
-              flush=True)
+                      f" {full / base['u']:6.2f} {same:>8} {c['draw'] + c['plant']:11.3f} {c['wall']:12.3f}"
+                      f" {c['mb']:6.1f}", flush=True)
+
+
+_BUILD = """
+import json, sys, time
+from quadturn.plant import Plant, TerrainSpec
+Plant()  # the native library loaded and the robot built once: what follows is the field's own cost
+def rss():
+    with open('/proc/self/statm') as f:
+        return int(f.read().split()[1]) * 4096
+side, det = float(sys.argv[1]), sys.argv[2]
+r0, c0, w0 = rss(), time.process_time(), time.perf_counter()
+spec = TerrainSpec.random(extent=side / 2, ground_size=max(40, side + 4))
+c1 = time.process_time()
+p = Plant(spec, detector=det)
+c2, w2 = time.process_time(), time.perf_counter()
+print(json.dumps({"draw": c1 - c0, "plant": c2 - c1, "wall": w2 - w0, "mb": (rss() - r0) / 1e6,
+                  "boxes": len(spec.boxes()), "built": p.terrain.built}))
+"""
+
+
+def build_cost(side: int, det: str) -> dict:
+    """A fresh process's cost of one Plant on the random field of ``side`` with ``det``, after a flat plant: process
+    CPU s drawing the boxes (``draw``) and building the plant (``plant``), wall s of both, the resident memory they
+    add (MB), the boxes and how many of them have a DART shape (``built``)."""
+    import json
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-c", _BUILD, str(side), det], check=True, capture_output=True, text=True)
+    return json.loads(out.stdout.splitlines()[-1])
+
+
+def bench_build(detectors: list[str]) -> None:
+    """The terrain's build time and memory per field and detector (:func:`build_cost`), as a Markdown table."""
+    print(f"load average before: {os.getloadavg()[0]:.1f}")
+    print("| detector | field | boxes | DART shapes built | draw CPU s | plant CPU s | draw + plant wall s | MB |")
+    print("| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
+    for det in detectors:
+        for side in FIELDS:
+            c = build_cost(side, det)
+            print(f"| {det} | {side} m | {c['boxes']} | {c['built']} | {c['draw']:.3f} | {c['plant']:.3f} | "
+                  f"{c['wall']:.3f} | {c['mb']:.1f} |", flush=True)
+    print(f"load average after: {os.getloadavg()[0]:.1f}")
 
 
 def main() -> None:
@@ -293,7 +319,12 @@ def main() -> None:
     ap.add_argument("--fields", action="store_true", help="time the closed loop on random fields of 6-100 m instead")
     ap.add_argument("--seconds", type=float, default=3.0, help="--fields: simulated seconds per run")
     ap.add_argument("--solver", choices=("dantzig", "nsgs", "both"), default="both", help="--fields: contact solver")
+    ap.add_argument("--build", action="store_true", help="only the terrain's build time and memory per field and "
+                    "detector (--fields prints them beside the real-time factors)")
     a = ap.parse_args()
+    if a.build:
+        bench_build(list(DETECTORS))
+        return
     if a.fields:
         bench_fields(a.seconds, ["dantzig", "nsgs"] if a.solver == "both" else [a.solver])
         return

@@ -15,7 +15,7 @@ from quadturn.master import Execution
 from quadturn.master.checkpoint import Checkpoint
 from quadturn.plant import Plant, TerrainSpec
 from quadturn.plant.plant import reach
-from quadturn.plant.terrain import BoxGrid
+from quadturn.plant.terrain import BoxGrid, Terrain
 
 SCENARIO = str(Path(__file__).resolve().parents[1] / "scenarios" / "flat_turn.yaml")
 FIELD = 12.0
@@ -94,6 +94,38 @@ def test_reach_bounds_every_collision_shape_from_the_trunk():
                     for corner in (box.getMin(), box.getMax()):
                         far = max(far, float(np.linalg.norm(T.multiply(np.asarray(corner)) - q[3:6])))
     assert 0.5 < far <= r < 1.5 * far
+
+
+@pytest.mark.parametrize("spec", [TerrainSpec.random(extent=10.0, seed=3), TerrainSpec.paper(),
+                                  TerrainSpec.paper(direction=-1, bump_steps=3, first_angle=0.0)])
+def test_the_boxes_arrays_are_what_dart_reads_back_from_the_built_shapes(spec):
+    lazy, built = Terrain(spec, lazy=True), Terrain(spec)
+    assert lazy.built == 0 and built.built == len(spec.boxes()) > 0
+    assert lazy.boxes() == built.boxes() == [Terrain.read(sn) for sn in built.bump_nodes]
+    x, y = lazy.boxes()[0][0][:2]
+    assert lazy.height_at(x, y) == built.height_at(x, y) > 0
+
+
+@pytest.mark.parametrize("native", [True, False])
+def test_a_box_gets_its_dart_shape_when_it_first_enters_the_collision_group(native):
+    """On a 100 m field (10 000 boxes) the plant builds the few dozen boxes near the robot; moved 3 m, it builds the
+    new set's too (in C through native.c's make_box); the group holds the ground, the chosen boxes, the robot."""
+    p = Plant(TerrainSpec.random(extent=50.0, ground_size=104.0), native=native)
+    assert p.native == native and p._st.crop_on
+    group = p.world.getConstraintSolver().getCollisionGroup()
+    first = set(p.collision_boxes)
+    assert 0 < len(first) < 50 and {i for i, sn in enumerate(p.terrain.bump_nodes) if sn is not None} == first
+    q = p.skeleton.getPositions()
+    q[3] += 3.0
+    p.skeleton.setPositions(q)
+    p.step()
+    p.step()
+    second = set(p.collision_boxes)
+    assert second and not second & first
+    assert {i for i, sn in enumerate(p.terrain.bump_nodes) if sn is not None} == first | second
+    assert group.getNumShapeFrames() == 1 + len(second) + len(p._crop_robot)
+    assert all(group.hasShapeFrame(p.terrain.bump_nodes[i]) for i in second)
+    assert not any(group.hasShapeFrame(p.terrain.bump_nodes[i]) for i in first)
 
 
 @pytest.mark.slow

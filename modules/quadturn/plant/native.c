@@ -103,7 +103,7 @@ typedef struct {
     void *crop_group;               /* the constraint solver's collision group */
     long n_boxes;
     const double *box_aabb;         /* xmin, ymin, xmax, ymax per box (terrain.BoxGrid.aabb) */
-    const void *const *box_frames;  /* each box's shape frame */
+    const void **box_frames;        /* each box's shape frame (NULL until make_box made it) */
     double grid_x0, grid_y0, grid_cell;
     long grid_nx, grid_ny;
     const long *grid_start, *grid_items; /* cell ix ny + iy lists grid_items[grid_start[c] .. grid_start[c + 1]) */
@@ -116,6 +116,7 @@ typedef struct {
     int crop_rev;      /* the renewed frames' ids in reverse order (NSGS's renewal reverses them each step): state */
     int crop_ids_rev;  /* the same, as the group holds them now (differs from crop_rev only after a restore) */
     int crop_force;    /* rebuild at the next step (after a restore) */
+    const void *(*make_box)(long box); /* Terrain.node: makes box's shape frame, stores and returns it (NULL: failed) */
 } qt_plant;
 
 enum { O_POS = 0, O_RPY = 3, O_RATE = 6, O_VEL = 9, O_OMEGA = 12, O_Q = 15, O_DQ = 27, O_FN = 39, O_FT = 43,
@@ -392,10 +393,13 @@ static long query(qt_plant *p, double x0, double y0, double x1, double y1)
 }
 
 /* Plant._rebuild: the robot's frames and the boxes leave in descending id order, the boxes crop_new[0..n) come
- * back by index, then the robot's frames, their ids ascending (rev 0) or descending (1). */
-static void rebuild(qt_plant *p, long n, int rev)
+ * back by index (made on first use), then the robot's frames, their ids ascending (rev 0) or descending (1).
+ * False when a box could not be made (nothing changed). */
+static bool rebuild(qt_plant *p, long n, int rev)
 {
     long nr = p->n_robot_frames;
+    for (long k = 0; k < n; ++k)
+        if (!p->box_frames[p->crop_new[k]] && !p->make_box(p->crop_new[k])) return false;
     for (long i = 0; i < nr; ++i)
         p->api.group_remove_frame(p->crop_group, p->robot_frames[p->crop_ids_rev ? i : nr - 1 - i]);
     for (long k = p->n_active - 1; k >= 0; --k)
@@ -407,23 +411,23 @@ static void rebuild(qt_plant *p, long n, int rev)
     p->crop_rev = p->crop_ids_rev = rev;
     p->crop_force = 0;
     p->n_cache = 0; /* a new object may sit at a freed one's address */
+    return true;
 }
 
 /* Plant._crop: choose the boxes again when the trunk left the margin or the state was restored; rebuild the group
- * when they changed or after a restore. Returns whether it did. */
-static bool crop(qt_plant *p)
+ * when they changed or after a restore. Returns 1 when it did, 0 when not, -1 when a box could not be made. */
+static int crop(qt_plant *p)
 {
     double x = p->outputs[O_POS], y = p->outputs[O_POS + 1], m = p->crop_margin;
-    if (fabs(x - p->crop_center[0]) <= m && fabs(y - p->crop_center[1]) <= m) return false;
+    if (fabs(x - p->crop_center[0]) <= m && fabs(y - p->crop_center[1]) <= m) return 0;
     p->crop_center[0] = x;
     p->crop_center[1] = y;
     double h = p->crop_half;
     long n = query(p, x - h, y - h, x + h, y + h);
     bool same = n == p->n_active;
     for (long k = 0; same && k < n; ++k) same = p->crop_new[k] == p->crop_active[k];
-    if (same && !p->crop_force) return false;
-    rebuild(p, n, p->crop_rev ^ p->lcp_reset);
-    return true;
+    if (same && !p->crop_force) return 0;
+    return rebuild(p, n, p->crop_rev ^ p->lcp_reset) ? 1 : -1;
 }
 
 /* Plant.step: one DART step with the held torques (and a pending push), then the refresh. */
@@ -438,7 +442,11 @@ int qt_plant_step(qt_plant *p)
         p->api.set_ext_force(p->trunk, p->push_force, zero, false, true);
         p->push_steps -= 1;
     }
-    bool renewed = p->crop_on && crop(p);
+    int renewed = p->crop_on ? crop(p) : 0;
+    if (renewed < 0) { /* Terrain.node failed (out of memory): the step cannot keep the contacts */
+        p->diverged = 1;
+        return DIVERGED;
+    }
     if (!renewed && p->lcp_reset) { /* Plant._cold_start: new collision objects on one side of every pair drop DART's warm starts */
         for (long i = 0; i < p->n_lcp_frames; ++i) p->api.group_remove_frame(p->lcp_group, p->lcp_frames[i]);
         for (long i = 0; i < p->n_lcp_frames; ++i) p->api.group_add_frame(p->lcp_group, p->lcp_frames[i]);

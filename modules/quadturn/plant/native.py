@@ -72,6 +72,8 @@ CONTACT_LAYOUT = {"point": 0, "normal": 24, "force": 48, "collisionObject1": 72,
 the offsets native.c reads, set into each ``qt_plant``; the vectors are checked against dartpy's own view."""
 
 _vp = ctypes.c_void_p
+MAKE_BOX = ctypes.CFUNCTYPE(_vp, ctypes.c_long)
+"""native.c's ``make_box``: a box's shape frame, made on first use."""
 
 
 class _Api(ctypes.Structure):
@@ -111,7 +113,7 @@ class QtPlant(ctypes.Structure):
         ("n_active", ctypes.c_long), ("crop_new", ctypes.POINTER(ctypes.c_long)),
         ("crop_mark", ctypes.POINTER(ctypes.c_ubyte)), ("robot_frames", ctypes.POINTER(_vp)),
         ("n_robot_frames", ctypes.c_long), ("crop_rev", ctypes.c_int), ("crop_ids_rev", ctypes.c_int),
-        ("crop_force", ctypes.c_int),
+        ("crop_force", ctypes.c_int), ("make_box", MAKE_BOX),
     ]
 
 
@@ -241,10 +243,21 @@ def bind(plant, st: QtPlant) -> None:
 
 def _bind_crop(plant, st: QtPlant, dart: _Dart) -> None:
     """The cropped collision set's arrays for native.c's ``crop``: the grid's (:class:`~quadturn.plant.terrain.
-    BoxGrid`, held by the plant), each box's and the robot's shape frames."""
+    BoxGrid`, held by the plant), each built box's and the robot's shape frames, and ``make_box``, which builds a
+    box (:meth:`Terrain.node <quadturn.plant.terrain.Terrain.node>`) and stores its frame."""
     grid = plant._crop_grid
     nodes, robot = plant.terrain.bump_nodes, plant._crop_robot
-    plant._c_boxes = (_vp * len(nodes))(*[dart.pointer(sn, "ShapeFrame") for sn in nodes])
+    plant._c_boxes = boxes = (_vp * len(nodes))(*[None if sn is None else dart.pointer(sn, "ShapeFrame")
+                                                   for sn in nodes])
+
+    def make_box(i: int) -> int | None:
+        try:
+            boxes[i] = dart.pointer(plant.terrain.node(i), "ShapeFrame")
+        except Exception:  # noqa: BLE001 - C cannot take a Python exception: the step reports DIVERGED
+            return None
+        return boxes[i]
+
+    plant._c_make_box = st.make_box = MAKE_BOX(make_box)
     plant._c_robot = (_vp * len(robot))(*[dart.pointer(sn, "ShapeFrame") for sn in robot])
     st.n_boxes, st.n_robot_frames = len(nodes), len(robot)
     st.box_frames = ctypes.cast(plant._c_boxes, ctypes.POINTER(_vp))

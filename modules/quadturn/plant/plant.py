@@ -219,7 +219,7 @@ class Plant:
         sleep = self.world.getDeactivationOptions()
         sleep.mEnabled = False  # DART 6.20 puts slow bodies to sleep by default: never for a controlled robot
         self.world.setDeactivationOptions(sleep)
-        self.terrain = Terrain(terrain)
+        self.terrain = Terrain(terrain, lazy=True)
         self.skeleton = robot_skeleton(self.robot)
         if collision not in COLLISION:
             raise ValueError(f"collision: must be one of {', '.join(COLLISION)}, got {collision!r}")
@@ -228,11 +228,14 @@ class Plant:
             keep_collision(self.skeleton, self.robot, collision)
             merged = merge_welded(self.skeleton)
         self.bodies = self.skeleton.getNumBodyNodes()
+        crop_on = self._crop_wanted(crop)
+        if not crop_on:  # every box in the collision group: every box built
+            self.terrain.build_all()
         # The detector first: adding 10 000 boxes to the world's default (FCL) group costs 1.5 s.
         self.world.getConstraintSolver().setCollisionDetector(DETECTORS[detector]())
         self.world.addSkeleton(self.terrain.skeleton)
         self.world.addSkeleton(self.skeleton)
-        self._setup_contact_solver(terrain)
+        self._setup_contact_solver(terrain, crop_on)
         self.mass = float(self.skeleton.getMass())
 
         names = joint_names()
@@ -282,7 +285,7 @@ class Plant:
         # _contacts relies on every contact pairing one robot shape with one terrain shape.
         skel.disableSelfCollisionCheck()
         self._place(q0, base_xyz, yaw0, stance_height)
-        self._setup_crop(crop)
+        self._setup_crop(crop_on)
         self.native, self.native_reason = False, "native=False"
         if native is not False:
             self._use_native(native)
@@ -323,7 +326,7 @@ class Plant:
         self._act_ring = np.ctypeslib.as_array(st.act_ring).reshape(-1, 12)
         self._act_speed = speed.tolist()
 
-    def _setup_contact_solver(self, spec: TerrainSpec) -> None:
+    def _setup_contact_solver(self, spec: TerrainSpec, crop_on: bool) -> None:
         """The NSGS boxed-LCP solver (``spec.contact_solver``, the default), with DART's Dantzig as its fallback. DART
         warm-starts it from the previous step's contact impulses, which :meth:`save_state` cannot hold: every step
         drops them first (:meth:`_cold_start`), so that a step depends on the state alone."""
@@ -343,7 +346,8 @@ class Plant:
         sides = [[sn for b in range(skel.getNumBodyNodes())
                   for sn in skel.getBodyNode(b).getShapeNodes() if sn.hasCollisionAspect()]
                  for skel in (self.skeleton, self.terrain.skeleton)]
-        self._lcp_frames = min(sides, key=len)  # the robot's on a tie
+        # the robot's on a tie, and always with the cropped set (more boxes than robot shapes, some not built yet)
+        self._lcp_frames = sides[0] if crop_on else min(sides, key=len)
         self._st.lcp_reset = 1
 
     def _cold_start(self) -> None:
@@ -366,14 +370,29 @@ class Plant:
         self._st.crop_rev ^= 1  # the frames' ids come back reversed (last in, first out: _setup_crop)
         self._st.crop_ids_rev ^= 1
 
-    def _setup_crop(self, on: bool | None) -> None:
+    def _robot_frames(self) -> list:
+        return [sn for b in range(self.skeleton.getNumBodyNodes())
+                for sn in self.skeleton.getBodyNode(b).getShapeNodes() if sn.hasCollisionAspect()]
+
+    def _crop_wanted(self, on: bool | None) -> bool:
+        """Whether :meth:`_setup_crop` crops: ``on`` (None: the detector is in :data:`CROP_EXACT`), the terrain has
+        more shape frames than the robot and every joint's reach is bounded."""
+        if on is None:
+            on = self.detector in CROP_EXACT
+        return bool(on) and len(self.terrain.bump_nodes) + 1 > len(self._robot_frames()) and \
+            reach(self.skeleton) is not None
+
+    def _setup_crop(self, on: bool) -> None:
         """The cropped collision set (issue 34): the constraint solver's collision group holds, besides the ground
         and the robot, only the boxes whose footprint's bounding box overlaps the square of half side ``crop_half``
         (the robot's reach from its trunk origin, :func:`reach`, + :data:`CROP_PAD` + :data:`CROP_MARGIN`) around
         the point where :meth:`_crop` last chose them, chosen again when the trunk is more than
         :data:`CROP_MARGIN` away from it in x or y: every robot shape then lies within the square, so every box it
         can touch is in the group. Off (every box in the group) when the terrain has no more shape frames than the
-        robot (nothing to gain; NSGS's renewal then takes the terrain's side) or a joint's reach is unbounded.
+        robot (nothing to gain; NSGS's renewal then takes the terrain's side) or a joint's reach is unbounded
+        (:meth:`_crop_wanted`). A box's DART shape is made when it first enters the group (:meth:`Terrain.node
+        <quadturn.plant.terrain.Terrain.node>`; native.c calls back for it): the group holds only the ground and the
+        robot before the first choice, and the boxes far from every path are arrays only.
 
         With DART's detector, the same contacts in the same order as with every box: it visits the pairs by the ids its
         group gives the objects, and reuses a removed object's id last in, first out. Here every frame but the
@@ -382,14 +401,9 @@ class Plant:
         part of the state), which :meth:`_rebuild` reproduces."""
         st = self._st
         st.crop_on = 0
-        nodes = self.terrain.bump_nodes
-        robot = [sn for b in range(self.skeleton.getNumBodyNodes())
-                 for sn in self.skeleton.getBodyNode(b).getShapeNodes() if sn.hasCollisionAspect()]
-        r = reach(self.skeleton)
-        if on is None:
-            on = self.detector in CROP_EXACT
-        if not on or len(nodes) + 1 <= len(robot) or r is None:
+        if not on:
             return
+        nodes, robot, r = self.terrain.bump_nodes, self._robot_frames(), reach(self.skeleton)
         self._crop_grid, self._crop_robot = self.terrain.grid(), robot
         self._crop_group = self.world.getConstraintSolver().getCollisionGroup()
         n = len(nodes)
@@ -398,8 +412,7 @@ class Plant:
         self._crop_active = np.ctypeslib.as_array(self._c_crop[0])
         st.crop_half = r + CROP_PAD + CROP_MARGIN
         st.crop_margin = CROP_MARGIN
-        st.n_active = n  # every box, with the robot after them, ids ascending (world.addSkeleton's order)
-        self._crop_active[:] = np.arange(n)
+        st.n_active = 0  # no box built yet: the ground and the robot, ids ascending (world.addSkeleton's order)
         st.crop_rev = st.crop_ids_rev = 0
         x, y = self._views["pos"][:2].tolist()
         st.crop_center[:] = (x, y)
@@ -432,8 +445,9 @@ class Plant:
             group.removeShapeFrame(frame)
         for i in self._crop_active[:st.n_active][::-1].tolist():
             group.removeShapeFrame(nodes[i])
+        node = self.terrain.node
         for i in new:
-            group.addShapeFrame(nodes[i])
+            group.addShapeFrame(node(i))
         for frame in (robot[::-1] if rev else robot):
             group.addShapeFrame(frame)
         self._crop_active[:len(new)] = new

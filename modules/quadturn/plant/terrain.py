@@ -376,15 +376,20 @@ class BoxGrid:
 
 
 class Terrain:
-    """A :class:`TerrainSpec` built into an immobile DART skeleton (one body, one box ShapeNode per box).
+    """A :class:`TerrainSpec` built into an immobile DART skeleton: one body holding the ground box and, per terrain
+    box, a box ShapeNode made when :meth:`node` first asks for it (issue 34: the plant's cropped collision set asks
+    only for the boxes near the robot; :meth:`build_all` makes every one, as ``lazy=False`` does at once).
 
-    :meth:`boxes` and :meth:`height_at` read the geometry back from the DART shapes, so they describe what the
-    simulation collides with, not what was asked for.
+    :meth:`boxes` and :meth:`height_at` read the boxes' arrays, the same numbers DART reads back from a built shape
+    (its world transform, the yaw from its rotation: tests/test_crop.py compares them).
     """
 
-    def __init__(self, spec: TerrainSpec, friction_shapes: float | None = None):
+    BUMP_COLOR = (0.75, 0.55, 0.35)
+
+    def __init__(self, spec: TerrainSpec, friction_shapes: float | None = None, lazy: bool = False):
         import dartpy as dart
 
+        self._dart = dart
         self.spec = spec
         self.skeleton = dart.dynamics.Skeleton("terrain")
         _, body = self.skeleton.createWeldJointAndBodyNodePair()
@@ -392,21 +397,43 @@ class Terrain:
         self.body = body
         if friction_shapes is None:  # with a static coefficient the feet's shapes choose per step (Plant)
             friction_shapes = spec.friction if spec.friction_static is None else spec.friction_static
-        mu = friction_shapes
+        self._mu = friction_shapes
         g = spec.ground_size
-        self.ground = self._add(dart, "ground", ((0.0, 0.0, -0.05), (g, g, 0.1), 0.0), mu, (0.55, 0.6, 0.55))
-        self.bump_nodes = [self._add(dart, f"bump_{i}", b, mu, (0.75, 0.55, 0.35)) for i, b in enumerate(spec.boxes())]
+        self.ground = self._add("ground", ((0.0, 0.0, -0.05), (g, g, 0.1), 0.0), (0.55, 0.6, 0.55))
+        self._spec_boxes = spec.boxes()
+        self.bump_nodes: list[Any] = [None] * len(self._spec_boxes)
+        """Each box's ShapeNode, None until :meth:`node` made it."""
         self.skeleton.setMobile(False)
-        self._boxes = [self._read(sn) for sn in self.bump_nodes]
+        self._boxes = [(c, size, _wrap(yaw)) for c, size, yaw in self._spec_boxes]
         self._grid: BoxGrid | None = None
+        if not lazy:
+            self.build_all()
 
-    def _add(self, dart, name, box: Box, mu: float, color):
+    def node(self, i: int):
+        """Box ``i``'s ShapeNode (collision, dynamics and visual aspects), made on first use."""
+        sn = self.bump_nodes[i]
+        if sn is None:
+            sn = self.bump_nodes[i] = self._add(f"bump_{i}", self._spec_boxes[i], self.BUMP_COLOR)
+        return sn
+
+    def build_all(self) -> None:
+        """Make every box's ShapeNode, by index."""
+        for i in range(len(self.bump_nodes)):
+            self.node(i)
+
+    @property
+    def built(self) -> int:
+        """How many boxes have a ShapeNode."""
+        return sum(sn is not None for sn in self.bump_nodes)
+
+    def _add(self, name, box: Box, color):
+        dart = self._dart
         (cx, cy, cz), size, yaw = box
         sn = self.body.createShapeNode(dart.dynamics.BoxShape(np.array(size, dtype=float)))
         sn.setName(name)
         sn.createVisualAspect().setColor(np.array(color, dtype=float))
         sn.createCollisionAspect()
-        sn.createDynamicsAspect().setFrictionCoeff(mu)
+        sn.createDynamicsAspect().setFrictionCoeff(self._mu)
         T = dart.math.Isometry3()
         c, s = math.cos(yaw), math.sin(yaw)
         T.set_rotation(np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]))
@@ -415,7 +442,8 @@ class Terrain:
         return sn
 
     @staticmethod
-    def _read(sn) -> Box:
+    def read(sn) -> Box:
+        """``(center_xyz, size_xyz, yaw)`` of a built box as DART holds it."""
         T = sn.getWorldTransform()
         R = T.rotation()
         c = tuple(float(v) for v in T.translation())
@@ -423,7 +451,7 @@ class Terrain:
         return (c, size, float(math.atan2(R[1, 0], R[0, 0])))  # type: ignore[return-value]
 
     def boxes(self) -> list[Box]:
-        """Irregularities as built in DART: ``(center_xyz, size_xyz, yaw)``; the ground (top face z = 0) excluded."""
+        """Irregularities as DART builds them: ``(center_xyz, size_xyz, yaw)``; the ground (top face z = 0) excluded."""
         return list(self._boxes)
 
     def grid(self) -> BoxGrid:
@@ -438,4 +466,4 @@ class Terrain:
 
     def ground_top(self) -> float:
         """World z of the ground box's top face, read from DART."""
-        return self._read(self.ground)[0][2] + self.ground.getShape().getSize()[2] / 2
+        return self.read(self.ground)[0][2] + self.ground.getShape().getSize()[2] / 2
