@@ -450,8 +450,6 @@ def mode_ordering_report(out: Path) -> str:
     """Per robot and controller mode of a sweep over robots (``results.csv`` in ``out``): the grouped summary
     (:func:`grouped`: completed, |radius error|, roll RMS, progress) and whether fixed < variable < proposed holds
     (:func:`mode_ordering`), written to ``out/robots_paper_table.md``; returns the text."""
-    import math
-
     import pandas as pd
 
     out = Path(out)
