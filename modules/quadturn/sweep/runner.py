@@ -398,15 +398,23 @@ def connect(workers: int | None = None, scheduler: str | None = None, security=N
             built["error"] = e
 
     before = len(multiprocessing.active_children())
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)  # inherited by the worker processes
+    # Ignored, SIGINT is inherited as ignored by the worker processes; blocked in this thread meanwhile (and in the
+    # build thread, which inherits the mask), a SIGINT sent in the window stays pending instead of being discarded
+    # (Linux keeps a blocked signal even while its action is to ignore it) and is delivered once it is unblocked.
+    mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
     thread = threading.Thread(target=build, name="quadturn-local-cluster", daemon=True)
     try:
         thread.start()
         while thread.is_alive() and len(multiprocessing.active_children()) < before + n:
             time.sleep(0.005)
-    finally:
+    except BaseException:
         signal.signal(signal.SIGINT, previous)
+        signal.pthread_sigmask(signal.SIG_SETMASK, mask)
+        raise
+    signal.signal(signal.SIGINT, previous)
     try:
+        signal.pthread_sigmask(signal.SIG_SETMASK, mask)  # a SIGINT held back above is delivered here
         while thread.is_alive():
             thread.join(0.05)
     except KeyboardInterrupt:
