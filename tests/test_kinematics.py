@@ -71,3 +71,42 @@ def test_jacobian_matches_finite_differences():
         fd = np.column_stack([(fk_numpy(q + eps * e, -1.0) - fk_numpy(q - eps * e, -1.0)) / (2 * eps)
                               for e in np.eye(3)])
         np.testing.assert_allclose(j, fd, atol=1e-8)
+
+
+def _robots():
+    from quadturn import models
+
+    out = []
+    for name in models.names():
+        try:
+            out.append((name, models.resolve(name)))
+        except Exception:  # a model example-robot-data lacks (or ships unusable), or the package not installed
+            continue
+    return out
+
+
+def test_numpy_ik_and_jacobian_equal_casadis_on_random_poses_of_every_robot():
+    """The check before a run evaluates leg_ik and the Jacobian in numpy (no CasADi): the same numbers as the
+    CasADi Functions of every robot's legs, inside and outside the reach shell and near the abduction axis."""
+    rng = np.random.default_rng(30)
+    robots = _robots()
+    assert "hunter" in dict(robots)
+    for name, robot in robots:
+        l1, l2, d = robot.thigh, robot.shank, robot.abd_offset
+        for leg in robot.legs:
+            side = SIDE[leg.name]
+            fk, ik, jac = kinematics.leg_functions(l1, l2, d, side, leg.knee)
+            q = rng.uniform([-0.6, -1.5, 0.2], [0.6, 1.5, 2.6], size=(60, 3))
+            q[:, 2] *= leg.knee  # the leg's own knee branch
+            for qi in q:
+                np.testing.assert_allclose(kinematics.leg_jac(qi, l1, l2, d, side), np.array(jac(qi)),
+                                           rtol=0, atol=1e-12, err_msg=f"{name} {leg.name} q = {qi}")
+            p = np.array([np.array(fk(qi)).ravel() for qi in q])
+            p *= rng.uniform(0.05, 1.6, size=(len(p), 1))  # in reach, beyond it and at the hip
+            p[:5, 1:] = [side * d, 0.0]  # on the abduction radius: the y-z clamp
+            got = kinematics.leg_ik(p[:, 0], p[:, 1], p[:, 2], l1, l2, d, side, leg.knee, m=kinematics.NUMPY)
+            want = [ik(pi) for pi in p]
+            np.testing.assert_allclose(np.column_stack(got[:3]), [np.array(w[0]).ravel() for w in want], rtol=0,
+                                       atol=1e-12, err_msg=f"{name} {leg.name}")
+            np.testing.assert_array_equal(got[3], [float(w[1]) for w in want])
+            assert 0 < got[3].sum() < len(p)  # both sides of the boundary policy were met

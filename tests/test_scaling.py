@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from quadturn.controller import feasibility, params, scaling
-from quadturn.controller.trajectory import ellipse_centre
+from quadturn.controller.constants import ellipse_centre
 from quadturn.controller.variables import GEOMETRY, PARAMETERS
 from quadturn.robot import KNEE_BACK, KNEE_FORWARD, default, default_urdf, describe
 from quadturn.variants import HELDOUT, write_heldout

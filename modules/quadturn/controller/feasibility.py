@@ -3,8 +3,8 @@
 Each check is static and geometric, at the nominal stance (every foot under its hip, :meth:`quadturn.robot.
 RobotDescription.nominal_q`) and the stride's extreme foot positions (eqs. 1 and 3: x = c1 +- l_f/2, z = -stance; the
 swing apex x = c1, z = -stance + h_f), with the leg kinematics of the controller
-(:mod:`quadturn.controller.kinematics`). Each warning names the number and the limit. They are warnings, not
-errors: a run still shows what the robot does.
+(:mod:`quadturn.controller.kinematics`, evaluated in numpy: a run imports no CasADi). Each warning names the number
+and the limit. They are warnings, not errors: a run still shows what the robot does.
 """
 
 from __future__ import annotations
@@ -13,9 +13,9 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from quadturn.controller.kinematics import REACH_MAX, REACH_MIN, leg_functions
-from quadturn.controller.scaling import G
-from quadturn.controller.trajectory import ellipse_centre
+from quadturn.controller.constants import GRAVITY as G
+from quadturn.controller.constants import ellipse_centre
+from quadturn.controller.kinematics import NUMPY, REACH_MAX, REACH_MIN, leg_ik, leg_jac
 from quadturn.robot import JOINTS, SIDE, RobotDescription
 
 TORQUE_MARGIN = 2.0
@@ -30,12 +30,6 @@ proportions: the turning envelope's goal was met (or missed by at most 0.64 poin
 (:mod:`quadturn.controller.scaling`)."""
 STRIDE_FACTOR = 1.5
 """The largest stride of the envelope, in default strides: the fore-to-hind foot gap is checked there too."""
-
-
-def _legs(robot: RobotDescription):
-    for leg in robot.legs:
-        side = SIDE[leg.name]
-        yield leg, side, leg_functions(robot.thigh, robot.shank, robot.abd_offset, side, leg.knee)
 
 
 def check(robot: RobotDescription, values: Mapping[str, float | tuple[float, ...]]) -> list[str]:
@@ -62,13 +56,13 @@ def check(robot: RobotDescription, values: Mapping[str, float | tuple[float, ...
               "the stride's rear end": (c1 - 0.5 * lf, h), "the swing apex": (c1, h - hf)}
     need = np.zeros(3)
     limit_warned = set()
-    for leg, side, (_, ik, jac) in _legs(robot):
-        i = robot.legs.index(leg)
+    d = robot.abd_offset
+    for i, leg in enumerate(robot.legs):
+        side = SIDE[leg.name]
         for where, (x, depth) in points.items():
-            q, _ = ik([x, side * robot.abd_offset, -depth])
-            q = np.asarray(q, dtype=float).ravel()
+            q = np.array(leg_ik(x, side * d, -depth, l1, l2, d, side, leg.knee, m=NUMPY)[:3], dtype=float)
             if where != "the swing apex":
-                j = np.asarray(jac(q), dtype=float)
+                j = leg_jac(q, l1, l2, d, side)
                 need = np.maximum(need, np.abs(j.T @ np.array([0.0, 0.0, weight])))
             for k in range(3):
                 lo, hi = robot.joint_lower[3 * i + k], robot.joint_upper[3 * i + k]

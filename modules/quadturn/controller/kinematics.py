@@ -17,13 +17,23 @@ told by a flag. The inverse never returns NaN.
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
+import numpy as np
+
 REACH_MAX = 0.995
 REACH_MIN = 0.25
 
 
+NUMPY = SimpleNamespace(sin=np.sin, cos=np.cos, sqrt=np.sqrt, fabs=np.fabs, fmin=np.fmin, fmax=np.fmax,
+                        atan2=np.arctan2, acos=np.arccos, if_else=np.where, logic_or=np.logical_or)
+"""The functions of CasADi that :func:`leg_fk` and :func:`leg_ik` use, from numpy (``m=NUMPY``): the same formulas
+evaluated on floats and arrays without CasADi (the check before a run, :mod:`quadturn.controller.feasibility`)."""
+
+
 def leg_fk(q0, q1, q2, l1, l2, d, side, m=None):
     """Foot position (x, y, z) in the leg frame. ``m``: the module whose sin and cos take the angles, CasADi
-    (imported on first use: the replay calls this with numpy arrays and ``m=numpy``) by default."""
+    (imported on first use) by default, numpy or :data:`NUMPY` for numpy arrays (the replay, :func:`leg_jac`)."""
     if m is None:
         import casadi as m
     x = -l1 * m.sin(q1) - l2 * m.sin(q1 + q2)
@@ -32,28 +42,30 @@ def leg_fk(q0, q1, q2, l1, l2, d, side, m=None):
     return x, m.cos(q0) * yp - m.sin(q0) * zp, m.sin(q0) * yp + m.cos(q0) * zp
 
 
-def leg_ik(x, y, z, l1, l2, d, side, knee=-1.0):
+def leg_ik(x, y, z, l1, l2, d, side, knee=-1.0, m=None):
     """Analytic inverse of :func:`leg_fk` on the ``knee`` branch (-1 backward, +1 forward). Returns (q0, q1, q2,
-    clamped) with clamped 1.0 where the target was projected onto the workspace boundary."""
-    import casadi as ca
+    clamped) with clamped 1.0 where the target was projected onto the workspace boundary. ``m``: CasADi (imported
+    on first use) by default, :data:`NUMPY` for floats and numpy arrays."""
+    if m is None:
+        import casadi as m
 
     ryz2 = y * y + z * z
     zp_sq = ryz2 - d * d
     clamp_yz = zp_sq < 1e-8
-    zp = -ca.sqrt(ca.fmax(zp_sq, 1e-8))
+    zp = -m.sqrt(m.fmax(zp_sq, 1e-8))
     yp = side * d
-    q0 = ca.atan2(z, y) - ca.atan2(zp, yp)
-    q0 = ca.atan2(ca.sin(q0), ca.cos(q0))
-    length = ca.sqrt(x * x + zp * zp)
-    lmax, lmin = REACH_MAX * (l1 + l2), ca.fmax(REACH_MIN * (l1 + l2), ca.fabs(l1 - l2) * 1.01)
-    lc = ca.fmin(ca.fmax(length, lmin), lmax)
-    scale = lc / ca.fmax(length, 1e-12)
+    q0 = m.atan2(z, y) - m.atan2(zp, yp)
+    q0 = m.atan2(m.sin(q0), m.cos(q0))
+    length = m.sqrt(x * x + zp * zp)
+    lmax, lmin = REACH_MAX * (l1 + l2), m.fmax(REACH_MIN * (l1 + l2), m.fabs(l1 - l2) * 1.01)
+    lc = m.fmin(m.fmax(length, lmin), lmax)
+    scale = lc / m.fmax(length, 1e-12)
     xc, zc = x * scale, zp * scale
     cos_knee = (lc * lc - l1 * l1 - l2 * l2) / (2 * l1 * l2)
-    bend = ca.acos(ca.fmin(ca.fmax(cos_knee, -1.0), 1.0))
+    bend = m.acos(m.fmin(m.fmax(cos_knee, -1.0), 1.0))
     q2 = -bend if knee < 0 else bend
-    q1 = ca.atan2(-xc, -zc) - ca.atan2(l2 * ca.sin(q2), l1 + l2 * ca.cos(q2))
-    clamped = ca.if_else(ca.logic_or(clamp_yz, ca.logic_or(length > lmax, length < lmin)), 1.0, 0.0)
+    q1 = m.atan2(-xc, -zc) - m.atan2(l2 * m.sin(q2), l1 + l2 * m.cos(q2))
+    clamped = m.if_else(m.logic_or(clamp_yz, m.logic_or(length > lmax, length < lmin)), 1.0, 0.0)
     return q0, q1, q2, clamped
 
 
@@ -70,3 +82,12 @@ def leg_functions(l1, l2, d, side, knee=-1.0):
     *qs, clamped = leg_ik(t[0], t[1], t[2], l1, l2, d, side, knee)
     ik = ca.Function("leg_ik", [t], [ca.vertcat(*qs), clamped], ["p"], ["q", "clamped"])
     return fk, ik, jac
+
+
+def leg_jac(q, l1, l2, d, side) -> np.ndarray:
+    """dp/dq (3x3) of :func:`leg_fk` at the joint angles ``q`` in numpy, by complex-step differentiation of
+    leg_fk itself: Im fk(q + i h e_k) / h is the derivative to rounding (no difference is taken), so the
+    Jacobian comes from the one definition of the kinematics, as CasADi's ``jac`` of :func:`leg_functions`."""
+    h = 1e-30
+    qc = np.asarray(q, dtype=float) + 1j * h * np.eye(3)  # row k: q with q_k + i h
+    return np.imag(np.array(leg_fk(qc[:, 0], qc[:, 1], qc[:, 2], l1, l2, d, side, m=np), dtype=complex)) / h

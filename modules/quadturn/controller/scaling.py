@@ -29,7 +29,7 @@ the constants. A rule keeps the reference robot's dimensionless groups on every 
   b/2 sin(...) of eq. 12, pitch_gain the lift 0.5 h sin(pitch), comp_gain and line_gain are poles per step period,
   and foot_x_slope is a length per length.
 
-c1 (``foot_x``) is the ellipse centre at the absolute stride :data:`~quadturn.controller.trajectory.FOOT_X_STRIDE`
+c1 (``foot_x``) is the ellipse centre at the absolute stride :data:`~quadturn.controller.constants.FOOT_X_STRIDE`
 (eq. 1 with the slope added to the paper): the rule scales c1 at the robot's own default stride by l, so c1 at k
 times the default stride is the reference robot's at k times its stride, scaled by l. The reference robot's c1 is
 not its centre of mass's position: its centre of mass lies midway between its hips (x = 0), its c1 is -0.0364 m (the
@@ -46,8 +46,8 @@ import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
-from quadturn.controller.trajectory import FOOT_X_STRIDE
-from quadturn.controller.turning import GRAVITY as G
+from quadturn.controller.constants import FOOT_X_STRIDE
+from quadturn.controller.constants import GRAVITY as G
 from quadturn.robot import RobotDescription
 
 

@@ -30,7 +30,7 @@ Choices the paper leaves open, each documented where it is made:
 - ``r_est`` reports the path length over the heading change of the last four periods (display only, Fig. 15's
   r_a; :func:`quadturn.controller.turning.arc_radius`);
 - c1 of eq. (1) moves forward with the stride from its value at the paper's l_f = 0.1 m
-  (:func:`quadturn.controller.trajectory.ellipse_centre`);
+  (:func:`quadturn.controller.constants.ellipse_centre`);
 - a stumble reflex (not in the paper; the proposed mode only, so the fixed and variable impedance modes keep the
   paper's feedback; off with reflex_lift = 0): a foot that meets a contact force for 100 ms of its early swing
   (the side of a box; the count goes on through gaps) is lifted up to reflex_lift higher for the rest of that swing
@@ -46,7 +46,7 @@ from functools import cache
 
 import casadi as ca
 
-from quadturn.controller import compensation, impedance, kinematics, posture, trajectory, turning
+from quadturn.controller import compensation, constants, impedance, kinematics, posture, trajectory, turning
 from quadturn.controller.variables import (
     DT,
     INPUTS,
@@ -300,7 +300,7 @@ def ctrl_step(knees: tuple[float, ...] = KNEES_BACK) -> ca.Function:
         psi = 2.0 * math.pi * phase + trajectory.TROT_PHASE[leg]
         stride_i = amp * turning.leg_stride(P["stride"], kappa, b, side)
         c2 = side * d
-        c1 = trajectory.ellipse_centre(P["foot_x"], P["foot_x_slope"], P["stride"])
+        c1 = constants.ellipse_centre(P["foot_x"], P["foot_x_slope"], P["stride"])
         fx, fy, fz = trajectory.foot_trajectory(psi, stride_i, amp * P["foot_height"], c1, c2,
                                                 -P["stance_height"], m_shift)
         lift, blocked = trajectory.reflex_lift(s["lift"][j], s["blocked"][j], psi, i["f_n"][j], P["reflex_force"],

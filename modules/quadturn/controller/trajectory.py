@@ -1,5 +1,6 @@
-"""Half-ellipsoidal foot trajectory and trot phasing, eqs. (1)-(3), (7) and (14); added to the paper: the schedule
-of the centre c1 with the stride and the stumble reflex of a swing foot.
+"""Half-ellipsoidal foot trajectory and trot phasing, eqs. (1)-(3), (7) and (14); added to the paper: the stumble
+reflex of a swing foot (the schedule of the centre c1 with the stride is :func:`quadturn.controller.constants.
+ellipse_centre`).
 
 All functions take CasADi expressions or floats. The gait phase ``psi = 2*pi*t/T + theta_i``: the foot swings
 forward while ``cos(psi) > 0`` and is in stance (moving backward relative to the trunk) while ``cos(psi) < 0``.
@@ -51,8 +52,6 @@ def pbar(psi, foot_height):
     return foot_height * _lift_profile(psi) - 0.5 * foot_height * ca.cos(psi)
 
 
-FOOT_X_STRIDE = 0.10
-"""The stride l_f (m) at which ``foot_x`` applies as it is: the paper's (section V), where it was tuned."""
 REFLEX_START = 0.2
 """Phase (rad of psi) after lift-off from which a contact force on a swinging foot counts as an obstruction (the
 foot has unloaded by then; the blend around lift-off is BLEND wide)."""
@@ -62,13 +61,6 @@ REFLEX_HOLD = 0.1
 """Seconds of obstruction, counted over one swing's detection window, before the stumble reflex lifts the foot."""
 REFLEX_RISE = 0.04
 """Seconds in which the stumble reflex's extra swing height rises to its maximum."""
-
-
-def ellipse_centre(foot_x, slope, stride):
-    """c1 of eq. (1) for stride l_f: foot_x + slope (l_f - FOOT_X_STRIDE). The paper leaves c1 free; in DART the
-    value that puts the support under the centre of mass at l_f = 0.1 m leaves it behind at 0.2 m, where the trunk
-    then pitches over its front swing foot on bumps (docs/background/dart.md, What DART needed beyond the paper)."""
-    return foot_x + slope * (stride - FOOT_X_STRIDE)
 
 
 def in_swing(psi):

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import casadi as ca
 
-GRAVITY = 9.81
+from quadturn.controller.constants import GRAVITY
 
 
 def steering_angles(body_length, body_width, radius):
