@@ -19,6 +19,7 @@ from contextlib import contextmanager
 from datetime import UTC, datetime
 from pathlib import Path
 
+from quadturn.console import start_up_done
 from quadturn.fmu.cli import add_fmu_parser
 from quadturn.sweep.cli import add_sweep_parser
 
@@ -206,6 +207,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else _default_out(sc.name)
     with Interrupts() as stop, _staging(out, [sc], "run") as tmp:
         ex = Execution(sc, resume=ck, checkpoint_at=args.checkpoint_at)
+        start_up_done()
         for w in ex.feasibility:  # before the run: what the robot's description cannot carry
             print(f"warning: {sc.name}: {w}", file=sys.stderr)
         stop.keeping = True
@@ -642,6 +644,8 @@ def main(argv: list[str] | None = None) -> int:
 
     args = build_parser().parse_args(argv)
     debug = getattr(args, "debug", False)
+    if args.func is not cmd_run:  # which calls it once its Execution is built
+        start_up_done()
     try:
         code = _finish(args.func(args), argv)
         sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's exit

@@ -59,6 +59,7 @@ from typing import Any, Literal
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, field_validator, model_validator
 
+import quadturn
 from quadturn.files import FileProblem, check_regular, read_text
 
 CTRL = "ctrl"
@@ -114,7 +115,7 @@ class ScenarioError(ValueError):
 
 class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False, validate_default=True,
-                              use_attribute_docstrings=True)
+                              use_attribute_docstrings=quadturn.FIELD_DOCSTRINGS)
 
 
 def _file_name(text: str) -> str:

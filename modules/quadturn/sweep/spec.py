@@ -57,6 +57,7 @@ from typing import Any
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError, field_validator, model_validator
 
+import quadturn
 from quadturn.scenario import (
     ScenarioError,
     _pydantic_error,
@@ -74,7 +75,8 @@ MAX_RUNS = 100_000
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False, use_attribute_docstrings=True)
+    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False,
+                              use_attribute_docstrings=quadturn.FIELD_DOCSTRINGS)
 
 
 class FromScenario(_Strict):
