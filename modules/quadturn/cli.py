@@ -637,12 +637,12 @@ def _finish(code: int, argv: list[str] | None) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)  # before the imports below: --version and --help need none of them
     from quadturn.files import OutputError
     from quadturn.resources import CacheUnwritable
     from quadturn.scenario import ScenarioError
     from quadturn.sweep.cluster import ClusterError
 
-    args = build_parser().parse_args(argv)
     debug = getattr(args, "debug", False)
     if args.func is not cmd_run:  # which calls it once its Execution is built
         start_up_done()
