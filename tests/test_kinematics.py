@@ -75,12 +75,13 @@ def test_jacobian_matches_finite_differences():
 
 def _robots():
     from quadturn import models
+    from quadturn.robot import RobotError
 
     out = []
     for name in models.names():
         try:
             out.append((name, models.resolve(name)))
-        except Exception:  # a model example-robot-data lacks (or ships unusable), or the package not installed
+        except RobotError:  # example-robot-data not installed, or a model of it quadturn cannot run (hyq)
             continue
     return out
 
