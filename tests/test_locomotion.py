@@ -55,29 +55,6 @@ def test_straight_trot_holds_heading_and_line(contact):
     _holds_heading_and_line(run("straight_trot", *contact)[1])
 
 
-_NEEDS_ERD = pytest.mark.skipif(not models.example_robot_data(), reason=f"needs {models.INSTALL}")
-TUNING_ROBOTS = [models.DEFAULT, pytest.param("a1", marks=[_NEEDS_ERD, pytest.mark.xfail(strict=True, reason=(
-                     "a1 holds its line (0.07 cm/m) but its yaw turns 2.07 deg (measured with the capped stride of "
-                     "the scaling rules; the crab angle to the path drifts, which the curvature loop does not hold: "
-                     "docs/background/results.md)"))]),
-                 pytest.param("solo12", marks=_NEEDS_ERD), pytest.param("anymal_c", marks=_NEEDS_ERD)]
-"""The robots issue 28 tunes on (the example-robot-data ones skipped with the install command when it is missing)."""
-ROBOT_OVERRIDES = {models.DEFAULT: (), "solo12": ("robot.model=solo12", "robot.collision=primitives")}
-"""A tuning robot's overrides: its model, and for solo12 primitive feet (its meshes make a run about 60x slower)."""
-
-
-@pytest.mark.parametrize("robot", TUNING_ROBOTS)
-def test_straight_trot_holds_heading_and_line_on_each_tuning_robot(robot):
-    """Issue 28's goal for the straight trot, 60 s on flat ground with the robot's defaults (the distance is the
-    robot's own: 8.6-12.9 m). Measured (heading drift, lateral drift per metre, distance): hunter 0.01 deg / 0.03 cm
-    / 12.4 m, a1 2.07 / 0.07 / 8.6, solo12 0.98 / 0.01 / 9.5, anymal_c -1.13 / 0.04 / 12.9 (without the line
-    following -4.98 / 12.3, -47.2 / 36.9, 0.71 / 1.05, 20.8 / 19.3)."""
-    s = run("straight_trot", *ROBOT_OVERRIDES.get(robot, (f"robot.model={robot}",)))[1]
-    assert s["status"] == "completed" and s["forward_distance_m"] > 5.0
-    assert abs(s["heading_drift_deg"]) < 2.0
-    assert abs(s["lateral_drift_m"]) / s["forward_distance_m"] < 0.02  # < 2 cm per metre travelled
-
-
 @pytest.mark.parametrize("direction", [1, -1])
 def test_flat_turn_radius_within_one_percent_with_compensation(direction):
     _, s = run("flat_turn", f"fmus.ctrl.parameters.turn_dir={direction}")
@@ -258,6 +235,27 @@ BUMPS_4 = next(t for t in _grid("robots_envelope", "relative.terrain")
 """The envelope's random boxes up to 4 % of the stance height, evaluation seed 0."""
 PAPER_FIRST = _grid("robots_paper", "relative.terrain")[0]
 """The paper's terrain scaled to the robot, first evaluation placement (robots_paper.yaml)."""
+
+
+A1_STRAIGHT = ("holds its line (0.07 cm/m) but its yaw turns 2.07 deg at the run's end: its one-period mean yaw "
+               "has a standard deviation of 5.0 deg as its gait kicks it (yaw-rate RMS 22.8 deg/s, HUNTER's 9.4; both "
+               "hind feet off the ground 26 % of the time, HUNTER's 11 %), which a yaw term (0.5 to 2) or a lower "
+               "line_gain (0.15, 0.2) did not hold: README, tuning record")
+
+
+@pytest.mark.parametrize("robot", tuning({"a1": A1_STRAIGHT}))
+def test_straight_trot_holds_heading_and_line_on_each_tuning_robot(robot):
+    """Issue 28's goal for the straight trot, 60 s on flat ground with the robot's defaults (the distance is the
+    robot's own: 8.6-12.9 m). Measured (heading drift, lateral drift per metre, distance): hunter 0.01 deg / 0.03 cm
+    / 12.4 m, a1 2.07 / 0.07 / 8.6, solo12 0.98 / 0.01 / 9.5, anymal_c (its feet and trunk as collision shapes,
+    as the envelope runs it) -1.94 / 0.12 / 12.9; without the line following -4.98 / 12.3, -47.2 / 36.9, 0.71 /
+    1.05, and anymal_c with every collision shape 20.8 / 19.3 (-1.13 / 0.04 with it). HUNTER shares
+    test_straight_trot_holds_heading_and_line's run."""
+    own = () if robot["model"] == models.DEFAULT else (f"robot={format_value(robot)}",)
+    s = run("straight_trot", *own)[1]
+    assert s["status"] == "completed" and s["forward_distance_m"] > 5.0
+    assert abs(s["heading_drift_deg"]) < 2.0
+    assert abs(s["lateral_drift_m"]) / s["forward_distance_m"] < 0.02  # < 2 cm per metre travelled
 
 
 def robot_turn(robot: dict, *overrides: str):

@@ -158,6 +158,16 @@ def test_feasibility_reach_stride_and_limits_warn_with_numbers():
     assert len(lim) == 4  # once per leg
 
 
+def test_feasibility_warns_for_a_support_wide_for_the_body():
+    """b = 2 (hip_y + abd_offset) over L = 2 hip_x: the default robot's 0.35 / 0.6 = 0.583 L is no warning, 0.46 m
+    (0.767 L, about Solo-12's 0.755 L) neither, 0.5 m (0.833 L, about ANYmal C's 0.837 L) is."""
+    assert not [w for w in feasibility.check(REF, SHIPPED) if w.startswith("support")]
+    narrow = dataclasses.replace(REF, hip_y=0.18)
+    assert not [w for w in feasibility.check(narrow, SHIPPED) if w.startswith("support")]
+    [warn] = [w for w in feasibility.check(dataclasses.replace(REF, hip_y=0.2), SHIPPED) if w.startswith("support")]
+    assert warn.startswith("support: the feet are 0.833 L apart side to side (b = 0.5 m") and "L = 0.6 m" in warn
+
+
 def _run(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "quadturn.cli", *args], capture_output=True, text=True, cwd=cwd,
                           timeout=600)

@@ -28,6 +28,12 @@ LEG_OVER_BODY = 1.0
 proportions: the turning envelope's goal was met (or missed by at most 0.64 point of median) at l = 0.73, 0.82 and
 0.85 L and missed in 36 of 48 cells at 1.11 L (README, Your robot); the stride is then capped by L
 (:mod:`quadturn.controller.scaling`)."""
+SUPPORT_OVER_BODY = 0.8
+"""Above this support width b (the feet's left-to-right distance) in units of L the radius reads wide at tight
+turns: at r = 1.5 L the envelope's medians were 0.03-0.23 % at b = 0.58 L (the default robot), 0.31-0.88 % at
+0.76 L (Solo-12) and 1.04-1.65 % at 0.84 L (ANYmal C, all 12 cells over the goal's 1 %). Between the
+compensation's samples, the pair switches, ANYmal C's trunk bulges 12-24 mm outward of the circle it is held on at
+the samples (r = 2 L: +0.78 %; README, Measured on every robot)."""
 STRIDE_FACTOR = 1.5
 """The largest stride of the envelope, in default strides: the fore-to-hind foot gap is checked there too."""
 
@@ -80,6 +86,12 @@ def check(robot: RobotDescription, values: Mapping[str, float | tuple[float, ...
         out.append(f"proportions: the legs are {ratio:.3g} L long (thigh + shank over the fore-to-hind hip distance "
                    f"L = {robot.body_length:.4g} m), beyond the {LEG_OVER_BODY:g} L up to which the scaled defaults "
                    f"met the turning envelope: expect radius errors of several % (README, Your robot)")
+    width = robot.body_width / robot.body_length
+    if width > SUPPORT_OVER_BODY:
+        out.append(f"support: the feet are {width:.3g} L apart side to side (b = {robot.body_width:.4g} m over the "
+                   f"fore-to-hind hip distance L = {robot.body_length:.4g} m), beyond the {SUPPORT_OVER_BODY:g} L up "
+                   f"to which the scaled defaults met the turning envelope's median: expect the radius 1-1.7 % wide "
+                   f"at r = 1.5 L (README, Your robot)")
     gap = 2.0 * robot.foot_radius
     for factor in (1.0, STRIDE_FACTOR):
         free = robot.body_length - factor * lf
