@@ -12,6 +12,7 @@ from pathlib import Path
 
 import pytest
 
+from quadturn import models
 from quadturn.controller import feasibility, params, scaling
 from quadturn.controller.constants import ellipse_centre
 from quadturn.controller.variables import GEOMETRY, PARAMETERS
@@ -166,6 +167,12 @@ def test_feasibility_warns_for_a_support_wide_for_the_body():
     assert not [w for w in feasibility.check(narrow, SHIPPED) if w.startswith("support")]
     [warn] = [w for w in feasibility.check(dataclasses.replace(REF, hip_y=0.2), SHIPPED) if w.startswith("support")]
     assert warn.startswith("support: the feet are 0.833 L apart side to side (b = 0.5 m") and "L = 0.6 m" in warn
+    if models.example_robot_data():  # of the tuning robots only ANYmal C (b = 0.6023 m, L = 0.7196 m) warns
+        for name, warned in (("anymal_c", True), ("a1", False), ("solo12", False)):
+            robot = models.resolve(name)
+            support = [w for w in feasibility.check(robot, params.defaults(robot)) if w.startswith("support")]
+            assert bool(support) == warned, (name, support)
+            assert not warned or support[0].startswith("support: the feet are 0.837 L apart"), support
 
 
 def _run(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
