@@ -19,6 +19,7 @@ from contextlib import contextmanager
 from datetime import UTC, datetime
 from pathlib import Path
 
+from quadturn import signals
 from quadturn.console import start_up_done
 from quadturn.fmu.cli import add_fmu_parser
 from quadturn.sweep.cli import add_sweep_parser
@@ -637,12 +638,7 @@ def _finish(code: int, argv: list[str] | None) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)  # before the imports below: --version and --help need none of them
-    from quadturn.files import OutputError
-    from quadturn.resources import CacheUnwritable
-    from quadturn.scenario import ScenarioError
-    from quadturn.sweep.cluster import ClusterError
-
+    args = build_parser().parse_args(argv)  # before the imports of the error classes: --version and --help need none
     debug = getattr(args, "debug", False)
     if args.func is not cmd_run:  # which calls it once its Execution is built
         start_up_done()
@@ -653,28 +649,42 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:  # stdout's reader left (`| head -1`): the output files are already written
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return EXIT_BROKEN_PIPE
-    except (ScenarioError, InputError, OutputError, CacheUnwritable) as e:
+    except Exception as e:
+        if signals.received is None:
+            return _failure(e, debug)
+        print("quadturn: interrupted (nothing written)", file=sys.stderr)  # a failure the interrupt caused
+        return _finish(EXIT_INTERRUPTED, argv)
+    except KeyboardInterrupt:
+        print("quadturn: interrupted (nothing written)", file=sys.stderr)
+        return _finish(EXIT_INTERRUPTED, argv)
+
+
+def _failure(e: Exception, debug: bool) -> int:
+    """Report a command's exception ``e`` in one line: bad input, the user's cluster or a file system that refused
+    (exit 2), or quadturn's own failure (exit 1)."""
+    from quadturn.files import OutputError
+    from quadturn.resources import CacheUnwritable
+    from quadturn.scenario import ScenarioError
+    from quadturn.sweep.cluster import ClusterError
+
+    if isinstance(e, (ScenarioError, InputError, OutputError, CacheUnwritable)):
         print(f"quadturn: error: {e}", file=sys.stderr)
         return EXIT_INPUT
-    except ClusterError as e:  # the user's cluster or TLS settings; dask's exception only with --debug
+    if isinstance(e, ClusterError):  # the user's cluster or TLS settings; dask's exception only with --debug
         if debug and e.__cause__ is not None:
             traceback.print_exception(e.__cause__)
         hint = " (--debug shows the underlying exception)" if e.__cause__ is not None and not debug else ""
         print(f"quadturn: error: {e}{hint}", file=sys.stderr)
         return EXIT_INPUT
-    except KeyboardInterrupt:
-        print("quadturn: interrupted (nothing written)", file=sys.stderr)
-        return _finish(EXIT_INTERRUPTED, argv)
-    except Exception as e:
-        if isinstance(e, OSError) and e.errno in _FILE_ERRNOS:  # the file system refused: not quadturn's fault
-            print(f"quadturn: error: {f'{e.filename}: ' if e.filename else ''}{e.strerror}", file=sys.stderr)
-            return EXIT_INPUT
-        if debug:
-            traceback.print_exc()
-        msg = " ".join(str(e).split())
-        print(f"quadturn: internal failure: {type(e).__name__}: {msg[:500]}"
-              + ("" if debug else " (run with --debug for the traceback)"), file=sys.stderr)
-        return EXIT_INTERNAL
+    if isinstance(e, OSError) and e.errno in _FILE_ERRNOS:  # the file system refused: not quadturn's fault
+        print(f"quadturn: error: {f'{e.filename}: ' if e.filename else ''}{e.strerror}", file=sys.stderr)
+        return EXIT_INPUT
+    if debug:
+        traceback.print_exception(e)
+    msg = " ".join(str(e).split())
+    print(f"quadturn: internal failure: {type(e).__name__}: {msg[:500]}"
+          + ("" if debug else " (run with --debug for the traceback)"), file=sys.stderr)
+    return EXIT_INTERNAL
 
 
 if __name__ == "__main__":

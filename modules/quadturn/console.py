@@ -8,6 +8,8 @@ import gc
 import signal
 import sys
 
+from quadturn.signals import interrupt
+
 SIGNALS = (signal.SIGINT, signal.SIGTERM)
 _held = False
 """Whether :func:`main` holds the cyclic garbage collector off (until :func:`start_up_done`)."""
@@ -26,14 +28,10 @@ def start_up_done() -> None:
         gc.enable()
 
 
-def _interrupt(signum, frame):
-    raise KeyboardInterrupt
-
-
 def main() -> int:
     global _held
     for s in SIGNALS:
-        signal.signal(s, _interrupt)
+        signal.signal(s, interrupt)
     if gc.isenabled():
         gc.disable()
         _held = True

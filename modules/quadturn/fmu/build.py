@@ -248,6 +248,7 @@ def build_fmu(init_fn: ca.Function, step_fn: ca.Function, table: VariableTable, 
     ``documentation/index.html`` (heading, text). Building twice gives byte-identical files.
     """
     from quadturn.fmu.documentation import index_html
+    from quadturn.signals import check
 
     _check_version(fmi_version, scalar)
     targets = resolve_platforms(platforms)
@@ -260,6 +261,7 @@ def build_fmu(init_fn: ca.Function, step_fn: ca.Function, table: VariableTable, 
         sources = Path(tmp) / "sources"
         files = write_sources(init_fn, step_fn, table, model_identifier, dt, sources, description=description,
                               stop_time=stop_time, fmi_version=fmi_version, scalar=scalar)
+        check()  # a signal whose KeyboardInterrupt CasADi swallowed: stop before compiling
         binaries = []
         for platform in targets:
             name = f"{model_identifier}{platform.suffix}"

@@ -28,6 +28,7 @@ from quadturn.fmu.build import (
 )
 from quadturn.resources import PACKAGE, cache_dir, default_mode, wrapper_dir, writing_cache
 from quadturn.robot import LEGS, RobotDescription, default
+from quadturn.signals import check
 from quadturn.varspec import VariableTable
 
 CONTROLLER_ID = "quadturn_ctrl"
@@ -135,6 +136,7 @@ def controller_fmu(stop_time: float = DEFAULT_STOP_TIME, fmi_version: int = 2,
         try:
             os.chmod(tmp, default_mode(folder=True))  # mkdtemp makes 0700
             build_controller_fmu(tmp, stop_time, fmi_version, robot, scalar=scalar, platforms=platforms)
+            check()  # no FMU enters the cache after an interrupt, whether or not its exception got through
             try:
                 tmp.rename(folder)
             except OSError:
