@@ -207,63 +207,113 @@ def bench_renewal(steps: int, repeats: int) -> None:
 
 FIELDS = (6, 12, 24, 48, 100)
 """Sides (m) of the random fields ``--fields`` times."""
-UNCROPPED_SECONDS = {48: 1.0, 100: 0.3}
-"""Shorter uncropped runs on the large fields (s of simulated time; the others run ``--seconds``)."""
 
-
-def _field(side: int, det: str, solver: str, seconds: float, crop: bool) -> tuple[float, np.ndarray]:
-    """Real-time factor of ``flat_turn`` on the random field of ``side`` and the run's final state."""
-    import functools
-
-    import quadturn.plant
-    from quadturn import scenario
-    from quadturn.master import execution
-
-    sets = [f"duration={seconds}", "terrain.kind=random", f"terrain.extent={side / 2:g}", "terrain.max_height=0.02",
-            f"terrain.ground_size={max(40, side + 4)}", f"robot.detector={det}", f"terrain.contact_solver={solver}"]
-    if solver == "nsgs":
-        sets.append("terrain.friction_static=0.9")
-    sc = scenario.load(str(ROOT / "scenarios" / "flat_turn.yaml"), sets)
-    quadturn.plant.Plant = functools.partial(Plant, crop=crop)  # what Execution imports
-    try:
-        ex = execution.Execution(sc)
-    finally:
-        quadturn.plant.Plant = Plant
-    marks: list[tuple[float, float]] = []
-    ex.run(progress=lambda t: marks.append((t, time.process_time())), progress_every=0.05)
-    rates = [(t1 - t0) / (c1 - c0) for (t0, c0), (t1, c1) in zip(marks[:-1], marks[1:], strict=True) if c1 > c0]
-    p = ex.plant
-    return float(np.median(rates)), np.concatenate([p.skeleton.getPositions(), p.skeleton.getVelocities(), p.outputs])
-
-
-def _rss() -> int:
-    with open("/proc/self/statm") as f:
+_CELL = """
+import json, sys, time
+import numpy as np
+from quadturn import scenario
+from quadturn.master import execution
+from quadturn.plant import Plant, TerrainSpec
+Plant()  # the native library loaded and the robot built once: what follows is the field's own cost
+def rss():
+    with open('/proc/self/statm') as f:
         return int(f.read().split()[1]) * 4096
+file, side, det, solver, crop, seconds, cap = sys.argv[1], float(sys.argv[2]), *sys.argv[3:6], *map(float, sys.argv[6:])
+ground = max(40, side + 4)
+r0, c0, w0 = rss(), time.process_time(), time.perf_counter()
+spec = TerrainSpec.random(extent=side / 2, ground_size=ground, contact_solver=solver)
+p = Plant(spec, detector=det, crop=crop == 'on')
+c1, w1 = time.process_time(), time.perf_counter()
+print(json.dumps({'build': c1 - c0, 'wall': w1 - w0, 'mb': (rss() - r0) / 1e6, 'boxes': len(spec.boxes())}), flush=True)
+del p
+sets = [f'duration={seconds}', 'terrain.kind=random', f'terrain.extent={side / 2:g}', 'terrain.max_height=0.02',
+        f'terrain.ground_size={ground:g}', f'robot.detector={det}', f'terrain.contact_solver={solver}',
+        f'robot.crop={crop}']
+ex = execution.Execution(scenario.load(file, sets))
+marks = []
+start = time.process_time()
+ex.run(progress=lambda t: marks.append((t, time.process_time())), progress_every=0.05,
+       stop=lambda: time.process_time() - start > cap)
+rates = [(t1 - t0) / (c1 - c0) for (t0, c0), (t1, c1) in zip(marks[:-1], marks[1:]) if c1 > c0]
+sk = ex.plant.skeleton
+print(json.dumps({'rtf': float(np.median(rates)) if rates else None, 'sim': ex.plant.time,
+                  'cpu': time.process_time() - start,
+                  'end': np.concatenate([sk.getPositions(), sk.getVelocities()]).tolist()}), flush=True)
+"""
 
 
-def bench_fields(seconds: float, solvers: list[str]) -> None:
-    """The closed-loop real-time factor per field and detector, cropped and not; build time and memory."""
+def field_cell(side: int, det: str, solver: str, crop: str, seconds: float, cap: float) -> dict:
+    """One cell of ``--fields`` in a fresh process: the plant's build on the random field of ``side`` (process CPU
+    s drawing the boxes and building the plant, its wall s, the resident memory it adds, after a flat plant), then
+    ``flat_turn`` on it for ``seconds`` with ``robot.crop: crop``, stopped after ``cap`` s of CPU (``stopped``), or
+    the process killed after ``3 cap + 30`` s of wall time (a build that does not end: ``failed``). ``rtf``: the
+    median real-time factor over the loop's 50-step stretches (simulated s per process CPU s); ``end``: the final
+    positions and velocities."""
+    import json
+    import resource
+    import subprocess
+    import sys
+
+    def limit() -> None:  # a build that runs away (Bullet's, uncropped, on 10 000 boxes) stops at 4 GB
+        resource.setrlimit(resource.RLIMIT_AS, (4 << 30, 4 << 30))
+
+    args = [sys.executable, "-c", _CELL, str(ROOT / "scenarios" / "flat_turn.yaml"), str(side), det, solver, crop,
+            str(seconds), str(cap)]
+    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, preexec_fn=limit)
+    wall = 3 * cap + 30
+    try:
+        out, _ = proc.communicate(timeout=wall)
+        failed = f"failed (exit {proc.returncode}, 4 GB limit)" if proc.returncode else ""
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        out, _ = proc.communicate()
+        failed = f"stopped after {wall:.0f} s"
+    except BaseException:  # interrupted: the cell's process goes too
+        proc.kill()
+        raise
+    cell: dict = {"failed": failed}
+    for line in out.splitlines():
+        cell.update(json.loads(line))
+    cell["stopped"] = "sim" in cell and cell["sim"] < seconds - 1e-9
+    return cell
+
+
+def _rtf(c: dict, cap: float) -> str:
+    if "rtf" not in c:
+        return f"{c['failed']} ({'building' if 'build' not in c else 'running'})"
+    text = "-" if c["rtf"] is None else f"{c['rtf']:.2f}"
+    return text + (f" (stopped after {cap:g} s CPU, {c['sim']:.2f} s simulated)" if c["stopped"] else "")
+
+
+def bench_fields(seconds: float, solvers: list[str], cap: float, detectors: list[str]) -> None:
+    """The closed-loop real-time factor per field and detector, cropped (``robot.crop: on``) and not (``off``),
+    each field's ratio to the 6 m field's, the largest difference of the final positions and velocities between
+    the two (0: bit for bit; only where both ran the whole ``seconds``), and the cropped and uncropped builds."""
+    print(f"load average before: {os.getloadavg()[0]:.1f}; {seconds:g} s runs, each stopped after {cap:g} s of CPU")
     for solver in solvers:
-        print(f"\nsolver {solver}: real-time factor of flat_turn (cropped: {seconds:g} s runs; uncropped: "
-              f"{seconds:g} s, {', '.join(f'{v:g} s on {k} m' for k, v in UNCROPPED_SECONDS.items())})")
-        print(f"{'detector':8} {'field':>6} {'boxes':>6} {'cropped':>8} {'/ 6 m':>6} {'uncropped':>9} {'/ 6 m':>6}"
-              f" {'same end':>8} {'build CPU s':>11} {'build wall s':>12} {'MB':>6}")
-        for det in DETECTORS:
-            base = {}
+        print(f"\nsolver {solver}: real-time factor of flat_turn on random fields (1 box per m², 2 cm)")
+        print("| detector | field | boxes | RTF cropped | / 6 m | RTF uncropped | / 6 m | end |Δ| | build CPU s "
+              "cropped / uncropped | build wall s | MB | load |")
+        print("| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
+        for det in detectors:
+            base: dict[str, float] = {}
             for side in FIELDS:
-                n = len(TerrainSpec.random(extent=side / 2, ground_size=max(40, side + 4)).boxes())
-                rtf, end = _field(side, det, solver, seconds, True)
-                d = UNCROPPED_SECONDS.get(side, seconds)
-                full, end_full = _field(side, det, solver, d, False)
-                if d != seconds:  # the cropped run again, as long as the uncropped one
-                    end = _field(side, det, solver, d, True)[1]
-                same = "yes" if np.array_equal(end, end_full) else "NO"
-                base.setdefault("c", rtf)
-                base.setdefault("u", full)
-                c = build_cost(side, det)
-                print(f"{det:8} {side:4d} m {n:6d} {rtf:8.1f} {rtf / base['c']:6.2f} {full:9.2f}"
-                      f" {full / base['u']:6.2f} {same:>8} {c['draw'] + c['plant']:11.3f} {c['wall']:12.3f}"
-                      f" {c['mb']:6.1f}", flush=True)
+                c, u = (field_cell(side, det, solver, crop, seconds, cap) for crop in ("on", "off"))
+                ratios = []
+                for key, cell in (("c", c), ("u", u)):
+                    r = cell.get("rtf")
+                    if r and key not in base:
+                        base[key] = r
+                    ratios.append(f"{r / base[key]:.2f}" if r and key in base else "-")
+                same = "-"
+                if "end" in c and "end" in u and not (c["stopped"] or u["stopped"]):
+                    same = f"{float(np.abs(np.subtract(c['end'], u['end'])).max()):.1e}"
+                builds = " / ".join(f"{x['build']:.3f}" if "build" in x else "-" for x in (c, u))
+                walls = " / ".join(f"{x['wall']:.2f}" if "build" in x else "-" for x in (c, u))
+                mbs = " / ".join(f"{x['mb']:.1f}" if "build" in x else "-" for x in (c, u))
+                print(f"| {det} | {side} m | {c.get('boxes', '-')} | {_rtf(c, cap)} | {ratios[0]} | {_rtf(u, cap)} | "
+                      f"{ratios[1]} | {same} | {builds} | {walls} | {mbs} | {os.getloadavg()[0]:.1f} |", flush=True)
+    print(f"load average after: {os.getloadavg()[0]:.1f}")
 
 
 _BUILD = """
@@ -318,6 +368,8 @@ def main() -> None:
     ap.add_argument("--renewal", action="store_true", help="time NSGS's per-step renewal per terrain instead")
     ap.add_argument("--fields", action="store_true", help="time the closed loop on random fields of 6-100 m instead")
     ap.add_argument("--seconds", type=float, default=3.0, help="--fields: simulated seconds per run")
+    ap.add_argument("--cap", type=float, default=20.0, help="--fields: CPU seconds after which a run is stopped")
+    ap.add_argument("--detector", action="append", choices=list(DETECTORS), help="--fields: only these detectors")
     ap.add_argument("--solver", choices=("dantzig", "nsgs", "both"), default="both", help="--fields: contact solver")
     ap.add_argument("--build", action="store_true", help="only the terrain's build time and memory per field and "
                     "detector (--fields prints them beside the real-time factors)")
@@ -326,7 +378,8 @@ def main() -> None:
         bench_build(list(DETECTORS))
         return
     if a.fields:
-        bench_fields(a.seconds, ["dantzig", "nsgs"] if a.solver == "both" else [a.solver])
+        bench_fields(a.seconds, ["dantzig", "nsgs"] if a.solver == "both" else [a.solver], a.cap,
+                     a.detector or list(DETECTORS))
         return
     if a.renewal:
         bench_renewal(a.steps, a.repeats)

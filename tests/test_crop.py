@@ -1,6 +1,7 @@
 """The cropped collision set (issue 34): a large field steps like the same field with every box in the collision
 group, bit for bit with DART's detector (both contact solvers, both backends, across grid cells and crop margins,
-through a checkpoint). The closed-loop runs take 20-60 s each on a loaded 2-core machine: marked slow."""
+through a checkpoint), within the differences measured with the other detectors (``robot.crop: on``). The
+closed-loop runs of 6 s take 20-60 s each on a loaded 2-core machine: marked slow."""
 
 import functools
 import math
@@ -11,6 +12,7 @@ import pytest
 
 import quadturn.plant
 from quadturn import scenario
+from quadturn.cli import main
 from quadturn.master import Execution
 from quadturn.master.checkpoint import Checkpoint
 from quadturn.plant import Plant, TerrainSpec
@@ -22,10 +24,10 @@ FIELD = 12.0
 """Side (m) of the random field the runs cross: 576 boxes at 4 per m², the robot reaches a few dozen."""
 
 
-def _scenario(solver: str, duration: float = 6.0):
+def _scenario(solver: str, duration: float = 6.0, *more: str):
     sets = [f"duration={duration}", "terrain.kind=random", f"terrain.extent={FIELD / 2:g}",
             "terrain.max_height=0.02", "terrain.density=4", f"terrain.contact_solver={solver}",
-            "fmus.ctrl.parameters.radius=0.9"]
+            "fmus.ctrl.parameters.radius=0.9", *more]
     if solver == "nsgs":
         sets.append("terrain.friction_static=0.9")
     return scenario.load(SCENARIO, sets)
@@ -189,3 +191,95 @@ def test_with_nsgs_a_state_restored_after_an_odd_step_continues_bit_for_bit(nati
     fresh = Plant(terrain, base_xyz=(1.0, 0.44, z), native=native)
     fresh.restore_state(state)
     assert np.array_equal(hold(fresh, 301, 601), ref)
+
+
+@pytest.mark.parametrize(("text", "crop"), [("", "auto"), ("crop: auto", "auto"), ("crop: on", "on"),
+                                            ("crop: true", "on"), ("crop: off", "off"), ("crop: false", "off")])
+def test_robot_crop_reads_words_and_yamls_booleans(tmp_path, text, crop):
+    f = tmp_path / "s.yaml"
+    f.write_text(f"duration: 1\nrobot: {{{text}}}\n")
+    robot = scenario.load(str(f)).robot
+    assert robot.crop == crop and robot.crop_flag == {"auto": None, "on": True, "off": False}[crop]
+
+
+@pytest.mark.parametrize("value", ["maybe", "1", "[on]", "null", "'yes please'"])
+def test_a_bad_robot_crop_is_one_line_exit_2_nothing_written(tmp_path, capsys, value):
+    f = tmp_path / "s.yaml"
+    f.write_text(f"duration: 1\nrobot:\n  crop: {value}\n")
+    out = tmp_path / "out"
+    assert main(["run", str(f), "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"{f}: robot.crop: " in err and "'auto', 'on' or 'off'" in err
+    assert "Traceback" not in err and not out.exists()
+
+
+@pytest.mark.parametrize(("detector", "crop", "on"), [("dart", "auto", 1), ("dart", "off", 0), ("fcl", "auto", 0),
+                                                      ("fcl", "on", 1), ("bullet", "on", 1), ("ode", "on", 1)])
+def test_robot_crop_chooses_whether_the_plant_crops(detector, crop, on):
+    """``auto`` crops with DART's detector only (what ran before the field); ``on`` with any; ``off`` with none."""
+    p = Execution(_scenario("dantzig", 0.01, f"robot.detector={detector}", f"robot.crop={crop}")).plant
+    assert p._st.crop_on == on
+    assert (len(p.collision_boxes) < 100) == bool(on) and (p.terrain.built < 100) == bool(on)
+
+
+def test_bullet_builds_a_100_m_field_when_cropped():
+    """Uncropped, Bullet's plant on 10 000 boxes did not finish in 116 s of CPU (2.8 GB); cropped, only the boxes
+    near the robot are built (bench_plant.py --fields: 0.2 s of CPU)."""
+    p = Plant(TerrainSpec.random(extent=50.0, ground_size=104.0), detector="bullet", crop=True)
+    assert p._st.crop_on and 0 < p.terrain.built < 50 and len(p.terrain.boxes()) == 10000
+
+
+DETECTOR_BOUNDS = {
+    ("fcl", "dantzig"): (1e-13, 1e-12, 1e-8),
+    ("fcl", "nsgs"): (1e-4, 1e-2, 300.0),
+    ("ode", "dantzig"): None,
+    ("ode", "nsgs"): None,
+    ("bullet", "dantzig"): None,
+    ("bullet", "nsgs"): (1e-2, 0.1, 800.0),
+}
+"""Largest |cropped - uncropped| of the trunk position (m), a joint angle (rad) and a foot's normal force (N) over
+3 s of flat_turn on the test's field, 3-4 times (rounding: 14-23 times) what was measured there:
+fcl/dantzig 7.2e-15 m, 4.4e-14 rad, 7.0e-10 N; fcl/nsgs 3.0e-5 m, 2.3e-3 rad, 108 N; bullet/nsgs 2.9e-3 m,
+2.4e-2 rad, 264 N. None: the same bytes (ODE both solvers; Bullet with Dantzig here, but in a 10 s run on the
+envelope's field it differed after 9.15 s by 1e-6 N). Why: the same contacts come in another order. FCL's broad
+phase is a dynamic AABB tree over what the group holds; Bullet's pair cache changes its order when NSGS's renewal
+puts the robot's frames back among other boxes. Dantzig then sums in another order (rounding); NSGS's Gauss-Seidel
+sweeps the contacts in that order and stops at its tolerance, so it ends elsewhere from the first reordered step,
+and the closed loop grows that (docs/background/performance.md)."""
+
+
+@pytest.mark.parametrize(("detector", "solver"), list(DETECTOR_BOUNDS))
+def test_other_detectors_crop_within_the_measured_difference(detector, solver):
+    runs = [Execution(_scenario(solver, 3.0, f"robot.detector={detector}", f"robot.crop={crop}",
+                                'outputs.signals=["plant.*"]')).run() for crop in ("on", "off")]
+    assert [r.status for r in runs] == ["completed"] * 2
+    (a, b), bound = [r.recorder.table() for r in runs], DETECTOR_BOUNDS[detector, solver]
+    if bound is None:
+        assert a.tobytes() == b.tobytes()
+        return
+    names = [c.name for c in runs[0].recorder.columns]
+    diff = np.abs(a - b)
+    got = [diff[:, [i for i, n in enumerate(names) if n.startswith(pre)]].max() for pre in ("plant.pos",
+                                                                                             "plant.q[", "plant.f_n")]
+    assert 0 < got[0] <= bound[0] and got[1] <= bound[1] and got[2] <= bound[2], got
+
+
+@pytest.mark.parametrize(("detector", "solver", "bound"), [("ode", "dantzig", 0), ("ode", "nsgs", 0),
+                                                          ("bullet", "dantzig", 0), ("fcl", "dantzig", 1e-8)])
+def test_a_checkpoint_with_another_detector_cropped_resumes(detector, solver, bound):
+    """robot.crop: on; a checkpoint at an odd step resumes into fresh runs on both backends byte for byte (bound 0).
+    Not with FCL: its dynamic AABB tree is not in the state, so a fresh plant's tree (built otherwise than the one
+    the run grew) hands the contacts over in another order; measured the same without cropping (at most 4.9e-10
+    with crop off, 4.5e-10 with crop on, Dantzig); NSGS grows it (2.3e-3)."""
+    got = []
+    sc = _scenario(solver, 3.0, f"robot.detector={detector}", "robot.crop=on")
+    full = Execution(sc, checkpoint_at=[1.501]).run(on_checkpoint=got.append)
+    ck = Checkpoint.from_bytes(got[0].to_bytes(), "mem.ckpt")
+    assert ck.scenario().robot.crop == "on"
+    for native in (True, False):
+        res = Execution(ck.scenario(), native=native, resume=ck).run()
+        a, b = res.recorder.table(), full.recorder.table()
+        if bound == 0:
+            assert a.tobytes() == b.tobytes()
+        else:
+            assert 0 < np.abs(a - b).max() <= bound

@@ -76,6 +76,7 @@ BAD_SCENARIOS = {
     "duration <= 0": {"duration": 0.0},
     "duration a string": {"duration": "long"},
     "bad detector": {"duration": 1.0, "robot": {"detector": "physx"}},
+    "bad crop": {"duration": 1.0, "robot": {"crop": "maybe"}},
     "q0 of 11 angles": {"duration": 1.0, "robot": {"q0": [0.0] * 11}},
     "unknown terrain kind": {"duration": 1.0, "terrain": {"kind": "lava"}},
     "unknown terrain field": {"duration": 1.0, "terrain": {"kind": "flat", "bumpiness": 3}},
@@ -86,6 +87,12 @@ BAD_SCENARIOS = {
     "bad sensor kind": {"duration": 1.0, "sensors": [{"connection": "ctrl.rpy", "kind": "jitter", "value": 0.1}]},
     "plant step too long": {"duration": 1.0, "steps": {"plant": 0.5}},
 }
+
+
+@pytest.mark.parametrize("crop", ["auto", "on", "off", True, False])
+def test_schema_takes_robot_crop_as_the_cli_does(crop):
+    """YAML reads on/off as booleans: the schema takes them as the CLI does (tests/test_crop.py)."""
+    assert not list(_validator(SCENARIO).iter_errors({"duration": 1.0, "robot": {"crop": crop}}))
 
 
 @pytest.mark.parametrize("case", list(BAD_SCENARIOS))

@@ -237,8 +237,9 @@ _PATHS = {
     "events": lambda v: "no events" if v == [] else "; ".join(event(e) for e in v) if isinstance(v, list)
     else _text(v),
 }
-_ROBOT = {"detector": "{} collision detector", "collision": "{} collision shapes", "yaw0": "start yaw {} rad",
-          "fall_height": "falls below {} m", "fall_angle": "falls beyond {} rad", "stance_height": "stance {} m",
+_ROBOT = {"detector": "{} collision detector", "crop": "crop {}", "collision": "{} collision shapes",
+          "yaw0": "start yaw {} rad", "fall_height": "falls below {} m", "fall_angle": "falls beyond {} rad",
+          "stance_height": "stance {} m",
           "actuator.no_load_speed": "{} rad/s no-load", "actuator.lag": "motor lag {} s",
           "actuator.delay": "dead time {} steps"}
 

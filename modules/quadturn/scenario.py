@@ -6,7 +6,7 @@ A scenario is one mapping. Every field but ``duration`` has a default::
     base: _paper_base.yaml        # optional: deep-merged under this file (this file wins; lists are replaced)
     duration: 60.0                # s, > 0 (required)
     seed: 0                       # seeds terrain kind "random" unless terrain.seed is given
-    robot: {detector: dart, yaw0: 0.0, base_xyz: null, q0: null, stance_height: null,
+    robot: {detector: dart, crop: auto, yaw0: 0.0, base_xyz: null, q0: null, stance_height: null,
             fall_height: 0.15, fall_angle: 0.8}
     terrain: {kind: flat}         # quadturn.plant.TerrainSpec fields; kind "paper" takes radius and direction
                                   # from fmus.ctrl.parameters (radius, turn_dir) unless given here
@@ -191,6 +191,13 @@ class SensorModel(_Strict):
     """Where the figure comes from (a datasheet, a paper)."""
 
 
+def _or_boolean(schema: dict[str, Any]) -> None:
+    """A field of words that YAML's booleans also give (:meth:`Robot._crop_word`), in the JSON Schema."""
+    words = {"type": "string", "enum": schema.pop("enum")}
+    schema.pop("type", None)
+    schema["anyOf"] = [words, {"type": "boolean"}]
+
+
 class Robot(_Strict):
     """The robot and the plant's options (see :class:`quadturn.plant.Plant`)."""
 
@@ -205,6 +212,12 @@ class Robot(_Strict):
     the description's foot spheres and trunk box instead (fastest with mesh feet)."""
     detector: Literal["dart", "fcl", "bullet", "ode"] = "dart"
     """DART's collision detector."""
+    crop: Literal["auto", "on", "off"] = Field(default="auto", json_schema_extra=_or_boolean)
+    """Keep in the collision group only the terrain boxes within the robot's reach (a step's cost independent of
+    the field's size; :meth:`quadturn.plant.Plant._setup_crop`): auto = with the ``dart`` detector only (the same
+    bytes as with every box), on = with any detector (with fcl, bullet and ode the contacts come in another order:
+    docs/background/performance.md gives the differences measured), off = every box, every step. YAML's true and
+    false mean on and off."""
     yaw0: float = 0.0
     """Initial heading (rad); roll and pitch start at 0."""
     base_xyz: list[float] | None = Field(default=None, min_length=3, max_length=3)
@@ -220,6 +233,17 @@ class Robot(_Strict):
     """The run is a fall once |roll| or |pitch| exceeds this (rad)."""
     actuator: Actuator = Field(default_factory=Actuator)
     """Motor model between the commanded and the applied torque (default: ideal)."""
+
+    @field_validator("crop", mode="before")
+    @classmethod
+    def _crop_word(cls, v: Any) -> Any:
+        """YAML 1.1 reads ``on``/``off`` (and ``true``/``false``) as booleans."""
+        return {True: "on", False: "off"}.get(v, v) if isinstance(v, bool) else v
+
+    @property
+    def crop_flag(self) -> bool | None:
+        """``crop`` as :class:`quadturn.plant.Plant` takes it (None: auto)."""
+        return {"auto": None, "on": True, "off": False}[self.crop]
 
 
 RELATIVE_LENGTHS = ("radius", "bump_length", "bump_width", "bump_run", "extent", "min_size", "max_size",

@@ -117,6 +117,7 @@ typedef struct {
     int crop_ids_rev;  /* the same, as the group holds them now (differs from crop_rev only after a restore) */
     int crop_force;    /* rebuild at the next step (after a restore) */
     const void *(*make_box)(long box); /* Terrain.node: makes box's shape frame, stores and returns it (NULL: failed) */
+    int crop_lifo;     /* the detector orders pairs by ids reused last in, first out (DART's): rev reorders the robot */
 } qt_plant;
 
 enum { O_POS = 0, O_RPY = 3, O_RATE = 6, O_VEL = 9, O_OMEGA = 12, O_Q = 15, O_DQ = 27, O_FN = 39, O_FT = 43,
@@ -393,7 +394,8 @@ static long query(qt_plant *p, double x0, double y0, double x1, double y1)
 }
 
 /* Plant._rebuild: the robot's frames and the boxes leave in descending id order, the boxes crop_new[0..n) come
- * back by index (made on first use), then the robot's frames, their ids ascending (rev 0) or descending (1).
+ * back by index (made on first use), then the robot's frames, their ids ascending (rev 0) or descending (1, with
+ * crop_lifo only).
  * False when a box could not be made (nothing changed). */
 static bool rebuild(qt_plant *p, long n, int rev)
 {
@@ -405,7 +407,8 @@ static bool rebuild(qt_plant *p, long n, int rev)
     for (long k = p->n_active - 1; k >= 0; --k)
         p->api.group_remove_frame(p->crop_group, p->box_frames[p->crop_active[k]]);
     for (long k = 0; k < n; ++k) p->api.group_add_frame(p->crop_group, p->box_frames[p->crop_new[k]]);
-    for (long i = 0; i < nr; ++i) p->api.group_add_frame(p->crop_group, p->robot_frames[rev ? nr - 1 - i : i]);
+    for (long i = 0; i < nr; ++i)
+        p->api.group_add_frame(p->crop_group, p->robot_frames[rev && p->crop_lifo ? nr - 1 - i : i]);
     for (long k = 0; k < n; ++k) p->crop_active[k] = p->crop_new[k];
     p->n_active = n;
     p->crop_rev = p->crop_ids_rev = rev;

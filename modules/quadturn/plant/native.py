@@ -113,7 +113,7 @@ class QtPlant(ctypes.Structure):
         ("n_active", ctypes.c_long), ("crop_new", ctypes.POINTER(ctypes.c_long)),
         ("crop_mark", ctypes.POINTER(ctypes.c_ubyte)), ("robot_frames", ctypes.POINTER(_vp)),
         ("n_robot_frames", ctypes.c_long), ("crop_rev", ctypes.c_int), ("crop_ids_rev", ctypes.c_int),
-        ("crop_force", ctypes.c_int), ("make_box", MAKE_BOX),
+        ("crop_force", ctypes.c_int), ("make_box", MAKE_BOX), ("crop_lifo", ctypes.c_int),
     ]
 
 

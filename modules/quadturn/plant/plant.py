@@ -57,8 +57,10 @@ DEFAULT_STANCE_HEIGHT = 0.36
 """Default foot depth below the hip pitch joint in the standing crouch (m); the controller's nominal stance."""
 GRAVITY = 9.81
 CROP_EXACT = ("dart",)
-"""Detectors whose contacts come in the same order with the cropped collision set as with every box (measured:
-``benchmarks/bench_plant.py --fields``), where :class:`Plant` crops by default."""
+"""Detectors with which :class:`Plant` crops by default (``crop=None``, a scenario's ``robot.crop: auto``): their
+contacts come in the same order with the cropped collision set as with every box, by construction (DART's
+detector: :meth:`Plant._setup_crop`). ODE's gave the same bytes too in every run measured (tests/test_crop.py,
+docs/background/performance.md) but crops only when asked; FCL's and Bullet's broad phases do not."""
 CROP_MARGIN = 0.25
 """How far (m, in x or y) the trunk may move from where the cropped collision set was chosen before it is chosen
 again (:meth:`Plant._crop`)."""
@@ -169,8 +171,9 @@ class Plant:
         crop: keep in the collision group only the terrain boxes within the robot's reach (:meth:`_setup_crop`:
             a step's cost independent of the field's size); None (default): with the detectors in
             :data:`CROP_EXACT` only, which then give the same bytes as with every box; True: with any detector
-            (FCL's, Bullet's and ODE's broad phases then meet the pairs in another order, so a run departs from
-            the uncropped one by rounding first); False: every box, every step.
+            (ODE's gave the same bytes in every run measured; FCL's and Bullet's broad phases meet the pairs in
+            another order, so a run departs from the uncropped one by rounding first, and with NSGS by more);
+            False: every box, every step.
 
     Attributes:
         outputs: flat float64 array of all :data:`SIGNALS`, refreshed in place by :meth:`step`.
@@ -398,7 +401,11 @@ class Plant:
         group gives the objects, and reuses a removed object's id last in, first out. Here every frame but the
         ground's leaves in descending id order, so that the ids come back ascending in the order of the uncropped
         group (ground, boxes by index, robot); NSGS's renewal reverses the robot's ids each step (``crop_rev``,
-        part of the state), which :meth:`_rebuild` reproduces."""
+        part of the state), which :meth:`_rebuild` reproduces. ODE's detector meets the pairs in the order the
+        frames were last added to its space (measured: NSGS's renewal puts the robot's back in the same order each
+        step), so there the robot's frames always come back in their order (``crop_lifo`` 0), and a cropped run
+        equals the uncropped one byte for byte with both solvers (tests/test_crop.py); FCL's and Bullet's broad
+        phases give an order of their own (:data:`CROP_EXACT`)."""
         st = self._st
         st.crop_on = 0
         if not on:
@@ -414,6 +421,7 @@ class Plant:
         st.crop_margin = CROP_MARGIN
         st.n_active = 0  # no box built yet: the ground and the robot, ids ascending (world.addSkeleton's order)
         st.crop_rev = st.crop_ids_rev = 0
+        st.crop_lifo = int(self.detector == "dart")
         x, y = self._views["pos"][:2].tolist()
         st.crop_center[:] = (x, y)
         h = st.crop_half
@@ -439,7 +447,8 @@ class Plant:
 
     def _rebuild(self, new: list[int], rev: int) -> None:
         """The group again: the robot's frames and the boxes leave in descending id order, the boxes ``new`` come
-        back by index and then the robot's frames, their ids ascending (``rev`` 0) or descending (1)."""
+        back by index and then the robot's frames, their ids ascending (``rev`` 0) or descending (1, with DART's
+        detector only: ``crop_lifo``, :meth:`_setup_crop`)."""
         st, group, nodes, robot = self._st, self._crop_group, self.terrain.bump_nodes, self._crop_robot
         for frame in (robot if st.crop_ids_rev else robot[::-1]):
             group.removeShapeFrame(frame)
@@ -448,7 +457,7 @@ class Plant:
         node = self.terrain.node
         for i in new:
             group.addShapeFrame(node(i))
-        for frame in (robot[::-1] if rev else robot):
+        for frame in (robot[::-1] if rev and st.crop_lifo else robot):
             group.addShapeFrame(frame)
         self._crop_active[:len(new)] = new
         st.n_active = len(new)
