@@ -16,15 +16,16 @@ Also compares time steps (0.5, 1, 2 ms) for the chosen detector: penetration and
 envelope's 12 m random field, renewing the side of the contact pairs with fewer shapes against all the terrain's.
 
 ``--fields`` instead runs ``flat_turn`` closed loop (controller FMU, native plant) on random fields of side 6, 12,
-24, 48 and 100 m (1 box per m², bumps up to 2 cm, seed 0: 36 to 10 000 boxes) with every detector and each contact
-solver (``--solver``), and prints the real-time factor (simulated s per process CPU s: the median over the loop's
-stretches of 50 steps between progress reports, so that neither the set-up nor a burst of load on a shared machine
-counts) with the cropped collision
-set (the default, :meth:`~quadturn.plant.Plant._setup_crop`) and without it (``crop=False``: every box in the
-collision group; shorter runs on the larger fields, where it is slow), each field's ratio to the 6 m field's, and
-whether the two runs ended in the same state bit for bit (positions, velocities and outputs), and the plant's build
-on that field in a fresh process (:func:`build_cost`: process CPU s drawing the boxes and building the plant, wall
-s, the resident memory it adds). ``--build`` prints only the build columns, per detector and field.
+24, 48 and 100 m (1 box per m², bumps up to 2 cm, seed 0: 36 to 10 000 boxes) with every detector (``--detector``)
+and each contact solver (``--solver``), each cell in a fresh process (:func:`field_cell`) with ``robot.crop: on``
+and ``off``. It prints a Markdown table of the real-time factor (simulated s per process CPU s: the median over
+the loop's stretches of 50 steps between progress reports, so that neither the set-up nor a burst of load on a
+shared machine counts; the best of up to :data:`REPEATS` runs), each field's ratio to the 6 m field's, the
+largest difference of the final positions and velocities between the cropped and the uncropped run (0: bit for
+bit), the plant's build on that field cropped and uncropped (process CPU s drawing the boxes and building the
+plant, wall s, the resident memory it adds) and the load average. A run is stopped after ``--cap`` s of CPU
+("stopped after"), and a cell's process killed after 3 cap + 30 s of wall time or at 4 GB. ``--build`` prints
+only the build columns of the default crop, per detector and field.
 
 ``--robot NAME`` (repeatable: a robot name or a URDF file; ``all``: the default robot and every example-robot-data
 robot, in one run) instead times each robot standing on flat ground with the default detector, every collision shape
@@ -218,7 +219,8 @@ Plant()  # the native library loaded and the robot built once: what follows is t
 def rss():
     with open('/proc/self/statm') as f:
         return int(f.read().split()[1]) * 4096
-file, side, det, solver, crop, seconds, cap = sys.argv[1], float(sys.argv[2]), *sys.argv[3:6], *map(float, sys.argv[6:])
+file, side, det, solver, crop = sys.argv[1], float(sys.argv[2]), *sys.argv[3:6]
+seconds, cap, REPEATS, BUDGET = float(sys.argv[6]), float(sys.argv[7]), int(sys.argv[8]), float(sys.argv[9])
 ground = max(40, side + 4)
 r0, c0, w0 = rss(), time.process_time(), time.perf_counter()
 spec = TerrainSpec.random(extent=side / 2, ground_size=ground, contact_solver=solver)
@@ -229,26 +231,38 @@ del p
 sets = [f'duration={seconds}', 'terrain.kind=random', f'terrain.extent={side / 2:g}', 'terrain.max_height=0.02',
         f'terrain.ground_size={ground:g}', f'robot.detector={det}', f'terrain.contact_solver={solver}',
         f'robot.crop={crop}']
-ex = execution.Execution(scenario.load(file, sets))
-marks = []
-start = time.process_time()
-ex.run(progress=lambda t: marks.append((t, time.process_time())), progress_every=0.05,
-       stop=lambda: time.process_time() - start > cap)
-rates = [(t1 - t0) / (c1 - c0) for (t0, c0), (t1, c1) in zip(marks[:-1], marks[1:]) if c1 > c0]
-sk = ex.plant.skeleton
-print(json.dumps({'rtf': float(np.median(rates)) if rates else None, 'sim': ex.plant.time,
-                  'cpu': time.process_time() - start,
-                  'end': np.concatenate([sk.getPositions(), sk.getVelocities()]).tolist()}), flush=True)
+out, spent = {}, 0.0
+for k in range(REPEATS):  # the same run again while it is cheap: the least disturbed one counts
+    ex = execution.Execution(scenario.load(file, sets))
+    marks = []
+    start = time.process_time()
+    ex.run(progress=lambda t: marks.append((t, time.process_time())), progress_every=0.05,
+           stop=lambda: time.process_time() - start > cap)
+    rates = [(t1 - t0) / (c1 - c0) for (t0, c0), (t1, c1) in zip(marks[:-1], marks[1:]) if c1 > c0]
+    rtf = float(np.median(rates)) if rates else None
+    spent += time.process_time() - start
+    sk = ex.plant.skeleton
+    if not out or (rtf or 0) > (out['rtf'] or 0):
+        out = {'rtf': rtf, 'sim': ex.plant.time, 'runs': k + 1,
+               'end': np.concatenate([sk.getPositions(), sk.getVelocities()]).tolist()}
+    out['runs'] = k + 1
+    if ex.plant.time < seconds - 1e-9 or spent > BUDGET:
+        break
+print(json.dumps(out), flush=True)
 """
+REPEATS, BUDGET = 3, 3.0
+"""``--fields``: a cell's run is repeated up to REPEATS times while the runs have taken less than BUDGET s of CPU
+(the cropped ones and the small fields: a load burst on the shared machine can outlast a whole 0.2 s run); the
+highest real-time factor of them counts, as the other benchmarks take the least disturbed chunk."""
 
 
 def field_cell(side: int, det: str, solver: str, crop: str, seconds: float, cap: float) -> dict:
     """One cell of ``--fields`` in a fresh process: the plant's build on the random field of ``side`` (process CPU
     s drawing the boxes and building the plant, its wall s, the resident memory it adds, after a flat plant), then
-    ``flat_turn`` on it for ``seconds`` with ``robot.crop: crop``, stopped after ``cap`` s of CPU (``stopped``), or
-    the process killed after ``3 cap + 30`` s of wall time (a build that does not end: ``failed``). ``rtf``: the
-    median real-time factor over the loop's 50-step stretches (simulated s per process CPU s); ``end``: the final
-    positions and velocities."""
+    ``flat_turn`` on it for ``seconds`` with ``robot.crop: crop`` (repeated: :data:`REPEATS`), stopped after
+    ``cap`` s of CPU (``stopped``), or the process killed after ``3 cap + 30`` s of wall time (a build that does
+    not end: ``failed``). ``rtf``: the median real-time factor over the loop's 50-step stretches (simulated s per
+    process CPU s); ``end``: the final positions and velocities."""
     import json
     import resource
     import subprocess
@@ -258,7 +272,7 @@ def field_cell(side: int, det: str, solver: str, crop: str, seconds: float, cap:
         resource.setrlimit(resource.RLIMIT_AS, (4 << 30, 4 << 30))
 
     args = [sys.executable, "-c", _CELL, str(ROOT / "scenarios" / "flat_turn.yaml"), str(side), det, solver, crop,
-            str(seconds), str(cap)]
+            str(seconds), str(cap), str(REPEATS), str(BUDGET)]
     proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, preexec_fn=limit)
     wall = 3 * cap + 30
     try:
