@@ -39,6 +39,17 @@ BY_HAND = {
 }
 
 
+# hyq_no_sensors.urdf, read by hand: each HAA joint at (+-0.3735, +-0.207, 0), turned by rpy (0, pi/2, pi) on the left
+# (its z axis along the trunk's -x) and (0, pi/2, 0) on the right (+x); the HFE joint 0.08 along the HAA frame's x,
+# which is the trunk's -z: 0.08 below the abduction axis; the KFE 0.35 and the foot frame 0.346 further along the
+# leg, all in the leg's plane through the abduction axis (no lateral offset); foot spheres of radius 0.02175; the
+# fore knees' limits [-2.443, -0.349] (back), the hind ones' [0.349, 2.443] (forward). The file writes pi/2 with 12
+# digits (1.57079632679): positions carry 0.08 x 5e-12 of it, hence 1e-9 rather than 1e-12. HyQ is not a tuning
+# robot of issue 28: its tests check its geometry, kinematics and FMU and that a 1 s run runs, no locomotion.
+HYQ = dict(hip_x=0.3735, hip_y=0.207, hip_drop=0.08, abd_offset=0.0, thigh=0.35, shank=0.346, foot_radius=0.02175,
+           knees=(KNEE_BACK, KNEE_BACK, KNEE_FORWARD, KNEE_FORWARD))
+
+
 def _run(*args, cwd=None, timeout=600):
     return subprocess.run([QUADTURN, *args], capture_output=True, text=True, cwd=cwd, timeout=timeout)
 
@@ -68,6 +79,34 @@ def test_geometry_against_numbers_read_from_the_file(name):
         assert leg.offsets == pytest.approx((0.0, 0.0, fore * want["offsets"][2]), abs=1e-12)
 
 
+@needs_erd
+def test_hyq_geometry_against_numbers_read_from_the_file():
+    """HyQ's hip-pitch joints sit 0.08 m below its abduction axes: the description carries the drop, the rest as
+    for every robot; its left abduction axes are the trunk's -x (sign -1), the mass is the file's."""
+    r = models.resolve("hyq")
+    for key in ("hip_x", "hip_y", "hip_drop", "abd_offset", "thigh", "shank", "foot_radius"):
+        assert getattr(r, key) == pytest.approx(HYQ[key], abs=1e-9), key
+    assert r.hip_z == 0.0 and r.knees == HYQ["knees"]
+    for leg in r.legs:
+        assert leg.signs == (-SIDE[leg.name], 1.0, 1.0) and leg.offsets == pytest.approx((0.0,) * 3, abs=1e-11)
+        assert leg.joints == tuple(f"{leg.name.lower()}_{j}_joint" for j in ("haa", "hfe", "kfe"))
+        assert leg.foot_body == f"{leg.name.lower()}_foot"
+    root = ET.parse(r.urdf_path).getroot()
+    assert r.total_mass == pytest.approx(sum(float(m.get("value")) for m in root.iter("mass")), abs=1e-9)
+    lf = [j for j in root.iter("joint") if j.get("name") == "lf_kfe_joint"][0].find("limit")
+    assert (r.joint_lower[2], r.joint_upper[2]) == (float(lf.get("lower")), float(lf.get("upper")))
+    assert r.body_width == pytest.approx(2 * 0.207, abs=1e-9) and r.body_length == pytest.approx(0.747, abs=1e-9)
+    # the stance is below the abduction axis: the same leg below the hip-pitch joint as any robot's, plus the drop
+    assert r.nominal_stance == pytest.approx(0.818181818181818 * (0.35 + 0.346) + 0.08, abs=1e-9)
+    q = r.nominal_q(r.nominal_stance)
+    l1, l2 = r.thigh, r.shank
+    for j in range(4):
+        hip, knee = q[3 * j + 1], q[3 * j + 2]
+        assert q[3 * j] == 0.0 and -l1 * math.cos(hip) - l2 * math.cos(hip + knee) == pytest.approx(
+            -(r.nominal_stance - r.hip_drop), abs=1e-12)
+        assert -l1 * math.sin(hip) - l2 * math.sin(hip + knee) == pytest.approx(0.0, abs=1e-12)
+
+
 def _foot_in_trunk(plant, robot, q):
     pos = plant.skeleton.getPositions()
     pos[:6] = 0.0
@@ -77,11 +116,11 @@ def _foot_in_trunk(plant, robot, q):
                      zip(plant._feet, robot.legs, strict=True)])
 
 
-@pytest.mark.parametrize("name", ["hunter", *(sorted(BY_HAND) if HAVE_ERD else [])])
+@pytest.mark.parametrize("name", ["hunter", *([*sorted(BY_HAND), "hyq"] if HAVE_ERD else [])])
 def test_leg_fk_and_ik_match_dart(name):
     """Joint angles drawn over each leg's workspace (inside the limits, on the leg's knee branch): the controller's
-    leg FK equals DART's foot position to 1e-9, and the IK returns the angles where the foot is below the hip (the
-    IK's branch) and inside its reach."""
+    leg FK equals DART's foot position to 1e-9, and the IK returns the angles where the foot is below the
+    abduction axis (the IK's branch) and inside its reach (HyQ: the hip-pitch joint 0.08 m below that axis)."""
     from quadturn.controller.kinematics import leg_functions
     from quadturn.plant import Plant
 
@@ -100,13 +139,13 @@ def test_leg_fk_and_ik_match_dart(name):
         feet = _foot_in_trunk(plant, robot, q)
         for j, leg in enumerate(robot.legs):
             side = SIDE[leg.name]
-            fk, ik, _ = leg_functions(robot.thigh, robot.shank, robot.abd_offset, side, leg.knee)
+            fk, ik, _ = leg_functions(robot.thigh, robot.shank, robot.abd_offset, side, leg.knee, robot.hip_drop)
             hip = np.array([FORE[leg.name] * robot.hip_x, side * robot.hip_y, robot.hip_z])
             p = np.asarray(fk(q[3 * j: 3 * j + 3])).ravel() + hip
             np.testing.assert_allclose(p, feet[j], atol=1e-9, rtol=0)
             back, clamped = ik(p - hip)
             q1, q2 = q[3 * j + 1], q[3 * j + 2]
-            below = -robot.thigh * math.cos(q1) - robot.shank * math.cos(q1 + q2) < 0  # the IK's branch: z' < 0
+            below = -robot.thigh * math.cos(q1) - robot.shank * math.cos(q1 + q2) - robot.hip_drop < 0  # z' < 0
             if float(clamped) == 0.0 and abs(q2) > 1e-6 and below:
                 np.testing.assert_allclose(np.asarray(back).ravel(), q[3 * j: 3 * j + 3], atol=1e-9, rtol=0)
 
@@ -171,6 +210,27 @@ def test_a_robot_of_ones_own_runs_with_no_code_change(tmp_path):
     assert "knee forward" in shown.stdout and "shank 0.275 m" in shown.stdout
     summary, _ = _trot(tmp_path, str(path), "own")
     assert summary["status"] == "completed", summary.get("message")
+
+
+@pytest.mark.slow
+@needs_erd
+def test_hyq_is_shown_and_a_one_second_run_runs(tmp_path):
+    """``robot show hyq`` prints its description with the hip drop; a 1 s straight trot runs and writes its outputs
+    (status only: HyQ is an evaluation robot of issue 28, no locomotion measured here)."""
+    shown = _run("robot", "show", "hyq")
+    assert shown.returncode == 0, shown.stderr
+    out = shown.stdout
+    assert "robot hyq:" in out and "hip-pitch joints 0.08 m below the abduction axes" in out
+    assert "thigh 0.35 m, shank 0.346 m; foot radius 0.02175 m" in out and "lateral offset to the foot 0 m" in out
+    assert out.count("knee back") == 2 and out.count("knee forward") == 2 and "LF: joints abd=lf_haa_joint" in out
+    assert f"stance {0.818181818181818 * 0.696 + 0.08:.4g} m" in out
+    scen = tmp_path / "hyq.yaml"
+    scen.write_text(TROT.replace("MODEL", "hyq").replace("duration: 20", "duration: 1"))
+    res = _run("run", str(scen), "--out", str(tmp_path / "out"))
+    assert res.returncode == 0, res.stderr[-2000:]
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["status"] == "completed" and summary["robot"]["description"]["hip_drop"] == pytest.approx(0.08)
+    assert all((tmp_path / "out" / f).is_file() for f in ("timeseries.csv", "summary.json", "report.html"))
 
 
 def _write(tmp_path: Path, text: str, name: str = "bad.urdf") -> Path:
@@ -243,7 +303,7 @@ def test_unknown_name_and_missing_package(tmp_path, monkeypatch):
 
 @pytest.mark.slow
 @needs_erd
-@pytest.mark.parametrize("name", sorted(BY_HAND))
+@pytest.mark.parametrize("name", [*sorted(BY_HAND), "hyq"])
 def test_controller_fmu_per_robot_validates_and_names_the_robot(name):
     from fmpy import read_model_description
     from fmpy.validation import validate_fmu
@@ -260,7 +320,8 @@ def test_controller_fmu_per_robot_validates_and_names_the_robot(name):
     expected = params.defaults(r)
     for key in ("thigh", "shank", "hip_x", "body_width", "stance_height", "period"):
         assert starts[key] == pytest.approx(expected[key], rel=1e-15), key
-    assert expected["thigh"] == r.thigh and expected["stance_height"] == pytest.approx(0.818181818 * r.leg_length)
+    assert expected["thigh"] == r.thigh
+    assert expected["stance_height"] == pytest.approx(0.818181818 * r.leg_length + r.hip_drop)
     assert controller_fmu(robot=r) == path and controller_fmu() != path
 
 

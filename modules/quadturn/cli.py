@@ -413,6 +413,8 @@ def cmd_robot_show(args: argparse.Namespace) -> int:
           f"{r.trunk_mass:.4g} kg, box {_fmt(r.trunk_size)} m; total mass {r.total_mass:.4g} kg")
     print(f"  hips at x = +-{r.hip_x:.6g}, y = +-{r.hip_y:.6g}, z = {r.hip_z:.6g} m; lateral offset to the foot "
           f"{r.abd_offset:.6g} m; thigh {r.thigh:.6g} m, shank {r.shank:.6g} m; foot radius {r.foot_radius:.6g} m")
+    if r.hip_drop:
+        print(f"  hip-pitch joints {r.hip_drop:.6g} m below the abduction axes (along the leg at abduction 0)")
     for i, leg in enumerate(r.legs):
         knee = "back" if leg.knee < 0 else "forward"
         lo, hi = r.joint_lower[3 * i: 3 * i + 3], r.joint_upper[3 * i: 3 * i + 3]

@@ -122,6 +122,9 @@ class RobotDescription:
     """Every mesh file the model refers to, resolved."""
     trunk_centre: tuple[float, float, float] = (0.0, 0.0, 0.0)
     """Centre of the box of :attr:`trunk_size` in the trunk frame."""
+    hip_drop: float = 0.0
+    """Depth of the hip-pitch joint below the abduction axis, along the leg with abduction 0 (m; 0 where the two
+    axes meet, as on most robots; some legs carry the hip-pitch joint on a link below the abduction axis)."""
 
     @property
     def body_length(self) -> float:
@@ -155,12 +158,23 @@ class RobotDescription:
     def offsets(self) -> tuple[float, ...]:
         return tuple(o for leg in self.legs for o in leg.offsets)
 
+    @property
+    def nominal_stance(self) -> float:
+        """The default stance depth below the abduction axis: :data:`NOMINAL_STANCE` of the leg below the hip-pitch
+        joint, plus :attr:`hip_drop`."""
+        depth = NOMINAL_STANCE * self.leg_length
+        return depth + self.hip_drop if self.hip_drop else depth
+
     def nominal_q(self, stance_height: float) -> np.ndarray:
-        """The standing crouch: every foot ``stance_height`` straight below its hip-pitch joint, abduction 0."""
+        """The standing crouch: every foot ``stance_height`` below its abduction axis, straight below its hip-pitch
+        joint (``stance_height - hip_drop`` below it), abduction 0."""
         l1, l2 = self.thigh, self.shank
+        drop = self.hip_drop
+        given, stance_height = stance_height, stance_height - drop if drop else stance_height
         c = (stance_height ** 2 - l1 * l1 - l2 * l2) / (2 * l1 * l2)
         if not (0 < stance_height < l1 + l2 and -1.0 <= c <= 1.0):
-            raise ValueError(f"stance_height: must be in ({abs(l1 - l2)}, {l1 + l2}) m, got {stance_height!r}")
+            raise ValueError(f"stance_height: must be in ({abs(l1 - l2) + drop}, {l1 + l2 + drop}) m, got "
+                             f"{given!r}")
         out = []
         for leg in self.legs:
             if l1 == l2:  # hip = acos(h / 2 l), knee = -2 hip (knee back)
@@ -178,7 +192,8 @@ class RobotDescription:
                 "hip_y": self.hip_y, "hip_z": self.hip_z, "abd_offset": self.abd_offset, "thigh": self.thigh,
                 "shank": self.shank, "foot_radius": self.foot_radius, "trunk_size": list(self.trunk_size),
                 "trunk_centre": list(self.trunk_centre),
-                "knees": list(self.knees), "mass_kg": self.total_mass}
+                "knees": list(self.knees), "mass_kg": self.total_mass,
+                **({"hip_drop": self.hip_drop} if self.hip_drop else {})}
 
     def key(self) -> str:
         """What the description says, as text (hashed into the controller FMU's cache key)."""
@@ -479,14 +494,12 @@ def describe(model: str | Path, packages: tuple[tuple[str, str], ...] = (),
         v_h = _rot(frames[0], _rel(skel, joints[0].getChildBodyNode(), joints[1].getChildBodyNode())[:3, 3])
         v_k = _rot(frames[1], _rel(skel, joints[1].getChildBodyNode(), joints[2].getChildBodyNode())[:3, 3])
         v_f = _rot(frames[2], rel_f[:3, 3])
-        if _zero(v_h[2]) != 0.0:
-            raise fail(f"leg {corner}: the hip-pitch joint {names[1]!r} is {v_h[2]:+.4f} m off the abduction "
-                       "axis's height; quadturn's leg model needs it level with the axis")
+        drop = _zero(-v_h[2])
         l1 = math.hypot(v_k[0], v_k[2])
         l2 = math.hypot(v_f[0], v_f[2])
         a1 = _zero(math.atan2(-v_k[0], -v_k[2]))
         a2 = _zero(math.atan2(-v_f[0], -v_f[2]) - a1)
-        d = side * (v_h[1] + v_k[1] + v_f[1])
+        d = _zero(side * (v_h[1] + v_k[1] + v_f[1]))
         p_abd = frames[0][:3, 3]
         offsets = (0.0, a1, a2)
         lo, hi, eff, vel = [], [], [], []
@@ -504,12 +517,12 @@ def describe(model: str | Path, packages: tuple[tuple[str, str], ...] = (),
         else:  # both directions allowed: the knees point toward the trunk's middle (Solo's and ANYmal's "X")
             knee = KNEE_BACK if fore > 0 else KNEE_FORWARD
         geo[corner] = dict(hip_x=abs(float(frames[1][0, 3])), hip_y=abs(float(p_abd[1])), hip_z=float(p_abd[2]),
-                           d=d, l1=l1, l2=l2, r=radius, lo=lo, hi=hi, eff=eff, vel=vel)
+                           d=d, drop=drop, l1=l1, l2=l2, r=radius, lo=lo, hi=hi, eff=eff, vel=vel)
         desc_legs[corner] = Leg(corner, tuple(names), foot_body, tuple(float(v) for v in foot_local),
                                 tuple(signs), offsets, knee)
     ref = geo["LF"]
     for corner in LEGS[1:]:
-        for k in ("hip_x", "hip_y", "hip_z", "d", "l1", "l2", "r"):
+        for k in ("hip_x", "hip_y", "hip_z", "d", "drop", "l1", "l2", "r"):
             if abs(geo[corner][k] - ref[k]) > GEOMETRY_TOL:
                 raise fail(f"leg {corner}'s {k} is {geo[corner][k]:.6g}, LF's {ref[k]:.6g}: quadturn controls legs "
                            "of one geometry (mirrored)")
@@ -537,8 +550,9 @@ def describe(model: str | Path, packages: tuple[tuple[str, str], ...] = (),
         name=name or ET.fromstring(data).get("name", path.stem), sha256=hashlib.sha256(data).hexdigest(),
         packages=tuple(sorted(pk.items())), trunk_body=root.getName(),
         trunk_bodies=tuple(b.getName() for b in trunk_group), hip_z=ref["hip_z"], legs=ordered,
-        link_masses=tuple((n, masses[n]) for n in order), collision_shapes=shapes, meshes=tuple(meshes))
-    q = desc.nominal_q(NOMINAL_STANCE * desc.leg_length)
+        link_masses=tuple((n, masses[n]) for n in order), collision_shapes=shapes, meshes=tuple(meshes),
+        hip_drop=ref["drop"])
+    q = desc.nominal_q(desc.nominal_stance)
     bad = np.flatnonzero((q < np.array(lower) - 1e-12) | (q > np.array(upper) + 1e-12))
     if bad.size:
         i = int(bad[0])
@@ -600,18 +614,32 @@ def _trunk_box(group: list, pose) -> tuple[tuple[float, float, float], tuple[flo
 
 
 def _check_inertia(path: Path, skel, desc_legs, found) -> None:
-    """Every moving leg body (a revolute joint's child and the bodies welded to it) has mass and a positive
-    definite inertia; a massless frame welded to a body with mass is allowed (DART merges it)."""
+    """Every moving leg body (a revolute joint's child with the bodies welded to it: one rigid body, in DART's
+    dynamics as in the plant's merge) has mass and a positive definite inertia about its centre of mass. A welded
+    frame may be massless, or carry a token mass with a singular inertia (foot frames of 1e-6 kg and a rank-one
+    moment), when the body it is part of is sound; the link named is the first of the group whose own inertia is not
+    positive definite."""
     for joints, bodies in found:
         for j, group in zip(joints, bodies, strict=True):
-            total = 0.0
+            parts = []
             for bn in group:
                 m = float(bn.getMass())
-                inertia = np.asarray(bn.getInertia().getMoment(), dtype=float)
-                if m > 0 and (not np.allclose(inertia, inertia.T) or np.linalg.eigvalsh(inertia).min() <= 0):
-                    raise RobotError(path, f"link {bn.getName()!r}: its inertia {np.round(inertia, 9).tolist()} is "
-                                           "not positive definite")
-                total += m
+                if m > 0:
+                    pose = _rel(skel, group[0], bn)
+                    moment = np.asarray(bn.getInertia().getMoment(), dtype=float)
+                    com = pose[:3, :3] @ np.asarray(bn.getLocalCOM(), dtype=float) + pose[:3, 3]
+                    parts.append((bn, m, com, pose[:3, :3] @ moment @ pose[:3, :3].T))
+            total = sum(m for _, m, _, _ in parts)
             if total <= 0:
                 raise RobotError(path, f"link {j.getChildBodyNode().getName()!r} (moved by {j.getName()!r}) has "
                                        "zero mass")
+            centre = sum(m * c for _, m, c, _ in parts) / total
+            merged = sum(i + m * (np.dot(c - centre, c - centre) * np.eye(3) - np.outer(c - centre, c - centre))
+                         for _, m, c, i in parts)
+            if np.allclose(merged, merged.T) and np.linalg.eigvalsh(0.5 * (merged + merged.T)).min() > 0:
+                continue
+            bad = next((bn for bn, _, _, i in parts if not np.allclose(i, i.T) or np.linalg.eigvalsh(i).min() <= 0),
+                       group[0])
+            inertia = np.asarray(bad.getInertia().getMoment(), dtype=float)
+            raise RobotError(path, f"link {bad.getName()!r}: its inertia {np.round(inertia, 9).tolist()} is not "
+                                   "positive definite")

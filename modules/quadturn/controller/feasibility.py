@@ -47,12 +47,14 @@ def check(robot: RobotDescription, values: Mapping[str, float | tuple[float, ...
     tau_max = values["tau_max"]
     weight = 0.5 * robot.total_mass * G
     reach_max, reach_min = REACH_MAX * (l1 + l2), max(REACH_MIN * (l1 + l2), abs(l1 - l2) * 1.01)
+    drop = robot.hip_drop
+    below_hip = (lambda z: z - drop) if drop else (lambda z: z)  # depth below the abduction axis -> hip pitch
     deep = 1.0 + BUMP
-    ext = float(np.hypot(abs(c1) + 0.5 * lf, deep * h))
+    ext = float(np.hypot(abs(c1) + 0.5 * lf, below_hip(deep * h)))
     if ext > reach_max:
         out.append(f"reach: a stance foot at the stride's end in a {BUMP:.0%}-of-stance hole is {ext:.4g} m from "
                    f"the hip, beyond the leg's reach {reach_max:.4g} m ({REACH_MAX} (thigh + shank))")
-    short = h - hf - BUMP * h
+    short = below_hip(h - hf - BUMP * h)
     if short < reach_min:
         out.append(f"reach: the swing apex over a {BUMP:.0%}-of-stance bump needs the foot {short:.4g} m below "
                    f"the hip, inside the leg's shortest {reach_min:.4g} m")
@@ -66,9 +68,10 @@ def check(robot: RobotDescription, values: Mapping[str, float | tuple[float, ...
     for i, leg in enumerate(robot.legs):
         side = SIDE[leg.name]
         for where, (x, depth) in points.items():
-            q = np.array(leg_ik(x, side * d, -depth, l1, l2, d, side, leg.knee, m=NUMPY)[:3], dtype=float)
+            q = np.array(leg_ik(x, side * d, -depth, l1, l2, d, side, leg.knee, m=NUMPY, drop=drop)[:3],
+                         dtype=float)
             if where != "the swing apex":
-                j = leg_jac(q, l1, l2, d, side)
+                j = leg_jac(q, l1, l2, d, side, drop)
                 need = np.maximum(need, np.abs(j.T @ np.array([0.0, 0.0, weight])))
             for k in range(3):
                 lo, hi = robot.joint_lower[3 * i + k], robot.joint_upper[3 * i + k]

@@ -60,7 +60,10 @@ def validate(values: Mapping[str, object],
     need(m["imp_M"] > 0, "imp_M", "the admittance mass M must be > 0")
     need(m["imp_K"] > 0, "imp_K", "the admittance stiffness K must be > 0")
     need(m["imp_K_min"] < m["imp_K_max"], "imp_K_min", "must be below imp_K_max")
-    need(m["stance_height"] < m["thigh"] + m["shank"], "stance_height", "must be below thigh + shank")
+    drop = robot.hip_drop if robot is not None else 0.0
+    reach = m["thigh"] + m["shank"] + drop if drop else m["thigh"] + m["shank"]
+    need(m["stance_height"] < reach, "stance_height",
+         "must be below thigh + shank" + (f" + the hip drop {drop:.6g} m" if drop else ""))
     need(m["mode"] in (MODE_FIXED, 1, MODE_PROPOSED), "mode", "must be 0, 1 or 2")
     return merged
 

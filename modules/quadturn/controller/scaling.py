@@ -138,6 +138,8 @@ def scaled(robot: RobotDescription, reference: RobotDescription,
         f = group(robot) / group(reference)
         v = values[name]
         out[name] = tuple(a * f for a in v) if isinstance(v, tuple) else v * f
+    if robot.hip_drop:  # the stance depth is below the abduction axis: the same leg below the hip-pitch joint
+        out["stance_height"] = out["stance_height"] + robot.hip_drop
     out["stride"] = min(out["stride"], values["stride"] * (robot.body_length / reference.body_length))
     slope = values["foot_x_slope"]
     c1 = (values["foot_x"] + slope * (values["stride"] - FOOT_X_STRIDE)) * (robot.leg_length / reference.leg_length)

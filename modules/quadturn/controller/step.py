@@ -160,10 +160,11 @@ def _retarget(s, nx, name, target, rate, allowed=None):
 
 
 @cache
-def ctrl_step(knees: tuple[float, ...] = KNEES_BACK) -> ca.Function:
+def ctrl_step(knees: tuple[float, ...] = KNEES_BACK, hip_drop: float = 0.0) -> ca.Function:
     """``ctrl_step(x, u, p) -> (x_next, y)``; layouts from :data:`STATE` and :data:`TABLE`; ``knees``: the knee
-    direction of each leg (:data:`quadturn.robot.LEGS` order, -1 backward, +1 forward), part of the robot's
-    structure, so fixed in the generated code."""
+    direction of each leg (:data:`quadturn.robot.LEGS` order, -1 backward, +1 forward), and ``hip_drop``: the
+    hip-pitch joints' depth below the abduction axes (m, :attr:`quadturn.robot.RobotDescription.hip_drop`), part
+    of the robot's structure, so fixed in the generated code (a drop of 0 adds no term)."""
     x = ca.SX.sym("x", N_STATE)
     u = ca.SX.sym("u", TABLE.size("input"))
     p = ca.SX.sym("p", TABLE.size("parameter"))
@@ -310,7 +311,7 @@ def ctrl_step(knees: tuple[float, ...] = KNEES_BACK) -> ca.Function:
         rx, ry, rz = turning.rotate_z(phi, fx - c1, fy - c2 - m_shift, fz)
         rx, ry = rx + c1, ry + c2 + m_shift
         rz = rz + dl + side * o_geo - fore * P["pitch_gain"] * 0.5 * h * ca.sin(pitch)
-        q0, q1, q2, cl = kinematics.leg_ik(rx, ry, rz, P["thigh"], P["shank"], d, side, knees[j])
+        q0, q1, q2, cl = kinematics.leg_ik(rx, ry, rz, P["thigh"], P["shank"], d, side, knees[j], drop=hip_drop)
         delta_n.append(dl)
         ddelta_n.append(ddl)
         k_imp.append(k_i)

@@ -76,14 +76,14 @@ def build_controller_fmu(out_dir: str | os.PathLike, stop_time: float = DEFAULT_
                          ) -> Path:
     """Build ``<out_dir>/quadturn_ctrl.fmu`` (FMI ``fmi_version`` 2 or 3, ``scalar`` FMI 3.0 without arrays, a
     binary per platform) for ``robot`` (None: the default robot) deterministically: its geometry and defaults are
-    the robot's (``starts`` replaces parameters' start values), its knee directions fixed in the code, and its
-    description names the robot and its model file's SHA-256. Returns its path."""
+    the robot's (``starts`` replaces parameters' start values), its knee directions and hip drop fixed in the code,
+    and its description names the robot and its model file's SHA-256. Returns its path."""
     from quadturn.controller.step import ctrl_init, ctrl_step, table
     from quadturn.controller.variables import DT
 
     desc = robot or default()
-    return build_fmu(ctrl_init(), ctrl_step(desc.knees), with_starts(table(robot), starts or {}), CONTROLLER_ID,
-                     out_dir, dt=DT,
+    return build_fmu(ctrl_init(), ctrl_step(desc.knees, desc.hip_drop), with_starts(table(robot), starts or {}),
+                     CONTROLLER_ID, out_dir, dt=DT,
                      stop_time=stop_time, fmi_version=fmi_version, scalar=scalar, platforms=platforms,
                      documentation=documentation(desc),
                      description="Turning controller for a trotting quadruped (Lee & Park): trajectory, 4WS "

@@ -38,7 +38,7 @@ from quadturn.plant import native as _cplant
 from quadturn.plant.sensors import rotvec_from_rpy, rpy_from_rotvec, rpy_rates
 from quadturn.plant.terrain import Terrain, TerrainSpec
 from quadturn.resources import cache_dir, package_fingerprint, write_atomic
-from quadturn.robot import NOMINAL_STANCE, RobotDescription, default, joint_names, parse_skeleton
+from quadturn.robot import RobotDescription, default, joint_names, parse_skeleton
 
 DETECTORS = {
     "dart": dart.collision.DARTCollisionDetector,
@@ -151,9 +151,9 @@ class Plant:
         fall_on_trunk_contact: FELL when the trunk box touches the terrain. Default True.
         contact: DART contact parameters; default the paper's ground by
             :meth:`~quadturn.plant.contact.ContactParameters.from_spring_damper` at ``time_step``.
-        stance_height: foot depth below the hip for the default ``q0`` (m); None: :data:`DEFAULT_STANCE_HEIGHT`
-            for the default robot, another robot's nominal stance (:data:`quadturn.robot.NOMINAL_STANCE` of its
-            leg length).
+        stance_height: foot depth below the abduction axis for the default ``q0`` (m); None:
+            :data:`DEFAULT_STANCE_HEIGHT` for the default robot, another robot's nominal stance
+            (:attr:`quadturn.robot.RobotDescription.nominal_stance`).
         native: step in C (``plant/native.c``, bit-identical to the Python step): None = when available (else
             the Python step, with a warning saying why), True = required (raises
             :class:`~quadturn.native.NativeUnavailable`), False = never.
@@ -206,7 +206,7 @@ class Plant:
             raise ValueError(f"time_step: must be in (0, 0.01] s, got {time_step!r}")
         self.robot = robot or default()
         if stance_height is None:
-            stance_height = DEFAULT_STANCE_HEIGHT if robot is None else NOMINAL_STANCE * self.robot.leg_length
+            stance_height = DEFAULT_STANCE_HEIGHT if robot is None else self.robot.nominal_stance
         self.detector = detector
         self.time_step = float(time_step)
         st = self._st = _cplant.QtPlant()  # the state both steps share (the C one reads it directly)
