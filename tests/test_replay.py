@@ -270,23 +270,26 @@ def test_replay_draws_another_robot_with_its_own_geometry(name, tmp_path):
         assert _bluish(img[round(p["y"]), round(p["x"])]), (p, img[round(p["y"]), round(p["x"])])
 
 
-def _urdf_counts(robot) -> tuple[int, int]:
-    """(collision primitives, visual meshes) of the robot's file, read from its XML."""
+def _urdf_counts(robot) -> tuple[int, int, int]:
+    """(collision primitives, visual meshes, collision meshes) of the robot's file, read from its XML."""
     import xml.etree.ElementTree as ET
 
     root = ET.parse(robot.urdf_path).getroot()
     prims = sum(1 for c in root.iter("collision") for g in c.iter("geometry")
                 for k in g if k.tag in ("box", "sphere", "cylinder", "capsule"))
     meshes = sum(1 for v in root.iter("visual") for g in v.iter("geometry") for k in g if k.tag == "mesh")
-    return prims, meshes
+    collision = sum(1 for c in root.iter("collision") for g in c.iter("geometry") for k in g if k.tag == "mesh")
+    return prims, meshes, collision
 
 
 def _check_own_shapes(robot, own, frames) -> None:
-    """The file's shapes, each once (counted from its XML), the meshes decimated to the budget, and every foot sphere
-    where the leg FK puts the foot: body pose (trunk frame) composed with the sphere's place on its body."""
-    prims, meshes = _urdf_counts(robot)
-    kinds = [s["kind"] for s in own["shapes"]]
-    assert len(kinds) - kinds.count("mesh") == prims and kinds.count("mesh") == meshes and not own["note"]
+    """The file's shapes, each once (counted from its XML: primitives, visual meshes, collision meshes), the meshes
+    decimated to the budget, and every foot sphere where the leg FK puts the foot: body pose (trunk frame) composed
+    with the sphere's place on its body."""
+    prims, meshes, collision = _urdf_counts(robot)
+    kinds = [(s["kind"], s["visual"]) for s in own["shapes"]]
+    assert len(kinds) - kinds.count(("mesh", True)) - kinds.count(("mesh", False)) == prims and not own["note"]
+    assert kinds.count(("mesh", True)) == meshes and kinds.count(("mesh", False)) == collision
     assert sum(m["faces"] for m in own["meshes"]) <= replay.MESH_FACES
     assert {s["mesh"] for s in own["shapes"] if s["kind"] == "mesh"} == set(range(len(own["meshes"])))
     _check_own_spheres(robot, own, frames)
@@ -333,7 +336,7 @@ def test_the_default_robot_is_drawn_as_before_and_meshes_need_trimesh(monkeypatc
 
 
 @pytest.mark.skipif(not models.example_robot_data(), reason=f"example-robot-data is not installed ({models.INSTALL})")
-@pytest.mark.parametrize("name", ROBOTS)
+@pytest.mark.parametrize("name", [*ROBOTS, "go2", "hyq"])
 def test_a_robots_shapes_add_at_most_5_mb_to_a_60_s_report(name):
     """What a robot adds to a report: its shapes once and its 12 body poses per frame, for 60 s at the default 30
     frames/s (base64, as the page holds them)."""
@@ -392,3 +395,65 @@ def test_replay_draws_the_collision_shapes_the_run_used(tmp_path):
             s.wait("return window.quadturnReplay && window.quadturnReplay.ready")
             assert s.js("return window.quadturnReplay.shapes(0);") == len(own["shapes"])
             assert not s.errors(), s.errors()
+
+
+def _xml_mesh_bodies(robot) -> tuple[list[int], set[str]]:
+    """From the file's XML alone: the body (0 the trunk, 1-12 the leg bodies in quadturn's order) of each collision
+    mesh, sorted, and every mesh file named (visual or collision): a link's body is the link a chain of fixed joints
+    hangs it from."""
+    import xml.etree.ElementTree as ET
+
+    root = ET.parse(robot.urdf_path).getroot()
+    parent = {j.find("child").get("link"): (j.find("parent").get("link"), j.get("type"), j.get("name"))
+              for j in root.iter("joint")}
+    moving = {name: k + 1 for k, name in enumerate(robot.file_joint_names)}
+
+    def body(link: str) -> int:
+        while link in parent:
+            up, kind, joint = parent[link]
+            if kind != "fixed":
+                return moving[joint]
+            link = up
+        return 0
+
+    bodies = sorted(body(link.get("name")) for link in root.iter("link") for c in link.iter("collision")
+                    for g in c.iter("geometry") for k in g if k.tag == "mesh")
+    files = {k.get("filename") for k in root.iter("mesh")}
+    return bodies, files
+
+
+@pytest.mark.slow
+@chromium
+@pytest.mark.skipif(not models.example_robot_data(), reason=f"example-robot-data is not installed ({models.INSTALL})")
+@pytest.mark.parametrize("name", ["go2", "solo12"])
+def test_collision_meshes_are_drawn_as_collision_shapes(name, tmp_path):
+    """go2's and solo12's file give their legs and trunk collision meshes (the plant collides with them by default):
+    the replay holds each, on the body the XML hangs it from, each mesh file once (solo12's collision meshes are its
+    visual files, go2's their own convex ones), and headless Chromium draws every shape, the collision meshes
+    see-through over the opaque visual ones. A 0.5 s run (go2 is an evaluation robot of issue 28: the run only has to
+    run)."""
+    robot = models.resolve(name)
+    own = replay.robot_shapes(robot)
+    bodies, files = _xml_mesh_bodies(robot)
+    collision = [s for s in own["shapes"] if s["kind"] == "mesh" and not s["visual"]]
+    assert sorted(s["body"] for s in collision) == bodies and len(bodies) > 0
+    assert len(own["meshes"]) == len(files) and sum(m["faces"] for m in own["meshes"]) <= replay.MESH_FACES
+    visual_files = {s["mesh"] for s in own["shapes"] if s["kind"] == "mesh" and s["visual"]}
+    assert ({s["mesh"] for s in collision} == visual_files) == (name == "solo12")
+    out = tmp_path / name
+    res = _q("run", "scenarios/straight_trot.yaml", "--set", "duration=0.5", "--set", f"robot.model={name}",
+             "--set", "outputs.replay_rate=25", "-q", "--out", str(out))
+    assert res.returncode == 0, res.stderr
+    page = (out / "report.html").read_text()
+    cfg = json.loads(re.search(r"class='qt-replay-data'>(.*?)</script>", page, re.S).group(1).replace("<\\/", "</"))
+    assert cfg["robots"][robot.sha256]["shapes"] == own["shapes"] and "collision meshes (decimated" in page
+    f = read_frames(out / FRAMES_FILE)
+    with browser.chromium(tmp_path / "profile") as s:
+        s.open(out / "report.html")
+        s.wait("return window.quadturnReplay && window.quadturnReplay.ready")
+        s.js("document.getElementById('replay').scrollIntoView(); window.quadturnReplay.setCamera('fixed');")
+        assert s.js("return window.quadturnReplay.shapes(0);") == len(own["shapes"])
+        assert s.js("return window.quadturnReplay.seeThrough(0);") == sum(1 for x in own["shapes"] if not x["visual"])
+        p, img = _show(s, f, 10)
+        assert not s.errors(), s.errors()
+        assert _bluish(img[round(p["y"]), round(p["x"])]), (p, img[round(p["y"]), round(p["x"])])

@@ -10,9 +10,10 @@ checks it against DART's body positions. The browser only draws what Python comp
 and 16 link end points, float32, base64 (:data:`FLOATS_PER_FRAME`).
 
 A robot whose file has shapes beyond its trunk box and foot spheres is also drawn with them (:func:`robot_shapes`):
-its collision primitives and its visual meshes (STL, DAE, OBJ; loaded and decimated with trimesh and
-fast-simplification, the ``robots`` extra, to :data:`MESH_FACES` faces per robot), each on its body, placed per frame
-by :func:`body_poses` (DART's forward kinematics of the recorded joint angles, the plant's skeleton).
+its collision primitives, its collision meshes and its visual meshes (STL, DAE, OBJ; loaded and decimated with
+trimesh and fast-simplification, the ``robots`` extra, to :data:`MESH_FACES` faces per robot, a file used for both
+once), each on its body, placed per frame by :func:`body_poses` (DART's forward kinematics of the recorded joint
+angles, the plant's skeleton).
 
 The viewer is three.js 0.147.0 from npm, vendored in ``data/`` (see ``data/three.md``) and inlined with a small
 player (``data/replay.js``), so a report stays one file that opens offline.
@@ -43,8 +44,9 @@ MAX_FRAMES = 4000
 SPEEDS = (0.25, 0.5, 1.0, 2.0, 4.0)
 VENDOR = ("three.min.js", "OrbitControls.js")
 MESH_FACES = 60000
-"""Triangles of all of a robot's visual meshes together in a report at most (each mesh file once, decimated in
-proportion to its size): about 1.1 MB of a report's bytes."""
+"""Triangles of all of a robot's meshes (visual and collision) together in a report at most (each mesh file once,
+decimated in proportion to its size): about 1.1 MB of a report's bytes."""
+MESH_SUFFIXES = (".stl", ".dae", ".obj")
 MESH_MIN_FACES = 100
 """A mesh is not decimated below this."""
 POSE_FLOATS = 7
@@ -71,17 +73,19 @@ def quaternion(rpy: np.ndarray) -> np.ndarray:
 def leg_points(q: np.ndarray, robot: RobotDescription | None = None) -> np.ndarray:
     """(n, 4, 4, 3): per leg (:data:`~quadturn.robot.LEGS`) the abduction joint, hip-pitch joint, knee and foot
     centre in the trunk frame, for (n, 12) joint angles; :func:`~quadturn.controller.kinematics.leg_fk` with the
-    thigh, the shank or both set to zero gives the joints along the leg."""
+    thigh, the shank or both set to zero gives the joints along the leg (the hip-pitch joint ``hip_drop`` below the
+    abduction axis)."""
     from quadturn.controller.kinematics import leg_fk
 
     robot = robot or default()
     q = np.asarray(q, dtype=float)
     out = np.zeros((len(q), 4, 4, 3))
     lengths = ((0.0, 0.0), (robot.thigh, 0.0), (robot.thigh, robot.shank))
+    drop = getattr(robot, "hip_drop", 0.0)
     for j, leg in enumerate(LEGS):
         out[:, j] = (FORE[leg] * robot.hip_x, SIDE[leg] * robot.hip_y, 0.0)
         for m, (l1, l2) in enumerate(lengths, start=1):
-            p = leg_fk(q[:, 3 * j], q[:, 3 * j + 1], q[:, 3 * j + 2], l1, l2, robot.abd_offset, SIDE[leg], np)
+            p = leg_fk(q[:, 3 * j], q[:, 3 * j + 1], q[:, 3 * j + 2], l1, l2, robot.abd_offset, SIDE[leg], np, drop)
             for c in range(3):
                 out[:, j, m, c] += np.broadcast_to(np.asarray(p[c], dtype=float).reshape(-1), (len(q),))
     return out
@@ -143,14 +147,15 @@ def _primitives_only(robot: RobotDescription, shapes: list[dict[str, Any]]) -> b
 
 @cache
 def robot_shapes(robot: RobotDescription, collision: str = "all") -> dict[str, Any] | None:
-    """The shapes of ``robot`` for the player: the collision primitives the plant keeps with ``robot.collision:
-    collision`` (:func:`quadturn.plant.plant.keep_collision`) and the file's visual meshes; None when they are
-    only its trunk box and foot spheres (what the player draws for every robot). ``shapes``: each collision
-    primitive and visual mesh on its body (0 the trunk, 1-12 the leg bodies of :func:`body_poses`), its pose in that
-    body's frame (position, quaternion x y z w), a mesh by index into ``meshes`` with its scale, ``visual`` true for
-    a visual mesh (drawn for looks only: the plant never collides with it); ``meshes``: each mesh file once,
-    decimated (:data:`MESH_FACES` for all together); ``collision``: the option; ``note``: what was left out (no
-    trimesh: the meshes)."""
+    """The shapes of ``robot`` for the player: the collision primitives and meshes the plant keeps with
+    ``robot.collision: collision`` (:func:`quadturn.plant.plant.keep_collision`) and the file's visual meshes; None
+    when they are only its trunk box and foot spheres (what the player draws for every robot). ``shapes``: each
+    collision shape and visual mesh on its body (0 the trunk, 1-12 the leg bodies of :func:`body_poses`), its pose in
+    that body's frame (position, quaternion x y z w), a mesh by index into ``meshes`` with its scale, ``visual`` true
+    for a visual mesh (drawn for looks only: the plant never collides with it), false for a collision shape (a
+    collision mesh is drawn see-through, as the primitives); ``meshes``: each mesh file once, decimated
+    (:data:`MESH_FACES` for all together); ``collision``: the option; ``note``: what was left out (no trimesh: the
+    meshes)."""
     from quadturn.plant.plant import keep_collision, robot_skeleton
 
     skel = robot_skeleton(robot)
@@ -166,12 +171,12 @@ def robot_shapes(robot: RobotDescription, collision: str = "all") -> dict[str, A
                 at = _pose(inv @ np.asarray(sn.getWorldTransform().matrix()))
                 if sn.hasCollisionAspect() and (d := _shape(shape)) is not None:
                     shapes.append({**d, "body": k, "pose": at, "visual": False})
-                if sn.hasVisualAspect() and shape.getType() == "MeshShape":
-                    path = shape.getMeshPath()
-                    if Path(path).suffix.lower() in (".stl", ".dae", ".obj"):
-                        idx = mesh_files.setdefault(path, len(mesh_files))
-                        shapes.append({"kind": "mesh", "mesh": idx, "scale": [float(v) for v in shape.getScale()],
-                                       "body": k, "pose": at, "visual": True})
+                is_mesh = shape.getType() == "MeshShape" and Path(shape.getMeshPath()).suffix.lower() in MESH_SUFFIXES
+                for visual in [v for v, aspect in ((False, sn.hasCollisionAspect()), (True, sn.hasVisualAspect()))
+                               if aspect and is_mesh]:
+                    idx = mesh_files.setdefault(shape.getMeshPath(), len(mesh_files))
+                    shapes.append({"kind": "mesh", "mesh": idx, "scale": [float(v) for v in shape.getScale()],
+                                   "body": k, "pose": at, "visual": visual})
     if not mesh_files and _primitives_only(robot, shapes):
         return None
     meshes, note = [], ""
@@ -184,7 +189,7 @@ def robot_shapes(robot: RobotDescription, collision: str = "all") -> dict[str, A
             shapes = [s for s in shapes if s["kind"] != "mesh"]
             from quadturn.models import INSTALL
 
-            note = f"visual meshes not drawn: trimesh is not installed ({INSTALL})"
+            note = f"meshes not drawn: trimesh is not installed ({INSTALL})"
         else:
             sizes = {path: len(trimesh.load(path, force="mesh", process=False).faces) for path in mesh_files}
             total = sum(sizes.values())
@@ -269,7 +274,8 @@ def run_robot(summary: dict[str, Any]) -> Any:
     if not isinstance(geo, dict):
         return default()
     return SimpleNamespace(**{k: geo[k] for k in ("hip_x", "hip_y", "abd_offset", "thigh", "shank", "foot_radius")},
-                           trunk_size=tuple(geo["trunk_size"]), trunk_centre=tuple(geo.get("trunk_centre", (0, 0, 0))))
+                           trunk_size=tuple(geo["trunk_size"]), trunk_centre=tuple(geo.get("trunk_centre", (0, 0, 0))),
+                           hip_drop=float(geo.get("hip_drop", 0.0)))
 
 
 def _run_config(label: str, color: str, summary: dict[str, Any], frames: dict[str, Any],
@@ -364,9 +370,9 @@ def panel(runs: list[tuple[str, str, dict[str, Any], dict[str, Any]]], plots: li
         "circle; the line on the ground: the trunk's path so far"
         + ("; click a time plot below to jump there, the plots show the replay's time" if plots else "") + "."
         + (" A robot of its own file is drawn with its shapes: visual meshes (decimated), collision primitives "
-           "(see-through where it has meshes)." if cfg["robots"] else "")
-        + "".join(f" With robot.collision: {c} the primitives drawn are the ones the plant collided with; the "
-                  "meshes are the file's visuals, for looks only." for c in
+           "and collision meshes (decimated; see-through where it has visual meshes)." if cfg["robots"] else "")
+        + "".join(f" With robot.collision: {c} the primitives drawn are the ones the plant collided with, and the "
+                  "see-through meshes; the opaque meshes are the file's visuals, for looks only." for c in
                   sorted({r["collision"] for r in cfg["robots"].values()} - {"all"}))
         + "".join(f" {html.escape(r['note'])}." for r in cfg["robots"].values() if r["note"]) + "</p>"
         f"<script type='application/json' class='qt-replay-data'>{data}</script></section>"

@@ -45,8 +45,8 @@
   }
 
   function robotShapes(own, color) {
-    // The file's shapes per body (0: the trunk, 1-12: the leg bodies): visual meshes opaque, collision primitives
-    // opaque too without meshes, else see-through over them.
+    // The file's shapes per body (0: the trunk, 1-12: the leg bodies): visual meshes opaque, collision shapes
+    // (primitives and meshes) opaque too without visual meshes, else see-through over them.
     const meshes = (own.meshes || []).map(m => {
       const g = new THREE.BufferGeometry();
       g.setAttribute('position', new THREE.BufferAttribute(decode(m.v), 3));
@@ -54,7 +54,7 @@
       g.computeVertexNormals();
       return g;
     });
-    const hasMesh = own.shapes.some(s => s.kind === 'mesh');
+    const hasMesh = own.shapes.some(s => s.kind === 'mesh' && s.visual);
     const bodies = [];
     for (let k = 0; k < 13; k++) bodies.push(new THREE.Group());
     for (const s of own.shapes) {
@@ -498,6 +498,8 @@
                 left: rect.left, top: rect.top, width: rect.width, height: rect.height};
       },
       shapes: k => (runs[k].bodyObjs ? runs[k].bodyObjs.reduce((n, b) => n + b.children.length, 0) : 0),
+      seeThrough: k => (runs[k].bodyObjs ? runs[k].bodyObjs.reduce(
+        (n, b) => n + b.children.filter(c => c.material.transparent).length, 0) : 0),
       canvas: renderer.domElement, scene, camera,
       ready: true,
     };
