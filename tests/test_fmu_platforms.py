@@ -2,7 +2,10 @@
 
 The C host ``tests/cross_host.c``, compiled for each platform (and FMI version: the FMI 2.0 FMU and the scalar
 FMI 3.0 one), replays 10 s of recorded controller inputs on that platform's binary and writes its outputs,
-serialized FMU states and directional derivatives; the files are compared with linux64's. Skipped with the
+serialized FMU states and directional derivatives; the files are compared with linux64's. The replays run for HUNTER
+and for a1 (its own FMU and inputs about its own crouch, :func:`fmu_robots.ctrl_inputs`; skipped with the install
+command when example-robot-data is missing); the packaging tests (folders, validation, the DLL's bytes) for HUNTER,
+whose C wrapper is every robot's. Skipped with the
 reason where a cross compiler, wine or qemu is missing (``scripts/setup.sh``, which ``.ci/run`` runs, installs them
 from Debian).
 """
@@ -16,8 +19,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from fmu_robots import ctrl_inputs
+from fmu_robots import ctrl_inputs, description
 
+from quadturn import models
 from quadturn.controller.variables import DT
 from quadturn.fmu.build import PLATFORMS, compiler_version
 from quadturn.fmu.controller_fmu import controller_fmu
@@ -70,13 +74,25 @@ def fmu3():
     return controller_fmu(fmi_version=3, scalar=True, platforms=_available())
 
 
-@pytest.fixture(scope="module")
-def runs(fmu, fmu3, tmp_path_factory):
-    """{FMI version: ({platform: result bytes of the cross host}, nu, ny)}, from the same recorded inputs."""
-    return {2: _runs(fmu, 2, tmp_path_factory.mktemp("cross2")), 3: _runs(fmu3, 3, tmp_path_factory.mktemp("cross3"))}
+REPLAY_ROBOTS = [models.DEFAULT, pytest.param("a1", marks=pytest.mark.skipif(
+    not models.example_robot_data(), reason=f"needs {models.INSTALL}"))]
 
 
-def _runs(fmu, version, work):
+@pytest.fixture(scope="module", params=REPLAY_ROBOTS)
+def runs(request, tmp_path_factory):
+    """{FMI version: ({platform: result bytes of the cross host}, nu, ny)}, from the same recorded inputs, for
+    each robot of :data:`REPLAY_ROBOTS` (its FMI 2.0 and scalar FMI 3.0 FMUs with every platform built here)."""
+    robot = description(request.param)
+    if robot is None:
+        f2, f3 = request.getfixturevalue("fmu"), request.getfixturevalue("fmu3")
+    else:
+        f2 = controller_fmu(robot=robot, platforms=_available())
+        f3 = controller_fmu(fmi_version=3, scalar=True, robot=robot, platforms=_available())
+    return {2: _runs(f2, 2, tmp_path_factory.mktemp("cross2"), robot),
+            3: _runs(f3, 3, tmp_path_factory.mktemp("cross3"), robot)}
+
+
+def _runs(fmu, version, work, robot=None):
     from fmpy import read_model_description
 
     with zipfile.ZipFile(fmu) as zf:
@@ -84,7 +100,7 @@ def _runs(fmu, version, work):
     md = read_model_description(str(fmu))
     ins = [v.valueReference for v in md.modelVariables if v.causality == "input"]
     outs = [v.valueReference for v in md.modelVariables if v.causality == "output" and v.type in ("Real", "Float64")]
-    np.array([ctrl_inputs(k * DT) for k in range(STEPS)]).astype("<f8").tofile(work / "u.bin")
+    np.array([ctrl_inputs(k * DT, robot) for k in range(STEPS)]).astype("<f8").tofile(work / "u.bin")
     args = [md.guid, str(STEPS), repr(DT), "u.bin", ",".join(map(str, ins)), ",".join(map(str, outs)), str(EVERY)]
     inc = [f"-I{work / 'fmu' / 'sources'}", *(["-DFMI3"] if version == 3 else [])]
     out = {}
