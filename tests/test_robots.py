@@ -119,10 +119,12 @@ def _foot_in_trunk(plant, robot, q):
 @pytest.mark.parametrize("name", ["hunter", *([*sorted(BY_HAND), "hyq"] if HAVE_ERD else [])])
 def test_leg_fk_and_ik_match_dart(name):
     """Joint angles drawn over each leg's workspace (inside the limits, on the leg's knee branch): the controller's
-    leg FK equals DART's foot position to 1e-9, and the IK returns the angles where the foot is below the
-    abduction axis (the IK's branch) and inside its reach (HyQ: the hip-pitch joint 0.08 m below that axis)."""
+    leg FK (CasADi, and numpy as the replay draws it) equals DART's foot position to 1e-9, and the IK returns the
+    angles where the foot is below the abduction axis (the IK's branch) and inside its reach (HyQ: the hip-pitch
+    joint 0.08 m below that axis)."""
     from quadturn.controller.kinematics import leg_functions
     from quadturn.plant import Plant
+    from quadturn.replay import leg_points
 
     robot = models.resolve(name)
     plant = Plant(robot=robot, native=False)
@@ -137,6 +139,9 @@ def test_leg_fk_and_ik_match_dart(name):
             q += [abd, hip, knee]
         q = np.clip(np.array(q), lo, hi)
         feet = _foot_in_trunk(plant, robot, q)
+        # the numpy path of the same FK (the replay's legs)
+        np.testing.assert_allclose(leg_points(q[None], robot)[0, :, 3] + [0.0, 0.0, robot.hip_z], feet, atol=1e-9,
+                                   rtol=0)
         for j, leg in enumerate(robot.legs):
             side = SIDE[leg.name]
             fk, ik, _ = leg_functions(robot.thigh, robot.shank, robot.abd_offset, side, leg.knee, robot.hip_drop)
