@@ -122,11 +122,30 @@ def test_leg_fk_and_ik_match_dart(name):
     leg FK (CasADi, and numpy as the replay draws it) equals DART's foot position to 1e-9, and the IK returns the
     angles where the foot is below the abduction axis (the IK's branch) and inside its reach (HyQ: the hip-pitch
     joint 0.08 m below that axis)."""
+    _check_fk_ik(models.resolve(name))
+
+
+def test_a_leg_with_raised_hips_and_a_hip_drop_of_its_own_matches_dart(tmp_path):
+    """HUNTER's file with its abduction joints 0.03 m above the trunk origin and its hip-pitch joints 0.04 m below
+    the abduction axes (a leg like HyQ's, written here): the description reads both, and the FK/IK checks hold."""
+    text = _hunter_text()
+    for side in ("0.125", "-0.125"):
+        text = text.replace(f'<origin xyz="0.3 {side} 0" rpy="0 0 0"/>', f'<origin xyz="0.3 {side} 0.03" rpy="0 0 0"/>')
+        text = text.replace(f'<origin xyz="-0.3 {side} 0" rpy="0 0 0"/>',
+                            f'<origin xyz="-0.3 {side} 0.03" rpy="0 0 0"/>')
+    for side in ("0.05", "-0.05"):
+        text = text.replace(f'<origin xyz="0 {side} 0" rpy="0 0 0"/>', f'<origin xyz="0 {side} -0.04" rpy="0 0 0"/>')
+    robot = describe(_write(tmp_path, text, "dropped.urdf"))
+    assert (robot.hip_z, robot.hip_drop, robot.thigh, robot.shank) == (0.03, 0.04, 0.22, 0.22)
+    assert robot.nominal_stance == pytest.approx(0.818181818181818 * 0.44 + 0.04, abs=1e-12)
+    _check_fk_ik(robot)
+
+
+def _check_fk_ik(robot) -> None:
     from quadturn.controller.kinematics import leg_functions
     from quadturn.plant import Plant
     from quadturn.replay import leg_points
 
-    robot = models.resolve(name)
     plant = Plant(robot=robot, native=False)
     rng = np.random.default_rng(27)
     lo, hi = np.array(robot.joint_lower), np.array(robot.joint_upper)
@@ -140,8 +159,7 @@ def test_leg_fk_and_ik_match_dart(name):
         q = np.clip(np.array(q), lo, hi)
         feet = _foot_in_trunk(plant, robot, q)
         # the numpy path of the same FK (the replay's legs)
-        np.testing.assert_allclose(leg_points(q[None], robot)[0, :, 3] + [0.0, 0.0, robot.hip_z], feet, atol=1e-9,
-                                   rtol=0)
+        np.testing.assert_allclose(leg_points(q[None], robot)[0, :, 3], feet, atol=1e-9, rtol=0)
         for j, leg in enumerate(robot.legs):
             side = SIDE[leg.name]
             fk, ik, _ = leg_functions(robot.thigh, robot.shank, robot.abd_offset, side, leg.knee, robot.hip_drop)

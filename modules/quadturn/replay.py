@@ -83,7 +83,7 @@ def leg_points(q: np.ndarray, robot: RobotDescription | None = None) -> np.ndarr
     lengths = ((0.0, 0.0), (robot.thigh, 0.0), (robot.thigh, robot.shank))
     drop = getattr(robot, "hip_drop", 0.0)
     for j, leg in enumerate(LEGS):
-        out[:, j] = (FORE[leg] * robot.hip_x, SIDE[leg] * robot.hip_y, 0.0)
+        out[:, j] = (FORE[leg] * robot.hip_x, SIDE[leg] * robot.hip_y, getattr(robot, "hip_z", 0.0))
         for m, (l1, l2) in enumerate(lengths, start=1):
             p = leg_fk(q[:, 3 * j], q[:, 3 * j + 1], q[:, 3 * j + 2], l1, l2, robot.abd_offset, SIDE[leg], np, drop)
             for c in range(3):
@@ -275,7 +275,7 @@ def run_robot(summary: dict[str, Any]) -> Any:
         return default()
     return SimpleNamespace(**{k: geo[k] for k in ("hip_x", "hip_y", "abd_offset", "thigh", "shank", "foot_radius")},
                            trunk_size=tuple(geo["trunk_size"]), trunk_centre=tuple(geo.get("trunk_centre", (0, 0, 0))),
-                           hip_drop=float(geo.get("hip_drop", 0.0)))
+                           hip_drop=float(geo.get("hip_drop", 0.0)), hip_z=float(geo.get("hip_z", 0.0)))
 
 
 def _run_config(label: str, color: str, summary: dict[str, Any], frames: dict[str, Any],
