@@ -25,7 +25,9 @@ largest difference of the final positions and velocities between the cropped and
 bit), the plant's build on that field cropped and uncropped (process CPU s drawing the boxes and building the
 plant, wall s, the resident memory it adds) and the load average. A run is stopped after ``--cap`` s of CPU
 ("stopped after"), and a cell's process killed after 3 cap + 30 s of wall time or at 4 GB. ``--build`` prints
-only the build columns of the default crop, per detector and field.
+only the build columns of the default crop, per detector and field. ``--fields --rounds K`` prints only the
+cropped runs' ratios to the 6 m field with the fields interleaved K times in one process (:func:`bench_rounds`):
+the figure for the issue's 1.1x goal on a machine whose speed drifts.
 
 ``--robot NAME`` (repeatable: a robot name or a URDF file; ``all``: the default robot and every example-robot-data
 robot, in one run) instead times each robot standing on flat ground with the default detector, every collision shape
@@ -292,6 +294,58 @@ def field_cell(side: int, det: str, solver: str, crop: str, seconds: float, cap:
     return cell
 
 
+_ROUNDS = """
+import json, sys, time
+import numpy as np
+from quadturn import scenario
+from quadturn.master import execution
+file, det, solver, seconds, rounds = sys.argv[1], sys.argv[2], sys.argv[3], float(sys.argv[4]), int(sys.argv[5])
+sides = [int(x) for x in sys.argv[6:]]
+def sets(side):
+    return [f'duration={seconds}', 'terrain.kind=random', f'terrain.extent={side / 2:g}', 'terrain.max_height=0.02',
+            f'terrain.ground_size={max(40, side + 4):g}', f'robot.detector={det}',
+            f'terrain.contact_solver={solver}', 'robot.crop=on']
+loaded = {side: scenario.load(file, sets(side)) for side in sides}
+out = {side: [] for side in sides}
+for _ in range(rounds):
+    for side in sides:
+        ex = execution.Execution(loaded[side])
+        marks = []
+        ex.run(progress=lambda t: marks.append((t, time.process_time())), progress_every=0.05)
+        rates = [(t1 - t0) / (c1 - c0) for (t0, c0), (t1, c1) in zip(marks[:-1], marks[1:]) if c1 > c0]
+        out[side].append(float(np.median(rates)))
+print(json.dumps(out), flush=True)
+"""
+
+
+def bench_rounds(seconds: float, solvers: list[str], detectors: list[str], rounds: int) -> None:
+    """``--rounds K``: the cropped closed loop's real-time factor per field as a ratio to the 6 m field's, the
+    fields interleaved (6, 12, 24, 48, 100 m, then again, K times, in one process per detector and solver), so that
+    a change of the machine's speed hits every field alike; per field the median, min and max over the rounds of
+    its rate over the same round's 6 m rate."""
+    import json
+    import subprocess
+    import sys
+
+    print(f"load average before: {os.getloadavg()[0]:.1f}; {seconds:g} s runs, {rounds} interleaved rounds, cropped")
+    print("| solver | detector | 6 m RTF (median) | " + " | ".join(f"{s} m / 6 m" for s in FIELDS[1:]) + " | load |")
+    print("| --- | --- | ---: | " + " | ".join("---:" for _ in FIELDS[1:]) + " | ---: |")
+    for solver in solvers:
+        for det in detectors:
+            res = subprocess.run([sys.executable, "-c", _ROUNDS, str(ROOT / "scenarios" / "flat_turn.yaml"), det,
+                                  solver, str(seconds), str(rounds), *map(str, FIELDS)],
+                                 capture_output=True, text=True, check=True)
+            rtf = {int(k): np.array(v) for k, v in json.loads(res.stdout.splitlines()[-1]).items()}
+            base = rtf[FIELDS[0]]
+            cols = []
+            for side in FIELDS[1:]:
+                r = rtf[side] / base
+                cols.append(f"{np.median(r):.2f} ({r.min():.2f}-{r.max():.2f})")
+            print(f"| {solver} | {det} | {np.median(base):.2f} | " + " | ".join(cols)
+                  + f" | {os.getloadavg()[0]:.1f} |", flush=True)
+    print(f"load average after: {os.getloadavg()[0]:.1f}")
+
+
 def _rtf(c: dict, cap: float) -> str:
     if "rtf" not in c:
         return f"{c['failed']} ({'building' if 'build' not in c else 'running'})"
@@ -385,11 +439,17 @@ def main() -> None:
     ap.add_argument("--cap", type=float, default=20.0, help="--fields: CPU seconds after which a run is stopped")
     ap.add_argument("--detector", action="append", choices=list(DETECTORS), help="--fields: only these detectors")
     ap.add_argument("--solver", choices=("dantzig", "nsgs", "both"), default="both", help="--fields: contact solver")
+    ap.add_argument("--rounds", type=int, default=0, help="--fields: only the cropped runs' ratios to the 6 m "
+                    "field, the fields interleaved in this many rounds")
     ap.add_argument("--build", action="store_true", help="only the terrain's build time and memory per field and "
                     "detector (--fields prints them beside the real-time factors)")
     a = ap.parse_args()
     if a.build:
         bench_build(list(DETECTORS))
+        return
+    if a.fields and a.rounds:
+        bench_rounds(a.seconds, ["dantzig", "nsgs"] if a.solver == "both" else [a.solver],
+                     a.detector or list(DETECTORS), a.rounds)
         return
     if a.fields:
         bench_fields(a.seconds, ["dantzig", "nsgs"] if a.solver == "both" else [a.solver], a.cap,
