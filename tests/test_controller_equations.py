@@ -6,7 +6,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from quadturn.controller import compensation, impedance, posture, trajectory, turning
+from quadturn.controller import compensation, constants, impedance, posture, trajectory, turning
 
 H, B, R = 0.6, 0.35, 1.5
 
@@ -235,9 +235,9 @@ def test_stumble_reflex_counts_rises_and_resets_by_hand():
 
 
 def test_ellipse_centre_moves_with_the_stride_by_hand():
-    assert trajectory.ellipse_centre(-0.0364, 0.164, 0.1) == -0.0364  # the paper's stride: foot_x as it is
-    assert float(trajectory.ellipse_centre(-0.0364, 0.164, 0.2)) == pytest.approx(-0.0364 + 0.0164, abs=1e-15)
-    assert float(trajectory.ellipse_centre(-0.0364, 0.164, 0.05)) == pytest.approx(-0.0364 - 0.0082, abs=1e-15)
+    assert constants.ellipse_centre(-0.0364, 0.164, 0.1) == -0.0364  # the paper's stride: foot_x as it is
+    assert float(constants.ellipse_centre(-0.0364, 0.164, 0.2)) == pytest.approx(-0.0364 + 0.0164, abs=1e-15)
+    assert float(constants.ellipse_centre(-0.0364, 0.164, 0.05)) == pytest.approx(-0.0364 - 0.0082, abs=1e-15)
 
 
 def test_line_errors_by_hand():
