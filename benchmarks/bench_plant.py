@@ -35,7 +35,10 @@ and body of its file against ``collision="feet_and_trunk"`` and ``"primitives"``
 bodies: :func:`quadturn.plant.plant.merge_welded`), and prints a Markdown table of the plant step in µs, the plant's
 real-time factor on one core (1 ms / step time), the robot's collision shapes and the bodies DART steps, with the
 load average before and after; its PD gains are scaled from the default robot's like the controller's
-(:data:`quadturn.controller.variables.SCALING`).
+(:data:`quadturn.controller.variables.SCALING`). ``--robot NAME --solver`` chooses the contact solver (``both``, the
+default: a row per solver); an NSGS row also gives the robot's joints with a Coulomb friction and NSGS's sweeps per
+solve (the share stopped unconverged at its cap, the share failed over to Dantzig): the measure of issue 27's go1;
+``--sweeps K`` (repeatable) adds an NSGS row with DART's cap on its sweeps set to K (quadturn's: 100).
 """
 
 from __future__ import annotations
@@ -63,10 +66,15 @@ def _settled(det: str, terrain: TerrainSpec, dt: float = 0.001, **kw) -> tuple[P
     return p, q0
 
 
-def bench_robots(names: list[str], steps: int, repeats: int) -> None:
-    """Plant step (µs) and real-time factor per robot and collision option, as one Markdown table (``all``: the
-    default robot and every example-robot-data robot; a robot quadturn refuses gets its reason), with the load
-    average before and after (the figures are comparable within one run only)."""
+def bench_robots(names: list[str], steps: int, repeats: int, solvers: tuple[str, ...] = ("nsgs",),
+                 caps: tuple[int, ...] = ()) -> None:
+    """Plant step (µs) and real-time factor per robot, contact solver and collision option, as one Markdown table
+    (``all``: the default robot and every example-robot-data robot; a robot quadturn refuses gets its reason), with
+    the robot's joints that have a Coulomb friction, NSGS's sweeps per solve in the timed steps of the ``primitives``
+    plant (DART's ``NsgsFrictionSolver`` statistics: the mean, the share of solves stopped at its cap of
+    ``maxSweeps`` unconverged and of those that failed over to Dantzig) and the load average before and after (the
+    figures are comparable within one run only). ``caps``: NSGS rows with these caps on its sweeps as well (DART's
+    ``NsgsFrictionSolver.Options.maxSweeps``, 100 as quadturn sets it up), set after the settling."""
     global KP, KD
     from quadturn import models
     from quadturn.controller import params
@@ -77,8 +85,9 @@ def bench_robots(names: list[str], steps: int, repeats: int) -> None:
     kp0, kd0 = KP, KD
     options = ("all", "feet_and_trunk", "primitives")
     print(f"load average before: {os.getloadavg()[0]:.1f}")
-    print("| robot | " + " | ".join(f"`{c}` µs (RTF)" for c in options) + " | collision shapes | bodies |")
-    print("| --- | " + " | ".join("---:" for _ in options) + " | ---: | ---: |")
+    print("| robot | solver | " + " | ".join(f"`{c}` µs (RTF)" for c in options)
+          + " | friction joints | NSGS sweeps / solve (at cap, to Dantzig) | collision shapes | bodies |")
+    print("| --- | --- | " + " | ".join("---:" for _ in options) + " | ---: | ---: | ---: | ---: |")
     for name in names:
         try:
             robot = models.resolve(name)
@@ -87,17 +96,39 @@ def bench_robots(names: list[str], steps: int, repeats: int) -> None:
             continue
         gains = params.defaults(robot)
         KP, KD = gains["kp"][0], gains["kd"][0]
-        cells, shapes, bodies = [], [], []
-        for collision in options:
-            p, q0 = _settled("dart", TerrainSpec.flat(), robot=robot, collision=collision)
-            us = min(bench_plant(p, q0, steps) for _ in range(repeats))
-            cells.append(f"{us:.1f} ({1000.0 / us:.1f}×)")
-            shapes.append(str(sum(sn.hasCollisionAspect() for i in range(p.skeleton.getNumBodyNodes())
-                                  for sn in p.skeleton.getBodyNode(i).getShapeNodes())))
-            bodies.append(str(p.bodies))
-        print(f"| {name} | " + " | ".join(cells) + f" | {' / '.join(shapes)} | {' / '.join(bodies)} |", flush=True)
+        for solver, cap in [(s, None) for s in solvers] + [("nsgs", c) for c in caps]:
+            cells, shapes, bodies, sweeps, friction = [], [], [], "", 0
+            for collision in options:
+                p, q0 = _settled("dart", TerrainSpec.flat(contact_solver=solver), robot=robot, collision=collision)
+                lcp = p.world.getConstraintSolver().getBoxedLcpSolver()
+                if cap is not None:
+                    o = lcp.getOptions()
+                    o.maxSweeps = cap
+                    lcp.setOptions(o)
+                before = lcp.getStats() if solver == "nsgs" else None
+                us = min(bench_plant(p, q0, steps) for _ in range(repeats))
+                if before is not None and collision == "primitives":
+                    sweeps = _sweeps(before, lcp.getStats())
+                cells.append(f"{us:.1f} ({1000.0 / us:.1f}×)")
+                shapes.append(str(sum(sn.hasCollisionAspect() for i in range(p.skeleton.getNumBodyNodes())
+                                      for sn in p.skeleton.getBodyNode(i).getShapeNodes())))
+                bodies.append(str(p.bodies))
+                friction = sum(p.skeleton.getDof(i).getCoulombFriction() != 0.0 for i in range(p.skeleton.getNumDofs()))
+            label = solver if cap is None else f"nsgs, cap {cap}"
+            print(f"| {name} | {label} | " + " | ".join(cells) + f" | {friction} | {sweeps or '-'} | "
+                  f"{' / '.join(shapes)} | {' / '.join(bodies)} |", flush=True)
     print(f"load average after: {os.getloadavg()[0]:.1f}")
     KP, KD = kp0, kd0
+
+
+def _sweeps(before, after) -> str:
+    """NSGS's sweeps per solve between two of its statistics, with the shares stopped at the cap and failed over."""
+    n = after.numSolves - before.numSolves
+    if not n:
+        return ""
+    cap = (after.numAcceptedAtCap - before.numAcceptedAtCap) / n
+    failed = (after.numFailed - before.numFailed) / n
+    return f"{(after.numIterations - before.numIterations) / n:.1f} ({cap:.0%}, {failed:.0%})"
 
 
 def bench_bare(p: Plant, q0: np.ndarray, n: int) -> float:
@@ -438,7 +469,10 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=3.0, help="--fields: simulated seconds per run")
     ap.add_argument("--cap", type=float, default=20.0, help="--fields: CPU seconds after which a run is stopped")
     ap.add_argument("--detector", action="append", choices=list(DETECTORS), help="--fields: only these detectors")
-    ap.add_argument("--solver", choices=("dantzig", "nsgs", "both"), default="both", help="--fields: contact solver")
+    ap.add_argument("--solver", choices=("dantzig", "nsgs", "both"), default="both",
+                    help="--fields, --robot: contact solver")
+    ap.add_argument("--sweeps", type=int, action="append", help="--robot: an NSGS row with this cap on its sweeps "
+                    "too (repeatable; quadturn's: DART's 100)")
     ap.add_argument("--rounds", type=int, default=0, help="--fields: only the cropped runs' ratios to the 6 m "
                     "field, the fields interleaved in this many rounds")
     ap.add_argument("--build", action="store_true", help="only the terrain's build time and memory per field and "
@@ -459,7 +493,8 @@ def main() -> None:
         bench_renewal(a.steps, a.repeats)
         return
     if a.robot:
-        bench_robots(a.robot, a.steps, a.repeats)
+        bench_robots(a.robot, a.steps, a.repeats, ("dantzig", "nsgs") if a.solver == "both" else (a.solver,),
+                     tuple(a.sweeps or ()))
         return
     terrains = {"flat": TerrainSpec.flat(), "paper": TerrainSpec.paper()}
     print(f"{'detector':8} {'terrain':6} {'bare µs':>9} {'plant µs':>9} {'ratio':>6}")

@@ -570,3 +570,49 @@ def test_the_default_contact_is_rigid_and_cfm_gives_a_pose_dependent_stiffness()
     assert 0.5e-3 < deepest < 2e-3
     pen, fn, _ = _standing(0.1)
     assert fn / pen == pytest.approx(2.28e6, rel=0.05)
+
+
+def _nsgs_standing(joint_friction: float, steps: int = 300):
+    """The default robot (its welded bodies merged: ``collision="primitives"``, the same shapes) standing on the
+    default contact (NSGS) on a numpy PD, its 12 joints given a Coulomb friction (N·m; 0: as shipped), after 0.3 s
+    of settling: DART's NSGS statistics over ``steps`` steps, the plant."""
+    p = Plant(terrain=DEFAULT, native=False, collision="primitives")
+    for i in p._idx:
+        p.skeleton.getDof(int(i)).setCoulombFriction(joint_friction)
+    q0 = p.read("q").copy()
+
+    def stand(n: int) -> None:
+        for _ in range(n):
+            p.set_tau(300.0 * (q0 - p.read("q")) - 5.0 * p.read("dq"))
+            p.step()
+
+    stand(300)
+    nsgs = p.world.getConstraintSolver().getBoxedLcpSolver()
+    nsgs.resetStats()
+    stand(steps)
+    return nsgs.getStats(), p
+
+
+def test_joint_friction_rows_make_nsgs_stop_at_its_cap():
+    """Issue 27's go1 (0.2 N·m on each joint; docs/tutorials/own-robot.md, Under NSGS the friction costs far more):
+    as shipped (no joint friction) NSGS converges to its tolerance in 2-3 sweeps every step; with go1's friction on the
+    same robot it stops at DART's cap of 100 sweeps unconverged in part of the steps (never failing over to
+    Dantzig). The reason, computed here with numpy: the 12 joint-friction rows added to the 12 rows of the four
+    foot contacts make a Delassus matrix J M^-1 J^T of 24 rows and rank 18 (the floating base's 6 + 12 joints), on
+    which Gauss-Seidel converges slowly."""
+    shipped, p = _nsgs_standing(0.0)
+    assert shipped.numSolves == 300 and shipped.numConverged == 300 and shipped.numIterations <= 3 * 300
+    assert not any(p.skeleton.getDof(i).getCoulombFriction() for i in range(p.skeleton.getNumDofs()))
+    rubbed, p = _nsgs_standing(0.2)
+    assert rubbed.numSolves == 300 and rubbed.numFailed == 0
+    assert rubbed.numAcceptedAtCap > 30 and rubbed.numIterations > 10 * 3 * 300
+    assert rubbed.maxViolation > 10 * p.world.getConstraintSolver().getBoxedLcpSolver().getOptions().tolerance
+    sk = p.skeleton
+    feet = [sk.getBodyNode(i) for i in range(sk.getNumBodyNodes()) if sk.getBodyNode(i).getNumChildBodyNodes() == 0]
+    assert len(feet) == 4 and p.read("contact").all()
+    joints = np.zeros((12, sk.getNumDofs()))
+    joints[np.arange(12), p._idx] = 1.0
+    jac = np.vstack([sk.getLinearJacobian(b) for b in feet] + [joints])
+    delassus = jac @ np.linalg.inv(sk.getMassMatrix()) @ jac.T
+    assert delassus.shape == (24, 24) and np.linalg.matrix_rank(delassus) == 18 == sk.getNumDofs()
+    assert np.linalg.matrix_rank(delassus[:12, :12]) == 12
