@@ -1,13 +1,21 @@
 """Closed-loop cost per communication step against the bare DART ``world.step()`` of the same world, one run.
 
-Run: ``.venv/bin/python benchmarks/bench_closed_loop.py [--scenario FILE] [--warmup S] [--seconds S] [--chunk N]
-[--interval S] [--backend native|python|both] [--solver nsgs|dantzig|both]``.
+Run: ``.venv/bin/python benchmarks/bench_closed_loop.py [--robot NAME]... [--scenario FILE] [--warmup S]
+[--seconds S] [--chunk N] [--interval S] [--backend native|python|both] [--solver nsgs|dantzig|both]``.
 
-Each backend (``native``: the C algorithm over the C plant step; ``python``: the reference loop) and contact
-solver (``terrain.contact_solver``: ``nsgs``, the default, or ``dantzig``, the solver of the tables before issue 26;
-the friction as the scenario says, by default the paper's pair) is measured in its own run, with its own bare-DART
-probes, and gets its own ratio; by default both solvers are measured, the default first, and their bare steps are
-compared too (the same scenario, one process).
+``--robot NAME`` (repeatable; default, or ``--robot all-tuning``: the robots of the robot studies,
+:data:`STUDIES`' grid, hunter, a1, solo12 and anymal_c) runs the scenario (default ``scenarios/robot_turn.yaml``,
+the studies' own) with ``robot.model=NAME`` and the collision setting the studies give that robot (solo12
+``primitives``, anymal_c ``feet_and_trunk``, read from the study file); ``--robot scenario`` keeps the scenario's
+robot as it stands. The robots and solvers are measured one after the other in one process, robot-major (each
+robot's solvers back to back), and one table per solver ends the output: bare step, plant step and closed loop
+µs per step, closed loop / bare, and the 1-minute load average when that run ended.
+
+Each backend (``native``, the default: the C algorithm over the C plant step; ``python``: the reference loop) and
+contact solver (``terrain.contact_solver``: ``nsgs``, the default, or ``dantzig``, the solver of the tables before
+issue 26; the friction as the scenario says, by default the paper's pair) is measured in its own run, with its own
+bare-DART probes, and gets its own ratio; by default both solvers are measured, the default first (the same
+scenario, one process).
 
 One master run of the scenario (controller FMU through raw fmi2 calls + DART plant + observer), untouched except
 at chunk boundaries: after the warm-up, every ``chunk`` communication steps the master's progress callback (which
@@ -41,11 +49,13 @@ from __future__ import annotations
 import argparse
 import ctypes
 import functools
+import os
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 from quadturn import native, scenario
 from quadturn.master import Execution
@@ -53,7 +63,9 @@ from quadturn.plant import native as plant_native
 from quadturn.plant.terrain import CONTACT_SOLVERS
 
 ROOT = Path(__file__).resolve().parents[1]
+STUDIES = ROOT / "scenarios" / "sweeps" / "robots_envelope.yaml"
 BARE = 10
+GOAL = 1.15
 BARE_C = r"""
 /* The benchmark's bare step, n times: qt_plant_step's calls less the plant's own work (actuator model, friction
    switch, push, contact and sensor refresh). */
@@ -83,10 +95,34 @@ def bare_library() -> ctypes.CDLL:
     return lib
 
 
-def measure(args, backend: str, solver: str) -> dict[str, float]:
-    """One probed run with ``backend`` and ``solver``; prints its lines and returns its medians (s per step)."""
+def study_robots() -> dict[str, list[str]]:
+    """The robot studies' robots (the ``robot`` axis of :data:`STUDIES`' grid), each with its ``--set`` items."""
+    grid = yaml.safe_load(STUDIES.read_text())["grid"]["robot"]
+    return {r["model"]: [f"robot.{k}={v}" for k, v in r.items()] for r in grid}
+
+
+def robot_sets(names: list[str] | None) -> dict[str, list[str]]:
+    """``--robot`` values -> (label, ``--set`` items): a study robot with its study's collision setting, another
+    name with the scenario's, ``scenario`` with nothing changed."""
+    studies = study_robots()
+    if not names or names == ["all-tuning"]:
+        return studies
+    out = {}
+    for name in names:
+        if name == "all-tuning":
+            out.update(studies)
+        elif name == "scenario":
+            out[name] = []
+        else:
+            out[name] = studies.get(name, [f"robot.model={name}"])
+    return out
+
+
+def measure(args, backend: str, solver: str, robot: list[str]) -> dict[str, float]:
+    """One probed run with ``backend``, ``solver`` and the ``robot`` items; prints its lines and returns its
+    medians (s per step) and the load average at its end."""
     sets = [f"duration={args.warmup + args.seconds}", f"outputs.interval={args.interval}",
-            f"terrain.contact_solver={solver}"]
+            f"terrain.contact_solver={solver}", *robot]
     sc = scenario.load(args.scenario, sets)
     h = sc.steps.communication
     n_warm, n = round(args.warmup / h), round(args.seconds / h)
@@ -179,9 +215,11 @@ def measure(args, backend: str, solver: str) -> dict[str, float]:
 
     med = {name: float(np.median(v)) for name, v in
            (("bare", bare), ("plant", full), ("closed", closed), ("wall", closed_wall), ("fmu", fmu))}
+    med["load"], med["same"] = os.getloadavg()[0], same
     us = 1e6
     default = " (default)" if solver == CONTACT_SOLVERS[0] else ""
-    print(f"[{ex.backend} backend, {solver}{default}] scenario {args.scenario.name}: {len(closed)} chunks of {chunk} "
+    print(f"[{ex.backend} backend, {solver}{default}] scenario {args.scenario.name} {' '.join(robot)}: "
+          f"{len(closed)} chunks of {chunk} "
           f"closed-loop "
           f"steps after {args.warmup:g} s warm-up, each preceded by {BARE} bare and {BARE} plant steps from the "
           f"same state "
@@ -200,26 +238,34 @@ def measure(args, backend: str, solver: str) -> dict[str, float]:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--scenario", type=Path, default=ROOT / "scenarios" / "flat_turn.yaml")
+    ap.add_argument("--robot", action="append", metavar="NAME",
+                    help="robot.model to measure (repeatable; default all-tuning: the robot studies' robots with "
+                         "their collision settings; 'scenario': the scenario's own robot)")
+    ap.add_argument("--scenario", type=Path, default=ROOT / "scenarios" / "robot_turn.yaml")
     ap.add_argument("--warmup", type=float, default=3.0)
     ap.add_argument("--seconds", type=float, default=5.0)
     ap.add_argument("--chunk", type=int, default=50, help="closed-loop steps per chunk")
     ap.add_argument("--interval", type=float, default=0.01, help="output (recording) interval, s")
-    ap.add_argument("--backend", choices=("native", "python", "both"), default="both")
+    ap.add_argument("--backend", choices=("native", "python", "both"), default="native")
     ap.add_argument("--solver", choices=(*CONTACT_SOLVERS, "both"), default="both",
                     help=f"terrain.contact_solver to measure (default: both, {CONTACT_SOLVERS[0]}, the default, first)")
     args = ap.parse_args()
     backends = ("native", "python") if args.backend == "both" else (args.backend,)
     solvers = CONTACT_SOLVERS if args.solver == "both" else (args.solver,)
-    meds = {(b, s): measure(args, b, s) for s in solvers for b in backends}
-    print("ratio closed loop / bare DART (same solver): "
-          + ", ".join(f"{b} {s} {m['closed'] / m['bare']:.2f}" for (b, s), m in meds.items())
-          + "  (goal <= 1.25)")
-    if len(solvers) == 2:
-        for b in backends:
-            n, d = meds[(b, "nsgs")], meds[(b, "dantzig")]
-            print(f"nsgs / dantzig [{b}]: bare DART {n['bare'] / d['bare']:.2f}x ({n['bare'] * 1e6:.1f} / "
-                  f"{d['bare'] * 1e6:.1f} µs), closed loop {n['closed'] / d['closed']:.2f}x")
+    robots = robot_sets(args.robot)
+    meds = {(r, b, s): measure(args, b, s, items) for r, items in robots.items() for s in solvers for b in backends}
+    for b in backends:
+        for s in solvers:
+            default = ", the default" if s == CONTACT_SOLVERS[0] else ""
+            print(f"\n{s}{default} ({b} backend; {args.scenario.name}; µs per {args.warmup:g} + {args.seconds:g} s "
+                  f"run's step, thread CPU, medians over chunks; goal closed / bare <= {GOAL})")
+            print("| Robot | Bare step µs | Plant step µs | Closed loop µs | Closed / bare | Load |")
+            print("| --- | ---: | ---: | ---: | ---: | ---: |")
+            for r in robots:
+                m = meds[(r, b, s)]
+                flag = "" if m["same"] else " (probes changed the run!)"
+                print(f"| {r} | {m['bare'] * 1e6:.1f} | {m['plant'] * 1e6:.1f} | {m['closed'] * 1e6:.1f} | "
+                      f"{m['closed'] / m['bare']:.2f}{flag} | {m['load']:.1f} |")
 
 
 if __name__ == "__main__":
