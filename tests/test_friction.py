@@ -616,3 +616,32 @@ def test_joint_friction_rows_make_nsgs_stop_at_its_cap():
     delassus = jac @ np.linalg.inv(sk.getMassMatrix()) @ jac.T
     assert delassus.shape == (24, 24) and np.linalg.matrix_rank(delassus) == 18 == sk.getNumDofs()
     assert np.linalg.matrix_rank(delassus[:12, :12]) == 12
+
+
+def test_the_native_step_sets_each_feet_coefficient_in_the_aspects_dartpy_reads():
+    """native.c gives a foot's shapes the coefficient of its next step through their DynamicsAspects (as
+    Plant._apply_friction does): before every native step of a robot dropped and then pushed sliding, each foot
+    shape's coefficient as dartpy reads it is the one the previous step chose (``foot_friction``), through switches
+    both ways, and the native and Python plants step to the same outputs."""
+    from quadturn.plant import plant as plant_module
+
+    if plant_module.native_nsgs_self_test():
+        pytest.skip("no native plant here")
+    nat, ref = Plant(terrain=DEFAULT, native=True), Plant(terrain=DEFAULT, native=False)
+    assert nat.native and not ref.native
+    holds = [_held(p, locked=False) for p in (nat, ref)]
+    seen = set()
+    for k in range(900):
+        if k == 300:
+            for p in (nat, ref):
+                p.push([0.9 * p.mass * 9.81, 0.0, 0.0], 0.3)
+        chosen = nat.foot_friction.copy()
+        for hold, p in zip(holds, (nat, ref), strict=True):
+            hold()
+            p.step()
+        held = [[a.getFrictionCoeff() for a in aspects] for aspects in nat._foot_dynamics]
+        for b, values in enumerate(held):
+            assert values and values == [chosen[b]] * len(values)
+            seen.add(chosen[b])
+        np.testing.assert_array_equal(nat.outputs, ref.outputs)
+    assert seen == {MU_S, MU}

@@ -18,6 +18,7 @@
 #define NFEET 4
 #define NCACHE 64
 #define ACT_MAX_DELAY 50
+#define NASPECT 8
 
 /* Status codes, as quadturn.plant.PlantStatus. */
 enum { OK = 0, FELL = 1, DIVERGED = 2 };
@@ -35,7 +36,7 @@ typedef struct {
     void (*com)(double out[3], const void *body, const void *frame);
     void (*set_ext_force)(void *body, const double force[3], const double offset[3], bool force_local,
                           bool offset_local);
-    void (*set_friction)(void *body, double mu);
+    void (*set_friction)(void *dynamics_aspect, const double *mu); /* DynamicsAspect::setFrictionCoeff */
     void (*com_velocity)(double out[3], const void *body, const void *relative_to, const void *in_coordinates_of);
     void (*angular_velocity)(double out[3], const void *frame, const void *relative_to,
                              const void *in_coordinates_of);
@@ -118,6 +119,8 @@ typedef struct {
     int crop_force;    /* rebuild at the next step (after a restore) */
     const void *(*make_box)(long box); /* Terrain.node: makes box's shape frame, stores and returns it (NULL: failed) */
     int crop_lifo;     /* the detector orders pairs by ids reused last in, first out (DART's): rev reorders the robot */
+    void *foot_aspects[NFEET * NASPECT]; /* each foot's shapes' DynamicsAspects (Plant._foot_dynamics) */
+    int n_foot_aspects[NFEET];
 } qt_plant;
 
 enum { O_POS = 0, O_RPY = 3, O_RATE = 6, O_VEL = 9, O_OMEGA = 12, O_Q = 15, O_DQ = 27, O_FN = 39, O_FT = 43,
@@ -261,12 +264,15 @@ static void slip(qt_plant *p)
     }
 }
 
-/* Plant._apply_friction: give each foot's shapes the coefficient of its next step (when it changed). */
+/* Plant._apply_friction: give each foot's shapes the coefficient of its next step (when it changed), through their
+   DynamicsAspects as the reference does (BodyNode::setFrictionCoeff sets the same aspects, but DART's next step
+   then costs more). */
 static void apply_friction(qt_plant *p)
 {
     for (int b = 0; b < NFEET; ++b)
         if (p->fric_mu[b] != p->fric_applied[b]) {
-            p->api.set_friction((void *)p->feet[b], p->fric_mu[b]);
+            for (int j = 0; j < p->n_foot_aspects[b]; ++j)
+                p->api.set_friction(p->foot_aspects[b * NASPECT + j], &p->fric_mu[b]);
             p->fric_applied[b] = p->fric_mu[b];
         }
 }

@@ -2,7 +2,7 @@
 
 dartpy exports DART's C++ symbols; ``native.c`` calls the handful it needs (World::step, DegreeOfFreedom
 get/set, the last CollisionResult, BodyNode::getCOM / setExtForce, and for the foot slip and static/dynamic
-friction BodyNode::setFrictionCoeff / getCOMLinearVelocity and Frame::getAngularVelocity, for the NSGS
+friction DynamicsAspect::setFrictionCoeff / getCOMLinearVelocity and Frame::getAngularVelocity, for the NSGS
 contact solver CollisionGroup::removeShapeFrame / addShapeFrame) with the Itanium C++ ABI. The
 object pointers come from pybind11's cpp-conduit (``_pybind11_conduit_v1_``, the supported way for foreign code to
 get the C++ pointer behind a pybind11 object), and the Contact layout native.c assumes is checked against dartpy's
@@ -42,7 +42,7 @@ _SYMBOLS = {
     "shape_frame": "_ZNK4dart9collision15CollisionObject13getShapeFrameEv",
     "com": "_ZNK4dart8dynamics8BodyNode6getCOMEPKNS0_5FrameE",
     "set_ext_force": "_ZN4dart8dynamics8BodyNode11setExtForceERKN5Eigen6MatrixIdLi3ELi1ELi0ELi3ELi1EEES6_bb",
-    "set_friction": "_ZN4dart8dynamics8BodyNode16setFrictionCoeffEd",
+    "set_friction": "_ZN4dart8dynamics14DynamicsAspect16setFrictionCoeffERKd",
     "com_velocity": "_ZNK4dart8dynamics8BodyNode20getCOMLinearVelocityEPKNS0_5FrameES4_",
     "angular_velocity": "_ZNK4dart8dynamics5Frame18getAngularVelocityEPKS1_S3_",
     "group_remove_frame": "_ZN4dart9collision14CollisionGroup16removeShapeFrameEPKNS_8dynamics10ShapeFrameE",
@@ -58,6 +58,13 @@ _TYPEINFO = {
     "ShapeFrame": "_ZTIN4dart8dynamics10ShapeFrameE",
     "Frame": "_ZTIN4dart8dynamics5FrameE",
 }
+N_ASPECTS = 8
+"""Most shapes with a DynamicsAspect a foot body may have for native.c."""
+_ASPECT_TYPE_NAME = b"N4dart8dynamics14DynamicsAspectE"
+"""DynamicsAspect's mangled type name: dartpy exports no type_info for it, and pybind11 finds a registered type by
+the name (libstdc++ compares and hashes type_info by name), so :class:`_Dart` builds one with it. The feet's
+coefficients go through the aspects, as Plant._apply_friction sets them: BodyNode::setFrictionCoeff sets the same
+aspects, but DART's next step then costs 15-44 us more."""
 _GROUP_TYPEINFO = {
     "DARTCollisionGroup": "_ZTIN4dart9collision18DARTCollisionGroupE",
     "FCLCollisionGroup": "_ZTIN4dart9collision17FCLCollisionGroupE",
@@ -114,6 +121,7 @@ class QtPlant(ctypes.Structure):
         ("crop_mark", ctypes.POINTER(ctypes.c_ubyte)), ("robot_frames", ctypes.POINTER(_vp)),
         ("n_robot_frames", ctypes.c_long), ("crop_rev", ctypes.c_int), ("crop_ids_rev", ctypes.c_int),
         ("crop_force", ctypes.c_int), ("make_box", MAKE_BOX), ("crop_lifo", ctypes.c_int),
+        ("foot_aspects", _vp * (N_FEET * N_ASPECTS)), ("n_foot_aspects", ctypes.c_int * N_FEET),
     ]
 
 
@@ -129,6 +137,11 @@ class _Dart:
         except AttributeError as e:
             version = getattr(dartpy, "__version__", "?")
             raise native.NativeUnavailable(f"dartpy {version} lacks a symbol native.c needs: {e}") from None
+        # a type_info for DynamicsAspect: the Itanium layout {vtable, name}, the vtable of an exported one
+        self._aspect_name = ctypes.create_string_buffer(_ASPECT_TYPE_NAME)
+        self._aspect_typeinfo = (_vp * 2)(ctypes.cast(self.typeinfo["Frame"], ctypes.POINTER(_vp))[0],
+                                          ctypes.cast(self._aspect_name, _vp).value)
+        self.typeinfo["DynamicsAspect"] = ctypes.addressof(self._aspect_typeinfo)
         frame_world.restype, frame_world.argtypes = _vp, []
         self.world_frame = frame_world()
         step = getattr(dartpy.simulation.World.step, "__func__", None)
@@ -167,6 +180,19 @@ class _Dart:
         return ptr
 
 
+def _check_aspect(dart: _Dart, aspect, ptr: int) -> None:
+    """DynamicsAspect::setFrictionCoeff through ``ptr`` must change what dartpy reads from ``aspect`` (then back)."""
+    setf = dart.lib[_SYMBOLS["set_friction"]]
+    setf.restype, setf.argtypes = None, [_vp, ctypes.POINTER(ctypes.c_double)]
+    mu = aspect.getFrictionCoeff()
+    probe = ctypes.c_double(mu + 0.125)
+    setf(ptr, ctypes.byref(probe))
+    seen = aspect.getFrictionCoeff()
+    setf(ptr, ctypes.byref(ctypes.c_double(mu)))
+    if seen != probe.value or aspect.getFrictionCoeff() != mu:
+        raise native.NativeUnavailable("the DynamicsAspect pointer does not reach the aspect dartpy reads")
+
+
 @functools.cache
 def _setup() -> tuple[_Dart, ctypes.PyDLL]:
     dart = _Dart()
@@ -202,6 +228,13 @@ def bind(plant, st: QtPlant) -> None:
     for i, bn in enumerate(plant._feet):
         st.feet[i] = dart.pointer(bn, "BodyNode")
         st.foot_frames[i] = dart.pointer(bn, "Frame")
+        aspects = plant._foot_dynamics[i]
+        if len(aspects) > N_ASPECTS:
+            raise native.NativeUnavailable(f"more than {N_ASPECTS} shapes with dynamics on foot body {bn.getName()}")
+        for j, a in enumerate(aspects):
+            st.foot_aspects[i * N_ASPECTS + j] = ptr = dart.pointer(a, "DynamicsAspect")
+            _check_aspect(dart, a, ptr)
+        st.n_foot_aspects[i] = len(aspects)
     st.trunk = dart.pointer(plant._trunk, "BodyNode")
     st.world_frame = dart.world_frame
     n = 0
