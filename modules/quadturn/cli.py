@@ -651,13 +651,10 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:  # stdout's reader left (`| head -1`): the output files are already written
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return EXIT_BROKEN_PIPE
-    except Exception as e:
-        if signals.received is None:
+    except (Exception, KeyboardInterrupt) as e:
+        if isinstance(e, Exception) and signals.received is None:
             return _failure(e, debug)
-        print("quadturn: interrupted (nothing written)", file=sys.stderr)  # a failure the interrupt caused
-        return _finish(EXIT_INTERRUPTED, argv)
-    except KeyboardInterrupt:
-        print("quadturn: interrupted (nothing written)", file=sys.stderr)
+        print("quadturn: interrupted (nothing written)", file=sys.stderr)  # or a failure the interrupt caused
         return _finish(EXIT_INTERRUPTED, argv)
 
 
