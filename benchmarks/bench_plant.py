@@ -38,7 +38,10 @@ load average before and after; its PD gains are scaled from the default robot's 
 (:data:`quadturn.controller.variables.SCALING`). ``--robot NAME --solver`` chooses the contact solver (``both``, the
 default: a row per solver); an NSGS row also gives the robot's joints with a Coulomb friction and NSGS's sweeps per
 solve (the share stopped unconverged at its cap, the share failed over to Dantzig): the measure of issue 27's go1;
-``--sweeps K`` (repeatable) adds an NSGS row with DART's cap on its sweeps set to K (quadturn's: 100).
+``--sweeps K`` (repeatable) adds an NSGS row with DART's cap on its sweeps set to K (quadturn's: 100);
+``--joint-friction MODE`` (repeatable) a row per ``robot.joint_friction`` (default ``file``) and ``--collision
+OPTION`` (repeatable) only those columns. Every plant of the run is settled first and their chunks are timed in
+turn, round after round, so that the rows of one run (HUNTER's and go1's) compare.
 """
 
 from __future__ import annotations
@@ -51,6 +54,7 @@ from pathlib import Path
 import numpy as np
 
 from quadturn.plant import DETECTORS, Plant, TerrainSpec
+from quadturn.plant.plant import COLLISION, JOINT_FRICTION
 from quadturn.plant.sensors import rpy_from_rotvec, rpy_rates
 
 KP, KD = 300.0, 5.0
@@ -67,14 +71,18 @@ def _settled(det: str, terrain: TerrainSpec, dt: float = 0.001, **kw) -> tuple[P
 
 
 def bench_robots(names: list[str], steps: int, repeats: int, solvers: tuple[str, ...] = ("nsgs",),
-                 caps: tuple[int, ...] = ()) -> None:
-    """Plant step (µs) and real-time factor per robot, contact solver and collision option, as one Markdown table
-    (``all``: the default robot and every example-robot-data robot; a robot quadturn refuses gets its reason), with
-    the robot's joints that have a Coulomb friction, NSGS's sweeps per solve in the timed steps of the ``primitives``
-    plant (DART's ``NsgsFrictionSolver`` statistics: the mean, the share of solves stopped at its cap of
-    ``maxSweeps`` unconverged and of those that failed over to Dantzig) and the load average before and after (the
-    figures are comparable within one run only). ``caps``: NSGS rows with these caps on its sweeps as well (DART's
-    ``NsgsFrictionSolver.Options.maxSweeps``, 100 as quadturn sets it up), set after the settling."""
+                 caps: tuple[int, ...] = (), frictions: tuple[str, ...] = ("file",),
+                 options: tuple[str, ...] = COLLISION) -> None:
+    """Plant step (µs) and real-time factor per robot, contact solver, joint friction and collision option, as one
+    Markdown table (``all``: the default robot and every example-robot-data robot; a robot quadturn refuses gets its
+    reason), with the robot's joints that have a Coulomb friction in DART, NSGS's sweeps per solve in the timed steps
+    of the last collision option's plant (DART's ``NsgsFrictionSolver`` statistics: the mean, the share of solves
+    stopped at its cap of ``maxSweeps`` unconverged and of those that failed over to Dantzig) and the load average
+    before and after (the figures are comparable within one run only). Every plant is built and settled first, then
+    their chunks are timed in turn, ``repeats`` rounds over every plant of every robot, so that a change of the
+    machine's speed hits every cell alike. ``caps``: NSGS rows with these caps on its sweeps as well (DART's
+    ``NsgsFrictionSolver.Options.maxSweeps``, 100 as quadturn sets it up), set after the settling. ``frictions``:
+    a row per ``joint_friction`` (:data:`quadturn.plant.plant.JOINT_FRICTION`)."""
     global KP, KD
     from quadturn import models
     from quadturn.controller import params
@@ -83,40 +91,53 @@ def bench_robots(names: list[str], steps: int, repeats: int, solvers: tuple[str,
     if "all" in names:
         names = [n for n in names if n != "all"] + [n for n in models.names() if n not in names]
     kp0, kd0 = KP, KD
-    options = ("all", "feet_and_trunk", "primitives")
     print(f"load average before: {os.getloadavg()[0]:.1f}")
-    print("| robot | solver | " + " | ".join(f"`{c}` µs (RTF)" for c in options)
-          + " | friction joints | NSGS sweeps / solve (at cap, to Dantzig) | collision shapes | bodies |")
-    print("| --- | --- | " + " | ".join("---:" for _ in options) + " | ---: | ---: | ---: | ---: |")
+    rows: list[tuple[str, str, list[dict]]] = []
     for name in names:
         try:
             robot = models.resolve(name)
         except RobotError as e:
-            print(f"| {name} | cannot run: {Path(e.file).name}: {e.message} | | | | |", flush=True)
+            rows.append((name, f"cannot run: {Path(e.file).name}: {e.message}", []))
             continue
         gains = params.defaults(robot)
         KP, KD = gains["kp"][0], gains["kd"][0]
         for solver, cap in [(s, None) for s in solvers] + [("nsgs", c) for c in caps]:
-            cells, shapes, bodies, sweeps, friction = [], [], [], "", 0
-            for collision in options:
-                p, q0 = _settled("dart", TerrainSpec.flat(contact_solver=solver), robot=robot, collision=collision)
-                lcp = p.world.getConstraintSolver().getBoxedLcpSolver()
-                if cap is not None:
-                    o = lcp.getOptions()
-                    o.maxSweeps = cap
-                    lcp.setOptions(o)
-                before = lcp.getStats() if solver == "nsgs" else None
-                us = min(bench_plant(p, q0, steps) for _ in range(repeats))
-                if before is not None and collision == "primitives":
-                    sweeps = _sweeps(before, lcp.getStats())
-                cells.append(f"{us:.1f} ({1000.0 / us:.1f}×)")
-                shapes.append(str(sum(sn.hasCollisionAspect() for i in range(p.skeleton.getNumBodyNodes())
-                                      for sn in p.skeleton.getBodyNode(i).getShapeNodes())))
-                bodies.append(str(p.bodies))
-                friction = sum(p.skeleton.getDof(i).getCoulombFriction() != 0.0 for i in range(p.skeleton.getNumDofs()))
-            label = solver if cap is None else f"nsgs, cap {cap}"
-            print(f"| {name} | {label} | " + " | ".join(cells) + f" | {friction} | {sweeps or '-'} | "
-                  f"{' / '.join(shapes)} | {' / '.join(bodies)} |", flush=True)
+            for friction in frictions:
+                cells = []
+                for collision in options:
+                    p, q0 = _settled("dart", TerrainSpec.flat(contact_solver=solver), robot=robot,
+                                     collision=collision, joint_friction=friction)
+                    lcp = p.world.getConstraintSolver().getBoxedLcpSolver()
+                    if cap is not None:
+                        o = lcp.getOptions()
+                        o.maxSweeps = cap
+                        lcp.setOptions(o)
+                    cells.append({"plant": p, "q0": q0, "gains": (KP, KD), "lcp": lcp, "us": [],
+                                  "before": lcp.getStats() if solver == "nsgs" else None})
+                label = (solver if cap is None else f"nsgs, cap {cap}") + f" | {friction}"
+                rows.append((name, label, cells))
+    for _ in range(repeats):
+        for _, _, cells in rows:
+            for c in cells:
+                KP, KD = c["gains"]
+                c["us"].append(bench_plant(c["plant"], c["q0"], steps))
+    print("| robot | solver | joint_friction | " + " | ".join(f"`{c}` µs (RTF)" for c in options)
+          + " | friction joints | NSGS sweeps / solve (at cap, to Dantzig) | collision shapes | bodies |")
+    print("| --- | --- | --- | " + " | ".join("---:" for _ in options) + " | ---: | ---: | ---: | ---: |")
+    for name, label, cells in rows:
+        if not cells:
+            print(f"| {name} | {label} | | " + " | " * len(options) + " | | |")
+            continue
+        last = cells[-1]
+        sweeps = _sweeps(last["before"], last["lcp"].getStats()) if last["before"] is not None else ""
+        skel = last["plant"].skeleton
+        friction = sum(skel.getDof(i).getCoulombFriction() != 0.0 for i in range(skel.getNumDofs()))
+        shapes = [str(sum(sn.hasCollisionAspect() for i in range(c["plant"].skeleton.getNumBodyNodes())
+                          for sn in c["plant"].skeleton.getBodyNode(i).getShapeNodes())) for c in cells]
+        print(f"| {name} | {label} | " + " | ".join(f"{min(c['us']):.1f} ({1000.0 / min(c['us']):.1f}×)"
+                                                   for c in cells)
+              + f" | {friction} | {sweeps or '-'} | {' / '.join(shapes)} | "
+              f"{' / '.join(str(c['plant'].bodies) for c in cells)} |", flush=True)
     print(f"load average after: {os.getloadavg()[0]:.1f}")
     KP, KD = kp0, kd0
 
@@ -473,6 +494,10 @@ def main() -> None:
                     help="--fields, --robot: contact solver")
     ap.add_argument("--sweeps", type=int, action="append", help="--robot: an NSGS row with this cap on its sweeps "
                     "too (repeatable; quadturn's: DART's 100)")
+    ap.add_argument("--joint-friction", action="append", choices=JOINT_FRICTION,
+                    help="--robot: a row per robot.joint_friction (repeatable; default: file)")
+    ap.add_argument("--collision", action="append", choices=COLLISION,
+                    help="--robot: only these robot.collision columns (repeatable; default: all three)")
     ap.add_argument("--rounds", type=int, default=0, help="--fields: only the cropped runs' ratios to the 6 m "
                     "field, the fields interleaved in this many rounds")
     ap.add_argument("--build", action="store_true", help="only the terrain's build time and memory per field and "
@@ -494,7 +519,7 @@ def main() -> None:
         return
     if a.robot:
         bench_robots(a.robot, a.steps, a.repeats, ("dantzig", "nsgs") if a.solver == "both" else (a.solver,),
-                     tuple(a.sweeps or ()))
+                     tuple(a.sweeps or ()), tuple(a.joint_friction or ("file",)), tuple(a.collision or COLLISION))
         return
     terrains = {"flat": TerrainSpec.flat(), "paper": TerrainSpec.paper()}
     print(f"{'detector':8} {'terrain':6} {'bare µs':>9} {'plant µs':>9} {'ratio':>6}")

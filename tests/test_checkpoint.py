@@ -92,6 +92,7 @@ def test_fork_of_a_tunable_parameter_and_the_duration(full_runs):
 
 @pytest.mark.parametrize("assignment, field", [
     ("terrain={kind: random, seed: 3, max_height: 0.02}", "terrain"), ("robot.fall_angle=0.7", "robot.fall_angle"),
+    ("robot.joint_friction=off", "robot.joint_friction"),
     ("fmus.probe.parameters.offset=0.1", "fmus.probe.parameters.offset"), ("steps.communication=0.002", "steps"),
     ("duration=11", "duration"), ("events=[]", "events"), ("seed=4", "seed")])
 def test_fork_refuses_what_cannot_change_after_the_start(full_runs, assignment, field):

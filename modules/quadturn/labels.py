@@ -238,7 +238,8 @@ _PATHS = {
     else _text(v),
 }
 _ROBOT = {"detector": "{} collision detector", "crop": "crop {}", "collision": "{} collision shapes",
-          "yaw0": "start yaw {} rad", "fall_height": "falls below {} m", "fall_angle": "falls beyond {} rad",
+          "joint_friction": "joint friction {}", "yaw0": "start yaw {} rad", "fall_height": "falls below {} m",
+          "fall_angle": "falls beyond {} rad",
           "stance_height": "stance {} m",
           "actuator.no_load_speed": "{} rad/s no-load", "actuator.lag": "motor lag {} s",
           "actuator.delay": "dead time {} steps"}

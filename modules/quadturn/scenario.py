@@ -198,6 +198,14 @@ def _or_boolean(schema: dict[str, Any]) -> None:
     schema["anyOf"] = [words, {"type": "boolean"}]
 
 
+def _or_false(schema: dict[str, Any]) -> None:
+    """A field of words whose ``off`` YAML also reads as false (:meth:`Robot._joint_friction_word`), in the JSON
+    Schema."""
+    words = {"type": "string", "enum": schema.pop("enum")}
+    schema.pop("type", None)
+    schema["anyOf"] = [words, {"type": "boolean", "const": False}]
+
+
 class Robot(_Strict):
     """The robot and the plant's options (see :class:`quadturn.plant.Plant`)."""
 
@@ -210,6 +218,12 @@ class Robot(_Strict):
     collision: Literal["all", "feet_and_trunk", "primitives"] = "all"
     """The file's collision shapes the plant keeps: all, the feet's and the trunk's only (faster with mesh legs), or
     the description's foot spheres and trunk box instead (fastest with mesh feet)."""
+    joint_friction: Literal["file", "off", "torque"] = Field(default="file", json_schema_extra=_or_false)
+    """The file's joint Coulomb friction (URDF ``<dynamics friction>``): file = as DART solves it, a constraint row
+    per moving joint in the contact LCP (exact sticking; slow under NSGS, e.g. go1's 0.2 N m); off = none; torque =
+    the same friction as a smooth joint torque -tau_c tanh(dq / w_s) applied by the plant, w_s = 0.1 rad/s
+    (:data:`quadturn.plant.plant.FRICTION_WIDTH`), as cheap as off. A robot whose file gives none runs the same
+    with each. YAML's false means off."""
     detector: Literal["dart", "fcl", "bullet", "ode"] = "dart"
     """DART's collision detector."""
     crop: Literal["auto", "on", "off"] = Field(default="auto", json_schema_extra=_or_boolean)
@@ -239,6 +253,12 @@ class Robot(_Strict):
     def _crop_word(cls, v: Any) -> Any:
         """YAML 1.1 reads ``on``/``off`` (and ``true``/``false``) as booleans."""
         return {True: "on", False: "off"}.get(v, v) if isinstance(v, bool) else v
+
+    @field_validator("joint_friction", mode="before")
+    @classmethod
+    def _joint_friction_word(cls, v: Any) -> Any:
+        """YAML 1.1 reads ``off`` (and ``false``) as false."""
+        return "off" if v is False else v
 
     @property
     def crop_flag(self) -> bool | None:

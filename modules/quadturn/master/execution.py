@@ -225,7 +225,8 @@ class Execution:
                                    q0=robot.q0, base_xyz=robot.base_xyz, yaw0=robot.yaw0,
                                    fall_height=robot.fall_height, fall_angle=robot.fall_angle,
                                    native=choice, actuator=robot.actuator.model_dump(), robot=self.robot,
-                                   collision=robot.collision, crop=robot.crop_flag, **kw)
+                                   collision=robot.collision, crop=robot.crop_flag,
+                                   joint_friction=robot.joint_friction, **kw)
         except ValueError as e:
             raise _plant_error(sc, e) from None
 

@@ -121,6 +121,11 @@ typedef struct {
     int crop_lifo;     /* the detector orders pairs by ids reused last in, first out (DART's): rev reorders the robot */
     void *foot_aspects[NFEET * NASPECT]; /* each foot's shapes' DynamicsAspects (Plant._foot_dynamics) */
     int n_foot_aspects[NFEET];
+    /* joint Coulomb friction as a torque (Plant._joint_friction, robot.joint_friction: torque), off unless jf_on */
+    int jf_on;
+    double jf_tau[NJ];  /* the file's Coulomb friction of each joint (N m), quadturn order */
+    double jf_width;    /* the speed of the tanh's smoothing (rad/s) */
+    double jf_forces[NDOF]; /* the forces DART gets: the held torques plus the friction */
 } qt_plant;
 
 enum { O_POS = 0, O_RPY = 3, O_RATE = 6, O_VEL = 9, O_OMEGA = 12, O_Q = 15, O_DQ = 27, O_FN = 39, O_FT = 43,
@@ -446,7 +451,16 @@ int qt_plant_step(qt_plant *p)
     if (p->diverged) return DIVERGED;
     if (p->act_on) actuate(p);
     if (p->fric_on) apply_friction(p);
-    for (int i = 0; i < NDOF; ++i) p->api.dof_set_force(p->dofs[i], p->forces[i]);
+    const double *forces = p->forces;
+    if (p->jf_on) { /* Plant._joint_friction: -tau_c tanh(dq / w_s) on each joint, added to the held torque */
+        for (int i = 0; i < NDOF; ++i) p->jf_forces[i] = p->forces[i];
+        for (int i = 0; i < NJ; ++i) {
+            long d = p->dof_of_joint[i];
+            p->jf_forces[d] = p->forces[d] - p->jf_tau[i] * tanh(p->outputs[O_DQ + i] / p->jf_width);
+        }
+        forces = p->jf_forces;
+    }
+    for (int i = 0; i < NDOF; ++i) p->api.dof_set_force(p->dofs[i], forces[i]);
     if (p->push_steps) {
         p->api.set_ext_force(p->trunk, p->push_force, zero, false, true);
         p->push_steps -= 1;

@@ -122,6 +122,8 @@ class QtPlant(ctypes.Structure):
         ("n_robot_frames", ctypes.c_long), ("crop_rev", ctypes.c_int), ("crop_ids_rev", ctypes.c_int),
         ("crop_force", ctypes.c_int), ("make_box", MAKE_BOX), ("crop_lifo", ctypes.c_int),
         ("foot_aspects", _vp * (N_FEET * N_ASPECTS)), ("n_foot_aspects", ctypes.c_int * N_FEET),
+        ("jf_on", ctypes.c_int), ("jf_tau", ctypes.c_double * N_J), ("jf_width", ctypes.c_double),
+        ("jf_forces", ctypes.c_double * N_DOF),
     ]
 
 

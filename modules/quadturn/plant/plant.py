@@ -53,6 +53,14 @@ this robot on flat and paper terrain); DART's own detector handles exactly our s
 FCL, gives bitwise-repeatable steps after :meth:`Plant.restore_state`."""
 COLLISION = ("all", "feet_and_trunk", "primitives")
 """Which of the file's collision shapes the plant keeps (:class:`Plant`'s ``collision``)."""
+JOINT_FRICTION = ("file", "off", "torque")
+"""How the plant applies the file's joint Coulomb friction (:class:`Plant`'s ``joint_friction``)."""
+FRICTION_WIDTH = 0.1
+"""The speed w_s (rad/s) of ``joint_friction: torque``'s smoothing, -tau_c tanh(dq / w_s). Its slope at rest,
+tau_c / w_s, is a damping applied explicitly (with the last step's dq): a joint of effective inertia I keeps its
+sign of dq from one step to the next while h (tau_c / w_s) / I < 1 (and is stable below 2). go1's knees with the
+feet in the air are the lightest of the file's friction joints (diag M^-1 = 333 kg^-1 m^-2): h = 1 ms, tau_c =
+0.2 N m and w_s = 0.1 rad/s give 0.67, which leaves room for the controller's own damping."""
 DEFAULT_STANCE_HEIGHT = 0.36
 """Default foot depth below the hip pitch joint in the standing crouch (m); the controller's nominal stance."""
 GRAVITY = 9.81
@@ -174,6 +182,11 @@ class Plant:
             (ODE's gave the same bytes in every run measured; FCL's and Bullet's broad phases meet the pairs in
             another order, so a run departs from the uncropped one by rounding first, and with NSGS by more);
             False: every box, every step.
+        joint_friction: the file's joint Coulomb friction (``<dynamics friction>``, DART's per-DOF
+            ``CoulombFriction``): ``"file"`` as DART solves it, one more row of the contact LCP per moving joint
+            (exact sticking; with NSGS, slow to converge: docs/tutorials/own-robot.md); ``"off"`` none; ``"torque"``
+            the same friction applied by the plant as a smooth torque -tau_c tanh(dq / w_s) on each joint (dq of the
+            last step, w_s = :data:`FRICTION_WIDTH`), added to the held torque (the ``tau`` output stays the motor's).
 
     Attributes:
         outputs: flat float64 array of all :data:`SIGNALS`, refreshed in place by :meth:`step`.
@@ -193,7 +206,8 @@ class Plant:
                  fall_height: float = 0.15, fall_angle: float = 0.8, fall_on_trunk_contact: bool = True,
                  contact: _contact.ContactParameters | None = None, stance_height: float | None = None,
                  native: bool | None = None, actuator: dict[str, Any] | None = None,
-                 robot: RobotDescription | None = None, collision: str = "all", crop: bool | None = None):
+                 robot: RobotDescription | None = None, collision: str = "all", crop: bool | None = None,
+                 joint_friction: str = "file"):
         if terrain is None:
             terrain = TerrainSpec.flat()
         elif isinstance(terrain, dict):
@@ -244,6 +258,7 @@ class Plant:
         names = joint_names()
         dof_names = [self.skeleton.getDof(i).getName() for i in range(18)]
         self._idx = np.array([dof_names.index(n) for n in self.robot.file_joint_names], dtype=np.intp)
+        self._setup_joint_friction(joint_friction)
         self._trunk = self.skeleton.getBodyNode(self.robot.trunk_body)
         self._trunk_group = [self.skeleton.getBodyNode(n) for n in self.robot.trunk_bodies or (self.robot.trunk_body,)
                              if n not in merged]
@@ -328,6 +343,26 @@ class Plant:
         self._act_state = np.ctypeslib.as_array(st.act_state)
         self._act_ring = np.ctypeslib.as_array(st.act_ring).reshape(-1, 12)
         self._act_speed = speed.tolist()
+
+    def _setup_joint_friction(self, mode: str) -> None:
+        """``joint_friction`` (:data:`JOINT_FRICTION`): the file's Coulomb friction of each joint is read into
+        :attr:`coulomb_friction` (quadturn order); ``off`` and ``torque`` set DART's to 0 on every DOF, and
+        ``torque`` hands the file's values to :meth:`_joint_friction` (native.c's ``jf_*``)."""
+        if mode not in JOINT_FRICTION:
+            raise ValueError(f"joint_friction: must be one of {', '.join(JOINT_FRICTION)}, got {mode!r}")
+        self.joint_friction = mode
+        skel, st = self.skeleton, self._st
+        self.coulomb_friction = np.array([skel.getDof(int(d)).getCoulombFriction() for d in self._idx])
+        self._jf_forces = np.ctypeslib.as_array(st.jf_forces)
+        if mode == "file":
+            return
+        for d in range(skel.getNumDofs()):
+            skel.getDof(d).setCoulombFriction(0.0)
+        if mode == "torque":
+            st.jf_on = 1
+            st.jf_tau[:] = self.coulomb_friction.tolist()
+            st.jf_width = FRICTION_WIDTH
+            self._jf_pairs = tuple(zip(self._idx.tolist(), self.coulomb_friction.tolist(), strict=True))
 
     def _setup_contact_solver(self, spec: TerrainSpec, crop_on: bool) -> None:
         """The NSGS boxed-LCP solver (``spec.contact_solver``, the default), with DART's Dantzig as its fallback. DART
@@ -682,7 +717,7 @@ class Plant:
             self._actuate()
         if self._st.fric_on:
             self._apply_friction()
-        self._set_forces(self._forces)
+        self._set_forces(self._joint_friction() if self._st.jf_on else self._forces)
         if self._push_steps:
             self._trunk.setExtForce(self._push_force)
             self._push_steps -= 1
@@ -716,6 +751,16 @@ class Plant:
             out.append(s)
         self._tau_view[:] = out
         self._forces[self._idx] = out
+
+    def _joint_friction(self) -> np.ndarray:
+        """The forces DART gets with ``joint_friction: torque`` (native.c's ``jf_forces``): the held ones, each
+        joint's less tau_c tanh(dq / w_s), dq of the last step."""
+        out, tanh, width = self._jf_forces, math.tanh, self._st.jf_width
+        out[:] = self._forces
+        forces = self._forces.tolist()
+        for (d, tau_c), v in zip(self._jf_pairs, self._views["dq"].tolist(), strict=True):
+            out[d] = forces[d] - tau_c * tanh(v / width)
+        return out
 
     def _apply_friction(self) -> None:
         """Give each foot's shapes the coefficient of its next step when it changed (native.c's
