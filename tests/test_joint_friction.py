@@ -186,3 +186,21 @@ def test_a_go1_checkpoint_resumes_with_its_choice_and_refuses_another(tmp_path):
     assert "robot.joint_friction" in res.stderr.strip().splitlines()[-1]
     assert not other.exists()
 
+
+
+def test_a_sweep_varies_it_and_refuses_a_bad_value(tmp_path):
+    sweep = tmp_path / "jf.yaml"
+    text = (f"description: joint friction\nscenario: {ROOT / 'scenarios' / 'flat_turn.yaml'}\nset:\n  duration: 0.2\n"
+            "grid:\n  robot.joint_friction: [file, off, torque]\n")
+    sweep.write_text(text)
+    res = _run("sweep", sweep, "--list")
+    assert res.returncode == 0, res.stderr
+    runs = [line for line in res.stdout.splitlines() if "robot.joint_friction=" in line]
+    assert [r.rsplit("=", 1)[1] for r in runs] == ["file", "false", "torque"]  # YAML's off, which the field reads
+    sweep.write_text(text.replace("[file, off, torque]", "[file, smooth]"))
+    out = tmp_path / "out"
+    res = _run("sweep", sweep, "--list", "--out", out)
+    assert res.returncode == 2 and "Traceback" not in res.stderr
+    line = res.stderr.strip().splitlines()[-1]
+    assert str(sweep) in line and "grid.robot.joint_friction" in line and "smooth" in line
+    assert not out.exists()
