@@ -1,10 +1,12 @@
 """What a command's start-up does: the scenario's loading and an Execution's construction (the check before the
 run included) import no CasADi once the controller FMU is built; the console reads the models' field docstrings
-only for ``quadturn schema``."""
+only for ``quadturn schema`` and gives OpenBLAS one thread; an FMU's modelDescription.xml is parsed once into the
+cache (bad entries parsed again, concurrent writers safe); the installed command inlines plotly.js's bytes."""
 
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 from quadturn import scenario
 from quadturn.fmu.controller_fmu import controller_fmu
@@ -80,3 +82,154 @@ def test_the_console_holds_the_garbage_collector_until_the_start_up_is_done(tmp_
         assert json.loads(out.stdout.splitlines()[-1]) == [0, True, True, True], argv
     frozen = gc.get_freeze_count()
     assert cli.main(["list"]) == 0 and gc.isenabled() and gc.get_freeze_count() == frozen
+
+
+BLAS = """
+import json, os, sys
+from quadturn.console import main
+sys.argv = ["quadturn", "list"]
+main()
+print(json.dumps([os.environ.get("OPENBLAS_NUM_THREADS"), "numpy" in sys.modules, len(os.listdir("/proc/self/task"))]))
+"""
+
+
+def test_the_console_gives_openblas_one_thread_unless_the_user_chose():
+    """numpy's OpenBLAS starts a thread per core (each spins ~0.1 s of CPU) unless OPENBLAS_NUM_THREADS is set:
+    the console sets 1 before numpy is imported, and leaves a count the user set (or OMP_NUM_THREADS) alone."""
+    import os
+
+    from quadturn.console import BLAS_THREADS
+
+    clean = {k: v for k, v in os.environ.items() if k not in BLAS_THREADS}
+
+    def threads(**env):
+        out = subprocess.run([sys.executable, "-c", BLAS], capture_output=True, text=True, timeout=120,
+                             env={**clean, **env})
+        assert out.returncode == 0, out.stderr
+        return json.loads(out.stdout.splitlines()[-1])
+
+    assert threads() == ["1", True, 1]  # numpy imported, and no thread but the main one
+    got = threads(OPENBLAS_NUM_THREADS="2")
+    assert got[:2] == ["2", True] and got[2] >= 2
+    assert threads(OMP_NUM_THREADS="2")[0] is None
+
+
+def _reference(path):
+    """What Model reads of a modelDescription, from fmpy's own parse of the file (no cache)."""
+    from fmpy import read_model_description
+
+    md = read_model_description(str(path), validate=False)
+    return _fields(md)
+
+
+def _fields(md):
+    return (md.guid, md.fmiVersion, md.coSimulation.modelIdentifier, md.defaultExperiment.stepSize,
+            [(v.name, v.valueReference, v.type, v.causality, v.variability, v.start, v.unit, v.min, v.max,
+              v.description) for v in md.modelVariables])
+
+
+def _entries(cache):
+    return sorted((cache / "modeldescription").iterdir())
+
+
+def test_a_model_description_is_parsed_once_and_a_bad_cache_entry_is_parsed_again(tmp_path, monkeypatch):
+    """The cached parse equals fmpy's; an entry that is corrupt, truncated, foreign (another key's) or not a
+    parse is not trusted: the description is parsed again and the entry replaced; an unwritable cache costs only
+    the parse."""
+    import pickle
+
+    from quadturn.master.slave import Model, description_key, read_description
+
+    fmu = controller_fmu()
+    ref = _reference(fmu)
+    cache = tmp_path / "cache"
+    monkeypatch.setenv("QUADTURN_CACHE_DIR", str(cache))
+    first = Model(fmu)
+    (entry,) = _entries(cache)
+    key = entry.stem
+    assert _fields(pickle.loads(entry.read_bytes())[1]) == ref and pickle.loads(entry.read_bytes())[0] == key
+    again = Model(fmu)  # from the entry
+    assert (again.guid, again.scalars, again.vectors, again.arrays) == (first.guid, first.scalars, first.vectors,
+                                                                          first.arrays)
+    good = entry.read_bytes()
+    other = read_description(fmu)
+    other.guid = "{not-this-fmu}"
+    for bad in (b"", b"not a pickle", good[: len(good) // 2], pickle.dumps(42),
+                pickle.dumps((description_key(b"<other/>"), other))):
+        entry.write_bytes(bad)
+        assert _fields(read_description(fmu)) == ref
+        assert pickle.loads(entry.read_bytes())[0] == key  # replaced by a good entry
+    assert _entries(cache) == [entry]  # no temporary file left
+    monkeypatch.setenv("QUADTURN_CACHE_DIR", str(tmp_path / "a-file" / "cache"))
+    (tmp_path / "a-file").write_text("")
+    assert _fields(read_description(fmu)) == ref
+
+
+CONCURRENT = """
+import sys, time
+from pathlib import Path
+from quadturn.master.slave import Model
+while time.time() < float(sys.argv[2]):
+    pass
+print(len(Model(Path(sys.argv[1])).scalars))
+"""
+
+
+def test_concurrent_runs_write_one_whole_model_description_entry(tmp_path):
+    """Four processes reading an FMU at the same instant into an empty cache: each gets the description, and the
+    cache holds one entry that loads (written through a temporary file renamed into place)."""
+    import os
+    import pickle
+    import time
+
+    from quadturn.master.slave import Model
+
+    fmu = controller_fmu()
+    cache = tmp_path / "cache"
+    env = {**os.environ, "QUADTURN_CACHE_DIR": str(cache)}
+    start = time.time() + 3.0
+    procs = [subprocess.Popen([sys.executable, "-c", CONCURRENT, str(fmu), str(start)], stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True, env=env) for _ in range(4)]
+    outs = [p.communicate(timeout=120) for p in procs]
+    assert all(p.returncode == 0 for p in procs), [e for _, e in outs]
+    assert {int(o.strip()) for o, _ in outs} == {len(Model(fmu).scalars)}
+    (entry,) = _entries(cache)
+    assert _fields(pickle.loads(entry.read_bytes())[1]) == _reference(fmu)
+
+
+def test_the_installed_command_inlines_plotlyjs_and_reuses_the_cached_description(tmp_path):
+    """The venv's ``quadturn`` script (a new process, as a user runs it): the report inlines the installed
+    plotly.js byte for byte, and a second run reads the description from the cache and writes the same rows."""
+    import os
+
+    import plotly.offline
+
+    controller_fmu()
+    quadturn = Path(sys.executable).parent / "quadturn"
+    env = {**os.environ}
+    outs = []
+    for k in range(2):
+        out = tmp_path / f"run{k}"
+        res = subprocess.run([str(quadturn), "run", "flat_turn", "--duration", "0.1", "--quiet", "--out", str(out)],
+                             capture_output=True, text=True, timeout=300, env=env)
+        assert res.returncode == 0, res.stderr
+        outs.append(out)
+    page = (outs[1] / "report.html").read_bytes()
+    js = plotly.offline.get_plotlyjs().encode()
+    assert page.count(js) == 1 and b"<script type='text/javascript'>" + js + b"</script></head><body>" in page
+    assert (outs[0] / "timeseries.csv").read_bytes() == (outs[1] / "timeseries.csv").read_bytes()
+    from quadturn.resources import cache_dir
+
+    assert any((cache_dir() / "modeldescription").glob("*.pickle"))
+
+
+def test_the_default_robot_is_derived_once_whatever_it_is_called():
+    """The controller's table asks for the default robot without a name, a scenario under its model name: one
+    derivation serves both; another name gives the same numbers under that name."""
+    from dataclasses import replace
+
+    from quadturn import models, robot
+
+    assert models.resolve(models.DEFAULT) is robot.default()
+    renamed = robot.describe(robot.default_urdf(), name="other")
+    assert renamed.name == "other" and renamed == replace(robot.default(), name="other")

@@ -1,10 +1,12 @@
 """The ``quadturn`` console script. Its first lines make SIGINT and SIGTERM interrupts (KeyboardInterrupt), before
 anything heavy is imported, so that a Ctrl-C or a SIGTERM in any phase (start-up, set-up, running, writing) ends
 the command with one line and exit 130; the commands themselves are :mod:`quadturn.cli`. The garbage collector
-waits for the end of the start-up (:func:`start_up_done`). Importing this module changes nothing (worker processes
-spawned by the command import the script again as ``__mp_main__``)."""
+waits for the end of the start-up (:func:`start_up_done`); numpy's OpenBLAS gets one thread (:func:`one_blas_thread`).
+Importing this module changes nothing (worker processes spawned by the command import the script again as
+``__mp_main__``)."""
 
 import gc
+import os
 import signal
 import sys
 
@@ -28,10 +30,26 @@ def start_up_done() -> None:
         gc.enable()
 
 
+BLAS_THREADS = ("OPENBLAS_NUM_THREADS", "GOTO_NUM_THREADS", "OMP_NUM_THREADS")
+"""The variables OpenBLAS reads for its thread count, in its order."""
+
+
+def one_blas_thread() -> None:
+    """``OPENBLAS_NUM_THREADS=1`` unless one of :data:`BLAS_THREADS` is set (the user's choice stands), before numpy
+    is imported. numpy's OpenBLAS starts a thread per core on import, and each one spins on its queue for about
+    0.1 s before it sleeps: 50 ms of CPU of every command, taken from the main thread on a busy machine. quadturn's
+    linear algebra is 3x3 to 6x6 (the report's poses, the metrics' fits), which OpenBLAS runs on one thread
+    anyway; the variable is inherited by the processes the command starts (compare and sweep workers: one
+    BLAS thread each beside their siblings)."""
+    if not any(os.environ.get(v) for v in BLAS_THREADS):
+        os.environ["OPENBLAS_NUM_THREADS"] = "1"
+
+
 def main() -> int:
     global _held
     for s in SIGNALS:
         signal.signal(s, interrupt)
+    one_blas_thread()
     if gc.isenabled():
         gc.disable()
         _held = True

@@ -451,10 +451,19 @@ def _template() -> dict[str, Any]:
     return json.loads(pkgutil.get_data("plotly", "package_data/templates/plotly_white.json"))
 
 
+def plotlyjs() -> bytes:
+    """plotly.js as plotly ships it (the bytes of ``plotly.offline.get_plotlyjs()`` encoded in UTF-8): read as
+    bytes, a report inlines its 4.8 MB without decoding them and encoding them back (25-30 ms of a run)."""
+    import pkgutil
+
+    return pkgutil.get_data("plotly", "package_data/plotly.min.js")
+
+
 def build(runs: list[Run], path: str | Path, title: str | None = None) -> Path:
-    """Write the self-contained report of ``runs`` to ``path``."""
+    """Write the self-contained report of ``runs`` to ``path``: the page's text around plotly.js, and plotly.js's
+    own bytes between them (one page string would be copied and encoded whole, its 6 MB widened to 2 bytes a
+    character by the first non-ASCII one)."""
     import plotly.io
-    import plotly.offline
 
     path = Path(path)
     title = title or ("quadturn: " + ", ".join(r.label for r in runs))
@@ -480,17 +489,19 @@ def build(runs: list[Run], path: str | Path, title: str | None = None) -> Path:
     else:
         panel = ("<p class='note'>No 3D replay: these runs recorded no replay frames (replay.npz; "
                  "outputs.replay_rate > 0 records them).</p>")
-    page = (
-        HTML_HEAD +
-        f"<title>{html.escape(title)}</title><style>{_CSS}{replay.CSS}</style>"
-        f"<script type='text/javascript'>{plotly.offline.get_plotlyjs()}</script></head><body>"
-        f"<h1>{html.escape(title)}</h1><ul>{''.join(notes)}</ul><h2>Metrics</h2>{metrics_table(runs)}"
+    head = (HTML_HEAD + f"<title>{html.escape(title)}</title><style>{_CSS}{replay.CSS}</style>"
+            "<script type='text/javascript'>")
+    body = (
+        f"</script></head><body><h1>{html.escape(title)}</h1><ul>{''.join(notes)}</ul><h2>Metrics</h2>"
+        f"{metrics_table(runs)}"
         "<p class='note'>Metrics after the first two gait periods; roll is measured about the bank reference −θb; "
         f"a turning radius needs a window of at least {metrics.MIN_WINDOW_PERIODS} gait periods in which the heading "
         f"turned at least {metrics.MIN_ARC_DEG:g}°, the drifts a straight trot. Definitions: quadturn.metrics.</p>"
-        f"{panel}{''.join(divs)}</body></html>\n"
     )
-    path.write_text(page, encoding="utf-8")
+    with path.open("wb") as f:
+        for part in (head.encode(), plotlyjs(), body.encode(), panel.encode(), *(d.encode() for d in divs),
+                     b"</body></html>\n"):
+            f.write(part)
     return path
 
 

@@ -24,7 +24,7 @@ import tempfile
 import xml.etree.ElementTree as ET
 from collections.abc import Callable
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cache
 from importlib import resources
 from pathlib import Path
@@ -418,12 +418,19 @@ def _zero(v: float) -> float:
     return 0.0 if abs(v) < 1e-12 else v
 
 
-@cache
 def describe(model: str | Path, packages: tuple[tuple[str, str], ...] = (),
              legs: tuple[tuple[str, tuple[str, str, str]], ...] = (), name: str = "") -> RobotDescription:
     """Derive the description of the URDF ``model`` (package:// roots in ``packages``; ``legs`` names the
-    joints of a leg where the structure alone is ambiguous). Raises :class:`RobotError` naming the file and why
-    quadturn cannot run it."""
+    joints of a leg where the structure alone is ambiguous), named ``name`` (default: the URDF's robot name).
+    Raises :class:`RobotError` naming the file and why quadturn cannot run it. Derived once per process whatever
+    the name (a run asked for the default robot under its model name and without one: 10 ms each)."""
+    desc = _describe(model, packages, legs)
+    return desc if not name or name == desc.name else replace(desc, name=name)
+
+
+@cache
+def _describe(model: str | Path, packages: tuple[tuple[str, str], ...] = (),
+              legs: tuple[tuple[str, tuple[str, str, str]], ...] = ()) -> RobotDescription:
 
     path = Path(model)
     pk = dict(packages)
@@ -547,7 +554,7 @@ def describe(model: str | Path, packages: tuple[tuple[str, str], ...] = (),
         trunk_size=trunk_box[0], trunk_centre=trunk_box[1], joint_lower=lower, joint_upper=upper,
         effort_limit=tuple(v for c in LEGS for v in geo[c]["eff"]),
         velocity_limit=tuple(v for c in LEGS for v in geo[c]["vel"]),
-        name=name or ET.fromstring(data).get("name", path.stem), sha256=hashlib.sha256(data).hexdigest(),
+        name=ET.fromstring(data).get("name", path.stem), sha256=hashlib.sha256(data).hexdigest(),
         packages=tuple(sorted(pk.items())), trunk_body=root.getName(),
         trunk_bodies=tuple(b.getName() for b in trunk_group), hip_z=ref["hip_z"], legs=ordered,
         link_masses=tuple((n, masses[n]) for n in order), collision_shapes=shapes, meshes=tuple(meshes),

@@ -152,16 +152,69 @@ def _start(v, text):
     return _float(text)
 
 
+DESCRIPTION_FORMAT = 1
+"""Version of the cached parses of :func:`read_description` (part of their key)."""
+
+
+def description_key(xml: bytes) -> str:
+    """What fmpy's parse of a ``modelDescription.xml`` depends on, hashed: its bytes, fmpy's version (its classes
+    are what is pickled), Python's version and :data:`DESCRIPTION_FORMAT`."""
+    import hashlib
+    import sys
+
+    import fmpy
+
+    h = hashlib.sha256(f"fmpy {fmpy.__version__}\0python {sys.version_info[:2]}\0format {DESCRIPTION_FORMAT}\0"
+                       .encode())
+    h.update(xml)
+    return h.hexdigest()[:32]
+
+
+def read_description(path: Path):
+    """fmpy's ``read_model_description(path, validate=False)`` of the FMU ``path``, through a cache of parses in
+    ``$QUADTURN_CACHE_DIR/modeldescription/`` keyed by :func:`description_key`: the controller FMU's 51 kB take
+    fmpy (and lxml's import) 15-20 ms to parse, its pickle 2 ms to load. An entry is trusted only if it loads
+    and holds its own key (a corrupt, truncated or misplaced file is parsed again and replaced); entries are
+    written atomically (concurrent runs see a whole file or none); an unwritable cache only costs the parse."""
+    import io
+    import pickle
+    import zipfile
+
+    from fmpy import read_model_description
+
+    from quadturn.resources import cache_dir, write_atomic
+
+    if str(path).lower().endswith(".xml"):  # fmpy reads a bare modelDescription.xml too
+        return read_model_description(str(path), validate=False)
+    with zipfile.ZipFile(path) as zf:  # the errors of fmpy's own reading (BadZipFile, KeyError)
+        xml = zf.read("modelDescription.xml")
+    key = description_key(xml)
+    entry = cache_dir() / "modeldescription" / f"{key}.pickle"
+    try:
+        got_key, md = pickle.loads(entry.read_bytes())
+        if got_key == key:
+            return md
+    except Exception:  # noqa: BLE001 - missing, unreadable, truncated or foreign: parsed again below
+        pass
+    only = io.BytesIO()  # the bytes hashed, not the file again (it may have changed since)
+    with zipfile.ZipFile(only, "w") as zf:
+        zf.writestr("modelDescription.xml", xml)
+    md = read_model_description(only, validate=False)
+    try:
+        write_atomic(entry, pickle.dumps((key, md), protocol=pickle.HIGHEST_PROTOCOL))
+    except OSError:
+        pass
+    return md
+
+
 class Model:
     """The interface of an FMU file read from its modelDescription.xml (no instance)."""
 
     def __init__(self, path: Path):
-        from fmpy import read_model_description
-
         from quadturn.files import check_regular
 
         self.path = check_regular(path)  # a FIFO would block the zip reader
-        md = read_model_description(str(self.path), validate=False)
+        md = read_description(self.path)
         version = str(md.fmiVersion)
         if not (version.startswith("2.") or version.startswith("3.")):
             raise ValueError(f"FMI version {md.fmiVersion}: only FMI 2.0 and 3.0 are supported")
