@@ -8,6 +8,9 @@ if [ ! -x .venv/bin/python ]; then
 fi
 .venv/bin/python -m pip install --quiet --upgrade pip
 .venv/bin/python -m pip install --quiet -e ".[test,robots]"
+# Byte-compile the checkout's modules, as pip does for a regular install: an editable one leaves it to the first
+# import, which PYTHONDONTWRITEBYTECODE=1 prevents, and then every command compiles them again (0.13 s of a run).
+.venv/bin/python -m compileall -q modules
 if [ "${1:-}" != "--test-tools" ]; then
   exit 0
 fi

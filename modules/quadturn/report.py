@@ -78,14 +78,14 @@ class RunFolderError(ValueError):
 
 
 class _Terrain(BaseModel):
-    model_config = ConfigDict(extra="allow")
+    model_config = ConfigDict(extra="allow", defer_build=True)  # built for a run folder read, not at import
     boxes: list[tuple[tuple[float, float, float], tuple[float, float, float], float]] = []
 
 
 class _Summary(BaseModel):
     """The fields of ``summary.json`` the report reads, with the types it needs (others are shown as text)."""
 
-    model_config = ConfigDict(extra="allow")
+    model_config = ConfigDict(extra="allow", defer_build=True)
     scenario: str | None = None
     description: str | None = None
     status: str | None = None

@@ -61,7 +61,10 @@ class CheckpointError(ScenarioError):
 
 
 class _Meta(BaseModel):
-    model_config = ConfigDict(strict=True, allow_inf_nan=False)
+    """A checkpoint header's parts; their validators are built when a checkpoint is first written or read, not
+    by every run's import (``defer_build``: 5 ms)."""
+
+    model_config = ConfigDict(strict=True, allow_inf_nan=False, defer_build=True)
 
 
 class _FmuInfo(_Meta):
