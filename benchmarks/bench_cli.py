@@ -44,11 +44,12 @@ def timed(argv: list[str]) -> tuple[float, float]:
     return dt, usage.ru_utime + usage.ru_stime
 
 
-FLOOR = ("import gc; gc.disable(); import numpy, dartpy, pydantic, pydantic.main, yaml, fmpy.fmi2, plotly.io, "
-         "_plotly_utils.utils; gc.freeze()")
-"""What any 1 s run imports besides quadturn: numpy, DART, pydantic (its models' machinery), PyYAML, fmpy (the
-FMU), plotly (the report's figures as HTML); with the garbage collector held off and the imports frozen, as the
-console does (without, the collector's passes and the interpreter's final collection add about 70 ms)."""
+FLOOR = ("import gc; gc.disable(); import numpy, dartpy, yaml, fmpy.fmi2, plotly.io, _plotly_utils.utils; "
+         "from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, field_validator, "
+         "model_validator; gc.freeze()")
+"""What any 1 s run imports besides quadturn: numpy, DART, pydantic (what the scenario models use), PyYAML, fmpy
+(the FMU), plotly (the report's figures as HTML); with the garbage collector held off and the imports frozen, as
+the console does (without, the collector's passes and the interpreter's final collection add about 70 ms)."""
 FLOOR_ENV = {"OPENBLAS_NUM_THREADS": "1"}
 
 
