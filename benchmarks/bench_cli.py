@@ -85,7 +85,8 @@ def main() -> None:
           f"time (median; differs from the wall time when the machine is busy); {os.cpu_count()} CPUs, load "
           f"average (1 min) {load0[0]:.2f} before, {load1[0]:.2f} after:")
     if os.environ.get("PYTHONDONTWRITEBYTECODE"):
-        print("  (PYTHONDONTWRITEBYTECODE is set: every call compiles quadturn's modules from source)")
+        print("  (PYTHONDONTWRITEBYTECODE is set: each call compiles the modules that have no .pyc; scripts/setup.sh "
+              "byte-compiles the checkout's)")
     for c in table:
         print(f"  {c}" + ("" if c in commands else " (the floor: the interpreter, and the libraries' bare imports)"))
         for name in table[c]:
