@@ -233,3 +233,29 @@ def test_the_default_robot_is_derived_once_whatever_it_is_called():
     assert models.resolve(models.DEFAULT) is robot.default()
     renamed = robot.describe(robot.default_urdf(), name="other")
     assert renamed.name == "other" and renamed == replace(robot.default(), name="other")
+
+
+def test_an_fmu_whose_description_changed_is_parsed_again(tmp_path, monkeypatch):
+    """The same file name with another modelDescription.xml (an FMU rebuilt in place): its own entry, not the
+    cached parse of the old one."""
+    import zipfile
+
+    from quadturn.master.slave import read_description
+
+    monkeypatch.setenv("QUADTURN_CACHE_DIR", str(tmp_path / "cache"))
+    src = controller_fmu()
+    fmu = tmp_path / "ctrl.fmu"
+    fmu.write_bytes(src.read_bytes())
+    old = read_description(fmu)
+    with zipfile.ZipFile(src) as zin:
+        members = {n: zin.read(n) for n in zin.namelist()}
+    xml = members["modelDescription.xml"].decode()
+    name = f'modelName="{old.modelName}"'
+    assert name in xml
+    members["modelDescription.xml"] = xml.replace(name, 'modelName="rebuilt in place"', 1).encode()
+    with zipfile.ZipFile(fmu, "w") as zout:
+        for name, data in members.items():
+            zout.writestr(name, data)
+    new = read_description(fmu)
+    assert new.modelName == "rebuilt in place" and new.guid == old.guid
+    assert len(_entries(tmp_path / "cache")) == 2
