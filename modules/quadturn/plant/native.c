@@ -43,6 +43,12 @@ typedef struct {
     void (*group_remove_frame)(void *group, const void *shape_frame);
     void (*group_add_frame)(void *group, const void *shape_frame);
     const double *(*world_transform)(const void *frame); /* Eigen::Isometry3d: 4 x 4, column-major */
+    /* NSGS's renewal without new collision objects (renew): DART's detector's group and caches */
+    void (*engine_remove)(void *dart_group, void *collision_object);
+    void (*engine_add)(void *dart_group, void *collision_object);
+    void (*forget_manifolds)(void *dart_detector, void *collision_object); /* notifyCollisionObjectDestroying */
+    void *(*find_warm_start)(const void *constraint_solver);
+    void (*clear_warm_start)(void *warm_start_cache);
 } qt_dart_api;
 
 /* The plant as C sees it; the Python Plant owns this struct (ctypes) and is the only writer outside a step. */
@@ -126,6 +132,13 @@ typedef struct {
     double jf_tau[NJ];  /* the file's Coulomb friction of each joint (N m), quadturn order */
     double jf_width;    /* the speed of the tanh's smoothing (rad/s) */
     double jf_forces[NDOF]; /* the forces DART gets: the held torques plus the friction */
+    /* NSGS's renewal through the engine (Plant._cold_start, native.py's Renewal): DART's detector only */
+    int lcp_fast;
+    int lcp_stale;                  /* the renewed frames' collision objects are to be read again (after rebuild) */
+    void *lcp_detector;             /* the DARTCollisionDetector */
+    const void *lcp_solver;         /* the world's ConstraintSolver */
+    void **lcp_objects;             /* the collision object of each of lcp_frames */
+    size_t group_objects, info_object; /* byte offsets: the group's ObjectInfo vector, an ObjectInfo's object */
 } qt_plant;
 
 enum { O_POS = 0, O_RPY = 3, O_RATE = 6, O_VEL = 9, O_OMEGA = 12, O_Q = 15, O_DQ = 27, O_FN = 39, O_FT = 43,
@@ -425,6 +438,7 @@ static bool rebuild(qt_plant *p, long n, int rev)
     p->crop_rev = p->crop_ids_rev = rev;
     p->crop_force = 0;
     p->n_cache = 0; /* a new object may sit at a freed one's address */
+    p->lcp_stale = 1;
     return true;
 }
 
@@ -442,6 +456,35 @@ static int crop(qt_plant *p)
     for (long k = 0; same && k < n; ++k) same = p->crop_new[k] == p->crop_active[k];
     if (same && !p->crop_force) return 0;
     return rebuild(p, n, p->crop_rev ^ p->lcp_reset) ? 1 : -1;
+}
+
+/* native.py's Renewal.refresh (its layout checks done there): each renewed frame's collision object, from the
+ * group's ObjectInfo list. */
+static void lcp_objects(qt_plant *p)
+{
+    const char *group = (const char *)p->lcp_group;
+    const void *const *info = *(const void *const *const *)(group + p->group_objects);
+    const void *const *end = *(const void *const *const *)(group + p->group_objects + sizeof(void *));
+    for (; info < end; ++info) {
+        const void *frame = *(const void *const *)*info;
+        for (long i = 0; i < p->n_lcp_frames; ++i)
+            if (p->lcp_frames[i] == frame) p->lcp_objects[i] = *(void *const *)((const char *)*info + p->info_object);
+    }
+    p->lcp_stale = 0;
+}
+
+/* Renewal.renew: DART's warm starts dropped as taking the frames out of the group and putting them back does (ids
+ * back last in, first out; the objects' manifolds; the solver's ContactWarmStartCache), the objects kept. */
+static void renew(qt_plant *p)
+{
+    if (p->lcp_stale) lcp_objects(p);
+    for (long i = 0; i < p->n_lcp_frames; ++i) {
+        p->api.engine_remove(p->lcp_group, p->lcp_objects[i]);
+        p->api.forget_manifolds(p->lcp_detector, p->lcp_objects[i]);
+    }
+    for (long i = 0; i < p->n_lcp_frames; ++i) p->api.engine_add(p->lcp_group, p->lcp_objects[i]);
+    void *cache = p->api.find_warm_start(p->lcp_solver);
+    if (cache) p->api.clear_warm_start(cache);
 }
 
 /* Plant.step: one DART step with the held torques (and a pending push), then the refresh. */
@@ -470,10 +513,14 @@ int qt_plant_step(qt_plant *p)
         p->diverged = 1;
         return DIVERGED;
     }
-    if (!renewed && p->lcp_reset) { /* Plant._cold_start: new collision objects on one side of every pair drop DART's warm starts */
-        for (long i = 0; i < p->n_lcp_frames; ++i) p->api.group_remove_frame(p->lcp_group, p->lcp_frames[i]);
-        for (long i = 0; i < p->n_lcp_frames; ++i) p->api.group_add_frame(p->lcp_group, p->lcp_frames[i]);
-        p->n_cache = 0; /* a new object may sit at a freed one's address */
+    if (!renewed && p->lcp_reset) { /* Plant._cold_start: drop DART's warm starts on one side of every pair */
+        if (p->lcp_fast) {
+            renew(p);
+        } else { /* new collision objects */
+            for (long i = 0; i < p->n_lcp_frames; ++i) p->api.group_remove_frame(p->lcp_group, p->lcp_frames[i]);
+            for (long i = 0; i < p->n_lcp_frames; ++i) p->api.group_add_frame(p->lcp_group, p->lcp_frames[i]);
+            p->n_cache = 0; /* a new object may sit at a freed one's address */
+        }
         p->crop_rev ^= 1; /* the frames' ids come back reversed (last in, first out: Plant._setup_crop) */
         p->crop_ids_rev ^= 1;
     }

@@ -48,6 +48,12 @@ _SYMBOLS = {
     "group_remove_frame": "_ZN4dart9collision14CollisionGroup16removeShapeFrameEPKNS_8dynamics10ShapeFrameE",
     "group_add_frame": "_ZN4dart9collision14CollisionGroup13addShapeFrameEPKNS_8dynamics10ShapeFrameE",
     "world_transform": "_ZNK4dart8dynamics5Frame17getWorldTransformEv",
+    "engine_remove": "_ZN4dart9collision18DARTCollisionGroup31removeCollisionObjectFromEngineEPNS0_15CollisionObjectE",
+    "engine_add": "_ZN4dart9collision18DARTCollisionGroup26addCollisionObjectToEngineEPNS0_15CollisionObjectE",
+    "forget_manifolds":
+        "_ZN4dart9collision21DARTCollisionDetector31notifyCollisionObjectDestroyingEPNS0_15CollisionObjectE",
+    "find_warm_start": "_ZN4dart10constraint6detail25findContactWarmStartCacheEPKNS0_16ConstraintSolverE",
+    "clear_warm_start": "_ZN4dart10constraint6detail21ContactWarmStartCache5clearEv",
 }
 """qt_dart_api's members, in order, and the dartpy symbols behind them."""
 _WORLD_FRAME = "_ZN4dart8dynamics5Frame5WorldEv"
@@ -57,6 +63,8 @@ _TYPEINFO = {
     "BodyNode": "_ZTIN4dart8dynamics8BodyNodeE",
     "ShapeFrame": "_ZTIN4dart8dynamics10ShapeFrameE",
     "Frame": "_ZTIN4dart8dynamics5FrameE",
+    "ConstraintSolver": "_ZTIN4dart10constraint16ConstraintSolverE",
+    "DARTCollisionDetector": "_ZTIN4dart9collision21DARTCollisionDetectorE",
 }
 N_ASPECTS = 8
 """Most shapes with a DynamicsAspect a foot body may have for native.c."""
@@ -74,6 +82,12 @@ _GROUP_TYPEINFO = {
 """The constraint solver's collision group, per detector (each derives from CollisionGroup alone: the same pointer,
 which :func:`bind` checks through CollisionGroup::getNumShapeFrames)."""
 _GROUP_SIZE = "_ZNK4dart9collision14CollisionGroup17getNumShapeFramesEv"
+_GROUP_FRAME = "_ZNK4dart9collision14CollisionGroup13getShapeFrameEm"
+GROUP_OBJECTS = (0x18, 8)
+"""Where a CollisionGroup holds its collision objects: the byte offset of its ``std::vector<std::unique_ptr<
+ObjectInfo>>`` (begin, end pointers), and of the object pointer in an ObjectInfo (after the ShapeFrame pointer), as
+dartpy 6.20's ``CollisionGroup::getShapeFrame`` reads them; :class:`Renewal` checks both against DART's own
+getters."""
 CONTACT_LAYOUT = {"point": 0, "normal": 24, "force": 48, "collisionObject1": 72, "collisionObject2": 80}
 """Byte offsets of dart::collision::Contact's members (three Eigen::Vector3d, then two CollisionObject pointers):
 the offsets native.c reads, set into each ``qt_plant``; the vectors are checked against dartpy's own view."""
@@ -124,6 +138,8 @@ class QtPlant(ctypes.Structure):
         ("foot_aspects", _vp * (N_FEET * N_ASPECTS)), ("n_foot_aspects", ctypes.c_int * N_FEET),
         ("jf_on", ctypes.c_int), ("jf_tau", ctypes.c_double * N_J), ("jf_width", ctypes.c_double),
         ("jf_forces", ctypes.c_double * N_DOF),
+        ("lcp_fast", ctypes.c_int), ("lcp_stale", ctypes.c_int), ("lcp_detector", _vp), ("lcp_solver", _vp),
+        ("lcp_objects", ctypes.POINTER(_vp)), ("group_objects", ctypes.c_size_t), ("info_object", ctypes.c_size_t),
     ]
 
 
@@ -196,8 +212,88 @@ def _check_aspect(dart: _Dart, aspect, ptr: int) -> None:
 
 
 @functools.cache
+def _dart() -> _Dart:
+    return _Dart()
+
+
+class Renewal:
+    """NSGS's cold start (:meth:`Plant._cold_start <quadturn.plant.Plant._cold_start>`) with DART's own detector,
+    without new collision objects: the same warm starts dropped, the same ids, for a fraction of the cost.
+
+    Taking a shape frame out of the collision group and putting it back does four things that matter to the next
+    step: the group's engine gives the frame's object its id back last in, first out (so renewing several frames
+    reverses their ids, the order in which the detector meets the pairs); the destroyed object's persistent contact
+    manifolds go (DARTCollisionDetector::notifyCollisionObjectDestroying, keyed by the object); the group's content
+    version changes, which makes the constraint solver forget its ContactWarmStartCache; and a new object is made
+    for the frame. :meth:`renew` does the first three directly on the live objects (the engine's
+    ``removeCollisionObjectFromEngine`` / ``addCollisionObjectToEngine``, the detector's notification, the
+    cache's ``clear``) and skips the rest: the new objects, and the content version, whose change also makes DART
+    prepare the whole world for simulation again at the next step (measured: most of the renewal's cost). native.c's
+    ``renew`` is the same calls in the same order. Raises :class:`~quadturn.native.NativeUnavailable` when the group
+    is not DART's or dartpy's layout is not the one :data:`GROUP_OBJECTS` describes."""
+
+    def __init__(self, plant):
+        dart = _dart()
+        cs = plant.world.getConstraintSolver()
+        group = cs.getCollisionGroup()
+        if type(group).__name__ != "DARTCollisionGroup":
+            raise native.NativeUnavailable(f"the collision group is a {type(group).__name__}, not DART's")
+        dart.typeinfo["DARTCollisionGroup"] = ctypes.cast(getattr(dart.lib, _GROUP_TYPEINFO["DARTCollisionGroup"]),
+                                                          _vp).value
+        self.group = dart.pointer(group, "DARTCollisionGroup")
+        self.detector = dart.pointer(cs.getCollisionDetector(), "DARTCollisionDetector")
+        self.solver = dart.pointer(cs, "ConstraintSolver")
+        frames = plant._lcp_frames
+        self.frames = (_vp * len(frames))(*[dart.pointer(f, "ShapeFrame") for f in frames])
+        self.objects = (_vp * len(frames))()
+        f = {k: ctypes.cast(dart.addr[k], ctypes.CFUNCTYPE(None, _vp, _vp)) for k in
+             ("engine_remove", "engine_add", "forget_manifolds")}
+        self._remove, self._add, self._forget = f["engine_remove"], f["engine_add"], f["forget_manifolds"]
+        self._find = ctypes.cast(dart.addr["find_warm_start"], ctypes.CFUNCTYPE(_vp, _vp))
+        self._clear = ctypes.cast(dart.addr["clear_warm_start"], ctypes.CFUNCTYPE(None, _vp))
+        self._frame_at = dart.lib[_GROUP_FRAME]
+        self._frame_at.restype, self._frame_at.argtypes = _vp, [_vp, ctypes.c_size_t]
+        self._size = dart.lib[_GROUP_SIZE]
+        self._size.restype, self._size.argtypes = ctypes.c_size_t, [_vp]
+        self._frame_of = dart.lib[_SYMBOLS["shape_frame"]]
+        self._frame_of.restype, self._frame_of.argtypes = _vp, [_vp]
+        self.refresh()
+
+    def refresh(self) -> None:
+        """Read each renewed frame's collision object from the group (after the group made new ones), checking the
+        layout against DART's getters: each ObjectInfo's frame is ``getShapeFrame(i)``, and its object's frame."""
+        at, off = GROUP_OBJECTS
+        begin, end = (_vp * 2).from_address(self.group + at)
+        n = (end - begin) // ctypes.sizeof(_vp) if begin and end else 0
+        if n != self._size(self.group):
+            raise native.NativeUnavailable("the collision group's ObjectInfo list is not where dartpy 6.20 keeps it")
+        found = {}
+        for i, info in enumerate((_vp * n).from_address(begin) if n else ()):
+            frame, obj = _vp.from_address(info).value, _vp.from_address(info + off).value
+            if frame != self._frame_at(self.group, i) or not obj or self._frame_of(obj) != frame:
+                raise native.NativeUnavailable("a collision group's ObjectInfo is not laid out as dartpy 6.20's")
+            found[frame] = obj
+        missing = [f for f in self.frames if f not in found]
+        if missing:
+            raise native.NativeUnavailable(f"{len(missing)} renewed shape frames are not in the collision group")
+        self.objects[:] = [found[f] for f in self.frames]
+
+    def renew(self) -> None:
+        """Drop the warm starts as taking the frames out and putting them back does (native.c's ``renew``)."""
+        group, detector = self.group, self.detector
+        for obj in self.objects:
+            self._remove(group, obj)
+            self._forget(detector, obj)
+        for obj in self.objects:
+            self._add(group, obj)
+        cache = self._find(self.solver)
+        if cache:
+            self._clear(cache)
+
+
+@functools.cache
 def _setup() -> tuple[_Dart, ctypes.PyDLL]:
-    dart = _Dart()
+    dart = _dart()
     lib = native.load(SOURCE)
     lib.qt_plant_sizeof.restype = ctypes.c_size_t
     if lib.qt_plant_sizeof() != ctypes.sizeof(QtPlant):
@@ -269,6 +365,14 @@ def bind(plant, st: QtPlant) -> None:
         plant._c_lcp_frames = (_vp * len(frames))(*[dart.pointer(f, "ShapeFrame") for f in frames])
         st.lcp_frames = ctypes.cast(plant._c_lcp_frames, ctypes.POINTER(_vp))
         st.n_lcp_frames = len(frames)
+        renewal = plant._renewal
+        st.lcp_fast = int(renewal is not None)
+        if renewal is not None:
+            renewal.refresh()
+            st.lcp_detector, st.lcp_solver = renewal.detector, renewal.solver
+            st.lcp_objects = ctypes.cast(renewal.objects, ctypes.POINTER(_vp))
+            st.group_objects, st.info_object = GROUP_OBJECTS
+            st.lcp_stale = 0
     if plant._st.crop_on:
         _bind_crop(plant, st, dart)
     lay = CONTACT_LAYOUT

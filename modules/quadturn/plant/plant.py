@@ -369,6 +369,7 @@ class Plant:
         warm-starts it from the previous step's contact impulses, which :meth:`save_state` cannot hold: every step
         drops them first (:meth:`_cold_start`), so that a step depends on the state alone."""
         self._st.lcp_reset = 0
+        self._renewal: _cplant.Renewal | None = None
         if spec.contact_solver == "dantzig":
             return
         cs = self.world.getConstraintSolver()
@@ -387,6 +388,10 @@ class Plant:
         # the robot's on a tie, and always with the cropped set (more boxes than robot shapes, some not built yet)
         self._lcp_frames = sides[0] if crop_on else min(sides, key=len)
         self._st.lcp_reset = 1
+        try:  # DART's detector: the same renewal through its engine (native.py's Renewal)
+            self._renewal = _cplant.Renewal(self)
+        except _native.NativeUnavailable:
+            self._renewal = None
 
     def _cold_start(self) -> None:
         """Drop DART's contact warm starts (native.c's too). DART seeds NSGS from the last step's impulses twice
@@ -398,13 +403,24 @@ class Plant:
         has fewer than 5 shapes, e.g. bare ground) is taken out and put back, so that no contact of this step
         starts from an impulse of the last (the group's order is the same from the first step on). The codes'
         cache goes too: its keys would keep the old objects alive. Keeping any pair's manifold made a run depend
-        on what ran before in the process (docs/background/fidelity.md, Friction and the contact solver)."""
-        self._obj_codes.clear()
-        group = self._lcp_group
-        for frame in self._lcp_frames:
-            group.removeShapeFrame(frame)
-        for frame in self._lcp_frames:
-            group.addShapeFrame(frame)
+        on what ran before in the process (docs/background/fidelity.md, Friction and the contact solver).
+
+        With DART's detector (the default) the frames stay in the group and keep their collision objects:
+        :class:`~quadturn.plant.native.Renewal` does what their removal and re-adding does to the next step (ids,
+        manifolds, the solver's warm-start cache) through DART's engine, the same bytes at a fraction of the cost;
+        the other detectors take the frames out and put them back."""
+        if self._renewal is not None:
+            if self._st.lcp_stale:  # the group made new objects since (_rebuild, native.c's rebuild)
+                self._renewal.refresh()
+                self._st.lcp_stale = 0
+            self._renewal.renew()
+        else:
+            self._obj_codes.clear()
+            group = self._lcp_group
+            for frame in self._lcp_frames:
+                group.removeShapeFrame(frame)
+            for frame in self._lcp_frames:
+                group.addShapeFrame(frame)
         self._st.crop_rev ^= 1  # the frames' ids come back reversed (last in, first out: _setup_crop)
         self._st.crop_ids_rev ^= 1
 
@@ -499,6 +515,7 @@ class Plant:
         st.crop_rev = st.crop_ids_rev = rev
         st.crop_force = 0
         self._obj_codes.clear()
+        st.lcp_stale = 1  # the robot's frames have new collision objects
 
     @property
     def collision_boxes(self) -> list[int]:
