@@ -96,3 +96,44 @@ def test_with_nsgs_a_state_restored_beside_a_box_continues_bit_for_bit(native):
     for got in (again, same):
         assert np.array_equal(np.array(got), np.array(ref))
     assert abs(ref[-1][2] - z) < 0.05  # it stood
+
+
+def _engine_off(p) -> None:
+    """The renewal of the other detectors (the frames out of the group and back in: new collision objects)."""
+    p._renewal = None
+    p._st.lcp_fast = 0
+
+
+@pytest.mark.parametrize("native", [True, False])
+@pytest.mark.parametrize("where", ["flat", "box"])
+def test_the_renewal_through_dart_s_engine_gives_the_bytes_of_new_collision_objects(native, where):
+    """Plant._cold_start with DART's detector keeps the collision objects (native.py's Renewal: the engine's ids
+    back last in, first out, the objects' manifolds forgotten, the solver's warm-start cache cleared): every
+    step's outputs equal those of the renewal that takes the frames out of the group and puts them back, on flat
+    ground (the ground's one frame renewed) and with a foot on a box (the robot's five, their ids reversed each
+    step), through a save and a restore into the plant itself."""
+    if where == "flat":
+        terrain, xyz = TerrainSpec.flat(), None
+    else:
+        terrain = TerrainSpec.paper(radius=1.5, direction=1)
+        xyz = (1.0, 0.44, Plant(native=native).read("pos")[2] + 0.02)
+    fast, slow = (Plant(terrain, base_xyz=xyz, native=native) for _ in range(2))
+    _engine_off(slow)
+    assert fast.native == slow.native == native
+    assert fast._renewal is not None and fast._st.lcp_fast == int(native)
+    assert len(fast._lcp_frames) == (1 if where == "flat" else 5)
+    q0 = fast.default_q0()
+    runs = []
+    for p in (fast, slow):
+        rec: list = []
+        _hold(p, q0, 0, 301, rec)  # an odd number of renewals: the ids reversed at the save
+        state = p.save_state()
+        _hold(p, q0, 301, 400, rec)
+        p.restore_state(state)
+        _hold(p, q0, 301, 400, rec)
+        runs.append(np.array(rec))
+    assert np.array_equal(runs[0], runs[1])
+    assert np.array_equal(runs[0][301:400], runs[0][400:])
+    if where == "box":
+        names = {c.collisionObject1.getShapeFrame().getName() for c in fast.world.getLastCollisionResult().getContacts()}
+        assert "bump_0" in names, names
