@@ -1,7 +1,9 @@
 """Closed-loop cost per communication step against the bare DART ``world.step()`` of the same world, one run.
 
 Run: ``.venv/bin/python benchmarks/bench_closed_loop.py [--robot NAME]... [--scenario FILE] [--warmup S]
-[--seconds S] [--chunk N] [--interval S] [--backend native|python|both] [--solver nsgs|dantzig|both]``.
+[--seconds S] [--chunk N] [--interval S] [--backend native|python|both] [--solver nsgs|dantzig|both]
+[--new-objects]`` (``--new-objects``: NSGS's renewal with new collision objects, as before DART's engine did it, to
+compare with a run without it).
 
 ``--robot NAME`` (repeatable; default, or ``--robot all-tuning``: the robots of the robot studies,
 :data:`STUDIES`' grid, hunter, a1, solo12 and anymal_c) runs the scenario (default ``scenarios/robot_turn.yaml``,
@@ -73,7 +75,9 @@ void qt_bench_bare(qt_plant *p, int n)
 {
     for (int k = 0; k < n; ++k) {
         for (int i = 0; i < NDOF; ++i) p->api.dof_set_force(p->dofs[i], p->forces[i]);
-        if (p->lcp_reset) {
+        if (p->lcp_reset && p->lcp_fast) {
+            renew(p);
+        } else if (p->lcp_reset) {
             for (long i = 0; i < p->n_lcp_frames; ++i) p->api.group_remove_frame(p->lcp_group, p->lcp_frames[i]);
             for (long i = 0; i < p->n_lcp_frames; ++i) p->api.group_add_frame(p->lcp_group, p->lcp_frames[i]);
             p->n_cache = 0;
@@ -249,7 +253,14 @@ def main() -> None:
     ap.add_argument("--backend", choices=("native", "python", "both"), default="native")
     ap.add_argument("--solver", choices=(*CONTACT_SOLVERS, "both"), default="both",
                     help=f"terrain.contact_solver to measure (default: both, {CONTACT_SOLVERS[0]}, the default, first)")
+    ap.add_argument("--new-objects", action="store_true", help="the plant renews with new collision objects "
+                    "(NSGS's renewal before DART's engine did it: plant.native.Renewal refused)")
     args = ap.parse_args()
+    if args.new_objects:
+        def refuse(plant):
+            raise native.NativeUnavailable("--new-objects")
+
+        plant_native.Renewal = refuse
     backends = ("native", "python") if args.backend == "both" else (args.backend,)
     solvers = CONTACT_SOLVERS if args.solver == "both" else (args.solver,)
     robots = robot_sets(args.robot)

@@ -13,7 +13,10 @@ a shared machine hits both alike; the minimum is the least disturbed chunk). Tim
 Also compares time steps (0.5, 1, 2 ms) for the chosen detector: penetration and force error while standing.
 
 ``--renewal`` instead times the NSGS plant step standing on flat ground, the paper terrain and the turning
-envelope's 12 m random field, renewing the side of the contact pairs with fewer shapes against all the terrain's.
+envelope's 12 m random field, renewing the side of the contact pairs with fewer shapes against all the terrain's,
+and natively through DART's engine (the default, :class:`quadturn.plant.native.Renewal`) against new collision
+objects (the frames out of the group and back in, the renewal before it). ``--new-objects`` makes every plant of
+the run renew with new collision objects (with ``--robot``: the rows to compare with a run without it).
 
 ``--fields`` instead runs ``flat_turn`` closed loop (controller FMU, native plant) on random fields of side 6, 12,
 24, 48 and 100 m (1 box per m², bumps up to 2 cm, seed 0: 36 to 10 000 boxes) with every detector (``--detector``)
@@ -53,7 +56,9 @@ from pathlib import Path
 
 import numpy as np
 
+from quadturn import native
 from quadturn.plant import DETECTORS, Plant, TerrainSpec
+from quadturn.plant import native as plant_native
 from quadturn.plant.plant import COLLISION, JOINT_FRICTION
 from quadturn.plant.sensors import rpy_from_rotvec, rpy_rates
 
@@ -240,23 +245,45 @@ RENEWAL_TERRAINS = {
 """The NSGS renewal's terrains: flat ground, the paper's and the turning envelope's 12 m random field."""
 
 
+class _NewObjects:
+    """Within it, plants renew with new collision objects (:class:`quadturn.plant.native.Renewal` refused)."""
+
+    def __enter__(self):
+        self._renewal = plant_native.Renewal
+
+        def refuse(plant):
+            raise native.NativeUnavailable("--new-objects")
+
+        plant_native.Renewal = refuse
+
+    def __exit__(self, *exc):
+        plant_native.Renewal = self._renewal
+
+
 def bench_renewal(steps: int, repeats: int) -> None:
     """Plant step (µs, standing) with NSGS per terrain: every shape frame of the side with fewer renewed each step
     (the plant's choice, :meth:`~quadturn.plant.Plant._cold_start`), against the terrain's all renewed (the
-    Python backend for both, the renewal being the same DART calls on either), and Dantzig's step for scale."""
-    print(f"{'terrain':12} {'shapes':>6} {'dantzig':>8} {'nsgs: fewer':>11} {'all terrain':>11} {'native fewer':>12}")
+    Python backend for both), natively through DART's engine (the default) and with new collision objects, and
+    Dantzig's step for scale."""
+    print(f"{'terrain':12} {'shapes':>6} {'dantzig':>8} {'nsgs: fewer':>11} {'all terrain':>11} {'native fewer':>12}"
+          f" {'new objects':>11}")
     for tname, spec in RENEWAL_TERRAINS.items():
         row = []
-        for solver, native, side in (("dantzig", False, None), ("nsgs", False, "fewer"),
-                                     ("nsgs", False, "terrain"), ("nsgs", True, "fewer")):
-            p, q0 = _settled("dart", TerrainSpec.from_dict({**spec, "contact_solver": solver}), native=native)
+        for solver, backend, side in (("dantzig", False, None), ("nsgs", False, "fewer"), ("nsgs", False, "terrain"),
+                                      ("nsgs", True, "fewer"), ("nsgs", True, "new objects")):
+            if side == "new objects":
+                with _NewObjects():
+                    p, q0 = _settled("dart", TerrainSpec.from_dict({**spec, "contact_solver": solver}), native=True)
+            else:
+                p, q0 = _settled("dart", TerrainSpec.from_dict({**spec, "contact_solver": solver}), native=backend)
             ground = p.terrain.skeleton
             frames = [sn for b in range(ground.getNumBodyNodes())
                       for sn in ground.getBodyNode(b).getShapeNodes() if sn.hasCollisionAspect()]
             if side == "terrain":
                 p._lcp_frames = frames
+                p._renewal = plant_native.Renewal(p)
             row.append(min(bench_plant(p, q0, steps) for _ in range(repeats)))
-        cells = " ".join(f"{us:{w}.1f}" for us, w in zip(row, (8, 11, 11, 12), strict=True))
+        cells = " ".join(f"{us:{w}.1f}" for us, w in zip(row, (8, 11, 11, 12, 11), strict=True))
         print(f"{tname:12} {len(frames):6d} {cells}")
 
 
@@ -502,7 +529,11 @@ def main() -> None:
                     "field, the fields interleaved in this many rounds")
     ap.add_argument("--build", action="store_true", help="only the terrain's build time and memory per field and "
                     "detector (--fields prints them beside the real-time factors)")
+    ap.add_argument("--new-objects", action="store_true", help="every plant renews with new collision objects "
+                    "(NSGS's renewal before DART's engine did it)")
     a = ap.parse_args()
+    if a.new_objects:
+        _NewObjects().__enter__()
     if a.build:
         bench_build(list(DETECTORS))
         return

@@ -135,5 +135,6 @@ def test_the_renewal_through_dart_s_engine_gives_the_bytes_of_new_collision_obje
     assert np.array_equal(runs[0], runs[1])
     assert np.array_equal(runs[0][301:400], runs[0][400:])
     if where == "box":
-        names = {c.collisionObject1.getShapeFrame().getName() for c in fast.world.getLastCollisionResult().getContacts()}
+        contacts = fast.world.getLastCollisionResult().getContacts()
+        names = {c.collisionObject1.getShapeFrame().getName() for c in contacts}
         assert "bump_0" in names, names
