@@ -3,7 +3,8 @@
 dartpy exports DART's C++ symbols; ``native.c`` calls the handful it needs (World::step, DegreeOfFreedom
 get/set, the last CollisionResult, BodyNode::getCOM / setExtForce, and for the foot slip and static/dynamic
 friction DynamicsAspect::setFrictionCoeff / getCOMLinearVelocity and Frame::getAngularVelocity, for the NSGS
-contact solver CollisionGroup::removeShapeFrame / addShapeFrame) with the Itanium C++ ABI. The
+contact solver CollisionGroup::removeShapeFrame / addShapeFrame, or with DART's detector the group engine's,
+the detector's and the solver's warm-start cache's calls of :class:`Renewal`) with the Itanium C++ ABI. The
 object pointers come from pybind11's cpp-conduit (``_pybind11_conduit_v1_``, the supported way for foreign code to
 get the C++ pointer behind a pybind11 object), and the Contact layout native.c assumes is checked against dartpy's
 own view of a live contact before any native step runs. The plant then runs a self-test once per process: a
