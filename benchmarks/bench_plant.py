@@ -43,16 +43,20 @@ default: a row per solver); an NSGS row also gives the robot's joints with a Cou
 solve (the share stopped unconverged at its cap, the share failed over to Dantzig): the measure of issue 27's go1;
 ``--sweeps K`` (repeatable) adds an NSGS row with DART's cap on its sweeps set to K (quadturn's: 100);
 ``--joint-friction MODE`` (repeatable) a row per ``robot.joint_friction`` (default ``file``) and ``--collision
-OPTION`` (repeatable) only those columns. Every plant of the run is settled first and their chunks are timed in
-turn, round after round, so that the rows of one run (HUNTER's and go1's) compare.
+OPTION`` (repeatable) only those columns; ``--keep-visual`` a row more per row with the plant's skeleton keeping its
+shape nodes that do not collide (what the plant did before :func:`quadturn.plant.plant.drop_visual`: the measure of
+issue 27's go1 gap; the shape nodes column counts every shape node). Every plant of the run is settled first and their
+chunks are timed in turn, round after round, so that the rows of one run (HUNTER's and go1's) compare.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import time
 from pathlib import Path
+from unittest import mock
 
 import numpy as np
 
@@ -77,7 +81,7 @@ def _settled(det: str, terrain: TerrainSpec, dt: float = 0.001, **kw) -> tuple[P
 
 def bench_robots(names: list[str], steps: int, repeats: int, solvers: tuple[str, ...] = ("nsgs",),
                  caps: tuple[int, ...] = (), frictions: tuple[str, ...] = ("file",),
-                 options: tuple[str, ...] = COLLISION) -> None:
+                 options: tuple[str, ...] = COLLISION, keep_visual: bool = False) -> None:
     """Plant step (µs) and real-time factor per robot, contact solver, joint friction and collision option, as one
     Markdown table (``all``: the default robot and every example-robot-data robot; a robot quadturn refuses gets its
     reason), with the robot's joints that have a Coulomb friction in DART, NSGS's sweeps per solve in the timed steps
@@ -87,10 +91,12 @@ def bench_robots(names: list[str], steps: int, repeats: int, solvers: tuple[str,
     their chunks are timed in turn, ``repeats`` rounds over every plant of every robot, so that a change of the
     machine's speed hits every cell alike. ``caps``: NSGS rows with these caps on its sweeps as well (DART's
     ``NsgsFrictionSolver.Options.maxSweeps``, 100 as quadturn sets it up), set after the settling. ``frictions``:
-    a row per ``joint_friction`` (:data:`quadturn.plant.plant.JOINT_FRICTION`)."""
+    a row per ``joint_friction`` (:data:`quadturn.plant.plant.JOINT_FRICTION`). ``keep_visual``: each row once more
+    with the plants built keeping every shape node (:func:`quadturn.plant.plant.drop_visual` made a no-op)."""
     global KP, KD
     from quadturn import models
     from quadturn.controller import params
+    from quadturn.plant import plant as plant_module
     from quadturn.robot import RobotError
 
     if "all" in names:
@@ -107,11 +113,13 @@ def bench_robots(names: list[str], steps: int, repeats: int, solvers: tuple[str,
         gains = params.defaults(robot)
         KP, KD = gains["kp"][0], gains["kd"][0]
         for solver, cap in [(s, None) for s in solvers] + [("nsgs", c) for c in caps]:
-            for friction in frictions:
+            for friction, keep in [(f, k) for f in frictions for k in ((False, True) if keep_visual else (False,))]:
                 cells = []
                 for collision in options:
-                    p, q0 = _settled("dart", TerrainSpec.flat(contact_solver=solver), robot=robot,
-                                     collision=collision, joint_friction=friction)
+                    with mock.patch.object(plant_module, "drop_visual", lambda s: 0) if keep \
+                            else contextlib.nullcontext():
+                        p, q0 = _settled("dart", TerrainSpec.flat(contact_solver=solver), robot=robot,
+                                         collision=collision, joint_friction=friction)
                     lcp = p.world.getConstraintSolver().getBoxedLcpSolver()
                     if cap is not None:
                         o = lcp.getOptions()
@@ -119,7 +127,8 @@ def bench_robots(names: list[str], steps: int, repeats: int, solvers: tuple[str,
                         lcp.setOptions(o)
                     cells.append({"plant": p, "q0": q0, "gains": (KP, KD), "lcp": lcp, "us": [],
                                   "before": lcp.getStats() if solver == "nsgs" else None})
-                label = (solver if cap is None else f"nsgs, cap {cap}") + f" | {friction}"
+                label = (solver if cap is None else f"nsgs, cap {cap}") + f" | {friction}" + (
+                    ", shapes kept" if keep else "")
                 rows.append((name, label, cells))
     for _ in range(repeats):
         for _, _, cells in rows:
@@ -127,11 +136,11 @@ def bench_robots(names: list[str], steps: int, repeats: int, solvers: tuple[str,
                 KP, KD = c["gains"]
                 c["us"].append(bench_plant(c["plant"], c["q0"], steps))
     print("| robot | solver | joint_friction | " + " | ".join(f"`{c}` µs (RTF)" for c in options)
-          + " | friction joints | NSGS sweeps / solve (at cap, to Dantzig) | collision shapes | bodies |")
-    print("| --- | --- | --- | " + " | ".join("---:" for _ in options) + " | ---: | ---: | ---: | ---: |")
+          + " | friction joints | NSGS sweeps / solve (at cap, to Dantzig) | collision shapes | shape nodes | bodies |")
+    print("| --- | --- | --- | " + " | ".join("---:" for _ in options) + " | ---: | ---: | ---: | ---: | ---: |")
     for name, label, cells in rows:
         if not cells:
-            print(f"| {name} | {label} | | " + " | " * len(options) + " | | |")
+            print(f"| {name} | {label} | | " + " | " * len(options) + " | | | |")
             continue
         last = cells[-1]
         sweeps = _sweeps(last["before"], last["lcp"].getStats()) if last["before"] is not None else ""
@@ -139,9 +148,11 @@ def bench_robots(names: list[str], steps: int, repeats: int, solvers: tuple[str,
         friction = sum(skel.getDof(i).getCoulombFriction() != 0.0 for i in range(skel.getNumDofs()))
         shapes = [str(sum(sn.hasCollisionAspect() for i in range(c["plant"].skeleton.getNumBodyNodes())
                           for sn in c["plant"].skeleton.getBodyNode(i).getShapeNodes())) for c in cells]
+        nodes = [str(sum(c["plant"].skeleton.getBodyNode(i).getNumShapeNodes()
+                         for i in range(c["plant"].skeleton.getNumBodyNodes()))) for c in cells]
         print(f"| {name} | {label} | " + " | ".join(f"{min(c['us']):.1f} ({1000.0 / min(c['us']):.1f}×)"
                                                    for c in cells)
-              + f" | {friction} | {sweeps or '-'} | {' / '.join(shapes)} | "
+              + f" | {friction} | {sweeps or '-'} | {' / '.join(shapes)} | {' / '.join(nodes)} | "
               f"{' / '.join(str(c['plant'].bodies) for c in cells)} |", flush=True)
     print(f"load average after: {os.getloadavg()[0]:.1f}")
     KP, KD = kp0, kd0
@@ -525,6 +536,8 @@ def main() -> None:
                     help="--robot: a row per robot.joint_friction (repeatable; default: file)")
     ap.add_argument("--collision", action="append", choices=COLLISION,
                     help="--robot: only these robot.collision columns (repeatable; default: all three)")
+    ap.add_argument("--keep-visual", action="store_true", help="--robot: each row once more with the plant keeping "
+                    "its shape nodes that do not collide (as before issue 27's drop_visual)")
     ap.add_argument("--rounds", type=int, default=0, help="--fields: only the cropped runs' ratios to the 6 m "
                     "field, the fields interleaved in this many rounds")
     ap.add_argument("--build", action="store_true", help="only the terrain's build time and memory per field and "
@@ -550,7 +563,8 @@ def main() -> None:
         return
     if a.robot:
         bench_robots(a.robot, a.steps, a.repeats, ("dantzig", "nsgs") if a.solver == "both" else (a.solver,),
-                     tuple(a.sweeps or ()), tuple(a.joint_friction or ("file",)), tuple(a.collision or COLLISION))
+                     tuple(a.sweeps or ()), tuple(a.joint_friction or ("file",)), tuple(a.collision or COLLISION),
+                     a.keep_visual)
         return
     terrains = {"flat": TerrainSpec.flat(), "paper": TerrainSpec.paper()}
     print(f"{'detector':8} {'terrain':6} {'bare µs':>9} {'plant µs':>9} {'ratio':>6}")

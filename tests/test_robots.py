@@ -442,6 +442,36 @@ def test_collision_options_keep_what_they_say_and_the_robot_stands(name, collisi
     assert plant.read("contact").tolist() == [1.0] * 4
 
 
+@pytest.mark.parametrize("name", ["hunter", *(["a1"] if HAVE_ERD else [])])
+def test_the_plant_keeps_only_colliding_shape_nodes(name):
+    """The plant's skeleton holds no shape node without a collision aspect, with every ``robot.collision``
+    option: with ``all`` one per ``<collision>`` of the file (counted from its XML), the description's collision
+    shapes, body for body; ``primitives`` the 4 foot spheres and the trunk box. Its file skeleton (the replay's)
+    still has the ``<visual>`` shapes, and the plant's mass is the file's."""
+    from quadturn.plant import Plant
+    from quadturn.plant.plant import robot_skeleton
+
+    robot = models.resolve(name)
+    root = ET.parse(robot.urdf_path).getroot()
+    collisions = sum(len(link.findall("collision")) for link in root.findall("link"))
+    visuals = sum(len(link.findall("visual")) for link in root.findall("link"))
+    file_skel = robot_skeleton(robot)
+    assert visuals > 0 and sum(file_skel.getBodyNode(i).getNumShapeNodes()
+                               for i in range(file_skel.getNumBodyNodes())) == collisions + visuals
+    for collision in ("all", "feet_and_trunk", "primitives"):
+        plant = Plant(robot=robot, collision=collision, native=False)
+        skel = plant.skeleton
+        nodes = [(skel.getBodyNode(i).getName(), sn.getShape().getType(), sn.hasCollisionAspect())
+                 for i in range(skel.getNumBodyNodes()) for sn in skel.getBodyNode(i).getShapeNodes()]
+        assert all(c for _, _, c in nodes), collision
+        if collision == "all":
+            assert len(nodes) == collisions == len(robot.collision_shapes)
+            assert [(b, t) for b, t, _ in nodes] == list(robot.collision_shapes)
+        if collision == "primitives":
+            assert sorted(t for _, t, _ in nodes) == ["BoxShape"] + ["SphereShape"] * 4
+        assert plant.mass == pytest.approx(robot.total_mass, rel=1e-12)
+
+
 @pytest.mark.slow
 @needs_erd
 @pytest.mark.parametrize("name", ["anymal_c", "solo12"])

@@ -175,7 +175,8 @@ class Plant:
             trunk's (its welded bodies included): thighs and shanks then pass through the terrain, and a robot with
             mesh legs steps faster; ``"primitives"`` only the description's foot spheres and trunk box in place of
             the file's shapes (a robot with mesh feet steps fastest so). Both also merge every body welded to
-            another into it (:func:`merge_welded`: the same rigid bodies, fewer for DART to step).
+            another into it (:func:`merge_welded`: the same rigid bodies, fewer for DART to step). With every
+            option the skeleton keeps only its colliding shape nodes (:func:`drop_visual`).
         crop: keep in the collision group only the terrain boxes within the robot's reach (:meth:`_setup_crop`:
             a step's cost independent of the field's size); None (default): with the detectors in
             :data:`CROP_EXACT` only, which then give the same bytes as with every box; True: with any detector
@@ -244,6 +245,7 @@ class Plant:
         if collision != "all":
             keep_collision(self.skeleton, self.robot, collision)
             merged = merge_welded(self.skeleton)
+        drop_visual(self.skeleton)
         self.bodies = self.skeleton.getNumBodyNodes()
         crop_on = self._crop_wanted(crop)
         if not crop_on:  # every box in the collision group: every box built
@@ -1018,7 +1020,8 @@ def robot_skeleton(robot: RobotDescription) -> Any:
 def keep_collision(skeleton, robot: RobotDescription, collision: str) -> None:
     """Keep of the robot's collision shapes what ``collision`` says (:data:`COLLISION`; the plant's and the
     replay's one rule): ``"all"`` every one; ``"feet_and_trunk"`` the foot bodies' and the trunk's; ``"primitives"``
-    none of the file's but a sphere of the foot radius at each foot point and the trunk box. Visual shapes stay."""
+    none of the file's but a sphere of the foot radius at each foot point and the trunk box. Visual shapes stay (the
+    plant drops them after: :func:`drop_visual`)."""
     if collision == "all":
         return
     primitives = collision == "primitives"
@@ -1060,6 +1063,57 @@ def _combined(a, b, pose: np.ndarray):
     return dart.dynamics.Inertia(m, c, (moment + moment.T) / 2)
 
 
+def _shape_node_parts(sn) -> tuple:
+    """What a copy of shape node ``sn`` needs (:func:`_add_shape_node`): its shape, visual colour (None: no visual
+    aspect), whether it collides, and its dynamics (friction, restitution; None: no dynamics aspect)."""
+    dyn = sn.getDynamicsAspect() if sn.hasDynamicsAspect() else None
+    return (sn.getShape(), np.array(sn.getVisualAspect().getRGBA()) if sn.hasVisualAspect() else None,
+            sn.hasCollisionAspect(), None if dyn is None else (dyn.getFrictionCoeff(), dyn.getRestitutionCoeff()))
+
+
+def _add_shape_node(body, parts: tuple, pose, name: str | None = None):
+    """A shape node of :func:`_shape_node_parts` ``parts`` on ``body`` at ``pose`` (an Isometry3 in ``body``'s
+    frame), named ``name`` (None: DART's next name)."""
+    shape, rgba, collides, dynamics = parts
+    sn = body.createShapeNode(shape) if name is None else body.createShapeNode(shape, name)
+    sn.setRelativeTransform(pose)
+    if rgba is not None:
+        sn.createVisualAspect().setRGBA(rgba)
+    if collides:
+        sn.createCollisionAspect()
+    if dynamics is not None:
+        d = sn.createDynamicsAspect()
+        d.setFrictionCoeff(dynamics[0])
+        d.setRestitutionCoeff(dynamics[1])
+    return sn
+
+
+def drop_visual(skeleton) -> int:
+    """Remove from ``skeleton`` every shape node without a collision aspect: the file's visual shapes, and those
+    whose collision :func:`keep_collision` took away. The plant is physics only (the replay draws the robot from
+    its own skeleton of the file: :func:`quadturn.replay.robot_shapes`), and DART updates every shape node of a
+    body that moves (go1 with ``primitives``: 82 shape nodes, 5 colliding). DART removes a body's shape nodes all
+    at once only, so a body with one to drop has its colliding ones made again (:func:`_add_shape_node`), in their
+    order, with their names, poses and aspects; the mass and inertia come from the file's ``<inertial>``, not from
+    shapes. dartpy 6.20's ``removeAllShapeNodes`` removes about half of them per call (so it is called until none
+    is left), and a Python handle on a removed node crashes when it is freed: none is held past the removal.
+    Returns the number removed."""
+    removed = 0
+    for i in range(skeleton.getNumBodyNodes()):
+        bn = skeleton.getBodyNode(i)
+        n = bn.getNumShapeNodes()
+        keep = [(_shape_node_parts(sn), dart.math.Isometry3(np.array(sn.getRelativeTransform().matrix(), dtype=float)),
+                 sn.getName()) for sn in bn.getShapeNodes() if sn.hasCollisionAspect()]
+        if len(keep) == n:
+            continue
+        removed += n - len(keep)
+        while bn.getNumShapeNodes():
+            bn.removeAllShapeNodes()
+        for parts, pose, name in keep:
+            _add_shape_node(bn, parts, pose, name)
+    return removed
+
+
 def merge_welded(skeleton) -> dict[str, tuple[str, np.ndarray]]:
     """Merge every body welded to another into that one (deepest first), as one rigid body: the inertias
     combined in the surviving body's frame (:func:`_combined`), the shape nodes and the moving
@@ -1078,16 +1132,7 @@ def merge_welded(skeleton) -> dict[str, tuple[str, np.ndarray]]:
         if bn.getMass() > 0.0:  # a massless frame adds nothing
             parent.setInertia(_combined(parent.getInertia(), bn.getInertia(), np.asarray(rel.matrix(), dtype=float)))
         for sn in bn.getShapeNodes():
-            copy = parent.createShapeNode(sn.getShape())
-            copy.setRelativeTransform(rel.multiply(sn.getRelativeTransform()))
-            if sn.hasVisualAspect():
-                copy.createVisualAspect().setRGBA(sn.getVisualAspect().getRGBA())
-            if sn.hasCollisionAspect():
-                copy.createCollisionAspect()
-            if sn.hasDynamicsAspect():
-                d = copy.createDynamicsAspect()
-                d.setFrictionCoeff(sn.getDynamicsAspect().getFrictionCoeff())
-                d.setRestitutionCoeff(sn.getDynamicsAspect().getRestitutionCoeff())
+            _add_shape_node(parent, _shape_node_parts(sn), rel.multiply(sn.getRelativeTransform()))
         for k in reversed(range(bn.getNumChildBodyNodes())):
             child = bn.getChildBodyNode(k)
             joint = child.getParentJoint()
