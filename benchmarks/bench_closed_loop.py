@@ -85,6 +85,40 @@ void qt_bench_bare(qt_plant *p, int n)
         p->api.world_step(p->world, true);
     }
 }
+
+/* --split: n plant steps, logging the coefficients each applies (4 per step into mu) */
+void qt_bench_plant_mu(qt_plant *p, int n, double *mu)
+{
+    for (int k = 0; k < n; ++k) {
+        for (int b = 0; b < NFEET; ++b) mu[NFEET * k + b] = p->fric_mu[b];
+        qt_plant_step(p);
+    }
+}
+
+/* --split: n bare steps, each after giving the feet the coefficients the plant's step k applied (apply_friction) */
+void qt_bench_bare_mu(qt_plant *p, int n, const double *mu)
+{
+    for (int k = 0; k < n; ++k) {
+        for (int b = 0; b < NFEET; ++b) p->fric_mu[b] = mu[NFEET * k + b];
+        if (p->fric_on) apply_friction(p);
+        qt_bench_bare(p, 1);
+    }
+}
+
+/* --split: n plant steps, each followed by fmi2DoStep of a second controller instance (inputs held) */
+void qt_bench_plant_fmu(qt_plant *p, int n, int (*do_step)(void *, double, double, int), void *c, double t, double h)
+{
+    for (int k = 0; k < n; ++k) {
+        qt_plant_step(p);
+        do_step(c, t + k * h, h, 1);
+    }
+}
+
+/* --split: the second instance's fmi2DoStep alone, n times */
+void qt_bench_fmu(int n, int (*do_step)(void *, double, double, int), void *c, double t, double h)
+{
+    for (int k = 0; k < n; ++k) do_step(c, t + k * h, h, 1);
+}
 """
 
 
@@ -95,7 +129,14 @@ def bare_library() -> ctypes.CDLL:
         src = Path(d) / "bench_bare.c"
         src.write_text(plant_native.SOURCE.read_text() + BARE_C)
         lib = ctypes.CDLL(str(native.build(src)))
-    lib.qt_bench_bare.argtypes, lib.qt_bench_bare.restype = [ctypes.POINTER(plant_native.QtPlant), ctypes.c_int], None
+    ref = ctypes.POINTER(plant_native.QtPlant)
+    lib.qt_bench_bare.argtypes, lib.qt_bench_bare.restype = [ref, ctypes.c_int], None
+    lib.qt_bench_plant_mu.argtypes = lib.qt_bench_bare_mu.argtypes = [ref, ctypes.c_int, ctypes.c_void_p]
+    lib.qt_bench_plant_fmu.argtypes = [ref, ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_double,
+                                       ctypes.c_double]
+    lib.qt_bench_fmu.argtypes = [ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_double, ctypes.c_double]
+    lib.qt_bench_plant_mu.restype = lib.qt_bench_bare_mu.restype = lib.qt_bench_plant_fmu.restype = None
+    lib.qt_bench_fmu.restype = None
     return lib
 
 
@@ -160,8 +201,29 @@ def measure(args, backend: str, solver: str, robot: list[str]) -> dict[str, floa
                     cold()
                 world.step()
     assert plant.contact_solver == solver
+    from quadturn.master.slave import RealBuffer, Slave
+
+    split = args.split and native
+    if split:  # a second controller instance, its inputs held at the start values: only its doStep's cost counts
+        lib_b, plan = bare_library(), ex.plans["ctrl"]
+        other = Slave(plan.model, "split")
+        other.write([s for s, _ in plan.start], [v for _, v in plan.start])
+        other.initialize(0.0, 1e3)
+        other_step = ctypes.cast(other.do_step, ctypes.c_void_p).value
+        mu = (ctypes.c_double * (4 * BARE))()
+        t_other = [0.0]
     clock, wall = time.thread_time, time.perf_counter
     bare, full, closed, closed_wall = [], [], [], []
+    bare_mu, plant_fmu, fmu_c, closed_c = [], [], [], []
+    in_c = [0.0]  # --split: thread CPU time inside the C stretches (qt_steps) of the current closed-loop chunk
+
+    def timed_steps(steps):
+        def run(k0, k1):
+            t0 = clock()
+            r = steps(k0, k1)
+            in_c[0] += clock() - t0
+            return r
+        return run
     outs: list[np.ndarray] = []
     mark: list[float] = []
 
@@ -171,6 +233,10 @@ def measure(args, backend: str, solver: str, robot: list[str]) -> dict[str, floa
         if mark:  # the closed-loop chunk that just ended
             closed.append((c1 - mark[0]) / chunk)
             closed_wall.append((w1 - mark[1]) / chunk)
+            if split:
+                closed_c.append(in_c[0] / chunk)
+        if split and isinstance(ex._algorithm.steps, functools.partial):  # time qt_steps itself
+            ex._algorithm.steps = timed_steps(ex._algorithm.steps)
         if not n_warm <= k < n_warm + n:
             mark.clear()
             return
@@ -181,10 +247,27 @@ def measure(args, backend: str, solver: str, robot: list[str]) -> dict[str, floa
         bare.append((clock() - t0) / BARE)
         plant.restore_state(st)
         t0 = clock()
-        for _ in range(BARE):
-            pstep()
+        if split:
+            lib_b.qt_bench_plant_mu(ref, BARE, mu)
+        else:
+            for _ in range(BARE):
+                pstep()
         full.append((clock() - t0) / BARE)
         plant.restore_state(st)
+        if split:
+            t0 = clock()
+            lib_b.qt_bench_bare_mu(ref, BARE, mu)
+            bare_mu.append((clock() - t0) / BARE)
+            plant.restore_state(st)
+            t0 = clock()
+            lib_b.qt_bench_plant_fmu(ref, BARE, other_step, other.c, t_other[0], h)
+            plant_fmu.append((clock() - t0) / BARE)
+            plant.restore_state(st)
+            t0 = clock()
+            lib_b.qt_bench_fmu(BARE, other_step, other.c, t_other[0] + BARE * h, h)
+            fmu_c.append((clock() - t0) / BARE)
+            t_other[0] += 2 * BARE * h
+            in_c[0] = 0.0
         mark[:] = [clock(), wall()]
 
     # progress(t) is called at every multiple of chunk steps; the first window chunk starts at the warm-up's end.
@@ -194,9 +277,9 @@ def measure(args, backend: str, solver: str, robot: list[str]) -> dict[str, floa
     ref = Execution(sc, native=native).run()
     same = res.status == ref.status and np.array_equal(res.recorder.table(), ref.recorder.table())
 
+    if split:
+        other.close()
     # The controller FMU alone on the recorded plant outputs, in chunks of the same length.
-    from quadturn.master.slave import RealBuffer, Slave
-
     plan = ex.plans["ctrl"]
     slave = Slave(plan.model, "bench")
     slave.write([s for s, _ in plan.start], [v for _, v in plan.start])
@@ -217,8 +300,9 @@ def measure(args, backend: str, solver: str, robot: list[str]) -> dict[str, floa
         fmu.append((clock() - t0) / chunk)
     slave.close()
 
-    med = {name: float(np.median(v)) for name, v in
-           (("bare", bare), ("plant", full), ("closed", closed), ("wall", closed_wall), ("fmu", fmu))}
+    med = {name: float(np.median(v)) if v else float("nan") for name, v in
+           (("bare", bare), ("plant", full), ("closed", closed), ("wall", closed_wall), ("fmu", fmu),
+            ("bare_mu", bare_mu), ("plant_fmu", plant_fmu), ("fmu_c", fmu_c), ("closed_c", closed_c))}
     med["load"], med["same"] = os.getloadavg()[0], same
     us = 1e6
     default = " (default)" if solver == CONTACT_SOLVERS[0] else ""
@@ -235,6 +319,15 @@ def measure(args, backend: str, solver: str, robot: list[str]) -> dict[str, floa
     print(f"  controller FMU via ctypes       {med['fmu'] * us:8.1f} µs/step  (set/doStep/get from Python)")
     print(f"  closed loop (master)            {med['closed'] * us:8.1f} µs/step  (FMUs, gathers, events, recording: "
           f"{(med['closed'] - med['plant']) * us:+.1f}; wall {med['wall'] * us:.1f})")
+    if split:
+        print(f"  --split: bare step with the plant's coefficients {med['bare_mu'] * us:8.1f} µs/step  (friction "
+              f"{(med['bare_mu'] - med['bare']) * us:+.1f}; the rest of the plant step, refresh and status, "
+              f"{(med['plant'] - med['bare_mu']) * us:+.1f})")
+        print(f"           plant step + a 2nd controller's doStep {med['plant_fmu'] * us:8.1f} µs/step  (doStep "
+              f"alone in C {med['fmu_c'] * us:.1f}; the plant step's extra after it "
+              f"{(med['plant_fmu'] - med['plant'] - med['fmu_c']) * us:+.1f})")
+        print(f"           closed loop inside C (qt_steps)      {med['closed_c'] * us:8.1f} µs/step  (Python between "
+              f"stretches, a progress call every {chunk} steps: {(med['closed'] - med['closed_c']) * us:+.1f})")
     print(f"  probes left the trajectory unchanged: {'yes' if same else 'NO'}")
     print(f"  ratio closed loop / bare DART = {med['closed'] / med['bare']:.2f}")
     return med
@@ -255,6 +348,9 @@ def main() -> None:
                     help=f"terrain.contact_solver to measure (default: both, {CONTACT_SOLVERS[0]}, the default, first)")
     ap.add_argument("--new-objects", action="store_true", help="the plant renews with new collision objects "
                     "(NSGS's renewal before DART's engine did it: plant.native.Renewal refused)")
+    ap.add_argument("--split", action="store_true", help="native backend: also time, from the same states, bare steps "
+                    "with the coefficients the plant steps applied, plant steps each followed by a second controller "
+                    "instance's doStep, and that doStep alone in C (where the closed loop's extra time goes)")
     args = ap.parse_args()
     if args.new_objects:
         def refuse(plant):
@@ -270,13 +366,16 @@ def main() -> None:
             default = ", the default" if s == CONTACT_SOLVERS[0] else ""
             print(f"\n{s}{default} ({b} backend; {args.scenario.name}; µs per {args.warmup:g} + {args.seconds:g} s "
                   f"run's step, thread CPU, medians over chunks; goal closed / bare <= {GOAL})")
-            print("| Robot | Bare step µs | Plant step µs | Closed loop µs | Closed / bare | Load |")
-            print("| --- | ---: | ---: | ---: | ---: | ---: |")
+            extra = " Bare + friction µs | Plant + doStep µs | doStep (C) µs |" if args.split and b == "native" else ""
+            print(f"| Robot | Bare step µs | Plant step µs | Closed loop µs | Closed / bare | Load |{extra}")
+            print("| --- | ---: | ---: | ---: | ---: | ---: |" + " ---: |" * (3 if extra else 0))
             for r in robots:
                 m = meds[(r, b, s)]
                 flag = "" if m["same"] else " (probes changed the run!)"
                 print(f"| {r} | {m['bare'] * 1e6:.1f} | {m['plant'] * 1e6:.1f} | {m['closed'] * 1e6:.1f} | "
-                      f"{m['closed'] / m['bare']:.2f}{flag} | {m['load']:.1f} |")
+                      f"{m['closed'] / m['bare']:.2f}{flag} | {m['load']:.1f} |"
+                      + (f" {m['bare_mu'] * 1e6:.1f} | {m['plant_fmu'] * 1e6:.1f} | {m['fmu_c'] * 1e6:.1f} |"
+                         if extra else ""))
 
 
 if __name__ == "__main__":

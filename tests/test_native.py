@@ -38,6 +38,11 @@ def _same(a, b):
     ta, tb = a.recorder.table(), b.recorder.table()
     assert ta.shape == tb.shape and ta.shape[0] > 0
     assert ta.tobytes() == tb.tobytes()
+    fa, fb = a.frames, b.frames  # the replay's frames: recorded in C by the native loop, in Python by the other
+    assert (fa is None) == (fb is None)
+    if fa is not None:
+        assert fa.rows == fb.rows and fa.rows > 0
+        assert fa.data[: fa.rows].tobytes() == fb.data[: fb.rows].tobytes()
 
 
 def test_native_self_test_passes_here():

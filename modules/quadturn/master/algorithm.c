@@ -7,7 +7,8 @@
  * recorded column is read through a pointer to its source value (a plant output, an FMU's output buffer, a
  * recorder buffer), so a connection costs one load. The Python master applies events and reports progress
  * between calls; qt_steps runs the stretches in between. Bit-identical to the Python loop in execution.py and
- * Recorder.record in observer.py (tests/test_native.py). */
+ * Recorder.record in observer.py (tests/test_native.py). The replay's frames (observer.FrameRecorder) are recorded
+ * the same way, with a second recorder that reads no FMU, so that they end no stretch. */
 #include <math.h>
 #include <stddef.h>
 
@@ -85,6 +86,7 @@ typedef struct {
     long n_fmus;
     qt_fmu *fmus;
     qt_recorder rec;
+    qt_recorder frames;     /* the 3D replay's frames: no reads (next -1: none) */
     /* why the last call stopped */
     long k;
     long fmu_index, fmu_call, fmu_status; /* fmu_call: 0 fmi2SetReal, 1 fmi2DoStep, 2 fmi2GetReal */
@@ -185,10 +187,10 @@ static int read_fail(qt_recorder *r, long i, long call, int status)
     return RUN_RECORD;
 }
 
-/* Recorder.record: one row at t when k is a record step (and the table has room); fmi2Error or worse fails. */
-int qt_record(qt_algorithm *a, long k)
+/* Recorder.record (FrameRecorder.record): one row at t when k is a record step (and the table has room); fmi2Error
+ * or worse fails. */
+static int record(qt_recorder *r, double h, long k)
 {
-    qt_recorder *r = &a->rec;
     if (k != r->next || r->rows >= r->max_rows) return RUN_DONE;
     for (long i = 0; i < r->n_reads; ++i) {
         qt_read *d = r->reads + i;
@@ -205,12 +207,17 @@ int qt_record(qt_algorithm *a, long k)
         }
     }
     double *row = r->data + (size_t)r->rows * (1 + r->ncols);
-    row[0] = (double)k * a->h;
+    row[0] = (double)k * h;
     for (size_t j = 0; j < r->ncols; ++j) row[1 + j] = *r->src[j];
     r->rows += 1;
     r->next += r->every;
     return RUN_DONE;
 }
+
+int qt_record(qt_algorithm *a, long k) { return record(&a->rec, a->h, k); }
+
+/* The replay's frame at step k when one is due (it reads no FMU: never fails). */
+void qt_record_frame(qt_algorithm *a, long k) { record(&a->frames, a->h, k); }
 
 /* Whole steps k0 .. k1-1. a->k is the next step to run: k1, or where it stopped (after the step when the plant
  * stopped, at the step when an FMU or the plant input refused or a sensor block ran out). */
@@ -219,6 +226,7 @@ int qt_steps(qt_algorithm *a, long k0, long k1)
     for (long k = k0; k < k1; ++k) {
         a->k = k;
         int r = qt_record(a, k);
+        record(&a->frames, a->h, k);
         if (!r) r = qt_fmus(a, k);
         if (!r) r = qt_plant(a);
         if (r) {

@@ -48,8 +48,9 @@ class QtRecorder(ctypes.Structure):
 class QtAlgorithm(ctypes.Structure):
     _fields_ = [("set_input", _vp), ("step", _vp), ("plant", _vp), ("nu", ctypes.c_size_t), ("u", _vp),
                 ("usrc", _vp), ("substeps", ctypes.c_long), ("h", ctypes.c_double), ("n_fmus", ctypes.c_long),
-                ("fmus", _vp), ("rec", QtRecorder), ("k", ctypes.c_long), ("fmu_index", ctypes.c_long),
-                ("fmu_call", ctypes.c_long), ("fmu_status", ctypes.c_long), ("plant_code", ctypes.c_int)]
+                ("fmus", _vp), ("rec", QtRecorder), ("frames", QtRecorder), ("k", ctypes.c_long),
+                ("fmu_index", ctypes.c_long), ("fmu_call", ctypes.c_long), ("fmu_status", ctypes.c_long),
+                ("plant_code", ctypes.c_int)]
 
 
 @functools.cache
@@ -65,6 +66,7 @@ def library() -> ctypes.PyDLL:
     lib.qt_steps.argtypes = [ref, ctypes.c_long, ctypes.c_long]
     lib.qt_record.argtypes = [ref, ctypes.c_long]
     lib.qt_steps.restype = lib.qt_record.restype = ctypes.c_int
+    lib.qt_record_frame.argtypes, lib.qt_record_frame.restype = [ref, ctypes.c_long], None
     return lib
 
 
@@ -82,10 +84,12 @@ class NativeAlgorithm:
     (None: an undriven element, held at 0), or an empty list when the plant input is never set. The recorder
     (a bound :class:`~quadturn.master.observer.Recorder`) takes a row every ``every`` steps from step 0; its
     ``rows`` is kept up to date by :meth:`sync`. ``sensing``: the sensor models of an FMU by its position in
-    ``fmus`` (:class:`~quadturn.master.sensing.FmuSensing`)."""
+    ``fmus`` (:class:`~quadturn.master.sensing.FmuSensing`). ``frames`` (a
+    :class:`~quadturn.master.observer.FrameRecorder`, or None) is recorded on its own grid, its ``rows`` kept up to
+    date by :meth:`sync` too."""
 
     def __init__(self, plant, fmus: list[tuple], plant_sources: list[tuple[np.ndarray, int] | None],
-                 substeps: int, h: float, recorder, every: int, sensing: dict | None = None):
+                 substeps: int, h: float, recorder, every: int, sensing: dict | None = None, frames=None):
         self.lib = lib = library()
         plib, pptr = plant.c_plant()
         self._keep: list[object] = []
@@ -113,8 +117,25 @@ class NativeAlgorithm:
         a.n_fmus, a.fmus = len(fmus), ctypes.addressof(arr)
         self._keep.append(arr)
         self._bind_recorder(recorder, every)
+        self._bind_frames(frames)
         self.ref = ctypes.byref(a)
         self.steps, self.record = functools.partial(lib.qt_steps, self.ref), functools.partial(lib.qt_record, self.ref)
+        self.record_frame = functools.partial(lib.qt_record_frame, self.ref)
+
+    def _bind_frames(self, frames) -> None:
+        """The frames' recorder: a row of ``frames.src[frames.idx]`` every ``frames.every`` steps from its next row
+        (none without ``frames``)."""
+        r = self.struct.frames
+        self._frames = frames
+        if frames is None:
+            r.next = -1
+            return
+        data = frames.data
+        if not (data.flags.c_contiguous and data.dtype == np.float64):
+            raise ValueError("the frames' table must be a C-contiguous float64 array")
+        r.next, r.every, r.rows, r.max_rows = frames.rows * frames.every, int(frames.every), frames.rows, data.shape[0]
+        r.data, r.ncols = data.ctypes.data, data.shape[1] - 1
+        r.src = self._pointers([(frames.src, i) for i in frames.idx.tolist()])
 
     def _bind_recorder(self, recorder, every: int) -> None:
         r = self.struct.rec
@@ -144,8 +165,10 @@ class NativeAlgorithm:
         self._recorder = recorder
 
     def sync(self) -> None:
-        """Bring the Python recorder's row count up to what C recorded (into its block)."""
+        """Bring the Python recorder's (and frames') row count up to what C recorded (into its block)."""
         self._recorder.rows = self._recorder.flushed + self.struct.rec.rows
+        if self._frames is not None:
+            self._frames.rows = self.struct.frames.rows
 
     def flush(self) -> None:
         """:meth:`~quadturn.master.observer.Recorder.flush` the recorder's full block; C fills the new one."""

@@ -561,8 +561,8 @@ class Execution:
                 rec.record(k * h)
         block = rec.data.shape[0]
         next_flush = (rec.flushed + block) * decim  # the step of the first row the block has no room for
-        frames = self.frames
-        next_frame = frames.rows * frames.every if frames is not None else -1
+        frames = self.frames  # recorded by C with the native backend
+        next_frame = frames.rows * frames.every if frames is not None and not native else -1
         events = self.events
         ev_i = next((i for i, e in enumerate(events) if e.step >= k), len(events))
         next_ev = events[ev_i].step if ev_i < len(events) else -1
@@ -741,7 +741,7 @@ class Execution:
                     plant_sources[j] = (src, i)
         sensing = {i: self.sensing[slave.name] for i, (slave, *_) in enumerate(fmus) if slave.name in self.sensing}
         alg = self._algorithm = _algorithm.NativeAlgorithm(plant, items, plant_sources, self.scenario.steps.substeps,
-                                                           h, self.recorder, self.decimation, sensing)
+                                                           h, self.recorder, self.decimation, sensing, self.frames)
         st = alg.struct
         names = [slave.name for slave, *_ in fmus]
         readers = [slave for slave, *_ in self.recorder._reads]
@@ -772,6 +772,7 @@ class Execution:
 
         def record(k: int) -> None:
             st.k = k
+            alg.record_frame(k)
             check(alg.record(k))
 
         def steps(k0: int, k1: int) -> tuple[int, int]:
