@@ -2,8 +2,8 @@
 
 Run: ``.venv/bin/python benchmarks/bench_closed_loop.py [--robot NAME]... [--scenario FILE] [--warmup S]
 [--seconds S] [--chunk N] [--interval S] [--backend native|python|both] [--solver nsgs|dantzig|both]
-[--new-objects]`` (``--new-objects``: NSGS's renewal with new collision objects, as before DART's engine did it, to
-compare with a run without it).
+[--new-objects] [--split]`` (``--new-objects``: NSGS's renewal with new collision objects, as before DART's engine
+did it, to compare with a run without it).
 
 ``--robot NAME`` (repeatable; default, or ``--robot all-tuning``: the robots of the robot studies,
 :data:`STUDIES`' grid, hunter, a1, solo12 and anymal_c) runs the scenario (default ``scenarios/robot_turn.yaml``,
@@ -39,6 +39,12 @@ chunks therefore alternate along the same trajectory, so load from other process
 chunk's cost is per step, in thread CPU time (``time.thread_time``: waiting for a busy CPU does not count; wall
 time is printed too); the medians over the chunks are reported. The run is repeated without the probes and its
 recorded table must be identical (the probes restore the state exactly), which the script checks.
+
+``--split`` (native backend) adds, after the plant steps and from the same state: ``BARE`` bare steps each given
+the coefficients the plant's step applied (``bare + friction``: what the static/dynamic pair costs DART's step),
+``BARE`` plant steps each followed by ``fmi2DoStep`` of a second controller instance with its start inputs
+(``plant + doStep``: what the controller's code does to the next plant step's caches) and that doStep alone in C;
+and the thread CPU time inside ``qt_steps`` of each closed-loop chunk (the rest is Python between stretches).
 
 The controller FMU alone is timed on the plant outputs recorded on the way (set its inputs, doStep, get its
 outputs through ctypes from Python, as the Python backend calls it), in the same chunks. Prints µs per step, the
