@@ -6,8 +6,10 @@ from __future__ import annotations
 
 import hashlib
 import json
+import re
 import subprocess
 import xml.etree.ElementTree as ET
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -86,6 +88,17 @@ def test_torque_is_the_smooth_coulomb_law_computed_by_hand(native):
     assert p.read("tau").tolist() == tau.tolist()  # the output stays the motor's torque
 
 
+def _sway_in_lockstep(a: Plant, b: Plant, steps: int, label: str) -> None:
+    """Both plants get the same torques, a PD about ``a``'s start plus a sway: every step the same status and bytes."""
+    q0 = a.read("q").copy()
+    for k in range(steps):
+        tau = 20.0 * (q0 - a.read("q")) - 0.5 * a.read("dq") + 2.0 * np.sin(0.03 * k + np.arange(12))
+        a.set_tau(tau)
+        b.set_tau(tau)
+        assert a.step() == b.step()
+        assert a.outputs.tobytes() == b.outputs.tobytes(), (label, k)
+
+
 @needs_erd
 @pytest.mark.parametrize("solver", ["dantzig", "nsgs"])
 def test_native_and_python_plants_agree_bit_for_bit_for_go1(solver):
@@ -96,16 +109,52 @@ def test_native_and_python_plants_agree_bit_for_bit_for_go1(solver):
         a = Plant(spec, robot=robot, joint_friction=mode, native=False, collision="primitives")
         b = Plant(spec, robot=robot, joint_friction=mode, native=True, collision="primitives")
         assert b.native, b.native_reason
-        q0 = a.read("q").copy()
-        for k in range(300):
-            tau = 20.0 * (q0 - a.read("q")) - 0.5 * a.read("dq") + 2.0 * np.sin(0.03 * k + np.arange(12))
-            a.set_tau(tau)
-            b.set_tau(tau)
-            assert a.step() == b.step()
-            assert a.outputs.tobytes() == b.outputs.tobytes(), (mode, k)
+        _sway_in_lockstep(a, b, 300, mode)
         ends[mode] = a.read("pos").copy()
     # the friction acts: off departs from file, and torque departs from both
     assert not np.array_equal(ends["off"], ends["file"]) and not np.array_equal(ends["torque"], ends["file"])
+
+
+def _lcp_solves(p: Plant, steps: int) -> int:
+    """The boxed LCPs NSGS solves in ``steps`` steps of ``p`` swinging its joints (DART's FrictionSolveStats)."""
+    lcp = p.world.getConstraintSolver().getBoxedLcpSolver()
+    before = lcp.getStats().numSolves
+    q0 = p.read("q").copy()
+    for k in range(steps):
+        p.set_tau(20.0 * (q0 - p.read("q")) + 2.0 * np.sin(0.05 * k + np.arange(12)))
+        p.step()
+    return lcp.getStats().numSolves - before
+
+
+@needs_erd
+def test_off_and_torque_leave_dart_no_joint_friction_constraint(capfd):
+    """In the air (no contact) go1 moving its joints gives DART's constraint solver something to solve only through
+    its joints' Coulomb friction constraints: one LCP a step with ``file``, none with ``off`` and ``torque``. DART
+    6.20 kept one such constraint per joint its URDF loader had given a friction, after setCoulombFriction(0). The
+    skeleton's copy repeats none of DART's warnings for go1's massless camera frames."""
+    robot = models.resolve("go1")
+    for mode in JOINT_FRICTION:
+        p = Plant(TerrainSpec.flat(contact_solver="nsgs"), robot=robot, joint_friction=mode,
+                  collision="primitives", base_xyz=(0.0, 0.0, 1.0))
+        assert "zero mass" not in capfd.readouterr().err, mode
+        assert _lcp_solves(p, 50) == (50 if mode == "file" else 0), mode
+        assert p.read("foot_pos")[2::3].min() > 0.5  # no contact in these steps
+
+
+@needs_erd
+@pytest.mark.parametrize("solver", ["dantzig", "nsgs"])
+def test_off_runs_as_the_file_with_its_frictions_at_zero(tmp_path, solver):
+    """go1 with ``off`` steps bit for bit as go1 loaded from a copy of its file whose every friction reads 0."""
+    robot = models.resolve("go1")
+    copy = tmp_path / "go1.urdf"
+    copy.write_text(re.sub(r'friction="[^"]*"', 'friction="0"', Path(robot.urdf_path).read_text()))
+    bare = models.resolve(str(copy), packages=dict(robot.packages))
+    assert bare.urdf_path != robot.urdf_path
+    spec = TerrainSpec.flat(contact_solver=solver, friction_static=0.9)
+    a = Plant(spec, robot=robot, joint_friction="off", collision="primitives")
+    b = Plant(spec, robot=bare, joint_friction="file", collision="primitives")
+    assert b.coulomb_friction.tolist() == [0.0] * 12 and a.coulomb_friction.tolist() == [0.2] * 12
+    _sway_in_lockstep(a, b, 1000, "off")
 
 
 def test_a_robot_without_joint_friction_runs_the_same_with_each_choice():

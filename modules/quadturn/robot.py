@@ -309,18 +309,23 @@ def massless_links(data: bytes) -> frozenset[str]:
     return frozenset(out)
 
 
-def parse_skeleton(path: Path, packages: tuple[tuple[str, str], ...] = ()):
-    """DART's skeleton of the URDF at ``path`` (:func:`loader`; None when DART cannot build one). DART's warning
-    that a mass of 0 is set is silenced for the links the file makes massless (:func:`massless_links`): the file
-    means it, and merging them (:func:`quadturn.plant.plant.merge_welded`) adds nothing. Every other line of DART's
-    output is kept."""
+def massless_quiet(path: Path):
+    """Within it, DART's warning that a mass of 0 is set is silenced for the links the URDF at ``path`` makes
+    massless (:func:`massless_links`): the file means it, and merging them
+    (:func:`quadturn.plant.plant.merge_welded`) adds nothing. Every other line of DART's output is kept."""
     massless = massless_links(path.read_bytes())
 
     def expected(line: str) -> bool:
         m = _ZERO_MASS.search(line)
         return m is not None and m.group(1) in massless
 
-    with dart_output_without(expected):
+    return dart_output_without(expected)
+
+
+def parse_skeleton(path: Path, packages: tuple[tuple[str, str], ...] = ()):
+    """DART's skeleton of the URDF at ``path`` (:func:`loader`; None when DART cannot build one), without DART's
+    warnings for the links the file makes massless (:func:`massless_quiet`)."""
+    with massless_quiet(path):
         return loader(packages).parseSkeleton(str(path.resolve()))
 
 

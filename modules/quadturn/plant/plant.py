@@ -38,7 +38,7 @@ from quadturn.plant import native as _cplant
 from quadturn.plant.sensors import rotvec_from_rpy, rpy_from_rotvec, rpy_rates
 from quadturn.plant.terrain import Terrain, TerrainSpec
 from quadturn.resources import cache_dir, package_fingerprint, write_atomic
-from quadturn.robot import RobotDescription, default, joint_names, parse_skeleton
+from quadturn.robot import RobotDescription, default, joint_names, massless_quiet, parse_skeleton
 
 DETECTORS = {
     "dart": dart.collision.DARTCollisionDetector,
@@ -238,7 +238,12 @@ class Plant:
         sleep.mEnabled = False  # DART 6.20 puts slow bodies to sleep by default: never for a controlled robot
         self.world.setDeactivationOptions(sleep)
         self.terrain = Terrain(terrain, lazy=True)
+        if joint_friction not in JOINT_FRICTION:
+            raise ValueError(f"joint_friction: must be one of {', '.join(JOINT_FRICTION)}, got {joint_friction!r}")
         self.skeleton = robot_skeleton(self.robot)
+        file_friction = {dof.getName(): dof.getCoulombFriction() for dof in self.skeleton.getDofs()}
+        if joint_friction != "file":
+            self.skeleton = without_joint_friction(self.skeleton, self.robot)
         if collision not in COLLISION:
             raise ValueError(f"collision: must be one of {', '.join(COLLISION)}, got {collision!r}")
         merged: dict[str, tuple[str, np.ndarray]] = {}
@@ -260,7 +265,7 @@ class Plant:
         names = joint_names()
         dof_names = [self.skeleton.getDof(i).getName() for i in range(18)]
         self._idx = np.array([dof_names.index(n) for n in self.robot.file_joint_names], dtype=np.intp)
-        self._setup_joint_friction(joint_friction)
+        self._setup_joint_friction(joint_friction, file_friction)
         self._trunk = self.skeleton.getBodyNode(self.robot.trunk_body)
         self._trunk_group = [self.skeleton.getBodyNode(n) for n in self.robot.trunk_bodies or (self.robot.trunk_body,)
                              if n not in merged]
@@ -346,20 +351,15 @@ class Plant:
         self._act_ring = np.ctypeslib.as_array(st.act_ring).reshape(-1, 12)
         self._act_speed = speed.tolist()
 
-    def _setup_joint_friction(self, mode: str) -> None:
-        """``joint_friction`` (:data:`JOINT_FRICTION`): the file's Coulomb friction of each joint is read into
-        :attr:`coulomb_friction` (quadturn order); ``off`` and ``torque`` set DART's to 0 on every DOF, and
-        ``torque`` hands the file's values to :meth:`_joint_friction` (native.c's ``jf_*``)."""
-        if mode not in JOINT_FRICTION:
-            raise ValueError(f"joint_friction: must be one of {', '.join(JOINT_FRICTION)}, got {mode!r}")
+    def _setup_joint_friction(self, mode: str, file_friction: dict[str, float]) -> None:
+        """``joint_friction`` (:data:`JOINT_FRICTION`): the file's Coulomb friction of each joint (``file_friction``,
+        by DOF name, as DART loaded it) into :attr:`coulomb_friction` (quadturn order); with ``off`` and ``torque``
+        the skeleton has none (:func:`without_joint_friction`), and ``torque`` hands the file's values to
+        :meth:`_joint_friction` (native.c's ``jf_*``)."""
         self.joint_friction = mode
-        skel, st = self.skeleton, self._st
-        self.coulomb_friction = np.array([skel.getDof(int(d)).getCoulombFriction() for d in self._idx])
+        st = self._st
+        self.coulomb_friction = np.array([file_friction[n] for n in self.robot.file_joint_names])
         self._jf_forces = np.ctypeslib.as_array(st.jf_forces)
-        if mode == "file":
-            return
-        for d in range(skel.getNumDofs()):
-            skel.getDof(d).setCoulombFriction(0.0)
         if mode == "torque":
             st.jf_on = 1
             st.jf_tau[:] = self.coulomb_friction.tolist()
@@ -1015,6 +1015,19 @@ def robot_skeleton(robot: RobotDescription) -> Any:
             joint.setPositionLowerLimit(0, robot.joint_lower[i])
             joint.setPositionUpperLimit(0, robot.joint_upper[i])
     return skeleton
+
+
+def without_joint_friction(skeleton, robot: RobotDescription) -> Any:
+    """``skeleton`` (``robot``'s) with every DOF's Coulomb friction 0: DART's clone of it once they are set to 0
+    (without the warnings for the file's massless links that the clone repeats). DART 6.20 keeps
+    building a JointCoulombFrictionConstraint every step (its rows in the step's LCP, solved even without contact)
+    for each joint its URDF loader gave a friction, after ``setCoulombFriction(0)`` and although the DOF reads back
+    0 (go1: 12, about 25 µs a step under Dantzig, docs/tutorials/own-robot.md); a clone of such a joint builds none,
+    as a joint loaded with 0 builds none."""
+    for d in range(skeleton.getNumDofs()):
+        skeleton.getDof(d).setCoulombFriction(0.0)
+    with massless_quiet(Path(robot.urdf_path)):
+        return skeleton.clone()
 
 
 def keep_collision(skeleton, robot: RobotDescription, collision: str) -> None:
