@@ -1022,8 +1022,8 @@ def without_joint_friction(skeleton, robot: RobotDescription) -> Any:
     (without the warnings for the file's massless links that the clone repeats). DART 6.20 keeps
     building a JointCoulombFrictionConstraint every step (its rows in the step's LCP, solved even without contact)
     for each joint its URDF loader gave a friction, after ``setCoulombFriction(0)`` and although the DOF reads back
-    0 (go1: 12, about 25 µs a step under Dantzig, docs/tutorials/own-robot.md); a clone of such a joint builds none,
-    as a joint loaded with 0 builds none."""
+    0 (its ``Joint::hasCoulombFriction`` reads a count the loaded joint keeps; go1: 12, about 25 µs a step under
+    Dantzig, docs/tutorials/own-robot.md); a clone of such a joint builds none, as a joint loaded with 0."""
     for d in range(skeleton.getNumDofs()):
         skeleton.getDof(d).setCoulombFriction(0.0)
     with massless_quiet(Path(robot.urdf_path)):
