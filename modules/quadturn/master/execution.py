@@ -53,7 +53,9 @@ from quadturn.scenario import CTRL, PLANT, Scenario, ScenarioError, check_record
 ALWAYS_RECORDED = ("plant.pos", "plant.rpy", "ctrl.theta_b")
 """Recorded even when ``outputs.signals`` leaves them out (the summary's metrics need them)."""
 STRETCH_WALL_S = 0.1
-"""With a ``stop`` check, the wall time of a stretch of steps between two checks (aimed at, from the last rate)."""
+"""The wall time of a stretch of steps (aimed at, from the last rate): between two stretches the ``stop`` check runs
+and the process's other threads get the GIL, which the native loop holds (a Dask worker's heartbeats and its watch
+of its parent: a sweep killed with SIGKILL must not leave a worker running out a 300 s run)."""
 
 
 @dataclass
@@ -569,7 +571,7 @@ class Execution:
         next_prog = -(-k // progress_steps) * progress_steps if progress is not None else -1
         ck_steps = [*self.checkpoint_steps, -1]
         next_ck = ck_steps.pop(0)
-        stretch = 64 if stop is not None else n  # steps per stretch at most, adapted to STRETCH_WALL_S
+        stretch = 64  # steps per stretch at most, adapted to STRETCH_WALL_S
         clock = time.perf_counter
         try:
             while k < n:
@@ -598,9 +600,8 @@ class Execution:
                 k0, t0 = k, clock()
                 due = (n, next_ev, next_rec, next_prog, next_frame, next_ck, next_flush)
                 k, ps = steps(k, min(k + stretch, *(x for x in due if x > k)))
-                if stop is not None:
-                    rate = (k - k0) / max(clock() - t0, 1e-6)
-                    stretch = max(1, min(4 * stretch, int(rate * STRETCH_WALL_S)))
+                rate = (k - k0) / max(clock() - t0, 1e-6)
+                stretch = max(1, min(4 * stretch, int(rate * STRETCH_WALL_S)))
                 if ps:
                     if ps == PlantStatus.FELL:
                         return "fell", f"the robot fell at t = {k * h:.3f} s", k
