@@ -4,7 +4,9 @@ through a checkpoint), within the differences measured with the other detectors 
 closed-loop runs of 6 s take 20-60 s each on a loaded 2-core machine: marked slow."""
 
 import functools
+import gc
 import math
+import weakref
 from pathlib import Path
 
 import numpy as np
@@ -128,6 +130,20 @@ def test_a_box_gets_its_dart_shape_when_it_first_enters_the_collision_group(nati
     assert group.getNumShapeFrames() == 1 + len(second) + len(p._crop_robot)
     assert all(group.hasShapeFrame(p.terrain.bump_nodes[i]) for i in second)
     assert not any(group.hasShapeFrame(p.terrain.bump_nodes[i]) for i in first)
+
+
+@pytest.mark.parametrize("native", [True, False])
+def test_a_cropped_plant_is_freed_once_nothing_holds_it(native):
+    """Nothing keeps a cropped plant, its terrain or its DART world alive past the last reference (issue 30: with
+    native.c's ``make_box`` closing over the plant, a cycle through ctypes and numpy views that the garbage
+    collector cannot traverse kept every run's plant in a sweep's worker: 0.3-0.5 MB a run)."""
+    p = Plant(TerrainSpec.random(extent=5.0, seed=1), native=native)
+    assert p.native == native and p._st.crop_on
+    p.step()
+    refs = [weakref.ref(p), weakref.ref(p.terrain)]
+    del p
+    gc.collect()
+    assert [r() for r in refs] == [None, None]
 
 
 @pytest.mark.slow

@@ -384,15 +384,19 @@ def bind(plant, st: QtPlant) -> None:
 def _bind_crop(plant, st: QtPlant, dart: _Dart) -> None:
     """The cropped collision set's arrays for native.c's ``crop``: the grid's (:class:`~quadturn.plant.terrain.
     BoxGrid`, held by the plant), each built box's and the robot's shape frames, and ``make_box``, which builds a
-    box (:meth:`Terrain.node <quadturn.plant.terrain.Terrain.node>`) and stores its frame."""
+    box (:meth:`Terrain.node <quadturn.plant.terrain.Terrain.node>`) and stores its frame. ``make_box`` closes over
+    the terrain, not the plant: the plant holds it (through ``st``), and a cycle back to the plant through the
+    ctypes callback and the numpy views of ``st`` (which the garbage collector cannot traverse) kept every run's
+    plant and DART world alive (0.3-0.5 MB a run in a sweep's worker, issue 30)."""
     grid = plant._crop_grid
-    nodes, robot = plant.terrain.bump_nodes, plant._crop_robot
+    terrain = plant.terrain
+    nodes, robot = terrain.bump_nodes, plant._crop_robot
     plant._c_boxes = boxes = (_vp * len(nodes))(*[None if sn is None else dart.pointer(sn, "ShapeFrame")
                                                    for sn in nodes])
 
     def make_box(i: int) -> int | None:
         try:
-            boxes[i] = dart.pointer(plant.terrain.node(i), "ShapeFrame")
+            boxes[i] = dart.pointer(terrain.node(i), "ShapeFrame")
         except Exception:  # noqa: BLE001 - C cannot take a Python exception: the step reports DIVERGED
             return None
         return boxes[i]
