@@ -187,6 +187,19 @@ class _Dart:
         contact.restype, contact.argtypes = _vp, [_vp, ctypes.c_size_t]
         self.contact = contact
 
+    def group_pointer(self, group) -> int:
+        """The C++ pointer behind the collision group ``group`` (a class of :data:`_GROUP_TYPEINFO`, whose
+        type_info is resolved on first use)."""
+        cls = type(group).__name__
+        if cls not in _GROUP_TYPEINFO:
+            raise native.NativeUnavailable(f"no typeinfo for the collision group {cls}")
+        if cls not in self.typeinfo:
+            try:
+                self.typeinfo[cls] = ctypes.cast(getattr(self.lib, _GROUP_TYPEINFO[cls]), _vp).value
+            except AttributeError as e:
+                raise native.NativeUnavailable(f"dartpy lacks a symbol native.c needs: {e}") from None
+        return self.pointer(group, cls)
+
     def pointer(self, obj, cls: str) -> int:
         """The C++ pointer (as ``cls``) behind a dartpy object, through pybind11's cpp-conduit."""
         cap = self._capsule_new(self.typeinfo[cls], b"St9type_info", None)
@@ -239,9 +252,7 @@ class Renewal:
         group = cs.getCollisionGroup()
         if type(group).__name__ != "DARTCollisionGroup":
             raise native.NativeUnavailable(f"the collision group is a {type(group).__name__}, not DART's")
-        dart.typeinfo["DARTCollisionGroup"] = ctypes.cast(getattr(dart.lib, _GROUP_TYPEINFO["DARTCollisionGroup"]),
-                                                          _vp).value
-        self.group = dart.pointer(group, "DARTCollisionGroup")
+        self.group = dart.group_pointer(group)
         self.detector = dart.pointer(cs.getCollisionDetector(), "DARTCollisionDetector")
         self.solver = dart.pointer(cs, "ConstraintSolver")
         frames = plant._lcp_frames
@@ -349,18 +360,14 @@ def bind(plant, st: QtPlant) -> None:
     st.n_cache = 0
     if plant._st.lcp_reset or plant._st.crop_on:
         group = plant.world.getConstraintSolver().getCollisionGroup()
-        cls = type(group).__name__
-        if cls not in _GROUP_TYPEINFO:
-            raise native.NativeUnavailable(f"no typeinfo for the collision group {cls}")
+        st.lcp_group = st.crop_group = dart.group_pointer(group)
         try:
-            dart.typeinfo[cls] = ctypes.cast(getattr(dart.lib, _GROUP_TYPEINFO[cls]), _vp).value
             size = dart.lib[_GROUP_SIZE]
         except AttributeError as e:
             raise native.NativeUnavailable(f"dartpy lacks a symbol native.c needs: {e}") from None
         size.restype, size.argtypes = ctypes.c_size_t, [_vp]
-        st.lcp_group = st.crop_group = dart.pointer(group, cls)
         if size(st.lcp_group) != group.getNumShapeFrames():
-            raise native.NativeUnavailable(f"{cls} is not a CollisionGroup at the same address")
+            raise native.NativeUnavailable(f"{type(group).__name__} is not a CollisionGroup at the same address")
     if plant._st.lcp_reset:
         frames = plant._lcp_frames
         plant._c_lcp_frames = (_vp * len(frames))(*[dart.pointer(f, "ShapeFrame") for f in frames])
