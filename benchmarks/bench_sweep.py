@@ -15,11 +15,11 @@ With ``--study NAME`` (a shipped sweep or a sweep file; ``--limit N`` its first 
 robot), each run through its closed loop and probed every ``--probe-every`` simulated seconds with
 ``BARE`` bare steps from the current state (held torques; the state restored after), in wall and thread CPU time.
 Then the study on ``--workers`` workers of a fresh LocalCluster and of a separately started ``dask scheduler`` +
-``dask worker`` (the clock from submitting to the last row, the workers' start-up imports and FMU copy included;
-the cluster's own start printed beside). Floor = simulated seconds of all runs (from their rows) / (workers x the
-bare step's real-time factor); ratio = study / floor, in wall time and in the workers' CPU time (the sum of their
-processes' user + system time against the bare steps' CPU cost), the latter being what load from other processes
-distorts least.
+``dask worker`` (``--cluster localcluster`` or ``dask`` for one of them; the clock from submitting to the last
+row, the workers' start-up imports and FMU copy included; the cluster's own start printed beside).
+Floor = simulated seconds of all runs (from their rows) / (workers x the bare step's real-time factor); ratio =
+study / floor, in wall time and in the workers' CPU time (the sum of their processes' user + system time against
+the bare steps' CPU cost), the latter being what load from other processes distorts least.
 
     .venv/bin/python benchmarks/bench_sweep.py --study robustness --limit 120 [--set duration=60] [--workers 2]
 
@@ -99,6 +99,9 @@ def _remote(workers: int):
                 p.wait(timeout=60)
 
 
+CLUSTERS = {"LocalCluster": _local, "dask scheduler + worker": _remote}
+
+
 def measure(sweep_path: Path, workers: int, work: Path, cluster) -> tuple[float, int]:
     """Runs/s of the whole sweep on a fresh, warmed-up cluster of ``workers`` workers."""
     from quadturn.sweep.runner import run_sweep
@@ -173,7 +176,7 @@ def study(args) -> int:
     print(f"  bare DART world.step() of {min(args.sample, len(sweep.runs))} of its worlds ({probes} probes of "
           f"{BARE} steps, h = {h * 1e3:g} ms): {bare_wall * 1e6:.1f} µs wall, {bare_cpu * 1e6:.1f} µs CPU per step "
           f"(real-time factor {h / bare_wall:.1f} wall, {h / bare_cpu:.1f} CPU)", flush=True)
-    clusters = {"LocalCluster": _local, "dask scheduler + worker": _remote}
+    clusters = {name: c for name, c in CLUSTERS.items() if args.cluster in ("both", name.split()[0].lower())}
     with tempfile.TemporaryDirectory() as tmp:
         for name, cluster in clusters.items():
             t_start = time.perf_counter()
@@ -211,6 +214,8 @@ def main() -> int:
                     help="with --study: an extra override of every run (e.g. duration=20)")
     ap.add_argument("--workers", type=int, default=2, help="with --study: workers of each cluster")
     ap.add_argument("--sample", type=int, default=3, help="with --study: runs whose worlds' bare step is measured")
+    ap.add_argument("--cluster", choices=("both", "localcluster", "dask"), default="both",
+                    help="with --study: time the LocalCluster, the separately started scheduler, or both")
     ap.add_argument("--probe-every", type=float, default=1.0, help="with --study: simulated s between probes")
     args = ap.parse_args()
     if args.study:
@@ -220,7 +225,7 @@ def main() -> int:
     controller_fmu()
     print(f"sweep benchmark: {args.runs} runs of {args.duration:g} s (flat, modes 0-2), cores {os.cpu_count()}, "
           f"load average {os.getloadavg()[0]:.2f}", flush=True)
-    clusters = {"LocalCluster": _local, "dask scheduler + worker": _remote}
+    clusters = CLUSTERS
     best = {(c, w): 0.0 for c in clusters for w in (1, 2)}
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
