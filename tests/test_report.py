@@ -94,3 +94,51 @@ def test_figures_are_what_plotly_validates_them_into(run_dir):
         assert json.loads(plotly.io.to_json(again, validate=False)) == json.loads(
             plotly.io.to_json(spec, validate=False)), make.__name__
         assert len(spec["data"]) > 2, make.__name__
+
+
+class _CutShort:
+    """A file whose first write stops half-way and fails, as on a full disk or at a kill."""
+
+    def __init__(self, f):
+        self.f = f
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.f.close()
+
+    def write(self, data: bytes) -> int:
+        import errno
+        import os
+
+        self.f.write(data[: len(data) // 2])
+        self.f.flush()
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+
+@pytest.mark.parametrize("build", ["build", "build_replay"])
+def test_a_report_write_cut_short_leaves_the_old_page_or_none(run_dir, tmp_path, monkeypatch, build):
+    """report.html and a replay page go through a temporary file renamed into place: a write that fails half-way
+    leaves the page that was there, or none, and no partial file beside it; a write that completes replaces it."""
+    import os
+
+    from quadturn import resources
+
+    make = getattr(report, build)
+    runs = [report.load_run(run_dir)]
+    page = tmp_path / "page.html"
+    real = os.fdopen
+    with monkeypatch.context() as m:
+        m.setattr(resources.os, "fdopen", lambda fd, *a, **k: _CutShort(real(fd, *a, **k)))
+        with pytest.raises(OSError):
+            make(runs, page)
+        assert list(tmp_path.iterdir()) == []
+        page.write_bytes(b"the old page")
+        with pytest.raises(OSError):
+            make(runs, page)
+        assert list(tmp_path.iterdir()) == [page] and page.read_bytes() == b"the old page"
+    make(runs, page)
+    assert list(tmp_path.iterdir()) == [page]
+    got = page.read_bytes()
+    assert got.startswith(b"<!DOCTYPE html>") and got.endswith(b"</html>\n") and len(got) > 500_000

@@ -59,10 +59,12 @@ def test_the_console_reads_field_docstrings_for_quadturn_schema_only():
 
 COLLECTOR = """
 import gc, json, sys
+from quadturn import console
 from quadturn.console import main
 sys.argv = ["quadturn", *sys.argv[1:]]
 seen = []
 gc.callbacks.append(lambda phase, info: seen.append(phase) if phase == "start" else None)
+console.FAST_EXIT = ()  # the process goes on after main() to print what it saw
 code = main()
 print(json.dumps([code, gc.isenabled(), gc.get_freeze_count() > 0, len(seen) > 0]))
 """
@@ -259,3 +261,84 @@ def test_an_fmu_whose_description_changed_is_parsed_again(tmp_path, monkeypatch)
     new = read_description(fmu)
     assert new.modelName == "rebuilt in place" and new.guid == old.guid
     assert len(_entries(tmp_path / "cache")) == 2
+
+
+def test_quadturn_list_reads_each_description_without_deriving_a_robot():
+    """``quadturn list`` shows each shipped scenario's description, the one its validated scenario has (base
+    merged in), without validating it: no robot is derived, so neither DART nor the plant is imported."""
+    probe = ("import json, sys\nfrom quadturn.console import main\nsys.argv = ['quadturn', 'list']\ncode = main()\n"
+             "print(json.dumps([code, sorted(m for m in sys.modules if m.partition('.')[0] in ('dartpy', 'fmpy')), "
+             "'quadturn.plant' in sys.modules]))")
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert json.loads(out.stdout.splitlines()[-1]) == [0, [], False]
+    shown = {line.split(None, 1)[0]: line.split(None, 1)[1] for line in out.stdout.splitlines()
+             if line.startswith("  ") and len(line.split(None, 1)) == 2}
+    listed = [p for p, _ in scenario.shipped()]
+    assert len(listed) >= 5
+    for path in listed:
+        assert shown[path.stem] == scenario.load(path).description != ""
+
+
+EXIT = """
+import atexit, ctypes, os, sys, threading, time
+from quadturn import console
+sys.argv = ["quadturn", *sys.argv[1:]]
+
+
+class Teardown:
+    def __del__(self, write=os.write):  # late in the teardown, when the module's globals are gone
+        write(2, b"interpreter teardown\\n")
+
+
+held = Teardown()
+atexit.register(lambda: print("atexit function ran"))
+ctypes.CDLL(None).printf(b"printed by C\\n")  # stdout is a pipe: held in C's buffer until it is flushed
+if "--thread" in sys.argv:
+    sys.argv.remove("--thread")
+    threading.Thread(target=lambda: (time.sleep(0.5), print("thread done", flush=True))).start()
+sys.exit(console.main())
+"""
+
+
+def _exit_probe(tmp_path, *argv):
+    scratch = tmp_path / "tmp"
+    scratch.mkdir(exist_ok=True)
+    import os
+
+    out = subprocess.run([sys.executable, "-c", EXIT, *argv], capture_output=True, text=True, timeout=300,
+                         env={**os.environ, "TMPDIR": str(scratch)})
+    return out, sorted(p.name for p in scratch.iterdir())
+
+
+def test_quadturn_run_ends_without_the_teardown_once_its_output_is_out(tmp_path):
+    """``quadturn run`` skips the interpreter's teardown (:func:`quadturn.console.fast_exit`) but not what it does
+    for the output: the exit code (0, and 2 for bad input), Python's and C's buffered output, the atexit functions
+    (its scratch folder under $TMPDIR removed) and the run folder's files all as an ordinary exit leaves them."""
+    out, left = _exit_probe(tmp_path, "run", "flat_turn", "--duration", "0.05", "--quiet", "--out",
+                            str(tmp_path / "run"))
+    assert out.returncode == 0, out.stderr
+    lines = out.stdout.splitlines()
+    assert "printed by C" in lines and left == []  # C's buffer and Python's are flushed in no set order
+    lines.remove("printed by C")
+    assert len(lines) == 3 and lines[0].startswith("flat_turn: completed") and lines[2] == "atexit function ran"
+    assert lines[1] == f"wrote {tmp_path / 'run'}/ (timeseries.csv, columns.json, summary.json, report.html)"
+    assert "interpreter teardown" not in out.stderr  # the teardown was skipped
+    rows = (tmp_path / "run" / "timeseries.csv").read_text().splitlines()
+    assert len(rows) == 1 + 5 and rows[-1].startswith("0.040000,")  # 0.05 s at the 10 ms interval: t = 0..0.04
+    assert json.loads((tmp_path / "run" / "summary.json").read_text())["steps"] == 50
+    assert (tmp_path / "run" / "report.html").read_bytes().endswith(b"</body></html>\n")
+
+    out, left = _exit_probe(tmp_path, "run", str(tmp_path / "missing.yaml"), "--quiet")
+    assert out.returncode == 2 and out.stderr.startswith("quadturn: error: ") and left == []
+    assert set(out.stdout.splitlines()) == {"atexit function ran", "printed by C"}
+
+
+def test_quadturn_run_exits_the_ordinary_way_while_another_thread_runs(tmp_path):
+    """A thread still running when the command returns is waited for, as the interpreter does: the ordinary exit,
+    with its teardown."""
+    out, left = _exit_probe(tmp_path, "--thread", "run", "flat_turn", "--duration", "0.05", "--quiet", "--no-report",
+                            "--out", str(tmp_path / "run"))
+    assert out.returncode == 0, out.stderr
+    assert {"thread done", "atexit function ran", "printed by C"} <= set(out.stdout.splitlines()) and left == []
+    assert "interpreter teardown" in out.stderr

@@ -1,7 +1,8 @@
 """The ``quadturn`` console script. Its first lines make SIGINT and SIGTERM interrupts (KeyboardInterrupt), before
 anything heavy is imported, so that a Ctrl-C or a SIGTERM in any phase (start-up, set-up, running, writing) ends
 the command with one line and exit 130; the commands themselves are :mod:`quadturn.cli`. The garbage collector
-waits for the end of the start-up (:func:`start_up_done`); numpy's OpenBLAS gets one thread (:func:`one_blas_thread`).
+waits for the end of the start-up (:func:`start_up_done`); numpy's OpenBLAS gets one thread (:func:`one_blas_thread`);
+``quadturn run`` ends without the interpreter's teardown once its output is out (:func:`fast_exit`).
 Importing this module changes nothing (worker processes spawned by the command import the script again as
 ``__mp_main__``)."""
 
@@ -59,9 +60,51 @@ def main() -> int:
         quadturn.FIELD_DOCSTRINGS = sys.argv[1:2] == ["schema"]  # only its JSON Schema shows them
         from quadturn import cli
 
-        return cli.main()
+        code = cli.main()
     except KeyboardInterrupt:  # before the commands' own handling (importing, parsing the options)
         for s in SIGNALS:
             signal.signal(s, signal.SIG_IGN)
         print("quadturn: interrupted (nothing written)", file=sys.stderr)
         return 130
+    if sys.argv[1:2] in FAST_EXIT:
+        fast_exit(code)
+    return code
+
+
+FAST_EXIT = (["run"],)
+"""The commands whose process ends through :func:`fast_exit`: ``quadturn run`` has written its folder (staged, each
+file closed, then renamed into place) and printed its lines when :func:`quadturn.cli.main` returns."""
+
+
+def fast_exit(code: int) -> None:
+    """End the process with ``code`` now, without the interpreter's teardown (freeing each of the hundreds of
+    thousands of objects the start-up made, DART's and the FMU's libraries unloaded: 20-30 ms of a 1 s run). What
+    the teardown does for the command's output is done first: stdout and stderr flushed, the functions registered
+    with :mod:`atexit` run (quadturn's scratch folder removed, logging's and the libraries' own, ``weakref.finalize``
+    callbacks), then C's stdio buffers flushed (``fflush(NULL)``: what DART or an FMU printed through ``printf`` or
+    ``std::cout``). Returns, leaving the ordinary exit to do it all, while another Python thread is alive (the
+    interpreter would wait for it) or when a flush fails (the ordinary exit reports it)."""
+    import atexit
+    import threading
+
+    if threading.active_count() > 1:
+        return
+    try:
+        _flush()
+    except (OSError, ValueError):
+        return
+    atexit._run_exitfuncs()  # and clears them: the ordinary exit, if it still comes, does not run them again
+    try:
+        _flush()
+        import ctypes
+
+        ctypes.CDLL(None).fflush(None)
+    except (OSError, ValueError):
+        return
+    os._exit(code)
+
+
+def _flush() -> None:
+    for stream in (sys.stdout, sys.stderr):
+        if stream is not None:
+            stream.flush()

@@ -25,6 +25,7 @@ from pydantic import BaseModel, ConfigDict, ValidationError
 
 from quadturn import metrics, replay
 from quadturn.files import HTML_HEAD
+from quadturn.resources import write_atomic
 
 COLORS = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2", "#17becf")
 LEGS = ("LF", "RF", "LH", "RH")
@@ -462,7 +463,8 @@ def plotlyjs() -> bytes:
 def build(runs: list[Run], path: str | Path, title: str | None = None) -> Path:
     """Write the self-contained report of ``runs`` to ``path``: the page's text around plotly.js, and plotly.js's
     own bytes between them (one page string would be copied and encoded whole, its 6 MB widened to 2 bytes a
-    character by the first non-ASCII one)."""
+    character by the first non-ASCII one), through a temporary file renamed into place
+    (:func:`~quadturn.resources.write_atomic`): a write that fails or is cut short leaves the old page or none."""
     import plotly.io
 
     path = Path(path)
@@ -498,22 +500,20 @@ def build(runs: list[Run], path: str | Path, title: str | None = None) -> Path:
         f"a turning radius needs a window of at least {metrics.MIN_WINDOW_PERIODS} gait periods in which the heading "
         f"turned at least {metrics.MIN_ARC_DEG:g}°, the drifts a straight trot. Definitions: quadturn.metrics.</p>"
     )
-    with path.open("wb") as f:
-        for part in (head.encode(), plotlyjs(), body.encode(), panel.encode(), *(d.encode() for d in divs),
-                     b"</body></html>\n"):
-            f.write(part)
+    write_atomic(path, (head.encode(), plotlyjs(), body.encode(), panel.encode(), *(d.encode() for d in divs),
+                        b"</body></html>\n"))
     return path
 
 
 def build_replay(runs: list[Run], path: str | Path, title: str | None = None) -> Path:
-    """Write only the 3D replay of ``runs`` (self-contained, no plots) to ``path``; ValueError when no run has
-    replay frames."""
+    """Write only the 3D replay of ``runs`` (self-contained, no plots) to ``path``, atomically as :func:`build`;
+    ValueError when no run has replay frames."""
     replayed = _replayed(runs)
     if not replayed:
         raise ValueError("no replay frames (replay.npz) in these runs: rerun them with outputs.replay_rate > 0")
     path = Path(path)
-    path.write_text(replay.page(replayed, title or ("quadturn replay: " + ", ".join(r.label for r in runs))),
-                    encoding="utf-8")
+    write_atomic(path, replay.page(replayed, title or ("quadturn replay: " + ", ".join(r.label for r in runs)))
+                 .encode("utf-8"))
     return path
 
 

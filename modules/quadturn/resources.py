@@ -14,6 +14,7 @@ import hashlib
 import os
 import shutil
 import tempfile
+from collections.abc import Iterable
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -107,16 +108,18 @@ def default_mode(folder: bool = False) -> int:
     return (0o777 if folder else 0o666) & ~mask
 
 
-def write_atomic(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` through a unique temporary file beside it, renamed into place: readers (other
-    processes, Dask workers) see the old file or the whole new one, and a failed write leaves nothing behind. The
-    file gets the mode of a new file (:func:`default_mode`), not mkstemp's 0600."""
+def write_atomic(path: Path, data: bytes | Iterable[bytes]) -> None:
+    """Write ``data`` (bytes, or its parts in order: a large page is not joined first) to ``path`` through a
+    unique temporary file beside it, closed, then renamed into place: readers (other processes, Dask workers) see
+    the old file or the whole new one, and a failed or interrupted write leaves nothing behind. The file gets the
+    mode of a new file (:func:`default_mode`), not mkstemp's 0600."""
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
     try:
         os.fchmod(fd, default_mode())
         with os.fdopen(fd, "wb") as f:
-            f.write(data)
+            for part in (data,) if isinstance(data, bytes | bytearray | memoryview) else data:
+                f.write(part)
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):

@@ -1005,16 +1005,18 @@ def find(arg: str | Path, kind: str = "scenario") -> Path:
 
 
 def shipped() -> list[tuple[Path, str]]:
-    """(path, description) of every shipped scenario (files starting with ``_`` are bases, not listed)."""
+    """(path, description) of every shipped scenario (files starting with ``_`` are bases, not listed): the
+    ``description`` of the file with its base merged in, read without validating the scenario (``quadturn run``
+    does, and the tests check every shipped one), so that listing them derives no robot and imports no DART."""
     out = []
     for path in sorted(shipped_dir().glob("*.yaml")):
         if path.name.startswith("_"):
             continue
         try:
-            desc = load(path).description
+            desc = read_yaml(path).get("description", "")
         except ScenarioError as e:
             desc = f"(invalid: {e.message})"
-        out.append((path, desc))
+        out.append((path, desc if isinstance(desc, str) else str(desc)))
     return out
 
 
