@@ -296,7 +296,12 @@ atexit.register(lambda: print("atexit function ran"))
 ctypes.CDLL(None).printf(b"printed by C\\n")  # stdout is a pipe: held in C's buffer until it is flushed
 if "--thread" in sys.argv:
     sys.argv.remove("--thread")
-    threading.Thread(target=lambda: (time.sleep(0.5), print("thread done", flush=True))).start()
+    def outlive_main():  # until the interpreter's exit marks the main thread stopped, before it joins this one
+        while threading.main_thread().is_alive():
+            time.sleep(0.01)
+        print("thread done", flush=True)
+
+    threading.Thread(target=outlive_main).start()
 sys.exit(console.main())
 """
 

@@ -78,16 +78,18 @@ file closed, then renamed into place) and printed its lines when :func:`quadturn
 
 def fast_exit(code: int) -> None:
     """End the process with ``code`` now, without the interpreter's teardown (freeing each of the hundreds of
-    thousands of objects the start-up made, DART's and the FMU's libraries unloaded: 20-30 ms of a 1 s run). What
-    the teardown does for the command's output is done first: stdout and stderr flushed, the functions registered
-    with :mod:`atexit` run (quadturn's scratch folder removed, logging's and the libraries' own, ``weakref.finalize``
-    callbacks), then C's stdio buffers flushed (``fflush(NULL)``: what DART or an FMU printed through ``printf`` or
-    ``std::cout``). Returns, leaving the ordinary exit to do it all, while another Python thread is alive (the
-    interpreter would wait for it) or when a flush fails (the ordinary exit reports it)."""
+    thousands of objects the start-up made, then the C libraries' exit handlers and C++ static destructors: 20-30
+    ms of a 1 s run). What the teardown does for the command's output is done first: stdout and stderr flushed,
+    the functions registered with :mod:`atexit` run (quadturn's scratch folder removed, logging's and the
+    libraries' own, ``weakref.finalize`` callbacks), then C's stdio buffers flushed (``fflush(NULL)``: what DART or
+    an FMU printed through ``printf`` or ``std::cout``). Nothing of a run is written through a destructor: its
+    files are closed and renamed into place before :func:`quadturn.cli.main` returns. Returns, leaving the
+    ordinary exit to do it all, while another Python thread is alive (the interpreter would wait for it) or when
+    a flush fails (the ordinary exit reports it)."""
     import atexit
     import threading
 
-    if threading.active_count() > 1:
+    if threading.active_count() > 1 or not isinstance(code, int):
         return
     try:
         _flush()
