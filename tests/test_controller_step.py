@@ -362,3 +362,52 @@ def test_ellipse_centre_shifts_every_foot_target_by_the_scheduled_c1():
     np.testing.assert_allclose(shift[:, 1::3], 0.0, atol=1e-12)
     paper = run(1.0, {"foot_x_slope": 0.3})  # at the paper's stride the slope changes nothing
     np.testing.assert_array_equal(col(paper, "foot_ref"), col(run(1.0), "foot_ref"))
+
+
+def _pitched(pitch):
+    """synthetic_inputs with the trunk held at ``pitch`` (rad)."""
+    def inputs(t):
+        u = synthetic_inputs(t)
+        u[_slice("input", "rpy")][1] = pitch
+        return u
+    return inputs
+
+
+def test_pitch_level_integrates_the_pitch_after_the_start_up_and_is_bounded():
+    """A trunk held 0.05 rad nose-down: the levelling lift pitch_level / T * integral of the pitch (from the end of
+    period 1) lowers the fore feet and raises the hind ones by 0.5 h times it, up to PITCH_LEVEL_MAX = 0.1."""
+    from quadturn.controller.step import PITCH_LEVEL_MAX
+
+    off = run(3.0, {"pitch_level": 0.0}, inputs=_pitched(0.05))
+    on = run(3.0, {"pitch_level": 2.0}, inputs=_pitched(0.05))
+    t = np.arange(len(on)) * DT
+    level = np.minimum(2.0 * 0.05 * np.maximum(np.round((t - 1.0) / DT) + 1.0, 0.0) * DT, PITCH_LEVEL_MAX)
+    dz = col(on, "foot_ref")[:, 2::3] - col(off, "foot_ref")[:, 2::3]
+    h = params.defaults()["body_length"]
+    np.testing.assert_allclose(dz, np.outer(0.5 * h * level, [-1.0, -1.0, 1.0, 1.0]), atol=1e-12)
+    assert dz[-1, 0] == pytest.approx(-0.5 * h * 0.1, abs=1e-12) and np.all(dz[: int(1.0 / DT) - 1] == 0.0)
+
+
+def test_load_feed_forward_is_the_legs_jacobian_transpose_times_its_share_of_the_weight():
+    """With the PD off (kp = kd = 0) the torques are the feed-forward alone: J(q)^T f per leg, f = -w_i load_ff m g
+    R^T e_z, w_i the leg's stance weight over the legs' sum (at least 1); checked against numpy's complex-step
+    Jacobian of the leg and the stance weight computed here."""
+    from quadturn.controller import kinematics
+
+    pv = {"load_ff": 0.5, "kp": (0.0,) * 3, "kd": (0.0,) * 3}
+    ys = run(1.0, pv)
+    p = params.defaults()
+    a = math.sin(trajectory.STANCE_BLEND)
+    q = np.array([0.0, 0.61, -1.22])
+    for k in range(0, len(ys), 37):
+        u = synthetic_inputs(k * DT)
+        roll, pitch = u[_slice("input", "rpy")][:2]
+        down = -np.array([-math.sin(pitch), math.sin(roll) * math.cos(pitch), math.cos(roll) * math.cos(pitch)])
+        psi = 2 * math.pi * col(ys, "phase")[k, 0] + np.array([-0.5, 0.5, 0.5, -0.5]) * math.pi
+        s = np.clip((a - np.cos(psi)) / (2 * a), 0.0, 1.0)
+        w = s * s * (3 - 2 * s)
+        for j, side in enumerate((1.0, -1.0, 1.0, -1.0)):
+            jac = kinematics.leg_jac(q, p["thigh"], p["shank"], p["abd_offset"], side)
+            f = 0.5 * p["mass"] * 9.81 * w[j] / max(w.sum(), 1.0) * down
+            np.testing.assert_allclose(col(ys, "tau")[k, 3 * j : 3 * j + 3], jac.T @ f, atol=1e-9)
+    assert np.all(run(0.3, {"kp": (0.0,) * 3, "kd": (0.0,) * 3})[:, _slice("output", "tau")] == 0.0)

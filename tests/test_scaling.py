@@ -64,8 +64,9 @@ def test_constants_are_the_shipped_values_over_their_groups():
     assert pi["shift_gain"] == pytest.approx(0.02 / (0.35 * big_l), rel=1e-15)
     assert pi["reflex_force"] == pytest.approx(20.0 / (m * G), rel=1e-15)
     assert pi["foot_x"] == pytest.approx(-0.0364 / leg, rel=1e-15)  # c1 at the default stride 0.1 m
-    for name in ("geo_gain", "pitch_gain", "comp_gain", "line_gain", "foot_x_slope"):
+    for name in ("geo_gain", "pitch_gain", "comp_gain", "line_gain", "foot_x_slope", "pitch_level", "load_ff"):
         assert pi[name] == SHIPPED[name]
+    assert SHIPPED["pitch_level"] == SHIPPED["load_ff"] == 0.0  # the trunk levelling and load feed-forward: off
 
 
 def test_half_size_robot_by_hand():

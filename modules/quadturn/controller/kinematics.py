@@ -77,6 +77,15 @@ def leg_ik(x, y, z, l1, l2, d, side, knee=-1.0, m=None, drop=0.0):
     return q0, q1, q2, clamped
 
 
+def leg_jacobian(q, l1, l2, d, side, drop=0.0):
+    """dp/dq (3x3 CasADi SX) of :func:`leg_fk` at the joint angles ``q`` (a 3-vector expression)."""
+    import casadi as ca
+
+    qs = ca.SX.sym("q", 3)
+    jac = ca.jacobian(ca.vertcat(*leg_fk(qs[0], qs[1], qs[2], l1, l2, d, side, drop=drop)), qs)
+    return ca.substitute(jac, qs, q)
+
+
 def leg_functions(l1, l2, d, side, knee=-1.0, drop=0.0):
     """CasADi Functions fk(q) -> p, ik(p) -> (q, clamped) and jac(q) -> dp/dq (3x3) for one leg with numeric
     geometry."""
@@ -85,7 +94,7 @@ def leg_functions(l1, l2, d, side, knee=-1.0, drop=0.0):
     q = ca.SX.sym("q", 3)
     p = ca.vertcat(*leg_fk(q[0], q[1], q[2], l1, l2, d, side, drop=drop))
     fk = ca.Function("leg_fk", [q], [p], ["q"], ["p"])
-    jac = ca.Function("leg_jac", [q], [ca.jacobian(p, q)], ["q"], ["J"])
+    jac = ca.Function("leg_jac", [q], [leg_jacobian(q, l1, l2, d, side, drop)], ["q"], ["J"])
     t = ca.SX.sym("p", 3)
     *qs, clamped = leg_ik(t[0], t[1], t[2], l1, l2, d, side, knee, drop=drop)
     ik = ca.Function("leg_ik", [t], [ca.vertcat(*qs), clamped], ["p"], ["q", "clamped"])

@@ -103,6 +103,8 @@ RULES: dict[str, Rule] = {
     "kd": Rule("m l sqrt(g l)", "joint damping: the same damping ratio kd/(2 sqrt(kp I)), I ~ m l^2"),
     "geo_gain": Rule("1", "gain on O_i = b/2 sin(phi_r - theta_b) of eq. 12, already a length of the robot"),
     "pitch_gain": Rule("1", "gain on the lift 0.5 h sin(pitch), already a length of the robot"),
+    "pitch_level": Rule("1", "pole per step period of the pitch integral: dimensionless"),
+    "load_ff": Rule("1", "fraction of the weight the stance legs' feed-forward carries: dimensionless"),
     "reflex_lift": Rule("l", "extra swing height: as h_f"),
     "reflex_force": Rule("m g", "contact force that marks an obstruction: the same fraction of the weight"),
     "comp_threshold": Rule("1/L", "a curvature (Fig. 15): the radii are in units of L"),

@@ -61,6 +61,8 @@ from quadturn.robot import FORE, LEGS, SIDE
 from quadturn.varspec import VariableTable
 
 ROLL_TICKS = round(ROLL_SAMPLE / DT)
+PITCH_LEVEL_MAX = 0.1
+"""Bound of the trunk-levelling term pitch_level / T * integral of the pitch (rad, as the pitch term's sin(pitch))."""
 POSE_HISTORY = 4
 """Step periods in the window of the displayed radius estimate r_est (per-period arc and heading change kept)."""
 COMP_START = 1
@@ -99,6 +101,7 @@ STATE = (
     ("lift", 4, 0.0),
     ("blocked", 4, 0.0),
     ("qref_prev", 12, 0.0),
+    ("pitch_int", 1, 0.0),
 )
 """Internal state x: (name, size, initial value); geo_w starts at 1 in the proposed mode and 0 otherwise."""
 
@@ -288,9 +291,25 @@ def ctrl_step(knees: tuple[float, ...] = KNEES_BACK, hip_drop: float = 0.0) -> c
     m_shift = enable * _retarget(s, nx, "m", shift_to, DT * updates / period,
                                  allowed=ca.logic_or(sampled, ca.logic_not(comp_on)))
 
+    # Trunk levelling (added to the paper, all modes; off with pitch_level = 0): the integral of the pitch after the
+    # start-up ramp, whose lift pitch_level / T * integral adds to the pitch term's sin(pitch), bounded to
+    # PITCH_LEVEL_MAX (anti-windup).
+    i_pitch = PITCH_LEVEL_MAX * period / ca.fmax(P["pitch_level"], 1e-12)
+    nx["pitch_int"] = ca.fmin(ca.fmax(s["pitch_int"] + ca.if_else(s["periods"] >= 1.0, pitch * DT, 0.0), -i_pitch),
+                              i_pitch)
+    level = P["pitch_level"] * nx["pitch_int"] / period
+    # Load feed-forward (added to the paper, all modes; off with load_ff = 0): each leg's share of the weight by its
+    # stance weight (1 in stance, 0 in swing, a cubic across touch-down and lift-off), gravity in the trunk frame.
+    psis = [2.0 * math.pi * phase + trajectory.TROT_PHASE[leg] for leg in LEGS]
+    stance_w = [trajectory.stance_weight(psi) for psi in psis]
+    share = ca.fmax(sum(stance_w), 1.0)
+    g_trunk = ca.vertcat(-ca.sin(pitch), ca.sin(roll) * ca.cos(pitch), ca.cos(roll) * ca.cos(pitch))
+    weight = P["load_ff"] * P["mass"] * constants.GRAVITY
+
     # Per leg: impedance, trajectory, steering, posture offsets, inverse kinematics.
     reflex = ca.if_else(mode == MODE_PROPOSED, P["reflex_lift"], 0.0)
     delta_n, ddelta_n, k_imp, q_ref, foot_ref, steer, clamped, lift_n, blocked_n = [], [], [], [], [], [], [], [], []
+    tau_ff = []
     for j, leg in enumerate(LEGS):
         side, fore = SIDE[leg], FORE[leg]
         k_var = impedance.variable_stiffness(P["imp_K"], P["imp_vsz"], P["imp_isz"], roll, roll_ref, side,
@@ -298,7 +317,7 @@ def ctrl_step(knees: tuple[float, ...] = KNEES_BACK, hip_drop: float = 0.0) -> c
         k_i = ca.if_else(mode >= MODE_VARIABLE, k_var, P["imp_K"])
         b_i = impedance.critical_damping(P["imp_M"], k_i)
         dl, ddl = impedance.admittance_step(s["delta"][j], s["ddelta"][j], i["f_n"][j], P["imp_M"], k_i, b_i, DT)
-        psi = 2.0 * math.pi * phase + trajectory.TROT_PHASE[leg]
+        psi = psis[j]
         stride_i = amp * turning.leg_stride(P["stride"], kappa, b, side)
         c2 = side * d
         c1 = constants.ellipse_centre(P["foot_x"], P["foot_x_slope"], P["stride"])
@@ -310,8 +329,10 @@ def ctrl_step(knees: tuple[float, ...] = KNEES_BACK, hip_drop: float = 0.0) -> c
         phi = turning.leg_steer(kappa, h, b, fore, side)
         rx, ry, rz = turning.rotate_z(phi, fx - c1, fy - c2 - m_shift, fz)
         rx, ry = rx + c1, ry + c2 + m_shift
-        rz = rz + dl + side * o_geo - fore * P["pitch_gain"] * 0.5 * h * ca.sin(pitch)
+        rz = rz + dl + side * o_geo - fore * P["pitch_gain"] * 0.5 * h * ca.sin(pitch) - fore * 0.5 * h * level
         q0, q1, q2, cl = kinematics.leg_ik(rx, ry, rz, P["thigh"], P["shank"], d, side, knees[j], drop=hip_drop)
+        jac = kinematics.leg_jacobian(i["q"][3 * j : 3 * j + 3], P["thigh"], P["shank"], d, side, drop=hip_drop)
+        tau_ff.append(jac.T @ (-weight * stance_w[j] / share * g_trunk))
         delta_n.append(dl)
         ddelta_n.append(ddl)
         k_imp.append(k_i)
@@ -329,7 +350,8 @@ def ctrl_step(knees: tuple[float, ...] = KNEES_BACK, hip_drop: float = 0.0) -> c
     dq_ref = ca.if_else(started, (q_ref - s["qref_prev"]) / DT, ca.DM.zeros(12))
     nx["qref_prev"] = q_ref
     kp, kd, tmax = (ca.repmat(P[k], 4, 1) for k in ("kp", "kd", "tau_max"))
-    tau = ca.fmin(ca.fmax(kp * (q_ref - i["q"]) + kd * (dq_ref - i["dq"]), -tmax), tmax)
+    pd = kp * (q_ref - i["q"]) + kd * (dq_ref - i["dq"])
+    tau = ca.fmin(ca.fmax(ca.if_else(P["load_ff"] > 0.0, pd + ca.vertcat(*tau_ff), pd), -tmax), tmax)
 
     x_next = ca.vertcat(*[nx[name] for name, _, _ in STATE])
     y = {

@@ -52,6 +52,17 @@ def pbar(psi, foot_height):
     return foot_height * _lift_profile(psi) - 0.5 * foot_height * ca.cos(psi)
 
 
+STANCE_BLEND = 0.3
+"""Half-width (rad of psi) of the cubic stance weight around touch-down and lift-off."""
+
+
+def stance_weight(psi):
+    """1 in stance (cos psi < 0), 0 in swing, a cubic in cos(psi) over |psi -+ pi/2| < STANCE_BLEND (the load
+    feed-forward's share of a leg)."""
+    a = math.sin(STANCE_BLEND)
+    return smoothstep((a - ca.cos(psi)) / (2.0 * a))
+
+
 REFLEX_START = 0.2
 """Phase (rad of psi) after lift-off from which a contact force on a swinging foot counts as an obstruction (the
 foot has unloaded by then; the blend around lift-off is BLEND wide)."""

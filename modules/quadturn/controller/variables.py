@@ -55,6 +55,7 @@ INPUTS = (
 PARAMETERS = (
     _par("body_length", "m", _R.body_length, "h: fore-to-hind foot distance (4WS, eq. 4)", 0.05, 5.0),
     _par("body_width", "m", _R.body_width, "b: left-to-right foot distance (eqs. 4-6, 12)", 0.05, 5.0),
+    _par("mass", "kg", _R.total_mass, "m: the robot's total mass (the load feed-forward's weight)", 0.01, 1e4),
     _par("hip_x", "m", _R.hip_x, "|x| of the abduction joints in the trunk frame", 0.0, 2.0),
     _par("hip_y", "m", _R.hip_y, "|y| of the abduction joints in the trunk frame", 0.0, 2.0),
     _par("abd_offset", "m", _R.abd_offset, "Lateral offset abduction axis to hip pitch joint", 0.0, 1.0),
@@ -104,6 +105,12 @@ PARAMETERS = (
          size=3),
     _par("pitch_gain", "1", 0.5511, "Gain of the pitch leg-height compensation (added to the paper, all modes)",
          0.0, 10.0, variability="tunable"),
+    _par("pitch_level", "1", 0.0, "Pole per step period of the trunk-levelling integral on pitch (added to the "
+         "paper, all modes): the pitch lift of pitch_gain grows by pitch_level / T times the integral of the pitch; "
+         "0 = off", 0.0, 2.0, variability="tunable"),
+    _par("load_ff", "1", 0.0, "Stance-leg load feed-forward (added to the paper, all modes): the joint torques "
+         "J^T f of a foot force f carrying load_ff times the weight, shared by the legs in stance by the gait "
+         "phase; 0 = off", 0.0, 1.5, variability="tunable"),
     _par("reflex_lift", "m", 0.04, "Stumble reflex: extra swing height of a foot obstructed in its early swing "
          "(added to the paper, proposed mode only; 0 = off; 0.04 frees a foot pinned against a box face)",
          0.0, 0.2),
@@ -116,7 +123,7 @@ PARAMETERS = (
 GEOMETRY = {
     "body_length": lambda r: r.body_length, "body_width": lambda r: r.body_width, "hip_x": lambda r: r.hip_x,
     "hip_y": lambda r: r.hip_y, "abd_offset": lambda r: r.abd_offset, "thigh": lambda r: r.thigh,
-    "shank": lambda r: r.shank, "tau_max": lambda r: tuple(r.effort_limit[:3]),
+    "shank": lambda r: r.shank, "mass": lambda r: r.total_mass, "tau_max": lambda r: tuple(r.effort_limit[:3]),
 }
 """Parameters that are the robot's geometry and limits, read from its description."""
 
