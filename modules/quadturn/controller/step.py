@@ -2,7 +2,9 @@
 
 Composes the trajectory (eqs. 1-3, 7, 14), 4WS steering (eq. 4), differential stride (eqs. 5-7), banked roll
 (eq. 10), admittance / variable impedance (eqs. 11, 13), geometric roll compensation (eq. 12), the stepwise
-turning-error compensation (Figs. 15-16) and the leg inverse kinematics, then a saturated joint PD. Every branch,
+turning-error compensation (Figs. 15-16) and the leg inverse kinematics, then a saturated joint PD (with two
+balance terms added to the paper, off by default: a pitch integral, ``pitch_level``, and a stance-leg load
+feed-forward, ``load_ff``). Every branch,
 the controller mode included, is a ``casadi.if_else`` so the generated C holds the whole controller.
 
 Choices the paper leaves open, each documented where it is made:
@@ -292,14 +294,15 @@ def ctrl_step(knees: tuple[float, ...] = KNEES_BACK, hip_drop: float = 0.0) -> c
                                  allowed=ca.logic_or(sampled, ca.logic_not(comp_on)))
 
     # Trunk levelling (added to the paper, all modes; off with pitch_level = 0): the integral of the pitch after the
-    # start-up ramp, whose lift pitch_level / T * integral adds to the pitch term's sin(pitch), bounded to
-    # PITCH_LEVEL_MAX (anti-windup).
+    # start-up ramp, whose lift pitch_level / T * integral adds to the pitch term's sin(pitch) on z̄ of eq. (3),
+    # bounded to PITCH_LEVEL_MAX (anti-windup).
     i_pitch = PITCH_LEVEL_MAX * period / ca.fmax(P["pitch_level"], 1e-12)
     nx["pitch_int"] = ca.fmin(ca.fmax(s["pitch_int"] + ca.if_else(s["periods"] >= 1.0, pitch * DT, 0.0), -i_pitch),
                               i_pitch)
     level = P["pitch_level"] * nx["pitch_int"] / period
-    # Load feed-forward (added to the paper, all modes; off with load_ff = 0): each leg's share of the weight by its
-    # stance weight (1 in stance, 0 in swing, a cubic across touch-down and lift-off), gravity in the trunk frame.
+    # Load feed-forward (added to the paper, all modes; off with load_ff = 0): J(q)^T f added to the joint PD, f each
+    # leg's share of load_ff m g along gravity in the trunk frame, the share its stance weight over the legs' sum
+    # (1 in the stance of eqs. (1)-(3), 0 in swing, a cubic across touch-down and lift-off).
     psis = [2.0 * math.pi * phase + trajectory.TROT_PHASE[leg] for leg in LEGS]
     stance_w = [trajectory.stance_weight(psi) for psi in psis]
     share = ca.fmax(sum(stance_w), 1.0)
