@@ -267,3 +267,29 @@ def test_a_run_gives_the_same_bytes_first_and_after_other_runs_in_one_worker(tmp
     (csv_a, sum_a), (csv_b, _), (csv_c, sum_c) = map(files, rows)
     assert csv_a == csv_c and sum_a == sum_c
     assert csv_a != csv_b and len(csv_a) > 10_000
+
+
+def _profile_state(dask_worker) -> tuple[bool, int]:
+    import dask
+
+    return dask.config.get("distributed.worker.profile.enabled"), len(dask_worker.profile_history)
+
+
+def test_quadturns_local_cluster_runs_its_workers_without_the_profiler():
+    """distributed's profiler keeps a call tree of the running task per second for 1000 s (issue 30: a study's
+    workers grew by it): the workers of the LocalCluster ``connect`` makes have it off and record no profile
+    over a task longer than its 1 s cycle, while this process's dask configuration stays as it was."""
+    import dask
+    import distributed  # noqa: F401  (adds its defaults to dask's configuration)
+
+    from quadturn.sweep.runner import connect
+
+    before = dask.config.get("distributed.worker.profile.enabled")
+    client, cluster = connect(1)
+    try:
+        assert client.submit(time.sleep, 1.5, pure=False).result() is None
+        assert list(client.run(_profile_state).values()) == [(False, 0)]
+    finally:
+        client.close()
+        cluster.close()
+    assert dask.config.get("distributed.worker.profile.enabled") == before

@@ -371,7 +371,13 @@ def connect(workers: int | None = None, scheduler: str | None = None, security=N
     only until their processes exist, and a SIGINT or SIGTERM while they start raises KeyboardInterrupt here at
     once, instead of being lost or interrupting distributed half-way; the cluster is then closed as soon as it
     is up. Its workers log only CRITICAL records: a run's error is its row, and a worker closed while the
-    scheduler goes printed heartbeat errors into the command's stderr."""
+    scheduler goes printed heartbeat errors into the command's stderr.
+
+    The LocalCluster's workers run without distributed's statistical profiler
+    (``distributed.worker.profile.enabled``, passed on by each nanny): every second it stores the running task's
+    call tree twice (all tasks, per task prefix), keeping ``distributed.admin.low-level-log-length`` (1000) of
+    each: about 58 kB a second for quadturn's runs, so a worker grew by up to about 55 MB over its first 1000 s
+    (issue 30). Workers of a separately started cluster keep their own configuration."""
     import multiprocessing
     import threading
 
@@ -391,9 +397,10 @@ def connect(workers: int | None = None, scheduler: str | None = None, security=N
 
     def build() -> None:
         try:
-            built["cluster"] = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                            dashboard_address=":0", silence_logs=logging.CRITICAL,
-                                            security=security)
+            with dask.config.set({"distributed.worker.profile.enabled": False}):
+                built["cluster"] = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                                dashboard_address=":0", silence_logs=logging.CRITICAL,
+                                                security=security)
         except BaseException as e:  # handed to the caller
             built["error"] = e
 
