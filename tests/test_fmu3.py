@@ -68,8 +68,7 @@ class Slave3:
         return getattr(self.fmu.dll, fname)(self.fmu.component, *args)
 
     def close(self):
-        self.fmu.freeInstance()
-        self.fmu.freeLibrary()
+        self.fmu.freeInstance()  # unloads the library too
 
 
 def _vrs(names):
@@ -151,8 +150,7 @@ def _run(fmu, version, mode, n_steps, scalar=False, robot=None):
             s.doStep(k * DT, DT)
             rows[k] = s.getFloat64(outs, nValues=n_out)
     s.terminate()
-    s.freeInstance()
-    s.freeLibrary()
+    s.freeInstance()  # unloads the library too
     return rows
 
 
@@ -224,7 +222,8 @@ def test_directional_and_adjoint_derivatives_agree_and_match_finite_differences(
     nk, nu = sum(v.size for v in knowns), sum(v.size for v in unknowns)
     s = Slave3(ctrl3)
     try:
-        s.init({"mode": 2})
+        # the balance terms switched on: at their default of 0 each is off, a kink the derivative cannot see across
+        s.init({"mode": 2, "load_ff": 0.5, "pitch_level": 0.2})
         ins = [vrs[v.name] for v in TABLE.of("input")]
         for k in range(700):
             s.fmu.setFloat64(ins, list(ctrl_inputs(k * DT, robot)))
@@ -248,12 +247,14 @@ def test_directional_and_adjoint_derivatives_agree_and_match_finite_differences(
                 row_sum = np.array(s.fmu.getAdjointDerivative(uv, kv, [1.0] * nu, nSensitivity=nk))[offset + i]
                 assert row_sum == pytest.approx(col.sum(), rel=1e-12, abs=1e-12 * max(1.0, np.abs(col).sum()))
                 h = 1e-6 * max(1.0, abs(x0[offset + i]))
+                # central where the variable's range allows it, one-sided at a bound (a parameter at its min of 0)
+                ends = (min(x0[offset + i] + h, var.max), max(x0[offset + i] - h, var.min))
                 ys = []
-                for sign in (1, -1):
-                    s.fmu.setFloat64(kv, list(x0 + sign * h * seed))
+                for end in ends:
+                    s.fmu.setFloat64(kv, list(x0 + (end - x0[offset + i]) * seed))
                     ys.append(np.array(s.fmu.getFloat64(uv, nValues=nu)))
                 s.fmu.setFloat64(kv, list(x0))
-                fd = (ys[0] - ys[1]) / (2 * h)
+                fd = (ys[0] - ys[1]) / (ends[0] - ends[1])
                 np.testing.assert_allclose(col, fd, rtol=1e-3, atol=1e-3 * max(1.0, float(np.abs(col).max())),
                                            err_msg=var.name)
             offset += var.size

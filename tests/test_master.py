@@ -149,3 +149,19 @@ def test_fmu_parameter_checks(probe_fmu):
     bad["fmus"]["probe"]["parameters"] = {"u": 1.0}
     with pytest.raises(scenario.ScenarioError, match="not a parameter"):
         Execution(scenario.from_dict(bad))
+
+
+@pytest.mark.parametrize("fmi_version", [2, 3])
+def test_each_fmus_library_is_unloaded_exactly_once(tmp_path, monkeypatch, fmi_version):
+    """fmpy's freeInstance unloads the FMU's library; a second dlclose of the handle (quadturn's close did one after
+    it) reads the dynamic linker's freed link_map, and in a long-lived worker, once that memory is reused, corrupts
+    what lives there."""
+    import fmpy.fmi1
+
+    closed = []
+    real = fmpy.fmi1.freeLibrary
+    monkeypatch.setattr(fmpy.fmi1, "freeLibrary", lambda handle: (closed.append(handle), real(handle))[1])
+    probe = build_probe(tmp_path, fmi_version)
+    res = Execution(_scenario(probe, duration=0.01)).run()
+    assert res.status == "completed"
+    assert len(closed) == 2 and len(set(closed)) == 2, [hex(h) for h in closed]  # the probe's and the controller's

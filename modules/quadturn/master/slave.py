@@ -545,10 +545,16 @@ class Slave:
                 self.fmu.terminate()
             except Exception:
                 pass
+            # fmpy's freeInstance also unloads the library (fmpy 0.3.x: fmi2 and fmi3): a second dlclose of the
+            # same handle reads the dynamic linker's freed link_map and, once that memory is reused, unloads or
+            # corrupts whatever lives there; so the library is freed here only when freeInstance did not get there.
+            freed = False
             try:
                 self.fmu.freeInstance()
+                freed = True
             finally:
-                self.fmu.freeLibrary()
+                if not freed:
+                    self.fmu.freeLibrary()
         shutil.rmtree(self._dir, ignore_errors=True)
 
 
