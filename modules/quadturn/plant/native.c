@@ -209,11 +209,13 @@ static int code_of(qt_plant *p, const void *obj)
     return code;
 }
 
-/* Plant._contacts: accumulate the force on each foot and its normal part; returns whether the trunk touched. */
-static bool contacts(qt_plant *p, double acc[16])
+/* Plant._contacts: accumulate the force on each foot and its normal part; returns whether the trunk touched. In
+ * the same pass, each foot's first contact into first (NULL: none), which Plant._slip finds in a pass of its own. */
+static bool contacts(qt_plant *p, double acc[16], const void *first[NFEET])
 {
     bool trunk = false;
     for (int i = 0; i < 16; ++i) acc[i] = 0.0;
+    for (int b = 0; b < NFEET; ++b) first[b] = NULL;
     const void *res = p->api.last_collision(p->world);
     size_t n = p->api.num_contacts(res);
     for (size_t i = 0; i < n; ++i) {
@@ -228,6 +230,7 @@ static bool contacts(qt_plant *p, double acc[16])
         if (b == 4) {
             trunk = true;
         } else if (b < 4) {
+            if (first[b] == NULL) first[b] = c;
             double fx = f[0], fy = f[1], fz = f[2], *a = acc + 4 * b;
             a[0] += sign * fx;
             a[1] += sign * fy;
@@ -238,20 +241,11 @@ static bool contacts(qt_plant *p, double acc[16])
     return trunk;
 }
 
-/* Plant._slip: per foot, the tangential speed of its first contact's point (without one, of its sphere's lowest
- * point, normal +z); the output is 0 where contact is 0 and, with fric_on, the coefficient of its next step (static below the
- * stick speed, dynamic above it). Needs the outputs' foot_pos and foot_com. */
-static void slip(qt_plant *p)
+/* Plant._slip: per foot, the tangential speed of its first contact's point (first, from contacts; without one, of
+ * its sphere's lowest point, normal +z); the output is 0 where contact is 0 and, with fric_on, the coefficient of its
+ * next step (static below the stick speed, dynamic above it). Needs the outputs' foot_pos and foot_com. */
+static void slip(qt_plant *p, const void *const first[NFEET])
 {
-    const void *first[NFEET] = {NULL, NULL, NULL, NULL};
-    const void *res = p->api.last_collision(p->world);
-    size_t n = p->api.num_contacts(res);
-    for (size_t i = 0; i < n; ++i) {
-        const char *c = (const char *)p->api.contact(res, i);
-        int b = code_of(p, *(const void *const *)(c + p->contact_obj2));
-        if (b == 5) b = code_of(p, *(const void *const *)(c + p->contact_obj1));
-        if (b < 4 && first[b] == NULL) first[b] = c;
-    }
     static const double up[3] = {0.0, 0.0, 1.0};
     for (int b = 0; b < NFEET; ++b) {
         const double *com = p->foot_com + 3 * b, *foot = p->outputs + O_FOOT + 3 * b;
@@ -348,9 +342,10 @@ int qt_plant_refresh(qt_plant *p, int with_contacts)
         return DIVERGED;
     }
     double rpy[3], rate[3], acc[16];
+    const void *first[NFEET];
     rpy_from_rotvec(pl[0], pl[1], pl[2], rpy);
     rpy_rates(rpy[1], rpy[2], vl[0], vl[1], vl[2], rate);
-    bool trunk = with_contacts ? contacts(p, acc) : false;
+    bool trunk = with_contacts ? contacts(p, acc, first) : false;
     if (!with_contacts)
         for (int i = 0; i < 16; ++i) acc[i] = 0.0;
     for (int i = 0; i < 3; ++i) {
@@ -379,7 +374,7 @@ int qt_plant_refresh(qt_plant *p, int with_contacts)
             for (int i = 0; i < 3; ++i) foot[i] = m[i] * f[0] + m[4 + i] * f[1] + m[8 + i] * f[2] + m[12 + i];
         }
     }
-    if (with_contacts) slip(p);
+    if (with_contacts) slip(p, first);
     if (pl[5] < p->fall_height || fabs(rpy[0]) > p->fall_angle || fabs(rpy[1]) > p->fall_angle
         || (trunk && p->fall_on_trunk_contact))
         return FELL;
