@@ -322,6 +322,21 @@ static int resolve(const CsCore *core, const char *fname, unsigned int vr, Varia
     return 1;
 }
 
+/* resolve() of a value reference that resolve_all() accepted: the same first and count, without the checks (the
+ * calls that validate first and then commit look each reference up again). */
+static void resolved(const CsCore *core, unsigned int vr, int *first, int *count) {
+    if (!core->api->arrays) {
+        *first = (int)vr;
+        *count = 1;
+    } else if (vr == 0) {
+        *first = TIME_VR;
+        *count = 1;
+    } else {
+        *first = (int)MODEL_ARRAYS[vr - 1].first;
+        *count = MODEL_ARRAYS[vr - 1].size;
+    }
+}
+
 /* Resolve every value reference and check that they hold nvalues values in total. */
 static int resolve_all(const CsCore *core, const char *fname, const unsigned int vr[], size_t nvr, VariableType type,
                        size_t nvalues, const char *what) {
@@ -367,7 +382,7 @@ CsStatus cs_set(CsCore *core, const char *fname, const unsigned int vr[], size_t
     REQUIRE(values, fname);
     if (!resolve_all(core, fname, vr, nvr, type, nvalues, "values")) return CS_ERROR;
     for (i = 0, k = 0; i < nvr; i++) {
-        resolve(core, fname, vr[i], type, &first, &count);
+        resolved(core, vr[i], &first, &count);
         if (first == TIME_VR) {
             cs_log(core, CS_ERROR, "%s: time is the independent variable and cannot be set.", fname);
             return CS_ERROR;
@@ -394,7 +409,7 @@ CsStatus cs_set(CsCore *core, const char *fname, const unsigned int vr[], size_t
     }
     if (status != CS_OK) return status;
     for (i = 0, k = 0; i < nvr; i++) {
-        resolve(core, fname, vr[i], type, &first, &count);
+        resolved(core, vr[i], &first, &count);
         for (j = 0; j < count; j++, k++)
             *slot(&core->s, &MODEL_VARIABLES[first + j]) = value_at(type, rep, values, k);
     }
@@ -414,7 +429,7 @@ CsStatus cs_get(CsCore *core, const char *fname, const unsigned int vr[], size_t
     status = refresh(core, fname);
     if (status != CS_OK) return status;
     for (i = 0, k = 0; i < nvr; i++) {
-        resolve(core, fname, vr[i], type, &first, &count);
+        resolved(core, vr[i], &first, &count);
         if (first == TIME_VR) {
             store_value(type, rep, values, k++, core->s.time);
             continue;
@@ -616,7 +631,7 @@ static int derivative_args(CsCore *core, const char *fname, const unsigned int u
         !resolve_all(core, fname, knowns, n_knowns, VT_REAL, n_known_values, "the knowns' vector"))
         return 0;
     for (i = 0; i < n_unknowns; i++) {
-        resolve(core, fname, unknowns[i], VT_REAL, &first, &count);
+        resolved(core, unknowns[i], &first, &count);
         if (first == TIME_VR || MODEL_VARIABLES[first].kind != VK_OUTPUT) {
             cs_log(core, CS_ERROR, "%s: unknown %s is not an output.", fname,
                    first == TIME_VR ? "time" : MODEL_VARIABLES[first].name);
@@ -624,7 +639,7 @@ static int derivative_args(CsCore *core, const char *fname, const unsigned int u
         }
     }
     for (i = 0; i < n_knowns; i++) {
-        resolve(core, fname, knowns[i], VT_REAL, &first, &count);
+        resolved(core, knowns[i], &first, &count);
         for (j = 0; j < count; j++) {
             const ModelVariable *v = first == TIME_VR ? NULL : &MODEL_VARIABLES[first + j];
             if (!v || !(v->kind == VK_INPUT || (v->kind == VK_PARAMETER && v->tunable))) {
@@ -667,7 +682,7 @@ CsStatus cs_directional(CsCore *core, const char *fname, const unsigned int unkn
     memset(du, 0, sizeof du);
     memset(dp, 0, sizeof dp);
     for (i = 0, k = 0; i < n_knowns; i++) {
-        resolve(core, fname, knowns[i], VT_REAL, &first, &count);
+        resolved(core, knowns[i], &first, &count);
         for (j = 0; j < count; j++, k++) {
             const ModelVariable *v = &MODEL_VARIABLES[first + j];
             if (v->kind == VK_INPUT) du[v->index] += seed[k];
@@ -681,7 +696,7 @@ CsStatus cs_directional(CsCore *core, const char *fname, const unsigned int unkn
         return CS_ERROR;
     }
     for (i = 0, k = 0; i < n_unknowns; i++) {
-        resolve(core, fname, unknowns[i], VT_REAL, &first, &count);
+        resolved(core, unknowns[i], &first, &count);
         for (j = 0; j < count; j++, k++) sensitivity[k] = dy[MODEL_VARIABLES[first + j].index];
     }
     return CS_OK;
@@ -706,7 +721,7 @@ CsStatus cs_adjoint(CsCore *core, const char *fname, const unsigned int unknowns
         return CS_ERROR;
     memset(ybar, 0, sizeof ybar);
     for (i = 0, k = 0; i < n_unknowns; i++) {
-        resolve(core, fname, unknowns[i], VT_REAL, &first, &count);
+        resolved(core, unknowns[i], &first, &count);
         for (j = 0; j < count; j++, k++) ybar[MODEL_VARIABLES[first + j].index] += seed[k];
     }
     status = refresh(core, fname);
@@ -717,7 +732,7 @@ CsStatus cs_adjoint(CsCore *core, const char *fname, const unsigned int unknowns
         return CS_ERROR;
     }
     for (i = 0, k = 0; i < n_knowns; i++) {
-        resolve(core, fname, knowns[i], VT_REAL, &first, &count);
+        resolved(core, knowns[i], &first, &count);
         for (j = 0; j < count; j++, k++) {
             const ModelVariable *v = &MODEL_VARIABLES[first + j];
             sensitivity[k] = v->kind == VK_INPUT ? ubar[v->index] : pbar[v->index];
