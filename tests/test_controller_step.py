@@ -271,6 +271,34 @@ def test_straight_trot_follows_the_line_anchored_at_the_end_of_period_two():
     assert kappa[-1] < 0.0  # turns right, back toward the line
 
 
+def test_crab_correction_steers_every_foot_by_the_integral_of_the_crab_angle_and_only_on_a_line():
+    """turn_dir 0 with line_crab 2: the trunk of the test above runs 0.01 rad left of its yaw, so each sample from the
+    second after the line's anchor (step 1999) adds 2 x (mean yaw - chord heading) = -0.02 rad to a same-phase
+    steering of all four feet, bounded to CRAB_MAX, each step reached by a cubic over one sample interval (500
+    steps); the line following itself (kappa) is unchanged. In a turn, line_crab changes no output."""
+    from quadturn.controller.step import CRAB_MAX
+
+    yaw0, crab, v = 0.3, 0.01, 0.25
+
+    def crabbing(t):
+        u = synthetic_inputs(t)
+        u[_slice("input", "pos")] = [v * t * math.cos(yaw0 + crab), v * t * math.sin(yaw0 + crab), 0.38]
+        u[_slice("input", "rpy")][2] = yaw0
+        return u
+
+    off = run(7.0, {"turn_dir": 0}, inputs=crabbing)
+    on = run(7.0, {"turn_dir": 0, "line_crab": 2.0}, inputs=crabbing)
+    np.testing.assert_array_equal(col(on, "kappa"), col(off, "kappa"))
+    steer = col(on, "steer") - col(off, "steer")
+    np.testing.assert_allclose(steer - steer[:, :1], 0.0, atol=1e-15)  # the same angle on every foot
+    assert np.all(steer[:2999] == 0.0)  # nothing before the second sample after the anchor
+    for n, k in enumerate(range(2999, 7000, 500), start=1):
+        assert steer[k + 499 if k + 499 < 7000 else -1, 0] == pytest.approx(max(-0.02 * n, -CRAB_MAX), abs=1e-12)
+    assert steer[2999 + 250, 0] == pytest.approx(-0.02 * 0.5, abs=1e-4)  # half-way along the cubic
+    turn_off, turn_on = run(4.0), run(4.0, {"line_crab": 2.0})
+    np.testing.assert_array_equal(turn_on, turn_off)
+
+
 @pytest.mark.parametrize(
     "name,value,fragment",
     [("period", 0.0, "period"), ("radius", 0.17, "radius"), ("imp_M", 0.0, "imp_M"), ("imp_K", -1.0, "imp_K"),

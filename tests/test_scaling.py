@@ -64,7 +64,8 @@ def test_constants_are_the_shipped_values_over_their_groups():
     assert pi["shift_gain"] == pytest.approx(0.02 / (0.35 * big_l), rel=1e-15)
     assert pi["reflex_force"] == pytest.approx(20.0 / (m * G), rel=1e-15)
     assert pi["foot_x"] == pytest.approx(-0.0364 / leg, rel=1e-15)  # c1 at the default stride 0.1 m
-    for name in ("geo_gain", "pitch_gain", "comp_gain", "line_gain", "foot_x_slope", "pitch_level", "load_ff"):
+    for name in ("geo_gain", "pitch_gain", "comp_gain", "line_gain", "line_crab", "foot_x_slope", "pitch_level",
+                 "load_ff"):
         assert pi[name] == SHIPPED[name]
     assert SHIPPED["pitch_level"] == SHIPPED["load_ff"] == 0.0  # the trunk levelling and load feed-forward: off
 
@@ -181,12 +182,25 @@ def _run(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
                           timeout=600)
 
 
+def test_candidate_pitch_rule_keeps_the_default_robot_and_follows_l_over_l_squared():
+    """Issue 28's candidate: 1 + pitch_gain ~ (l / L)^2 (the default robot's 0.5511 bit for bit; legs x 1.5 at the
+    same hips: (1.5511) 1.5^2 - 1 by hand), line_crab 0.5; the defaults keep line_crab 0."""
+    assert scaling.candidate(REF, REF, SHIPPED) == {"pitch_gain": SHIPPED["pitch_gain"], "line_crab": 0.5}
+    longer = scaling.candidate(_scaled_copy(length=1.5), REF, SHIPPED)
+    assert longer["pitch_gain"] == pytest.approx(1.5511 * 2.25 - 1.0, rel=1e-12)
+    wider = scaling.candidate(_scaled_copy(length=2.0, body=2.0, mass=8.0), REF, SHIPPED)  # similar: unchanged
+    assert wider["pitch_gain"] == pytest.approx(SHIPPED["pitch_gain"], rel=1e-12)
+    assert SHIPPED["line_crab"] == 0.0
+
+
 def test_robot_show_prints_the_warnings(tmp_path):
     weak = _run("robot", "show", str(_weak_knee(tmp_path)))
     assert weak.returncode == 0, weak.stderr
     assert "  warning: torque: the knee" in weak.stdout and "tau_max 1 N.m" in weak.stdout
     ok = _run("robot", "show", "hunter")
     assert ok.returncode == 0 and "warning:" not in ok.stdout and "feasibility: no warning" in ok.stdout
+    assert ("candidate (issue 28, not the defaults): --set fmus.ctrl.parameters.pitch_gain=0.5511 "
+            "--set fmus.ctrl.parameters.line_crab=0.5") in ok.stdout
 
 
 @pytest.mark.slow

@@ -394,7 +394,7 @@ def cmd_robot_show(args: argparse.Namespace) -> int:
     """Print what quadturn derived from a robot's model (exit 2 naming the file and why it cannot run it)."""
     from quadturn import models
     from quadturn.controller import feasibility, params, scaling
-    from quadturn.robot import JOINTS, RobotError
+    from quadturn.robot import JOINTS, RobotError, default
 
     packages = {}
     for item in args.package or []:
@@ -435,6 +435,9 @@ def cmd_robot_show(args: argparse.Namespace) -> int:
     print(f"  groups: Froude {gr['froude']:.4g}, stance leg frequency {gr['omega_stance']:.4g} sqrt(g/l), static "
           f"sink {gr['sink']:.4g} l, stride {gr['stride_over_L']:.4g} L, tau_max / (m g l) abd {gr['tau_abd']:.4g} "
           f"hip {gr['tau_hip']:.4g} knee {gr['tau_knee']:.4g}")
+    cand = scaling.candidate(r, default(), params.defaults())
+    print("  candidate (issue 28, not the defaults): "
+          + " ".join(f"--set fmus.ctrl.parameters.{k}={v:.4g}" for k, v in cand.items()))
     warns = feasibility.check(r, p)
     for w in warns:
         print(f"  warning: {w}")

@@ -110,6 +110,7 @@ RULES: dict[str, Rule] = {
     "comp_threshold": Rule("1/L", "a curvature (Fig. 15): the radii are in units of L"),
     "comp_gain": Rule("1", "pole of the circle following per step period: dimensionless"),
     "line_gain": Rule("1", "pole of the straight trot's line following per step period: dimensionless"),
+    "line_crab": Rule("1", "crab correction per update of the line following: an angle per angle, dimensionless"),
     "shift_gain": Rule("b L", "lateral shift (eq. 14) per curvature: a shift ~ b per curvature ~ 1/L"),
     "shift_max": Rule("b", "bound of the lateral shift m of eq. 14: the same fraction of the support's half width"),
 }
@@ -162,3 +163,19 @@ def groups(robot: RobotDescription, values: Mapping[str, float | tuple[float, ..
     for j, name in enumerate(("abd", "hip", "knee")):
         out[f"tau_{name}"] = tau[j] / (m * G * lg)
     return out
+
+
+CANDIDATE_LINE_CRAB = 0.5
+"""line_crab of :func:`candidate` (chosen on the four tuning robots' straight trots; README, tuning record)."""
+
+
+def candidate(robot: RobotDescription, reference: RobotDescription,
+              values: Mapping[str, float | tuple[float, ...]]) -> dict[str, float]:
+    """Issue 28's candidate rules, not the defaults (the tuning sweep has not been run on them; README, tuning
+    record): the stance legs' pitch stiffness k_v L^2 / 2 (1 + pitch_gain) over gravity's toppling moment per radian
+    m g h_c kept at the reference robot's, with k_v ~ m g / l (imp_K's rule) and h_c ~ l, so 1 + pitch_gain follows
+    (l / L)^2; with it the straight trot's crab correction line_crab :data:`CANDIDATE_LINE_CRAB` (0 on the
+    defaults). The reference robot gets its own pitch_gain bit for bit."""
+    ratio = (robot.leg_length / robot.body_length) / (reference.leg_length / reference.body_length)
+    gain = values["pitch_gain"] + (1.0 + values["pitch_gain"]) * (ratio * ratio - 1.0)
+    return {"pitch_gain": gain, "line_crab": CANDIDATE_LINE_CRAB}

@@ -20,7 +20,9 @@ Choices the paper leaves open, each documented where it is made:
   2, as a left-turn circle of infinite radius (kappa_d = 0, steering sign +1, pole line_gain; ``radial_error`` is
   then its lateral offset); it is updated at the end of each step (``comp_updates`` = 2: phases 0.5 and 1 of the
   period; 1: once per period) from the ``pos`` and ``rpy`` inputs, each sample's chord spanning the last whole
-  period so the in-step sway cancels;
+  period so the in-step sway cancels; a crab correction (added to the paper, a line only; off with line_crab = 0)
+  steers every foot the same way by the integral of the crab angle, the trunk's one-period mean yaw minus its
+  chord's heading, so the chord the loop holds on the line runs along the trunk;
 - stage 1 adds the correction to the curvature of eqs. (4)-(7), up to comp_threshold (1/m) tighter and down to
   a path curvature of -comp_threshold (turning out of the circle); stage 2 turns the excess into the lateral
   shift m̄ of eq. (14), reached by a cubic over one sample interval and bounded by shift_max (the leg workspace); the
@@ -65,6 +67,8 @@ from quadturn.varspec import VariableTable
 ROLL_TICKS = round(ROLL_SAMPLE / DT)
 PITCH_LEVEL_MAX = 0.1
 """Bound of the trunk-levelling term pitch_level / T * integral of the pitch (rad, as the pitch term's sin(pitch))."""
+CRAB_MAX = 0.1
+"""Bound of the straight trot's crab correction, the same-phase steering of every foot (rad)."""
 POSE_HISTORY = 4
 """Step periods in the window of the displayed radius estimate r_est (per-period arc and heading change kept)."""
 COMP_START = 1
@@ -104,6 +108,13 @@ STATE = (
     ("blocked", 4, 0.0),
     ("qref_prev", 12, 0.0),
     ("pitch_int", 1, 0.0),
+    ("yaw_acc", 1, 0.0),
+    ("yaw_acc_prev", 1, 0.0),
+    ("crab_n", 1, 0.0),
+    ("crab", 1, 0.0),
+    ("r_from", 1, 0.0),
+    ("r_to", 1, 0.0),
+    ("r_s", 1, 1.0),
 )
 """Internal state x: (name, size, initial value); geo_w starts at 1 in the proposed mode and 0 otherwise."""
 
@@ -292,6 +303,21 @@ def ctrl_step(knees: tuple[float, ...] = KNEES_BACK, hip_drop: float = 0.0) -> c
                           0.0)
     m_shift = enable * _retarget(s, nx, "m", shift_to, DT * updates / period,
                                  allowed=ca.logic_or(sampled, ca.logic_not(comp_on)))
+    # Crab correction of a straight trot (added to the paper; off with line_crab = 0): the trunk's yaw over the last
+    # period (the integral of its offset from the line's heading over the two sample intervals, or over the one with
+    # comp_updates = 1) against the chord's heading; their difference, the crab angle, steers every foot the same
+    # way (a same-phase rotation of eq. 4's, by a cubic over one sample interval) until the chord runs along the
+    # trunk. It updates once the line has been set for a whole period, and only where the line following steps.
+    acc = s["yaw_acc"] + compensation.line_yaw_error(yaw, a_yaw) * DT
+    nx["yaw_acc"] = ca.if_else(sampled, 0.0, acc)
+    nx["yaw_acc_prev"] = ca.if_else(sampled, acc, s["yaw_acc_prev"])
+    mean_yaw = ca.if_else(twice, s["yaw_acc_prev"] + acc, acc) / (n_period * DT)
+    crab_ready = ca.logic_and(follow, ca.logic_and(straight, s["crab_n"] + 1.0 >= updates))
+    nx["crab_n"] = ca.if_else(anchor_line, 0.0, ca.if_else(ca.logic_and(sampled, on_line),
+                                                             ca.fmin(s["crab_n"] + 1.0, 2.0), s["crab_n"]))
+    crab = ca.fmin(ca.fmax(s["crab"] + P["line_crab"] * (mean_yaw - e_l), -CRAB_MAX), CRAB_MAX)
+    nx["crab"] = ca.if_else(on_line, ca.if_else(crab_ready, crab, s["crab"]), 0.0)
+    crab_steer = _retarget(s, nx, "r", nx["crab"], DT * updates / period)
 
     # Trunk levelling (added to the paper, all modes; off with pitch_level = 0): the integral of the pitch after the
     # start-up ramp, whose lift pitch_level / T * integral adds to the pitch term's sin(pitch) on z̄ of eq. (3),
@@ -329,7 +355,7 @@ def ctrl_step(knees: tuple[float, ...] = KNEES_BACK, hip_drop: float = 0.0) -> c
         lift, blocked = trajectory.reflex_lift(s["lift"][j], s["blocked"][j], psi, i["f_n"][j], P["reflex_force"],
                                                reflex, DT, s["periods"] >= 1.0)
         fz = fz + lift * trajectory.lift_fade(psi)
-        phi = turning.leg_steer(kappa, h, b, fore, side)
+        phi = turning.leg_steer(kappa, h, b, fore, side) + crab_steer
         rx, ry, rz = turning.rotate_z(phi, fx - c1, fy - c2 - m_shift, fz)
         rx, ry = rx + c1, ry + c2 + m_shift
         rz = rz + dl + side * o_geo - fore * P["pitch_gain"] * 0.5 * h * ca.sin(pitch) - fore * 0.5 * h * level

@@ -91,6 +91,10 @@ PARAMETERS = (
     _par("line_gain", "1", 0.3, "comp_gain's counterpart for the line of a straight trot (turn_dir 0, added to the "
          "paper): g = line_gain / (2 l_f); chosen on the tuning robots, where comp_gain's 0.45 turns a1 by 4.3 deg",
          0.0, 2.0, variability="tunable"),
+    _par("line_crab", "1", 0.0, "Crab correction of the straight trot (turn_dir 0, added to the paper; 0 = off): "
+         "at each update of the line following, a same-phase steering of every foot grows by line_crab times the "
+         "trunk's one-period mean yaw minus its chord's heading, bounded to CRAB_MAX", 0.0, 2.0,
+         variability="tunable"),
     _par("comp_enable", "1", 1, "Stepwise turning-error compensation on (1) or off (0); with turn_dir 0 it follows "
          "the line anchored after the start-up", 0, 1, type="Integer",
          variability="tunable"),
