@@ -290,6 +290,21 @@ double cs_time(const CsCore *core) { return core->s.time; }
 
 /* ---------------------------------------------------------------- variable access */
 
+/* The first variable and the count of value reference vr, unchecked: resolve() checks it first, and the calls that
+ * validate every reference (resolve_all) and then commit look each one up again through this alone. */
+static void resolved(const CsCore *core, unsigned int vr, int *first, int *count) {
+    if (!core->api->arrays) {
+        *first = (int)vr;
+        *count = 1;
+    } else if (vr == 0) {
+        *first = TIME_VR;
+        *count = 1;
+    } else {
+        *first = (int)MODEL_ARRAYS[vr - 1].first;
+        *count = MODEL_ARRAYS[vr - 1].size;
+    }
+}
+
 /* The scalars a value reference names: MODEL_VARIABLES[*first ...] (count of them), or *first = TIME_VR. */
 static int resolve(const CsCore *core, const char *fname, unsigned int vr, VariableType type, int *first,
                    int *count) {
@@ -302,16 +317,14 @@ static int resolve(const CsCore *core, const char *fname, unsigned int vr, Varia
                    type_names[1][type]);
             return 0;
         }
-        *first = TIME_VR;
-        *count = 1;
+        resolved(core, vr, first, count);
         return 1;
     }
     if (arrays ? vr > (unsigned int)MODEL_N_ARRAYS : vr >= (unsigned int)MODEL_N_VARS) {
         cs_log(core, CS_ERROR, "%s: unknown value reference %u.", fname, vr);
         return 0;
     }
-    *first = arrays ? (int)MODEL_ARRAYS[vr - 1].first : (int)vr;
-    *count = arrays ? MODEL_ARRAYS[vr - 1].size : 1;
+    resolved(core, vr, first, count);
     v = &MODEL_VARIABLES[*first];
     if (v->type != type) {
         cs_log(core, CS_ERROR, "%s: variable %s (vr %u) is of type %s, not %s.", fname,
@@ -320,21 +333,6 @@ static int resolve(const CsCore *core, const char *fname, unsigned int vr, Varia
         return 0;
     }
     return 1;
-}
-
-/* resolve() of a value reference that resolve_all() accepted: the same first and count, without the checks (the
- * calls that validate first and then commit look each reference up again). */
-static void resolved(const CsCore *core, unsigned int vr, int *first, int *count) {
-    if (!core->api->arrays) {
-        *first = (int)vr;
-        *count = 1;
-    } else if (vr == 0) {
-        *first = TIME_VR;
-        *count = 1;
-    } else {
-        *first = (int)MODEL_ARRAYS[vr - 1].first;
-        *count = MODEL_ARRAYS[vr - 1].size;
-    }
 }
 
 /* Resolve every value reference and check that they hold nvalues values in total. */
